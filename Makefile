@@ -1,0 +1,30 @@
+# CoDrive: `make install` once, then `make run` (default scenario, offline) and `make test`.
+PY ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
+export LITELLM_LOCAL_MODEL_COST_MAP := True
+
+.PHONY: install install-light run test bench clean
+
+$(BIN)/python:
+	$(PY) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+
+install: $(BIN)/python  ## everything: CLIP memory, CasADi reference, Ray, tests
+	$(BIN)/pip install --quiet -e ".[all]"
+
+install-light: $(BIN)/python  ## rule-based and VLM runs without torch, casadi or ray
+	$(BIN)/pip install --quiet -e ".[test]"
+
+run:
+	$(BIN)/codrive run scenarios/default.yaml
+
+test:
+	$(BIN)/python -m pytest -q -n 2 tests
+
+bench:
+	$(BIN)/python benchmarks/run_all.py
+
+clean:
+	rm -rf .numba_cache .pytest_cache results/*/

@@ -1,0 +1,121 @@
+"""The `codrive` command line: a thin layer over the library (no logic lives here)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Optional
+
+os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")  # litellm must never fetch at import
+
+import typer
+from rich.console import Console
+from rich.markup import escape
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from codrive_cli.config import ScenarioError, load_scenario
+
+app = typer.Typer(
+    help="CoDrive: closed-loop autonomous mobility-on-demand experiments.\n\n"
+    "Example: codrive run scenarios/default.yaml --set fleet.size=12 --set dispatcher.name=optimal",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+console = Console(stderr=True)
+
+
+@app.callback()
+def _root() -> None:
+    """CoDrive: closed-loop autonomous mobility-on-demand experiments."""
+
+SUMMARY_ROWS = [
+    ("response rate", "response_rate", "{:.1%}"), ("completion rate", "completion_rate", "{:.1%}"),
+    ("T_atr [s]", "T_atr", "{:.1f}"), ("T_atc [s]", "T_atc", "{:.1f}"), ("wait p90 [s]", "wait_p90", "{:.1f}"),
+    ("collisions", "collisions", "{}"), ("min gap [m]", "min_gap", "{:.2f}"),
+    ("distance penalty (mean)", "distance_penalty_mean", "{:.3f}"), ("vehicle-km", "vkt_km", "{:.2f}"),
+    ("empty-km share", "empty_km_share", "{:.1%}"), ("dispatch calls", "dispatch_calls", "{}"),
+    ("VLM fallbacks", "fallbacks", "{}"), ("plan time median [ms]", "plan_time_ms_median", "{:.2f}"),
+    ("simulated / wall time", "realtime_factor", "{:.1f}x"),
+]
+
+
+def fail(message: str, code: int = 2) -> None:
+    console.print(f"[bold red]error:[/] {message}", highlight=False)
+    raise typer.Exit(code)
+
+
+def _format(fmt: str, value) -> str:
+    if value is None:
+        return "-"
+    try:
+        return fmt.format(value)
+    except (TypeError, ValueError):
+        return str(value)
+
+
+def print_summary(summary: dict, run_dir: Path) -> None:
+    table = Table(title=f"{summary['scenario_name']}  ({summary['setting']}, {summary['dispatcher']} / "
+                        f"{summary['planner']}, seed {summary['seed']})", show_header=False)
+    for label, key, fmt in SUMMARY_ROWS:
+        table.add_row(escape(label), _format(fmt, summary.get(key)))
+    Console().print(table)
+    Console().print(f"results: {run_dir}")
+
+
+@app.command(epilog="Example: codrive run scenarios/paper/20x40.yaml --set map=../shared/maps/Town10HD.xodr "
+                    "--set dispatcher.name=mixed_first --out results/")
+def run(
+    scenario: Path = typer.Argument(..., help="scenario YAML file"),
+    set_: list[str] = typer.Option([], "--set", help="override a field: dotted.key=value (repeatable)"),
+    out: Optional[Path] = typer.Option(None, "--out", help="results folder (default: the scenario's output.dir)"),
+    no_record: bool = typer.Option(False, "--no-record", help="do not write the rerun .rrd recording"),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar"),
+) -> None:
+    """Run one closed-loop episode and print its metrics."""
+    from codrive_cli.roads import MapError
+    from codrive_cli.sim.episode import run_episode
+    from codrive_cli.sim.requests import RequestFileError
+
+    try:
+        sc = load_scenario(scenario, set_)
+    except ScenarioError as exc:
+        fail(str(exc))
+    progress = Progress(TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.completed:.0f}/"
+                        "{task.total:.0f} s simulated"), TimeElapsedColumn(), console=console, disable=quiet)
+    with progress:
+        task = progress.add_task(sc.name, total=sc.timing.duration_s)
+        try:
+            result = run_episode(sc, out_dir=out, record=False if no_record else None,
+                                 progress=lambda t: progress.update(task, completed=t))
+        except (MapError, RequestFileError) as exc:
+            fail(str(exc))
+    print_summary(result.summary, result.run_dir)
+
+
+def _mount() -> None:
+    """Commands owned by their packages; each module imports its heavy dependencies lazily."""
+    from codrive_cli.memory.cli import memory_app
+    from codrive_cli.recording.view import view_command
+    from codrive_cli.report.cli import report_command
+    from codrive_cli.sweep.cli import sweep_command
+
+    app.command("sweep", epilog="Example: codrive sweep scenarios/sweeps/paper_table2.yaml --jobs 2")(sweep_command)
+    app.command("report", epilog="Example: codrive report results/paper_table2")(report_command)
+    app.command("view", epilog="Example: codrive view results/default-1a2b3c4d5e")(view_command)
+    app.add_typer(memory_app, name="memory", help="Manage the multimodal decision memory (Chroma + CLIP).")
+
+
+try:
+    _mount()
+except ImportError:  # pragma: no cover - a package still being written must not break `codrive run`
+    pass
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,236 @@
+"""Scenario schema: a YAML file validated once, at load, into frozen typed objects.
+
+Every model forbids unknown keys, so a typo is an error that names its dotted path instead of a silently
+ignored setting. Units are SI throughout: metres, seconds, radians, m/s, m/s².
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+PositiveFloat = float
+
+
+class Frozen(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+def _is_multiple(value: float, step: float) -> bool:
+    ratio = value / step
+    return abs(ratio - round(ratio)) < 1e-6 and round(ratio) >= 1
+
+
+class Timing(Frozen):
+    """The two clocks of the paper (Table I) plus the dispatch check period."""
+
+    dt: float = Field(0.1, gt=0, description="physics and planning step dT [s]")
+    horizon_s: float = Field(2.0, gt=0, description="planning horizon T_p [s]")
+    replan_s: float = Field(2.0, gt=0, description="re-planning period T_e [s]")
+    request_period_s: float = Field(10.0, gt=0, description="request update period T_s [s]")
+    duration_s: float = Field(200.0, gt=0, description="episode length T_sim [s]")
+    max_wait_s: float = Field(40.0, gt=0, description="Mixed First priority threshold T_max [s]")
+    dispatch_period_s: float = Field(2.0, gt=0, description="how often the dispatch trigger is checked [s]")
+
+    @model_validator(mode="after")
+    def _steps_align(self) -> "Timing":
+        for name in ("horizon_s", "replan_s", "dispatch_period_s", "duration_s", "request_period_s"):
+            if not _is_multiple(getattr(self, name), self.dt):
+                raise ValueError(f"{name}={getattr(self, name)} is not a positive multiple of dt={self.dt}")
+        if self.replan_s > self.horizon_s + 1e-9:
+            raise ValueError(f"replan_s={self.replan_s} exceeds horizon_s={self.horizon_s}: the plan would run out")
+        return self
+
+    def steps(self, seconds: float) -> int:
+        return int(round(seconds / self.dt))
+
+    @property
+    def horizon_steps(self) -> int:
+        return self.steps(self.horizon_s)
+
+    @property
+    def replan_steps(self) -> int:
+        return self.steps(self.replan_s)
+
+
+class VehicleParams(Frozen):
+    wheelbase: float = Field(2.8, gt=0, description="b [m]")
+    length: float = Field(4.7, gt=0, description="[m]")
+    width: float = Field(1.8, gt=0, description="[m]")
+    steer_max: float = Field(0.6, gt=0, lt=math.pi / 2, description="|delta| bound [rad]")
+    accel_min: float = Field(-5.0, lt=0, description="[m/s^2]")
+    accel_max: float = Field(3.0, gt=0, description="[m/s^2]")
+    v_ref: float = Field(10.0, gt=0, description="cruise speed [m/s]")
+    decel_comfort: float = Field(2.0, gt=0, description="deceleration used to shape stops in references [m/s^2]")
+    lateral_accel_max: float = Field(3.0, gt=0, description="caps reference speed in curves [m/s^2]")
+
+
+class ScriptedVehicle(Frozen):
+    """A vehicle that follows a user-given path instead of serving requests (safety scenarios)."""
+
+    path: tuple[tuple[float, float], ...] = Field(min_length=2, description="polyline [m]; starts at path[0]")
+    start_speed: float = Field(0.0, ge=0, description="[m/s]")
+    speed: float | None = Field(None, gt=0, description="reference speed [m/s]; default vehicle.v_ref")
+    start_delay_s: float = Field(0.0, ge=0, description="waits in place this long before driving [s]")
+
+
+class Fleet(Frozen):
+    size: int = Field(10, ge=1, le=5000, description="number of vehicles")
+    scripted: tuple[ScriptedVehicle, ...] | None = None
+
+    @model_validator(mode="after")
+    def _scripted_matches_size(self) -> "Fleet":
+        if self.scripted is not None and len(self.scripted) != self.size:
+            raise ValueError(f"size={self.size} but {len(self.scripted)} scripted vehicles are given")
+        return self
+
+
+class Requests(Frozen):
+    """Passenger requests: the paper's random phases, a CSV replay, or none (scripted safety runs)."""
+
+    model: Literal["paper", "csv", "none"] = "paper"
+    total: int = Field(30, ge=0, description="requests spawned over the episode (paper: 30 or 40)")
+    initial: int | None = Field(None, ge=0, description="spawned at t=0; default fleet.size + 1 (paper)")
+    per_period: tuple[int, int] = Field((0, 3), description="inclusive randint range spawned every request_period_s")
+    origin_distance: tuple[float, float] = Field((15.0, 500.0), description="origin distance from the seed point [m]")
+    destination_distance: tuple[float, float] = Field((10.0, 30.0), description="Euclidean origin-destination range [m]")
+    seed_point: tuple[float, float] | None = Field(None, description="[m]; default a random spawn node")
+    csv: Path | None = Field(None, description="columns t,ox,oy,dx,dy [s, m]; required when model=csv")
+    pickup_radius: float = Field(5.0, gt=0, description="pickup and drop-off distance [m]")
+
+    @field_validator("per_period", "origin_distance", "destination_distance")
+    @classmethod
+    def _ordered_range(cls, value: tuple) -> tuple:
+        if value[0] > value[1] or value[0] < 0:
+            raise ValueError(f"expected 0 <= low <= high, got {list(value)}")
+        return value
+
+    @model_validator(mode="after")
+    def _csv_given(self) -> "Requests":
+        if self.model == "csv":
+            if self.csv is None:
+                raise ValueError("model=csv needs a csv path")
+            if not self.csv.is_file():
+                raise ValueError(f"csv file not found: {self.csv}")
+        return self
+
+
+DistanceKind = Literal["euclidean", "manhattan", "road"]
+
+
+class Dispatcher(Frozen):
+    name: str = "distance_first"
+    distance: DistanceKind | None = Field(None, description="distance matrix metric; default per policy")
+    options: dict[str, Any] = Field(default_factory=dict)
+
+    @model_validator(mode="after")
+    def _known(self) -> "Dispatcher":
+        from codrive_cli.dispatch.registry import validate_dispatcher
+
+        validate_dispatcher(self.name, self.options)
+        return self
+
+
+class Planner(Frozen):
+    name: str = "independent"
+    grouping: Literal["rule", "vlm", "none"] = "rule"
+    options: dict[str, Any] = Field(default_factory=dict)
+
+    @model_validator(mode="after")
+    def _known(self) -> "Planner":
+        from codrive_cli.planning import PLANNER_OPTIONS
+
+        if self.name not in PLANNER_OPTIONS:
+            raise ValueError(f"unknown planner {self.name!r}; known: {', '.join(sorted(PLANNER_OPTIONS))}")
+        PLANNER_OPTIONS[self.name](**self.options)
+        return self
+
+
+class VLM(Frozen):
+    """A vision-language model reached through litellm; the key is read from the environment, never stored."""
+
+    model: str = "openai/gpt-4o"
+    api_base: str | None = None
+    api_key_env: str | None = Field("OPENAI_API_KEY", description="name of the environment variable holding the key")
+    temperature: float = Field(0.0, ge=0, le=2)
+    max_tokens: int = Field(2048, ge=1)
+    timeout_s: float = Field(60.0, gt=0)
+    retries: int = Field(2, ge=0, le=10)
+    backoff_s: float = Field(1.0, ge=0)
+    fallback: str = Field("distance_first", description="dispatch policy used when an answer is rejected")
+    hint: bool = Field(True, description="include the Distance-First answer as a hint")
+    image_px: tuple[int, int] = Field((1024, 1024), description="BEV size (width, height) [px]")
+    px_per_m: float = Field(4.0, gt=0)
+    extra: dict[str, Any] = Field(default_factory=dict, description="passed through to litellm.completion")
+
+    @field_validator("api_key_env")
+    @classmethod
+    def _env_name(cls, value: str | None) -> str | None:
+        if value is not None and not value.replace("_", "").isalnum():
+            raise ValueError("must be the NAME of an environment variable, not a key")
+        return value
+
+
+class Memory(Frozen):
+    enabled: bool = False
+    path: Path = Path("memory_db")
+    embedder: str = "offline"
+    k: int = Field(3, ge=0, le=20)
+    omega: float = Field(0.5, ge=0, le=1)
+    reflection: bool = True
+    options: dict[str, Any] = Field(default_factory=dict)
+
+
+class Metrics(Frozen):
+    slot_s: float = Field(20.0, gt=0, description="distance-penalty slot length [s]")
+    d_max: float = Field(10.0, gt=0, description="distance-penalty normaliser [m]")
+
+
+class Output(Frozen):
+    dir: Path = Path("results")
+    run_name: str | None = None
+    record: bool = True
+    save_images: bool = True
+
+
+class Scenario(Frozen):
+    name: str = "scenario"
+    map: str = "builtin:default"
+    seed: int = Field(0, ge=0)
+    fleet: Fleet = Fleet()
+    requests: Requests = Requests()
+    timing: Timing = Timing()
+    vehicle: VehicleParams = VehicleParams()
+    dispatcher: Dispatcher = Dispatcher()
+    planner: Planner = Planner()
+    vlm: VLM = VLM()
+    memory: Memory = Memory()
+    metrics: Metrics = Metrics()
+    output: Output = Output()
+    interp_step_m: float | None = Field(None, gt=0, description="route sampling [m]; default v_ref * dt")
+
+    @field_validator("map")
+    @classmethod
+    def _map_exists(cls, value: str) -> str:
+        if value.startswith("builtin:"):
+            return value
+        if not Path(value).is_file():
+            raise ValueError(f"map file not found: {value}")
+        return value
+
+    @model_validator(mode="after")
+    def _cross_checks(self) -> "Scenario":
+        if self.requests.model != "none" and self.fleet.scripted is not None:
+            raise ValueError("scripted fleets take requests.model=none")
+        if self.dispatcher.name == "vlm" or self.planner.grouping == "vlm":
+            from codrive_cli.dispatch.registry import validate_dispatcher
+
+            validate_dispatcher(self.vlm.fallback, {})
+        return self
+
+    @property
+    def route_step_m(self) -> float:
+        return self.interp_step_m or self.vehicle.v_ref * self.timing.dt

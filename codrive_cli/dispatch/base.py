@@ -1,0 +1,80 @@
+"""The dispatch interface: a policy sees one `DispatchContext` and returns a `Decision`.
+
+Dispatch is event-triggered (paper eq. 6): the episode builds a context only when at least one request is
+unassigned and at least one vehicle is free. Ids are stable integers: vehicle ids 0..N-1, request ids in
+spawn order.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+FREE, TO_PICKUP, TO_DROPOFF, SCRIPTED = 0, 1, 2, 3
+STATUS_NAMES = {FREE: "free", TO_PICKUP: "to_pickup", TO_DROPOFF: "to_dropoff", SCRIPTED: "scripted"}
+
+
+@dataclass(frozen=True)
+class WorldView:
+    """Read-only snapshot of the whole world, for policies that look at the scene (BEV rendering)."""
+
+    network: Any                 # codrive_cli.roads.RoadNetwork
+    vehicle_ids: np.ndarray      # (N,) int
+    vehicle_states: np.ndarray   # (N, 4) [x m, y m, theta rad, v m/s]
+    vehicle_status: np.ndarray   # (N,) int, FREE / TO_PICKUP / TO_DROPOFF / SCRIPTED
+    vehicle_length: float        # [m]
+    vehicle_width: float         # [m]
+    request_ids: np.ndarray      # (U,) unassigned requests, int
+    request_xy: np.ndarray       # (U, 2) [m]
+    onboard_destinations: np.ndarray  # (N, 2) [m], NaN where no passenger is on board
+
+
+@dataclass(frozen=True)
+class DispatchContext:
+    t: float                     # simulation time [s]
+    free_ids: np.ndarray         # (F,) vehicle ids of free vehicles
+    free_xy: np.ndarray          # (F, 2) [m]
+    free_idle_s: np.ndarray      # (F,) time since each vehicle became free [s]
+    request_ids: np.ndarray      # (U,) unassigned request ids
+    request_xy: np.ndarray       # (U, 2) request origins [m]
+    request_wait_s: np.ndarray   # (U,) time since spawn [s]
+    distance: np.ndarray         # (F, U) vehicle-to-request distance [m]; np.inf where unreachable
+    distance_kind: str           # "euclidean" | "manhattan" | "road"
+    max_wait_s: float            # T_max [s]
+    world: WorldView
+
+
+@dataclass(frozen=True)
+class Decision:
+    pairs: tuple[tuple[int, int], ...]    # (vehicle id, request id)
+    policy: str                           # which policy produced the pairs
+    fallback_reason: str | None = None    # why a model's answer was replaced, if it was
+    record: dict[str, Any] = field(default_factory=dict)  # dialogue, tokens, latency... (no secrets)
+
+
+class Dispatcher(Protocol):
+    name: str
+    default_distance: str
+
+    def decide(self, ctx: DispatchContext) -> Decision: ...
+
+
+def invalid_pairs_reason(ctx: DispatchContext, pairs) -> str | None:
+    """Why `pairs` is not a valid assignment for `ctx`, or None when it is."""
+    free, open_requests = set(ctx.free_ids.tolist()), set(ctx.request_ids.tolist())
+    seen_v, seen_r = set(), set()
+    for pair in pairs:
+        if len(pair) != 2:
+            return f"pair {pair!r} is not [vehicle_id, request_id]"
+        v, r = pair
+        if v not in free:
+            return f"vehicle {v} is unknown or busy"
+        if r not in open_requests:
+            return f"request {r} is unknown or already assigned"
+        if v in seen_v or r in seen_r:
+            return f"duplicate id in pair {[v, r]}"
+        seen_v.add(v)
+        seen_r.add(r)
+    return None

@@ -1,0 +1,1 @@
+"""Episode metrics: paper metrics, peer metrics, and vehicle geometry."""

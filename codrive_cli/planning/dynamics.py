@@ -1,0 +1,75 @@
+"""Jacobians of the exact discrete bicycle (CoDriveVLM eq. 23) for the iLQR and ADMM kernels.
+
+Notation as in `codrive_cli.sim.bicycle`: state z = [x m, y m, theta rad, v m/s], control u = [delta rad, a m/s^2],
+wheelbase b [m], step dt [s], g = v dt sin(delta), r = sqrt(b^2 - g^2), f = b + v dt cos(delta) - r.
+
+    A = d z+ / d z  (4, 4),  B = d z+ / d u  (4, 2)
+
+    df/dv = dt cos(delta) + (g / r) dt sin(delta)      df/ddelta = -v dt sin(delta) + (g / r) v dt cos(delta)
+    dtheta+/dv = dt sin(delta) / r                      dtheta+/ddelta = v dt cos(delta) / r
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from codrive_cli.sim.bicycle import step_state
+
+
+@njit(cache=True, inline="always")
+def write_jacobians(theta, v, delta, dt, b, A, B):
+    """Write A (4, 4) and B (4, 2) of one step at (theta, v, delta) into the given arrays (x, y do not enter)."""
+    sd = math.sin(delta)
+    cd = math.cos(delta)
+    g = v * dt * sd
+    r = math.sqrt(b * b - g * g)
+    f = b + v * dt * cd - r
+    df_dv = dt * cd + g / r * dt * sd
+    df_dd = -v * dt * sd + g / r * v * dt * cd
+    st = math.sin(theta)
+    ct = math.cos(theta)
+    for i in range(4):
+        for j in range(4):
+            A[i, j] = 1.0 if i == j else 0.0
+        B[i, 0] = 0.0
+        B[i, 1] = 0.0
+    A[0, 2] = -f * st
+    A[0, 3] = df_dv * ct
+    A[1, 2] = f * ct
+    A[1, 3] = df_dv * st
+    A[2, 3] = dt * sd / r
+    B[0, 0] = df_dd * ct
+    B[1, 0] = df_dd * st
+    B[2, 0] = v * dt * cd / r
+    B[3, 1] = dt
+
+
+@njit(cache=True)
+def linearize(states, controls, dt, b, A, B):
+    """Jacobians along one trajectory. states: (H+1, 4), controls: (H, 2) -> writes A (H, 4, 4), B (H, 4, 2)."""
+    for k in range(controls.shape[0]):
+        write_jacobians(states[k, 2], states[k, 3], controls[k, 0], dt, b, A[k], B[k])
+
+
+@njit(cache=True)
+def rollout_into(state, controls, dt, b, out):
+    """Open-loop rollout of one vehicle. state: (4,), controls: (H, 2) -> writes out (H+1, 4)."""
+    for i in range(4):
+        out[0, i] = state[i]
+    for k in range(controls.shape[0]):
+        x, y, th, v = step_state(out[k, 0], out[k, 1], out[k, 2], out[k, 3], controls[k, 0], controls[k, 1], dt, b)
+        out[k + 1, 0] = x
+        out[k + 1, 1] = y
+        out[k + 1, 2] = th
+        out[k + 1, 3] = v
+
+
+def jacobians(state: np.ndarray, control: np.ndarray, dt: float, b: float) -> tuple[np.ndarray, np.ndarray]:
+    """Convenience wrapper for tests: state (4,), control (2,) -> A (4, 4), B (4, 2)."""
+    A = np.empty((4, 4))
+    B = np.empty((4, 2))
+    write_jacobians(float(state[2]), float(state[3]), float(control[0]), dt, b, A, B)
+    return A, B

@@ -1,0 +1,274 @@
+"""Box-constrained iLQR (box-DDP) tracking one reference per vehicle, batched over vehicles with `prange`.
+
+Cost of one vehicle (authors' form, no 1/2):  J = sum_{k=1..H} (z_k - zref_k)' Q (z_k - zref_k) + sum_{k=0..H-1} u_k' R u_k
+with Q = diag(Q), R = diag(R), subject to the exact bicycle and u_min <= u_k <= u_max.
+
+Input bounds: box-DDP (Tassa, Mansard & Todorov 2014). At every step of the backward pass the 2-D box QP
+    min_du 1/2 du' Quu du + Qu' du,  u_min - u_k <= du <= u_max - u_k
+is solved exactly (interior point, else the best of the four edge minimisers), and the feedback gains act on the
+free controls only. Compared with clamping in the forward pass, the gains stay consistent with the bounds (a
+saturated brake does not get feedback it cannot apply); compared with an augmented Lagrangian, there is no outer
+multiplier loop and the iterates are always feasible. The forward pass rolls out the exact dynamics with
+u = u_k + alpha kff_k + K_k (z - z_k), clamped, alpha in {1, 1/2, ..., 1/256}; Levenberg-Marquardt regularisation
+mu on Quu grows when no step decreases the cost. Stops when the relative cost decrease is below `tolerance`.
+
+Arrays: states (N, 4) [x m, y m, theta rad, v m/s]; references (N, H+1, 4) with theta unwrapped so that
+references[i, 0, 2] is within pi of states[i, 2]; controls (N, H, 2) [delta rad, a m/s^2].
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit, prange
+
+from codrive_cli.planning.dynamics import linearize, rollout_into
+from codrive_cli.sim.bicycle import step_state
+
+
+class ILQRResult(NamedTuple):
+    controls: np.ndarray    # (N, H, 2) [rad, m/s^2], within bounds
+    states: np.ndarray      # (N, H+1, 4) exact rollout of controls
+    gains: np.ndarray       # (N, H, 2, 4) feedback gains at the returned trajectory (0 rows for saturated inputs)
+    cost: np.ndarray        # (N,) tracking cost J
+    iterations: np.ndarray  # (N,) accepted iLQR steps
+
+
+@njit(cache=True)
+def tracking_cost(states, controls, ref, Q, R):
+    """J of one vehicle. states (H+1, 4), controls (H, 2), ref (H+1, 4), Q (4,), R (2,)."""
+    c = 0.0
+    for k in range(controls.shape[0]):
+        c += R[0] * controls[k, 0] ** 2 + R[1] * controls[k, 1] ** 2
+        for i in range(4):
+            c += Q[i] * (states[k + 1, i] - ref[k + 1, i]) ** 2
+    return c
+
+
+@njit(cache=True, inline="always")
+def _quad2(H00, H01, H11, g0, g1, d0, d1):
+    return 0.5 * (H00 * d0 * d0 + 2.0 * H01 * d0 * d1 + H11 * d1 * d1) + g0 * d0 + g1 * d1
+
+
+@njit(cache=True)
+def box_qp2(H00, H01, H11, g0, g1, lo0, hi0, lo1, hi1):
+    """Exact minimiser of 1/2 d'Hd + g'd over lo <= d <= hi for SPD 2x2 H.
+
+    Returns (d0, d1, free0, free1): the minimiser and whether each coordinate is strictly inside its bounds.
+    """
+    det = H00 * H11 - H01 * H01
+    d0 = (-H11 * g0 + H01 * g1) / det
+    d1 = (H01 * g0 - H00 * g1) / det
+    if lo0 <= d0 <= hi0 and lo1 <= d1 <= hi1:
+        return d0, d1, True, True
+    best = np.inf
+    b0 = 0.0
+    b1 = 0.0
+    for e in range(4):
+        if e < 2:  # coordinate 0 on a bound, coordinate 1 minimised along the edge
+            c0 = lo0 if e == 0 else hi0
+            c1 = min(max(-(g1 + H01 * c0) / H11, lo1), hi1)
+        else:
+            c1 = lo1 if e == 2 else hi1
+            c0 = min(max(-(g0 + H01 * c1) / H00, lo0), hi0)
+        val = _quad2(H00, H01, H11, g0, g1, c0, c1)
+        if val < best:
+            best = val
+            b0 = c0
+            b1 = c1
+    return b0, b1, lo0 < b0 < hi0, lo1 < b1 < hi1
+
+
+@njit(cache=True)
+def backward_pass(states, controls, ref, Q, R, A, B, umin, umax, mu, kff, K):
+    """Box-DDP backward sweep; writes kff (H, 2), K (H, 2, 4). Returns the expected decrease terms (d1, d2)."""
+    H = controls.shape[0]
+    Vx = np.empty(4)
+    Vxx = np.zeros((4, 4))
+    VA = np.empty((4, 4))
+    VB = np.empty((4, 2))
+    Qx = np.empty(4)
+    Qxx = np.empty((4, 4))
+    Qux = np.empty((2, 4))
+    for i in range(4):
+        Vx[i] = 2.0 * Q[i] * (states[H, i] - ref[H, i])
+        Vxx[i, i] = 2.0 * Q[i]
+    exp1 = 0.0
+    exp2 = 0.0
+    for k in range(H - 1, -1, -1):
+        Ak = A[k]
+        Bk = B[k]
+        for i in range(4):
+            for j in range(4):
+                s = 0.0
+                for l in range(4):
+                    s += Vxx[i, l] * Ak[l, j]
+                VA[i, j] = s
+            for j in range(2):
+                s = 0.0
+                for l in range(4):
+                    s += Vxx[i, l] * Bk[l, j]
+                VB[i, j] = s
+        for i in range(4):
+            s = 0.0
+            for l in range(4):
+                s += Ak[l, i] * Vx[l]
+            Qx[i] = s
+            for j in range(4):
+                s = 0.0
+                for l in range(4):
+                    s += Ak[l, i] * VA[l, j]
+                Qxx[i, j] = s
+        qu0 = 2.0 * R[0] * controls[k, 0]
+        qu1 = 2.0 * R[1] * controls[k, 1]
+        h00 = 2.0 * R[0] + mu
+        h01 = 0.0
+        h11 = 2.0 * R[1] + mu
+        for l in range(4):
+            qu0 += Bk[l, 0] * Vx[l]
+            qu1 += Bk[l, 1] * Vx[l]
+            h00 += Bk[l, 0] * VB[l, 0]
+            h01 += Bk[l, 0] * VB[l, 1]
+            h11 += Bk[l, 1] * VB[l, 1]
+        for c in range(2):
+            for j in range(4):
+                s = 0.0
+                for l in range(4):
+                    s += Bk[l, c] * VA[l, j]
+                Qux[c, j] = s
+        d0, d1, f0, f1 = box_qp2(h00, h01, h11, qu0, qu1, umin[0] - controls[k, 0], umax[0] - controls[k, 0],
+                                 umin[1] - controls[k, 1], umax[1] - controls[k, 1])
+        kff[k, 0] = d0
+        kff[k, 1] = d1
+        det = h00 * h11 - h01 * h01
+        for j in range(4):
+            if f0 and f1:
+                K[k, 0, j] = -(h11 * Qux[0, j] - h01 * Qux[1, j]) / det
+                K[k, 1, j] = -(-h01 * Qux[0, j] + h00 * Qux[1, j]) / det
+            else:
+                K[k, 0, j] = -Qux[0, j] / h00 if f0 else 0.0
+                K[k, 1, j] = -Qux[1, j] / h11 if f1 else 0.0
+        exp1 += d0 * qu0 + d1 * qu1
+        exp2 += 0.5 * (h00 * d0 * d0 + 2.0 * h01 * d0 * d1 + h11 * d1 * d1)
+        # V = Q + K'Quu k + K'Qu + Qux'k (x part), Vxx = Qxx + K'Quu K + K'Qux + Qux'K, plus the state cost of step k
+        hk0 = h00 * d0 + h01 * d1
+        hk1 = h01 * d0 + h11 * d1
+        for i in range(4):
+            Vx[i] = (Qx[i] + K[k, 0, i] * (hk0 + qu0) + K[k, 1, i] * (hk1 + qu1)
+                     + Qux[0, i] * d0 + Qux[1, i] * d1)
+        for i in range(4):
+            hK0 = h00 * K[k, 0, i] + h01 * K[k, 1, i]
+            hK1 = h01 * K[k, 0, i] + h11 * K[k, 1, i]
+            for j in range(4):
+                Vxx[i, j] = (Qxx[i, j] + hK0 * K[k, 0, j] + hK1 * K[k, 1, j]
+                             + K[k, 0, i] * Qux[0, j] + K[k, 1, i] * Qux[1, j]
+                             + Qux[0, i] * K[k, 0, j] + Qux[1, i] * K[k, 1, j])
+        for i in range(4):
+            for j in range(i):
+                m = 0.5 * (Vxx[i, j] + Vxx[j, i])
+                Vxx[i, j] = m
+                Vxx[j, i] = m
+        if k > 0:
+            for i in range(4):
+                Vx[i] += 2.0 * Q[i] * (states[k, i] - ref[k, i])
+                Vxx[i, i] += 2.0 * Q[i]
+    return exp1, exp2
+
+
+@njit(cache=True)
+def forward_pass(states, controls, kff, K, alpha, umin, umax, dt, b, new_states, new_controls):
+    """Closed-loop rollout u = u_k + alpha kff_k + K_k (z - z_k), clamped; writes new_states, new_controls."""
+    H = controls.shape[0]
+    for i in range(4):
+        new_states[0, i] = states[0, i]
+    for k in range(H):
+        for c in range(2):
+            u = controls[k, c] + alpha * kff[k, c]
+            for i in range(4):
+                u += K[k, c, i] * (new_states[k, i] - states[k, i])
+            new_controls[k, c] = min(max(u, umin[c]), umax[c])
+        x, y, th, v = step_state(new_states[k, 0], new_states[k, 1], new_states[k, 2], new_states[k, 3],
+                                 new_controls[k, 0], new_controls[k, 1], dt, b)
+        new_states[k + 1, 0] = x
+        new_states[k + 1, 1] = y
+        new_states[k + 1, 2] = th
+        new_states[k + 1, 3] = v
+
+
+@njit(cache=True)
+def ilqr_solve(state, ref, controls, Q, R, umin, umax, dt, b, max_iter, tol, states_out, K_out):
+    """iLQR for one vehicle from the initial guess `controls` (H, 2), updated in place.
+
+    Writes the final rollout into states_out (H+1, 4) and gains into K_out (H, 2, 4). Returns (cost, iterations).
+    """
+    H = controls.shape[0]
+    A = np.empty((H, 4, 4))
+    B = np.empty((H, 4, 2))
+    kff = np.empty((H, 2))
+    new_states = np.empty((H + 1, 4))
+    new_controls = np.empty((H, 2))
+    rollout_into(state, controls, dt, b, states_out)
+    cost = tracking_cost(states_out, controls, ref, Q, R)
+    mu = 0.0
+    iters = 0
+    for _ in range(max_iter):
+        linearize(states_out, controls, dt, b, A, B)
+        exp1, exp2 = backward_pass(states_out, controls, ref, Q, R, A, B, umin, umax, mu, kff, K_out)
+        if -exp1 < tol * (cost + 1e-12):  # predicted decrease negligible: stationary for the box QP
+            break
+        accepted = False
+        alpha = 1.0
+        new_cost = cost
+        for _ls in range(9):
+            forward_pass(states_out, controls, kff, K_out, alpha, umin, umax, dt, b, new_states, new_controls)
+            new_cost = tracking_cost(new_states, new_controls, ref, Q, R)
+            if new_cost < cost:
+                accepted = True
+                break
+            alpha *= 0.5
+        if not accepted:
+            mu = 1e-3 if mu == 0.0 else mu * 10.0
+            if mu > 1e6:
+                break
+            continue
+        iters += 1
+        mu = 0.0
+        states_out[:] = new_states
+        controls[:] = new_controls
+        done = cost - new_cost < tol * cost
+        cost = new_cost
+        if done:
+            break
+    linearize(states_out, controls, dt, b, A, B)
+    backward_pass(states_out, controls, ref, Q, R, A, B, umin, umax, 0.0, kff, K_out)
+    return cost, iters
+
+
+@njit(cache=True, parallel=True)
+def ilqr_batch(states, refs, init_controls, Q, R, umin, umax, dt, b, max_iter, tol):
+    """iLQR for N independent vehicles in parallel. Shapes in the module docstring; init_controls (N, H, 2)."""
+    N = states.shape[0]
+    H = refs.shape[1] - 1
+    controls = init_controls.copy()
+    out_states = np.empty((N, H + 1, 4))
+    gains = np.empty((N, H, 2, 4))
+    cost = np.empty(N)
+    iters = np.empty(N, dtype=np.int64)
+    for n in prange(N):
+        c, it = ilqr_solve(states[n], refs[n], controls[n], Q, R, umin, umax, dt, b, max_iter, tol,
+                           out_states[n], gains[n])
+        cost[n] = c
+        iters[n] = it
+    return controls, out_states, gains, cost, iters
+
+
+def solve_tracking(states, refs, Q, R, umin, umax, dt, b, max_iter=30, tol=1e-6, init_controls=None) -> ILQRResult:
+    """Typed entry point: see the module docstring for shapes; init_controls default zeros."""
+    N, H1, _ = refs.shape
+    if init_controls is None:
+        init_controls = np.zeros((N, H1 - 1, 2))
+    out = ilqr_batch(np.ascontiguousarray(states, dtype=np.float64), np.ascontiguousarray(refs, dtype=np.float64),
+                     np.ascontiguousarray(init_controls, dtype=np.float64), np.asarray(Q, float), np.asarray(R, float),
+                     np.asarray(umin, float), np.asarray(umax, float), float(dt), float(b), int(max_iter), float(tol))
+    return ILQRResult(*out)

@@ -1,0 +1,71 @@
+"""Validated options of every planner, keyed by planner name (light: no numba, so the scenario schema can import it).
+
+`scenario.planner.options` is checked against `PLANNER_OPTIONS[scenario.planner.name]` at load time. Weights are
+per-component diagonals; the cost is the authors' sum_k ||z_k - zref_k||^2_Q + ||u_k||^2_R.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+class _Options(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+NonNegative = Field(ge=0)
+
+
+class TrackingOptions(_Options):
+    """Tracking cost and the per-vehicle iLQR."""
+
+    Q: tuple[float, float, float, float] = Field((1.0, 1.0, 0.0, 0.1), description="diag weights on [x, y, theta, v]")
+    R: tuple[float, float] = Field((10.0, 0.1), description="diag weights on [delta, a]")
+    max_iterations: int = Field(30, ge=1, le=1000, description="iLQR iteration cap per vehicle")
+    tolerance: float = Field(1e-6, gt=0, description="stop when the relative cost decrease is below this")
+
+
+class IndependentOptions(TrackingOptions):
+    """`independent`: each vehicle tracks its own reference, no coordination (baseline)."""
+
+
+class CollisionOptions(_Options):
+    """The authors' collision model: ego as two circles, the other vehicle as an ellipse (DESIGN §2)."""
+
+    circle_offsets: tuple[float, float] = Field((2.68, -0.28), description="ego circle centres along heading [m]")
+    ellipse_semi_axes: tuple[float, float] = Field((4.275, 2.375), description="other's ellipse [m] (long, lat)")
+    ellipse_offset: float | None = Field(
+        None, description="other's ellipse centre along its heading from its rear axle [m]; default wheelbase / 2")
+    safety_margin: float = Field(0.1, ge=0, description="required ||S R (p - p_j)|| - 1 [-]")
+
+
+class AdmmOptions(TrackingOptions, CollisionOptions):
+    """`admm`: per-subgraph dual consensus ADMM on the linearised OCP, inside a re-linearisation loop."""
+
+    rho: float = Field(20.0, gt=0, description="ADMM penalty on the coupling (collision) rows")
+    rho_input: float = Field(20.0, gt=0, description="ADMM penalty on the input-bound rows")
+    sigma: float = Field(1.0, ge=0, description="proximal weight keeping each step near the linearisation [1/m^2]")
+    admm_iterations: int = Field(200, ge=1, le=100000, description="ADMM iteration cap per re-linearisation")
+    outer_iterations: int = Field(12, ge=1, le=1000, description="re-linearisation cap")
+    primal_tolerance: float = Field(1e-4, gt=0, description="stop ADMM when max row residual is below this [-]")
+    dual_tolerance: float = Field(1e-4, gt=0, description="... and the max change of the shared rows is below this")
+    cost_tolerance: float = Field(1e-3, gt=0, description="stop re-linearising when the relative cost change < this")
+    violation_tolerance: float = Field(1e-3, gt=0, description="... and the worst collision-row violation < this [-]")
+    parallel: Literal["threads", "serial"] = Field("threads", description="solve subgraphs on all cores or one")
+
+
+class CentralizedOptions(TrackingOptions, CollisionOptions):
+    """`centralized`: one CasADi + IPOPT solve of each subgraph's OCP (reference solver; needs casadi)."""
+
+    ipopt_max_iter: int = Field(500, ge=1)
+    ipopt_tol: float = Field(1e-8, gt=0)
+    linearized: bool = Field(False, description="solve the Gauss-Newton linearisation around the iLQR guess only")
+
+
+PLANNER_OPTIONS: dict[str, type[_Options]] = {
+    "independent": IndependentOptions,
+    "admm": AdmmOptions,
+    "centralized": CentralizedOptions,
+}

@@ -1,0 +1,130 @@
+"""Turn lane drafts (from OpenDRIVE or the generated town) into a `RoadNetwork`.
+
+A draft is one driving lane with its waypoint nodes already placed (at most step apart, the lane's
+end point excluded because it is the first node of each successor lane), its successor lanes and
+lane-change requests. The builder adds the three edge kinds with weight = Euclidean length [m]:
+same-lane successors, last node -> first node of each successor lane, and lane changes snapped to
+the nearest node of the target lane.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.spatial import cKDTree
+
+from codrive_cli.roads.network import Lane, RoadNetwork
+
+# Bump when the built network changes for the same input (invalidates on-disk caches).
+BUILDER_VERSION = 1
+# Lane changes end this far ahead along the target lane, so the smoothed manoeuvre stays drivable.
+LANE_CHANGE_AHEAD_M = 10.0
+# Zero-length edges would vanish from a sparse matrix.
+MIN_EDGE_M = 1e-3
+
+
+@dataclass
+class LaneDraft:
+    """node_xy: (n, 2) [m] nodes from the lane start; node_heading: (n,) [rad]; end_xy: (2,) [m] lane end."""
+
+    node_xy: np.ndarray
+    node_heading: np.ndarray
+    end_xy: np.ndarray
+    width: float
+    in_junction: bool
+    key: tuple
+    successors: list[int] = field(default_factory=list)
+
+
+@dataclass
+class LaneChangeRequests:
+    """Lane-change edges to add: from (lane, node index within lane) to the node of target lane nearest target_xy."""
+
+    from_lane: list[int] = field(default_factory=list)
+    from_node: list[int] = field(default_factory=list)
+    to_lane: list[int] = field(default_factory=list)
+    target_xy: list[tuple[float, float]] = field(default_factory=list)
+
+    def add(self, from_lane: int, from_node: int, to_lane: int, target_xy) -> None:
+        self.from_lane.append(from_lane)
+        self.from_node.append(from_node)
+        self.to_lane.append(to_lane)
+        self.target_xy.append((float(target_xy[0]), float(target_xy[1])))
+
+
+def resample_polyline(points: np.ndarray, step: float):
+    """Equidistant nodes on a polyline, its end excluded.
+
+    points: (K, 2) [m] -> (node_xy (n, 2), node_heading (n,) [rad], end_xy (2,)), n = ceil(length / step),
+    node spacing length / n <= step.
+    """
+    seg = np.diff(points, axis=0)
+    seg_len = np.hypot(seg[:, 0], seg[:, 1])
+    s = np.concatenate(([0.0], np.cumsum(seg_len)))
+    count = max(1, math.ceil(s[-1] / step - 1e-9))
+    s_nodes = np.arange(count) * (s[-1] / count)
+    xy = np.column_stack((np.interp(s_nodes, s, points[:, 0]), np.interp(s_nodes, s, points[:, 1])))
+    seg_heading = np.arctan2(seg[:, 1], seg[:, 0])
+    heading = seg_heading[np.clip(np.searchsorted(s, s_nodes, side="right") - 1, 0, len(seg) - 1)]
+    return xy, heading, points[-1].copy()
+
+
+def assemble(
+    name: str, drafts: list[LaneDraft], changes: LaneChangeRequests, step: float
+) -> RoadNetwork:
+    """Build the network: nodes from the drafts, then successor, link and lane-change edges."""
+    counts = np.array([len(d.node_xy) for d in drafts], dtype=np.int64)
+    first = np.concatenate(([0], np.cumsum(counts)[:-1]))
+    node_xy = np.vstack([d.node_xy for d in drafts])
+    node_heading = np.concatenate([d.node_heading for d in drafts])
+    node_heading = (node_heading + math.pi) % (2 * math.pi) - math.pi
+    node_lane = np.repeat(np.arange(len(drafts), dtype=np.int32), counts)
+
+    # Same-lane successors: every node except each lane's last.
+    is_last = np.zeros(len(node_xy), dtype=bool)
+    is_last[first + counts - 1] = True
+    src = [np.flatnonzero(~is_last)]
+    dst = [src[0] + 1]
+    # Lane end -> successor lane start.
+    link_src = [first[i] + counts[i] - 1 for i, d in enumerate(drafts) for _ in d.successors]
+    link_dst = [first[j] for d in drafts for j in d.successors]
+    src.append(np.array(link_src, dtype=np.int64))
+    dst.append(np.array(link_dst, dtype=np.int64))
+    # Lane changes, snapped to the nearest node of the target lane.
+    if changes.from_lane:
+        from_lane = np.array(changes.from_lane)
+        to_lane = np.array(changes.to_lane)
+        target = np.array(changes.target_xy)
+        dist, idx = cKDTree(node_xy).query(target, k=min(8, len(node_xy)))
+        idx = np.atleast_2d(idx)
+        dist = np.atleast_2d(dist)
+        hit = (node_lane[idx] == to_lane[:, None]) & (dist <= 1.5 * step)
+        found = hit.any(axis=1)
+        pick = idx[np.arange(len(idx)), hit.argmax(axis=1)]
+        src.append((first[from_lane] + np.array(changes.from_node))[found])
+        dst.append(pick[found])
+    src_all = np.concatenate(src)
+    dst_all = np.concatenate(dst)
+    keep = src_all != dst_all
+    src_all, dst_all = src_all[keep], dst_all[keep]
+    # One edge per ordered pair (coo -> csr would sum duplicates).
+    pair = np.unique(np.column_stack((src_all, dst_all)), axis=0)
+    weight = np.maximum(np.hypot(*(node_xy[pair[:, 1]] - node_xy[pair[:, 0]]).T), MIN_EDGE_M)
+    count = len(node_xy)
+    graph = sp.csr_matrix((weight, (pair[:, 0], pair[:, 1])), shape=(count, count))
+
+    lanes = tuple(
+        Lane(
+            centerline=np.vstack((d.node_xy, d.end_xy[None, :])),
+            width=float(d.width),
+            in_junction=bool(d.in_junction),
+            key=tuple(d.key),
+        )
+        for d in drafts
+    )
+    for lane in lanes:
+        lane.centerline.flags.writeable = False
+    return RoadNetwork(name, lanes, node_xy, node_heading, node_lane, graph, step)

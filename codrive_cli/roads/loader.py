@@ -1,0 +1,59 @@
+"""`load_network(spec)`: builtin towns by name, OpenDRIVE files by path.
+
+Building is fast (Town10HD about 0.1 s, the default town about 0.05 s), so networks are not cached
+on disk; `load_network` memoises them per process instead (they are immutable).
+"""
+
+from __future__ import annotations
+
+import functools
+import re
+from pathlib import Path
+
+from codrive_cli.roads.default_town import build_grid_town
+from codrive_cli.roads.network import MapError, RoadNetwork
+from codrive_cli.roads.opendrive import build_opendrive
+
+BUILTIN_PREFIX = "builtin:"
+_GRID = re.compile(r"grid-(\d+)x(\d+)")
+_MAX_GRID = 20
+
+
+def builtin_names() -> list[str]:
+    """Documented builtin map specs."""
+    return [f"{BUILTIN_PREFIX}default", f"{BUILTIN_PREFIX}grid-RxC (R, C in 2..{_MAX_GRID})"]
+
+
+def _build_builtin(name: str, step: float) -> RoadNetwork:
+    if name == "default":
+        return build_grid_town(4, 4, step=step, name=f"{BUILTIN_PREFIX}default")
+    grid = _GRID.fullmatch(name)
+    if grid:
+        rows, cols = int(grid[1]), int(grid[2])
+        if 2 <= rows <= _MAX_GRID and 2 <= cols <= _MAX_GRID:
+            return build_grid_town(rows, cols, step=step)
+    raise MapError(f"unknown builtin map {BUILTIN_PREFIX}{name!r}; known: {', '.join(builtin_names())}")
+
+
+@functools.lru_cache(maxsize=16)
+def _load(spec: str, resolved: str, step: float, mtime_ns: int) -> RoadNetwork:
+    if spec.startswith(BUILTIN_PREFIX):
+        return _build_builtin(spec[len(BUILTIN_PREFIX):], step)
+    return build_opendrive(resolved, step)
+
+
+def load_network(spec: str, *, interp_step_m: float = 1.0) -> RoadNetwork:
+    """The lane graph for `spec`: "builtin:default", "builtin:grid-RxC" or a path to an .xodr file.
+
+    interp_step_m: maximum node spacing along lanes [m]. Raises MapError for an unknown builtin name
+    or a missing / unreadable / non-OpenDRIVE file, with the path and the reason.
+    """
+    if not interp_step_m > 0:
+        raise ValueError(f"interp_step_m must be positive, got {interp_step_m}")
+    step = float(interp_step_m)
+    if spec.startswith(BUILTIN_PREFIX):
+        return _load(spec, "", step, 0)
+    path = Path(spec).expanduser().resolve()
+    if not path.is_file():
+        raise MapError(f"map file not found: {spec} (resolved to {path})")
+    return _load(spec, str(path), step, path.stat().st_mtime_ns)

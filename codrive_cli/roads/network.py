@@ -1,0 +1,196 @@
+"""The lane waypoint graph: nodes on driving-lane centrelines, queries for routing and spawning.
+
+Coordinates are the map's planar frame in metres. For OpenDRIVE maps this is CARLA's frame
+(y = -y_xodr, the frame CARLA's simulator and tools use); headings are atan2(dy, dx) in that frame,
+which equals CARLA's yaw. Headings are in (-pi, pi].
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components, dijkstra
+from scipy.spatial import cKDTree
+
+from codrive_cli.roads.routing import Route, make_route
+from codrive_cli.roads.search import astar
+
+# A node is heading-compatible when its lane direction is within this angle of the query heading.
+HEADING_TOLERANCE_RAD = math.radians(60.0)
+
+
+class MapError(Exception):
+    """A map that cannot be loaded: missing or unreadable file, not OpenDRIVE, unknown builtin name."""
+
+
+@dataclass(frozen=True, eq=False)
+class Lane:
+    """One driving lane (OpenDRIVE lane section / generated road lane or junction connector).
+
+    centreline: (K, 2) float64 [m], in driving direction, from its start to its end.
+    width: [m]; in_junction: part of a junction; key: (road_id, section_id, lane_id).
+    """
+
+    centerline: np.ndarray
+    width: float
+    in_junction: bool
+    key: tuple
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a = np.ascontiguousarray(a)
+    a.flags.writeable = False
+    return a
+
+
+class RoadNetwork:
+    """Immutable lane graph.
+
+    node_xy: (P, 2) float64 [m], waypoints at most interp_step_m apart on every driving lane centreline.
+    node_heading: (P,) float64 [rad]; node_lane: (P,) int32 index into lanes; node_in_junction: (P,) bool.
+    graph: (P, P) csr_matrix, directed, weight = length [m]: same-lane successors, lane-to-successor-lane
+    links and lane-change edges to a same-direction neighbour lane a few metres ahead.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        lanes: tuple[Lane, ...],
+        node_xy: np.ndarray,
+        node_heading: np.ndarray,
+        node_lane: np.ndarray,
+        graph: sp.csr_matrix,
+        interp_step_m: float,
+    ):
+        self.name = name
+        self.lanes = tuple(lanes)
+        self.interp_step_m = float(interp_step_m)
+        self.node_xy = _frozen(np.asarray(node_xy, dtype=np.float64))
+        self.node_heading = _frozen(np.asarray(node_heading, dtype=np.float64))
+        self.node_lane = _frozen(np.asarray(node_lane, dtype=np.int32))
+        lane_in_junction = np.array([lane.in_junction for lane in self.lanes], dtype=bool)
+        self.node_in_junction = _frozen(lane_in_junction[self.node_lane])
+        graph = sp.csr_matrix(graph, dtype=np.float64)
+        graph.sort_indices()
+        self.graph = graph
+        self._csr = (
+            graph.indptr.astype(np.int32),
+            graph.indices.astype(np.int32),
+            graph.data.astype(np.float64),
+        )
+        all_xy = np.vstack([lane.centerline for lane in self.lanes])
+        self.bounds = (
+            float(all_xy[:, 0].min()),
+            float(all_xy[:, 1].min()),
+            float(all_xy[:, 0].max()),
+            float(all_xy[:, 1].max()),
+        )
+        self.total_lane_length_m = float(
+            sum(np.hypot(*np.diff(lane.centerline, axis=0).T).sum() for lane in self.lanes)
+        )
+        self._kdtree = cKDTree(self.node_xy)
+        self._heading_cos = np.cos(self.node_heading)
+        self._heading_sin = np.sin(self.node_heading)
+        self._spawn_nodes: np.ndarray | None = None
+
+    def __repr__(self) -> str:
+        return (
+            f"RoadNetwork({self.name!r}, lanes={len(self.lanes)}, nodes={len(self.node_xy)}, "
+            f"edges={self.graph.nnz}, lane_km={self.total_lane_length_m / 1000:.2f})"
+        )
+
+    # --- nearest-node queries -------------------------------------------------------------
+
+    def _compatible(self, idx: np.ndarray, heading: float) -> np.ndarray:
+        cos_diff = self._heading_cos[idx] * math.cos(heading) + self._heading_sin[idx] * math.sin(heading)
+        return cos_diff >= math.cos(HEADING_TOLERANCE_RAD)
+
+    def nearest_node(self, xy, heading: float | None = None) -> int:
+        """Nearest node to xy (2,) [m]; with heading [rad], the nearest whose lane heading is within 60 deg.
+
+        Falls back to the plain nearest node when no node in the map is heading-compatible.
+        """
+        xy = np.asarray(xy, dtype=np.float64)
+        if heading is None or not math.isfinite(heading):
+            return int(self._kdtree.query(xy)[1])
+        count = len(self.node_xy)
+        k = min(32, count)
+        while True:
+            _, idx = self._kdtree.query(xy, k=k)
+            idx = np.atleast_1d(idx)
+            ok = np.flatnonzero(self._compatible(idx, heading))
+            if ok.size:
+                return int(idx[ok[0]])
+            if k == count:
+                return int(idx[0])
+            k = min(k * 8, count)
+
+    def nearest_nodes(self, xy: np.ndarray, heading: np.ndarray | None = None) -> np.ndarray:
+        """Vectorised nearest_node: xy (N, 2) [m], heading (N,) [rad] or None (NaN entries: no constraint) -> (N,) int64."""
+        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        if heading is None:
+            return self._kdtree.query(xy)[1].astype(np.int64)
+        heading = np.asarray(heading, dtype=np.float64).reshape(-1)
+        return np.array([self.nearest_node(p, float(h)) for p, h in zip(xy, heading)], dtype=np.int64)
+
+    # --- shortest paths ----------------------------------------------------------------------
+
+    def shortest_path(self, start: int, goal: int) -> np.ndarray | None:
+        """A* (Euclidean heuristic) node indices from start to goal, or None if goal is unreachable."""
+        result = astar(*self._csr, self.node_xy, int(start), int(goal))
+        return result.nodes if result.nodes.size else None
+
+    def path_length(self, nodes: np.ndarray) -> float:
+        """Sum of graph edge weights along consecutive nodes [m]."""
+        nodes = np.asarray(nodes)
+        return float(sum(self.graph[a, b] for a, b in zip(nodes[:-1], nodes[1:])))
+
+    def route(self, start_xy, goal_xy, start_heading: float | None = None) -> Route | None:
+        """Smoothed route from the heading-compatible node nearest start_xy to the node nearest goal_xy.
+
+        Returns None when the goal is unreachable from the start (never raises for that).
+        Route.xy runs through the node positions (first and last exact), consecutive points at most
+        interp_step_m apart.
+        """
+        start = self.nearest_node(start_xy, start_heading)
+        goal = self.nearest_node(goal_xy)
+        nodes = self.shortest_path(start, goal)
+        if nodes is None:
+            return None
+        route = make_route(self.node_xy[nodes], step_m=self.interp_step_m, nodes=nodes)
+        if len(route.xy) == 1:  # start and goal on one node: keep the lane's heading
+            route = Route(xy=route.xy, heading=self.node_heading[nodes[:1]].copy(), s=route.s, nodes=nodes)
+        return route
+
+    def road_distance_matrix(self, src_xy, src_heading, dst_xy) -> np.ndarray:
+        """Road-network distances [m] from S sources to D destinations, np.inf where unreachable.
+
+        src_xy: (S, 2) [m]; src_heading: (S,) [rad] or None (sources snap to heading-compatible
+        nodes); dst_xy: (D, 2) [m] (snap to the nearest node). Returns (S, D) float64.
+        """
+        src_nodes = self.nearest_nodes(src_xy, src_heading)
+        dst_nodes = self.nearest_nodes(dst_xy)
+        out = np.full((len(src_nodes), len(dst_nodes)), np.inf)
+        if len(src_nodes) == 0 or len(dst_nodes) == 0:
+            return out
+        unique_src, inverse = np.unique(src_nodes, return_inverse=True)
+        dist = dijkstra(self.graph, directed=True, indices=unique_src)
+        return dist[np.ix_(inverse, dst_nodes)]
+
+    # --- spawning ----------------------------------------------------------------------------
+
+    def spawn_nodes(self) -> np.ndarray:
+        """Indices of nodes usable for spawning vehicles and requests.
+
+        Driving-lane nodes outside junctions that lie in the largest strongly connected component,
+        so every spawn node can reach every other one.
+        """
+        if self._spawn_nodes is None:
+            _, labels = connected_components(self.graph, directed=True, connection="strong")
+            largest = np.bincount(labels).argmax()
+            mask = (labels == largest) & ~self.node_in_junction
+            self._spawn_nodes = _frozen(np.flatnonzero(mask).astype(np.int64))
+        return self._spawn_nodes

@@ -1,0 +1,141 @@
+"""Smoothed reference paths that vehicles track.
+
+A `Route` is a dense polyline (consecutive points at most `step_m` apart) smoothed with a
+Savitzky-Golay filter, with headings taken from the smoothed geometry. It serves both A* routes on
+the road graph (`RoadNetwork.route`) and scripted user paths (`make_route` on any polyline).
+
+Headings are *unwrapped* (continuous along the route, the first one in (-pi, pi]); compare them with
+vehicle headings through an angle wrap, e.g. `(a - b + pi) % (2 pi) - pi`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+from numba import njit
+from scipy.signal import savgol_filter
+from scipy.spatial import cKDTree
+
+_EMPTY_NODES = np.zeros(0, dtype=np.int64)
+
+
+@njit(cache=True)
+def locate_index(route_xy, route_s, x, y, hint, window_m):
+    """Index of the route point nearest to (x, y) among those in [hint, hint + window_m].
+
+    route_xy: (M, 2) float64 [m]; route_s: (M,) float64 cumulative arc length [m];
+    hint: index to search forward from (clipped to [0, M-1]); window_m: search window [m].
+    Searching only forward from the last known index keeps progress monotone even where the route
+    passes next to itself (e.g. the opposite lane 3.5 m away).
+    """
+    m = route_xy.shape[0]
+    start = min(max(hint, 0), m - 1)
+    s_end = route_s[start] + window_m + 1e-9  # smoothing leaves rounding noise in s
+    best = start
+    best_d2 = np.inf
+    i = start
+    while i < m and route_s[i] <= s_end:
+        dx = route_xy[i, 0] - x
+        dy = route_xy[i, 1] - y
+        d2 = dx * dx + dy * dy
+        if d2 < best_d2:
+            best_d2 = d2
+            best = i
+        i += 1
+    return best
+
+
+@dataclass(frozen=True, eq=False)
+class Route:
+    """A smoothed path.
+
+    xy: (M, 2) float64 [m]; consecutive points at most step_m apart.
+    heading: (M,) float64 [rad], unwrapped (continuous), heading[0] in (-pi, pi].
+    s: (M,) float64 cumulative arc length [m], s[0] = 0.
+    nodes: graph node indices the route follows (empty for scripted paths).
+    """
+
+    xy: np.ndarray
+    heading: np.ndarray
+    s: np.ndarray
+    nodes: np.ndarray = field(default_factory=lambda: _EMPTY_NODES)
+
+    @property
+    def length(self) -> float:
+        """Total arc length [m]."""
+        return float(self.s[-1])
+
+    def locate(self, xy, hint: int, window_m: float = 30.0) -> int:
+        """Index of the nearest route point to xy (2,) [m] within [hint, hint + window_m] (monotone progress)."""
+        return int(locate_index(self.xy, self.s, float(xy[0]), float(xy[1]), int(hint), float(window_m)))
+
+    @cached_property
+    def kdtree(self) -> cKDTree:
+        """KD-tree over all route points, built on first use (global re-localisation)."""
+        return cKDTree(self.xy)
+
+    def nearest_index(self, xy) -> int:
+        """Index of the nearest route point to xy (2,) [m] over the whole route (no monotonicity)."""
+        return int(self.kdtree.query(np.asarray(xy, dtype=np.float64))[1])
+
+
+def densify(points: np.ndarray, step_m: float) -> np.ndarray:
+    """Insert points on straight segments so consecutive points are at most step_m apart.
+
+    points: (M, 2) [m] -> (M', 2) [m]; the original points are kept.
+    """
+    seg = np.diff(points, axis=0)
+    seg_len = np.hypot(seg[:, 0], seg[:, 1])
+    pieces = np.maximum(1, np.ceil(seg_len / step_m - 1e-9).astype(np.int64))
+    if np.all(pieces == 1):
+        return points
+    out = [points[:1]]
+    for i, n in enumerate(pieces):
+        t = (np.arange(1, n + 1) / n)[:, None]
+        out.append(points[i] + t * seg[i])
+    return np.vstack(out)
+
+
+def make_route(
+    points: np.ndarray, step_m: float = 1.0, window: int = 15, order: int = 3, nodes=None
+) -> Route:
+    """Densify, smooth and annotate a polyline.
+
+    points: (M, 2) [m]. Consecutive duplicates are dropped; the polyline is densified to <= step_m,
+    x and y are Savitzky-Golay filtered with window min(window, M-1) made odd and order
+    min(order, window-1); the first and last points stay exact (the vehicle must reach the goal),
+    and the smoothed curve is densified again so the <= step_m bound holds on the result.
+    Headings come from the smoothed path (unwrapped). Handles M = 1 and 2.
+    """
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    if pts.shape[0] == 0:
+        raise ValueError("make_route needs at least one point")
+    keep = np.ones(pts.shape[0], dtype=bool)
+    keep[1:] = np.hypot(*np.diff(pts, axis=0).T) > 1e-9
+    pts = densify(pts[keep], step_m)
+
+    m = pts.shape[0]
+    win = min(window, m - 1)
+    if win % 2 == 0:
+        win -= 1
+    poly = min(order, win - 1)
+    if win >= 3 and poly >= 1:
+        smooth = np.column_stack(
+            (savgol_filter(pts[:, 0], win, poly), savgol_filter(pts[:, 1], win, poly))
+        )
+        smooth[0], smooth[-1] = pts[0], pts[-1]
+        pts = densify(smooth, step_m)
+
+    seg = np.diff(pts, axis=0)
+    seg_len = np.hypot(seg[:, 0], seg[:, 1])
+    s = np.concatenate(([0.0], np.cumsum(seg_len)))
+    if pts.shape[0] == 1:
+        heading = np.zeros(1)
+    else:
+        heading = np.unwrap(np.arctan2(np.gradient(pts[:, 1]), np.gradient(pts[:, 0])))
+        heading -= 2 * math.pi * round(heading[0] / (2 * math.pi))  # first heading in (-pi, pi]
+    node_idx = _EMPTY_NODES if nodes is None else np.asarray(nodes, dtype=np.int64)
+    return Route(xy=pts, heading=heading, s=s, nodes=node_idx)

@@ -1,0 +1,1 @@
+"""Fleet simulation: vehicle dynamics, requests, and the closed-loop episode."""

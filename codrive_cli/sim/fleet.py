@@ -1,0 +1,93 @@
+"""Fleet state: vehicle arrays, spawning, and the route each vehicle follows."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from codrive_cli.dispatch.base import FREE, SCRIPTED
+from codrive_cli.roads.routing import Route, make_route
+from codrive_cli.sim.reference import hold_reference, sample_reference, speed_caps
+
+
+class Fleet:
+    """Columnar state of N vehicles; vehicle ids are 0..N-1.
+
+    states: (N, 4) [x m, y m, theta rad, v m/s]; status: (N,) int (FREE / TO_PICKUP / TO_DROPOFF / SCRIPTED);
+    request: (N,) id of the request being served, -1 if none; idle_since: (N,) [s];
+    odometer / empty_odometer: (N,) distance driven, in total and without a passenger [m].
+    """
+
+    def __init__(self, states: np.ndarray, status: np.ndarray, vehicle, speeds: np.ndarray | None = None,
+                 start_at: np.ndarray | None = None):
+        n = states.shape[0]
+        self.ids = np.arange(n)
+        self.states = np.ascontiguousarray(states, dtype=np.float64)
+        self.status = np.asarray(status, dtype=np.int64)
+        self.request = np.full(n, -1, np.int64)
+        self.idle_since = np.zeros(n)
+        self.odometer = np.zeros(n)
+        self.empty_odometer = np.zeros(n)
+        self.routes: list[Route | None] = [None] * n
+        self.progress = np.zeros(n, np.int64)
+        self.caps: list[np.ndarray | None] = [None] * n
+        self.vehicle = vehicle
+        self.speeds = np.full(n, vehicle.v_ref) if speeds is None else np.asarray(speeds, float)
+        self.start_at = np.zeros(n) if start_at is None else np.asarray(start_at, float)
+
+    def __len__(self) -> int:
+        return len(self.ids)
+
+    def set_route(self, vid: int, route: Route | None) -> None:
+        self.routes[vid] = route
+        self.progress[vid] = 0
+        v = self.vehicle
+        self.caps[vid] = None if route is None else speed_caps(route.s, route.heading, float(self.speeds[vid]),
+                                                               v.lateral_accel_max, v.decel_comfort)
+
+    def references(self, t: float, horizon: int, dt: float) -> np.ndarray:
+        """(N, horizon+1, 4) reference states: along each route, or holding position."""
+        refs = np.empty((len(self), horizon + 1, 4))
+        accel = 0.7 * self.vehicle.accel_max
+        for i in range(len(self)):
+            route, state = self.routes[i], self.states[i]
+            if route is None or t < self.start_at[i] - 1e-9:
+                refs[i] = hold_reference(state, horizon)
+                continue
+            idx = route.locate(state[:2], int(self.progress[i]))
+            self.progress[i] = idx
+            refs[i] = sample_reference(route.xy, route.heading, route.s, self.caps[i], float(route.s[idx]),
+                                       float(state[3]), horizon, dt, accel, float(state[2]))
+        return refs
+
+
+def spawn_fleet(network, size: int, vehicle, rng: np.random.Generator, min_spacing: float) -> Fleet:
+    """Free vehicles at rest on distinct driving-lane waypoints at least `min_spacing` [m] apart."""
+    nodes = network.spawn_nodes()
+    order = rng.permutation(nodes)
+    chosen: list[int] = []
+    for node in order:
+        xy = network.node_xy[node]
+        if all(math.dist(xy, network.node_xy[c]) >= min_spacing for c in chosen):
+            chosen.append(int(node))
+            if len(chosen) == size:
+                break
+    if len(chosen) < size:
+        raise ValueError(f"the map has room for only {len(chosen)} vehicles {min_spacing:.1f} m apart, "
+                         f"fleet.size={size}")
+    chosen_arr = np.array(chosen)
+    states = np.column_stack([network.node_xy[chosen_arr], network.node_heading[chosen_arr], np.zeros(size)])
+    return Fleet(states, np.full(size, FREE), vehicle)
+
+
+def scripted_fleet(scripted, vehicle, step_m: float) -> Fleet:
+    """Vehicles that drive user-given paths (safety scenarios): start at path[0] heading along the path."""
+    routes = [make_route(np.asarray(spec.path, float), step_m=step_m) for spec in scripted]
+    states = np.array([[r.xy[0, 0], r.xy[0, 1], r.heading[0], spec.start_speed] for r, spec in zip(routes, scripted)])
+    speeds = np.array([spec.speed or vehicle.v_ref for spec in scripted])
+    fleet = Fleet(states, np.full(len(routes), SCRIPTED), vehicle, speeds=speeds,
+                  start_at=np.array([spec.start_delay_s for spec in scripted]))
+    for vid, route in enumerate(routes):
+        fleet.set_route(vid, route)
+    return fleet
