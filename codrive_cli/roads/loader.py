@@ -32,7 +32,7 @@ def _build_builtin(name: str, step: float) -> RoadNetwork:
         rows, cols = int(grid[1]), int(grid[2])
         if 2 <= rows <= _MAX_GRID and 2 <= cols <= _MAX_GRID:
             return build_grid_town(rows, cols, step=step)
-    raise MapError(f"unknown builtin map {BUILTIN_PREFIX}{name!r}; known: {', '.join(builtin_names())}")
+    raise MapError(f"unknown builtin map {name!r}; known: {', '.join(builtin_names())}")
 
 
 @functools.lru_cache(maxsize=16)

@@ -44,6 +44,28 @@ def read_xodr(path: Path) -> str:
     return text
 
 
+def _sample_lane(entry, lane_end, key, step: float) -> list:
+    """Waypoints from the lane start, equidistant in s, with centreline gaps <= step (lane end excluded).
+
+    s runs along the road's reference line; on a lane offset to the outside of a curve the centreline is
+    longer than the s range, so the count grows until the largest gap fits.
+    """
+    length = abs(lane_end.s - entry.s)
+    count = max(1, math.ceil(length / step - 1e-9))
+    for _ in range(4):
+        waypoints = [entry]
+        for k in range(1, count):
+            ahead = [w for w in entry.next(k * length / count) if _key(w) == key]
+            if ahead:
+                waypoints.append(ahead[0])
+        xy = np.array([_xy(w) for w in waypoints + [lane_end]])
+        largest_gap = np.hypot(*np.diff(xy, axis=0).T).max()
+        if largest_gap <= step:
+            break
+        count = math.ceil(count * largest_gap / (0.98 * step))
+    return waypoints
+
+
 def build_opendrive(path: str | Path, step: float = 1.0) -> RoadNetwork:
     """Lane graph of an OpenDRIVE file with nodes at most `step` [m] apart."""
     import carla  # heavy import, only needed for .xodr maps
@@ -75,13 +97,7 @@ def build_opendrive(path: str | Path, step: float = 1.0) -> RoadNetwork:
     for key in keys:
         entry = starts[key]
         lane_end = entry.next_until_lane_end(step)[-1]
-        length = abs(lane_end.s - entry.s)
-        count = max(1, math.ceil(length / step - 1e-9))
-        waypoints = [entry]
-        for k in range(1, count):
-            ahead = [w for w in entry.next(k * length / count) if _key(w) == key]
-            if ahead:
-                waypoints.append(ahead[0])
+        waypoints = _sample_lane(entry, lane_end, key, step)
         node_waypoints.append(waypoints)
         drafts.append(
             LaneDraft(

@@ -92,11 +92,11 @@ def densify(points: np.ndarray, step_m: float) -> np.ndarray:
     pieces = np.maximum(1, np.ceil(seg_len / step_m - 1e-9).astype(np.int64))
     if np.all(pieces == 1):
         return points
-    out = [points[:1]]
-    for i, n in enumerate(pieces):
-        t = (np.arange(1, n + 1) / n)[:, None]
-        out.append(points[i] + t * seg[i])
-    return np.vstack(out)
+    # Output point j (after the first) lies on segment seg_of[j] at fraction (k + 1) / pieces.
+    seg_of = np.repeat(np.arange(len(pieces)), pieces)
+    k = np.arange(len(seg_of)) - np.repeat(np.cumsum(pieces) - pieces, pieces)
+    t = ((k + 1) / pieces[seg_of])[:, None]
+    return np.vstack((points[:1], points[seg_of] + t * seg[seg_of]))
 
 
 def make_route(

@@ -68,3 +68,48 @@ def astar(indptr, indices, weights, node_xy, start: int, goal: int) -> PathResul
     """A* shortest path from start to goal; node_xy: (P, 2) float64 [m] for the Euclidean heuristic."""
     nodes, length = _astar(indptr, indices, weights, node_xy, np.int64(start), np.int64(goal))
     return PathResult(nodes=nodes, length_m=float(length))
+
+
+@njit(cache=True)
+def _distances_to_targets(indptr, indices, weights, sources, targets):
+    n = indptr.shape[0] - 1
+    out = np.full((sources.shape[0], targets.shape[0]), np.inf)
+    is_target = np.zeros(n, dtype=np.bool_)
+    for t in targets:
+        is_target[t] = True
+    unique_targets = np.count_nonzero(is_target)
+    cost = np.empty(n)
+    closed = np.empty(n, dtype=np.bool_)
+    for row in range(sources.shape[0]):
+        cost[:] = np.inf
+        closed[:] = False
+        cost[sources[row]] = 0.0
+        heap = [(0.0, np.int64(sources[row]))]
+        remaining = unique_targets
+        while len(heap) > 0 and remaining > 0:
+            d, u = heapq.heappop(heap)
+            if closed[u]:
+                continue
+            closed[u] = True
+            if is_target[u]:
+                remaining -= 1
+            for e in range(indptr[u], indptr[u + 1]):
+                v = np.int64(indices[e])
+                new_cost = d + weights[e]
+                if new_cost < cost[v]:
+                    cost[v] = new_cost
+                    heapq.heappush(heap, (new_cost, v))
+        for col in range(targets.shape[0]):
+            if closed[targets[col]]:
+                out[row, col] = cost[targets[col]]
+    return out
+
+
+def distances_to_targets(indptr, indices, weights, sources: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """Shortest-path lengths [m] from each source node to each target node, (S, D) float64, inf if unreachable.
+
+    Dijkstra per source that stops once every target is settled (targets near the sources finish early).
+    """
+    return _distances_to_targets(
+        indptr, indices, weights, np.asarray(sources, dtype=np.int64), np.asarray(targets, dtype=np.int64)
+    )

@@ -87,6 +87,7 @@ class Episode:
         self.overlapping: set[tuple[int, int]] = set()
         self.collisions = 0
         self.rows: list[tuple] = []
+        self.trajectory: list[np.ndarray] = []  # per step (N, 6): state before the step and the control applied
 
     # --- construction helpers -------------------------------------------------------------------------------
     def _make_planner(self):
@@ -229,8 +230,9 @@ class Episode:
                 self._dispatch(t)
             if k % replan_every == 0:
                 self._replan(t, k)
-            previous = fleet.states
-            fleet.states = step_fleet(previous, self._controls(k), self.dt, sc.vehicle.wheelbase)
+            previous, controls = fleet.states, self._controls(k)
+            fleet.states = step_fleet(previous, controls, self.dt, sc.vehicle.wheelbase)
+            self.trajectory.append(np.hstack([previous, controls]))
             moved = np.hypot(*(fleet.states[:, :2] - previous[:, :2]).T)
             fleet.odometer += moved
             fleet.empty_odometer += np.where(fleet.status == TO_DROPOFF, 0.0, moved)
@@ -269,6 +271,15 @@ class Episode:
                                          self.requests.origin[:n], self.requests.destination[:n],
                                          self.requests.state[:n], scalars))
 
+    def _trajectory_frame(self) -> pd.DataFrame:
+        """Executed trajectories: one row per vehicle and step, the state at t and the control held over [t, t+dT)."""
+        data = np.stack(self.trajectory) if self.trajectory else np.zeros((0, len(self.fleet), 6))
+        steps, n = data.shape[:2]
+        flat = data.reshape(-1, 6)
+        return pd.DataFrame({"t": np.repeat(np.arange(steps) * self.dt, n), "vehicle": np.tile(self.fleet.ids, steps),
+                             "x": flat[:, 0], "y": flat[:, 1], "theta": flat[:, 2], "v": flat[:, 3],
+                             "delta": flat[:, 4], "a": flat[:, 5]})
+
     def _finish(self, n_steps: int) -> dict:
         sc, out = self.sc, self.run_dir
         columns = ["t", "spawned", "waiting", "assigned", "onboard", "arrived", "picked", "n_free", "n_busy",
@@ -281,6 +292,7 @@ class Episode:
         write_parquet(out / "steps.parquet", steps)
         write_parquet(out / "requests.parquet", requests)
         write_parquet(out / "slots.parquet", slots)
+        write_parquet(out / "trajectories.parquet", self._trajectory_frame())
         write_text(out / "decisions.jsonl", "".join(json.dumps(d) + "\n" for d in self.decisions))
         write_text(out / "dialogues.jsonl", "".join(json.dumps(d, default=str) + "\n" for d in self.dialogues))
         write_text(out / "events.jsonl", "".join(json.dumps(e) + "\n" for e in self.events))
@@ -315,6 +327,7 @@ class Episode:
             "run_id": out.name, "recording": str(rrd.name) if rrd else None,
             **{f"version_{k}": v for k, v in package_versions().items()},
         }
+        summary = {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in summary.items()}
         write_json(out / "summary.json", summary)  # last: its presence marks a finished run
         return summary
 

@@ -10,6 +10,11 @@ MAPS = Path(__file__).resolve().parents[2] / ".." / "shared" / "maps"
 
 
 @pytest.fixture(scope="session")
+def maps_dir():
+    return MAPS
+
+
+@pytest.fixture(scope="session")
 def town10():
     return load_network(str(MAPS / "Town10HD.xodr"))
 

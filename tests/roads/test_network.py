@@ -87,7 +87,7 @@ def test_nearest_node_respects_heading():
     assert net.node_lane[west] == 1 and net.node_xy[west] == pytest.approx([10.0, 3.5])
     assert net.node_lane[east] == 0 and net.node_xy[east] == pytest.approx([10.0, 0.0])
     assert net.node_lane[net.nearest_node((10.2, 0.5))] == 0
-    # 70 deg off the only lane direction nearby is not compatible; 50 deg is.
+    # 50 deg off the eastbound lane is compatible; 130 deg off it is not (but 50 deg off the westbound).
     assert net.node_lane[net.nearest_node((10.0, 0.0), heading=math.radians(50))] == 0
     assert net.node_lane[net.nearest_node((10.0, 0.0), heading=math.radians(130))] == 1
 

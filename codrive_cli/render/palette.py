@@ -1,0 +1,29 @@
+"""The BEV colours (OpenCV BGR). One palette for rendering and for the structural image descriptor in memory.
+
+Fills are drawn without anti-aliasing, so every pixel of an object carries exactly its class colour.
+"""
+
+from __future__ import annotations
+
+BACKGROUND = (30, 30, 30)
+ROAD = (128, 128, 128)
+LANE_MARKING = (255, 255, 255)
+CENTRELINE = (180, 180, 180)
+FREE = (0, 200, 0)            # green: free vehicles (dispatchable)
+OCCUPIED = (0, 215, 255)      # yellow: heading to a pickup or carrying a passenger
+SCRIPTED = (0, 120, 255)      # orange: other traffic, never dispatchable
+REQUEST = (0, 0, 230)         # red squares: unassigned requests
+SKY_BLUE = (235, 206, 135)    # grouping view: every active vehicle
+REFERENCE = (200, 160, 90)    # grouping view: reference paths over the horizon
+ARROW = (20, 20, 20)
+TEXT = (255, 255, 255)
+TEXT_OUTLINE = (0, 0, 0)
+
+# Semantic classes the memory's structural descriptor counts, in a fixed order.
+CLASS_COLOURS = {
+    "road": (ROAD, LANE_MARKING, CENTRELINE),
+    "free": (FREE,),
+    "occupied": (OCCUPIED, SCRIPTED),
+    "request": (REQUEST,),
+    "vehicle": (SKY_BLUE,),
+}

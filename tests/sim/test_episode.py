@@ -1,0 +1,94 @@
+"""Closed-loop episodes end to end (tiny scenarios on the default town)."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from codrive_cli.config import validate
+from codrive_cli.dispatch.rules import POLICIES
+from codrive_cli.sim.episode import run_episode
+from conftest import tiny_scenario
+
+TIMING_KEYS = {"wall_time_s", "realtime_factor", "dispatch_time_ms_mean", "plan_time_ms_median", "plan_time_ms_p95"}
+
+
+def run(tmp_path, **sections):
+    return run_episode(validate(tiny_scenario(**sections)), out_dir=tmp_path)
+
+
+def test_episode_writes_results_and_serves_requests(tmp_path):
+    result = run(tmp_path)
+    files = {p.name for p in result.run_dir.iterdir()}
+    assert {"summary.json", "requests.parquet", "steps.parquet", "slots.parquet", "decisions.jsonl"} <= files
+    summary = json.loads((result.run_dir / "summary.json").read_text())
+    assert summary == json.loads(json.dumps(result.summary, default=str))
+    requests = pd.read_parquet(result.run_dir / "requests.parquet")
+    steps = pd.read_parquet(result.run_dir / "steps.parquet")
+    assert len(steps) == 400 and steps["t"].iloc[-1] == pytest.approx(40.0)
+    assert summary["response_rate"] > 0 and summary["n_requests"] == 6
+    picked = requests.dropna(subset=["t_pickup"])
+    assert (picked["t_pickup"] >= picked["t_assign"]).all() and (picked["t_assign"] >= picked["t_spawn"]).all()
+    arrived = requests.dropna(subset=["t_arrival"])
+    assert (arrived["t_arrival"] > arrived["t_pickup"]).all()
+
+
+def test_same_scenario_and_seed_give_identical_metrics(tmp_path):
+    a = run(tmp_path / "a").summary
+    b = run(tmp_path / "b").summary
+    strip = lambda s: {k: v for k, v in s.items() if k not in TIMING_KEYS}  # noqa: E731
+    assert strip(a) == strip(b)
+    c = run(tmp_path / "c", seed=2).summary
+    assert strip(c) != strip(a)
+
+
+@pytest.mark.parametrize("name", sorted(POLICIES))
+def test_every_dispatcher_completes_an_episode(tmp_path, name):
+    summary = run(tmp_path, dispatcher={"name": name}).summary
+    assert summary["dispatcher"] == name and summary["dispatch_calls"] >= 1
+    decisions = [json.loads(line) for line in (tmp_path / summary["run_id"] / "decisions.jsonl").read_text().splitlines()]
+    assert all(d["policy"] == name for d in decisions)
+
+
+def test_vehicles_stop_where_they_drop_passengers_off(tmp_path):
+    result = run(tmp_path, timing={"duration_s": 120.0})
+    requests = pd.read_parquet(result.run_dir / "requests.parquet")
+    assert (requests["state"] == "arrived").any()
+
+
+def test_csv_replay_snaps_requests_to_lanes(tmp_path):
+    csv = tmp_path / "trips.csv"
+    pd.DataFrame({"t": [0.0, 5.0], "ox": [10.0, 160.0], "oy": [3.0, 155.0], "dx": [60.0, 200.0],
+                  "dy": [2.0, 150.0]}).to_csv(csv, index=False)
+    result = run(tmp_path, requests={"model": "csv", "csv": str(csv)})
+    requests = pd.read_parquet(result.run_dir / "requests.parquet")
+    assert list(requests["t_spawn"]) == [0.0, 5.0]
+    assert result.summary["n_requests"] == 2
+
+
+def test_scripted_head_on_collides_without_coordination(tmp_path):
+    sc = tiny_scenario(
+        fleet={"size": 2, "scripted": [{"path": [[0, 0], [80, 0]], "start_speed": 10.0},
+                                        {"path": [[80, 0.3], [0, 0.3]], "start_speed": 10.0}]},
+        requests={"model": "none"}, timing={"duration_s": 10.0}, planner={"name": "independent"})
+    result = run_episode(validate(sc), out_dir=tmp_path)
+    assert result.summary["collisions"] == 1
+    assert result.summary["min_gap"] == 0.0
+    steps = pd.read_parquet(result.run_dir / "steps.parquet")
+    assert steps["collisions"].iloc[-1] == 1
+
+
+def test_executed_trajectory_satisfies_the_bicycle_dynamics(tmp_path):
+    from codrive_cli.sim.bicycle import step_fleet
+
+    sc = tiny_scenario(fleet={"size": 1, "scripted": [{"path": [[0, 0], [120, 0], [140, 20]], "start_speed": 0.0}]},
+                       requests={"model": "none"}, timing={"duration_s": 30.0})
+    result = run_episode(validate(sc), out_dir=tmp_path)
+    traj = pd.read_parquet(result.run_dir / "trajectories.parquet")
+    z, u = traj[["x", "y", "theta", "v"]].to_numpy(), traj[["delta", "a"]].to_numpy()
+    predicted = step_fleet(z[:-1], u[:-1], 0.1, 2.8)
+    assert np.abs(predicted - z[1:]).max() < 1e-12
+    assert np.abs(u[:, 0]).max() <= 0.6 and u[:, 1].min() >= -5.0 and u[:, 1].max() <= 3.0
+    assert z[:, 3].max() == pytest.approx(10.0, abs=0.5)  # cruises at v_ref
+    assert np.hypot(z[-1, 0] - 140, z[-1, 1] - 20) < 2.0 and abs(z[-1, 3]) < 0.5  # stops at the path end
