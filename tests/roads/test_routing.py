@@ -87,3 +87,10 @@ def test_locate_window_limits_the_search():
     assert route.locate([80.0, 0.0], hint=0, window_m=30.0) == 30
     assert route.locate([80.0, 0.0], hint=60, window_m=30.0) == 80
     assert route.locate([5.0, 0.0], hint=60) == 60  # never goes back
+
+
+def test_densify_splits_long_segments_evenly():
+    from codrive_cli.roads.routing import densify
+
+    out = densify(np.array([[0.0, 0.0], [2.5, 0.0], [3.0, 0.0]]), step_m=1.0)
+    assert np.allclose(out[:, 0], [0.0, 2.5 / 3, 5.0 / 3, 2.5, 3.0]) and np.allclose(out[:, 1], 0.0)
