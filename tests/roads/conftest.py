@@ -1,27 +1,21 @@
-"""Shared road-network fixtures: real CARLA maps (built once per test session) and tiny generated towns."""
+"""Road-network fixtures: real CARLA maps (built once per test session) and the generated town.
 
-from pathlib import Path
+`shared_maps` (../shared/maps, skips when absent) comes from tests/conftest.py.
+"""
 
 import pytest
 
 from codrive_cli.roads import load_network
 
-MAPS = Path(__file__).resolve().parents[2] / ".." / "shared" / "maps"
+
+@pytest.fixture(scope="session")
+def town10(shared_maps):
+    return load_network(str(shared_maps / "Town10HD.xodr"))
 
 
 @pytest.fixture(scope="session")
-def maps_dir():
-    return MAPS
-
-
-@pytest.fixture(scope="session")
-def town10():
-    return load_network(str(MAPS / "Town10HD.xodr"))
-
-
-@pytest.fixture(scope="session")
-def town01():
-    return load_network(str(MAPS / "Town01.xodr"))
+def town01(shared_maps):
+    return load_network(str(shared_maps / "Town01.xodr"))
 
 
 @pytest.fixture(scope="session")

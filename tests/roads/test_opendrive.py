@@ -65,10 +65,10 @@ def test_node_headings_follow_the_lane_direction(town):
     assert np.percentile(err, 99) < math.radians(5)
 
 
-def test_positions_are_in_carla_frame_with_y_flipped(town10, maps_dir):
+def test_positions_are_in_carla_frame_with_y_flipped(town10, shared_maps):
     # Each road's reference line starts at (x, y) in the file: a lane centre lies a lane width or so
     # away from (x, -y) in CARLA's frame.
-    root = ET.parse(maps_dir / "Town10HD.xodr").getroot()
+    root = ET.parse(shared_maps / "Town10HD.xodr").getroot()
     starts = np.array([[float(g.get("x")), float(g.get("y"))] for g in root.iter("geometry")])
     flipped = np.hypot(*(town10.node_xy[town10._kdtree.query(starts * [1, -1])[1]] - starts * [1, -1]).T)
     unflipped = np.hypot(*(town10.node_xy[town10._kdtree.query(starts)[1]] - starts).T)
@@ -109,8 +109,8 @@ def test_carla_towns_are_strongly_connected_and_spawn_outside_junctions(town):
     assert town.total_lane_length_m > 4000
 
 
-def test_coarser_interpolation_step(town10, maps_dir):
-    coarse = load_network(str(maps_dir / "Town10HD.xodr"), interp_step_m=2.0)
+def test_coarser_interpolation_step(town10, shared_maps):
+    coarse = load_network(str(shared_maps / "Town10HD.xodr"), interp_step_m=2.0)
     assert len(coarse.node_xy) < 0.6 * len(town10.node_xy)
     spawn = coarse.spawn_nodes()
     route = coarse.route(coarse.node_xy[spawn[0]], coarse.node_xy[spawn[-1]], coarse.node_heading[spawn[0]])

@@ -92,3 +92,16 @@ def test_executed_trajectory_satisfies_the_bicycle_dynamics(tmp_path):
     assert np.abs(u[:, 0]).max() <= 0.6 and u[:, 1].min() >= -5.0 and u[:, 1].max() <= 3.0
     assert z[:, 3].max() == pytest.approx(10.0, abs=0.5)  # cruises at v_ref
     assert np.hypot(z[-1, 0] - 140, z[-1, 1] - 20) < 2.0 and abs(z[-1, 3]) < 0.5  # stops at the path end
+
+
+@pytest.mark.parametrize("name", sorted(POLICIES))
+def test_paper_setting_on_town10hd_completes_with_every_dispatcher(tmp_path, shared_maps, name):
+    from codrive_cli.config import load_scenario
+    from conftest import REPO
+
+    sc = load_scenario(REPO / "scenarios" / "paper" / "20x40.yaml",
+                       [f"map={shared_maps / 'Town10HD.xodr'}", f"dispatcher.name={name}", "output.record=false"])
+    summary = run_episode(sc, out_dir=tmp_path).summary
+    assert summary["sim_time_s"] == pytest.approx(200.0)
+    assert summary["n_vehicles"] == 20 and summary["n_requests"] == 40
+    assert summary["response_rate"] > 0.5
