@@ -4,7 +4,8 @@ A draft is one driving lane with its waypoint nodes already placed (at most step
 end point excluded because it is the first node of each successor lane), its successor lanes and
 lane-change requests. The builder adds the three edge kinds with weight = Euclidean length [m]:
 same-lane successors, last node -> first node of each successor lane, and lane changes snapped to
-the nearest node of the target lane.
+the nearest node of the target lane; a lane change also costs LANE_CHANGE_PENALTY_M, so routes do not
+weave between lanes to shave the inner lane's shorter curve.
 """
 
 from __future__ import annotations
@@ -19,9 +20,11 @@ from scipy.spatial import cKDTree
 from codrive_cli.roads.network import Lane, RoadNetwork
 
 # Bump when the built network changes for the same input (invalidates on-disk caches).
-BUILDER_VERSION = 1
+BUILDER_VERSION = 2
 # Lane changes end this far ahead along the target lane, so the smoothed manoeuvre stays drivable.
 LANE_CHANGE_AHEAD_M = 10.0
+# Extra cost of a lane change [m]: changes happen where they shorten a route by more than this.
+LANE_CHANGE_PENALTY_M = 5.0
 # Zero-length edges would vanish from a sparse matrix.
 MIN_EDGE_M = 1e-3
 
@@ -106,13 +109,19 @@ def assemble(
         pick = idx[np.arange(len(idx)), hit.argmax(axis=1)]
         src.append((first[from_lane] + np.array(changes.from_node))[found])
         dst.append(pick[found])
+    penalty = [np.zeros(len(a)) for a in src]
+    if len(src) == 3:
+        penalty[2] += LANE_CHANGE_PENALTY_M
     src_all = np.concatenate(src)
     dst_all = np.concatenate(dst)
+    penalty_all = np.concatenate(penalty)
     keep = src_all != dst_all
-    src_all, dst_all = src_all[keep], dst_all[keep]
-    # One edge per ordered pair (coo -> csr would sum duplicates).
-    pair = np.unique(np.column_stack((src_all, dst_all)), axis=0)
-    weight = np.maximum(np.hypot(*(node_xy[pair[:, 1]] - node_xy[pair[:, 0]]).T), MIN_EDGE_M)
+    src_all, dst_all, penalty_all = src_all[keep], dst_all[keep], penalty_all[keep]
+    # One edge per ordered pair (coo -> csr would sum duplicates); a pair that is both kinds keeps the cheaper.
+    order = np.lexsort((penalty_all, dst_all, src_all))
+    pair, first_of_pair = np.unique(np.column_stack((src_all, dst_all))[order], axis=0, return_index=True)
+    penalty_pair = penalty_all[order][first_of_pair]
+    weight = np.maximum(np.hypot(*(node_xy[pair[:, 1]] - node_xy[pair[:, 0]]).T), MIN_EDGE_M) + penalty_pair
     count = len(node_xy)
     graph = sp.csr_matrix((weight, (pair[:, 0], pair[:, 1])), shape=(count, count))
 

@@ -8,6 +8,7 @@ import pytest
 from scipy.sparse.csgraph import connected_components
 
 from codrive_cli.roads import load_network
+from codrive_cli.roads.builder import LANE_CHANGE_PENALTY_M
 from codrive_cli.roads.default_town import LANE_WIDTH_M
 
 
@@ -49,7 +50,7 @@ def test_default_town_has_lane_change_edges_outside_junctions_only(default_town)
     assert changes.sum() > 500
     assert not default_town.node_in_junction[coo.row[changes]].any()
     assert not default_town.node_in_junction[coo.col[changes]].any()
-    assert coo.data[changes] == pytest.approx(math.hypot(10.0, LANE_WIDTH_M), abs=0.01)
+    assert coo.data[changes] == pytest.approx(math.hypot(10.0, LANE_WIDTH_M) + LANE_CHANGE_PENALTY_M, abs=0.01)
     # All other edges join waypoints at most one step apart.
     assert coo.data[~changes].max() <= default_town.interp_step_m + 1e-9
 

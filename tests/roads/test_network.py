@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.sparse.csgraph import dijkstra
 
-from codrive_cli.roads.builder import LaneChangeRequests, LaneDraft, assemble, resample_polyline
+from codrive_cli.roads.builder import LANE_CHANGE_PENALTY_M, LaneChangeRequests, LaneDraft, assemble, resample_polyline
 
 
 def _lane(p0, p1, successors=(), key=(0, 0, -1), in_junction=False):
@@ -67,15 +67,16 @@ def test_spawn_nodes_exclude_the_dead_end_and_junctions(dead_end, two_lanes):
 
 def test_lane_change_edges_are_snapped_ten_metres_ahead(two_lanes):
     g = two_lanes.graph
-    assert g[0, 40 + 10] == pytest.approx(math.hypot(10.0, 3.5))
-    assert g[40 + 3, 13] == pytest.approx(math.hypot(10.0, 3.5))
+    change = math.hypot(10.0, 3.5) + LANE_CHANGE_PENALTY_M
+    assert g[0, 40 + 10] == pytest.approx(change)
+    assert g[40 + 3, 13] == pytest.approx(change)
     # Going from the left lane's start to the right lane's end uses exactly one lane change.
     path = two_lanes.shortest_path(0, 79)
     lanes = two_lanes.node_lane[path]
     assert np.count_nonzero(np.diff(lanes)) == 1
     length = dijkstra(g, indices=0)[79]
     assert two_lanes.path_length(path) == pytest.approx(length)
-    assert length == pytest.approx(39.0 - 10.0 + math.hypot(10.0, 3.5))
+    assert length == pytest.approx(39.0 - 10.0 + change)
 
 
 def test_nearest_node_respects_heading():

@@ -6,6 +6,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 from scipy.sparse.csgraph import connected_components, dijkstra
+from scipy.spatial import cKDTree
 
 from codrive_cli.roads import MapError, load_network
 
@@ -70,8 +71,8 @@ def test_positions_are_in_carla_frame_with_y_flipped(town10, shared_maps):
     # away from (x, -y) in CARLA's frame.
     root = ET.parse(shared_maps / "Town10HD.xodr").getroot()
     starts = np.array([[float(g.get("x")), float(g.get("y"))] for g in root.iter("geometry")])
-    flipped = np.hypot(*(town10.node_xy[town10._kdtree.query(starts * [1, -1])[1]] - starts * [1, -1]).T)
-    unflipped = np.hypot(*(town10.node_xy[town10._kdtree.query(starts)[1]] - starts).T)
+    flipped = np.hypot(*(town10.node_xy[cKDTree(town10.node_xy).query(starts * [1, -1])[1]] - starts * [1, -1]).T)
+    unflipped = np.hypot(*(town10.node_xy[cKDTree(town10.node_xy).query(starts)[1]] - starts).T)
     assert np.median(flipped) < 3.0 < np.median(unflipped)
 
 

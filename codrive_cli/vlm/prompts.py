@@ -1,0 +1,143 @@
+"""Prompt text for the VLM agents, from the template files in codrive_cli/vlm/templates/ ($-placeholders).
+
+A scenario may point `vlm.templates_dir` at a folder holding any of the same file names to override them.
+Messages use the OpenAI chat format that litellm translates for every provider; images go as PNG data URLs.
+"""
+
+from __future__ import annotations
+
+import base64
+import math
+from importlib import resources
+from pathlib import Path
+from string import Template
+from typing import Sequence
+
+import numpy as np
+
+TEMPLATE_NAMES = ("dispatch_system", "dispatch_human", "dispatch_hint", "memory_note", "memory_example",
+                  "grouping_system", "grouping_human", "reflection_system", "reflection_human", "annotated_answer")
+
+
+class Templates:
+    """The packaged templates, each overridable by `<override_dir>/<name>.md`."""
+
+    def __init__(self, override_dir: Path | None = None):
+        self._texts: dict[str, Template] = {}
+        packaged = resources.files("codrive_cli.vlm") / "templates"
+        for name in TEMPLATE_NAMES:
+            custom = Path(override_dir) / f"{name}.md" if override_dir is not None else None
+            text = custom.read_text() if custom is not None and custom.is_file() else (packaged / f"{name}.md").read_text()
+            self._texts[name] = Template(text)
+
+    def render(self, name: str, **values) -> str:
+        """Fill template `name`; a missing placeholder value is a KeyError naming it."""
+        return self._texts[name].substitute(**values).strip("\n")
+
+
+# --- numbers as text --------------------------------------------------------------------------------------
+
+def _deg(theta: float) -> int:
+    return int(round(math.degrees(math.atan2(math.sin(theta), math.cos(theta)))))
+
+
+def pairs_text(pairs: Sequence[Sequence[int]]) -> str:
+    return "[" + ", ".join(f"[{int(a)}, {int(b)}]" for a, b in pairs) + "]"
+
+
+def distance_table(row_ids: Sequence[int], col_ids: Sequence[int], distance: np.ndarray,
+                   row_prefix: str = "V", col_prefix: str = "R") -> str:
+    """Fixed-width matrix text, metres rounded to integers, '-' where infinite."""
+    cells = [[f"{d:.0f}" if math.isfinite(d) else "-" for d in row] for row in np.asarray(distance)]
+    heads = [f"{col_prefix}{c}" for c in col_ids]
+    width = max([len(h) for h in heads] + [len(c) for row in cells for c in row] + [3]) + 1
+    label = max([len(f"{row_prefix}{r}") for r in row_ids] + [2]) + 1
+    lines = [" " * label + "".join(h.rjust(width) for h in heads)]
+    for rid, row in zip(row_ids, cells):
+        lines.append(f"{row_prefix}{rid}".ljust(label) + "".join(c.rjust(width) for c in row))
+    return "\n".join(lines)
+
+
+# --- dispatch ---------------------------------------------------------------------------------------------
+
+def dispatch_system(templates: Templates, max_wait_s: float, n_examples: int) -> str:
+    note = templates.render("memory_note", k=n_examples) if n_examples else ""
+    return templates.render("dispatch_system", max_wait_s=f"{max_wait_s:g}", memory_note=note)
+
+
+def dispatch_human(templates: Templates, ctx, hint_pairs: Sequence[Sequence[int]] | None) -> str:
+    """The per-decision message: free vehicles, waiting requests, the distance matrix, optionally the hint."""
+    states = ctx.world.vehicle_states
+    row_of = {int(v): i for i, v in enumerate(ctx.world.vehicle_ids)}
+    vehicles = "\n".join(
+        f"- V{int(v)}: ({x:.1f}, {y:.1f}), heading {_deg(states[row_of[int(v)], 2])}, idle {idle:.0f}"
+        for v, (x, y), idle in zip(ctx.free_ids, ctx.free_xy, ctx.free_idle_s))
+    requests = "\n".join(
+        f"- R{int(r)}: ({x:.1f}, {y:.1f}), waiting {w:.0f}" + (" (overdue)" if w > ctx.max_wait_s else "")
+        for r, (x, y), w in zip(ctx.request_ids, ctx.request_xy, ctx.request_wait_s))
+    hint = templates.render("dispatch_hint", pairs=pairs_text(hint_pairs)) if hint_pairs is not None else ""
+    return templates.render(
+        "dispatch_human", t=f"{ctx.t:.1f}", n_free=len(ctx.free_ids), n_requests=len(ctx.request_ids),
+        vehicles=vehicles, requests=requests, distance_kind=ctx.distance_kind,
+        matrix=distance_table(ctx.free_ids.tolist(), ctx.request_ids.tolist(), ctx.distance),
+        hint="\n" + hint + "\n" if hint else "")
+
+
+def annotated_answer(templates: Templates, ctx, pairs: Sequence[Sequence[int]]) -> str:
+    """A rule-written AI message in the answer format: why each pair, then ####pairs (for seeds and reflections)."""
+    row = {int(v): i for i, v in enumerate(ctx.free_ids)}
+    col = {int(r): j for j, r in enumerate(ctx.request_ids)}
+    wait = dict(zip(ctx.request_ids.tolist(), ctx.request_wait_s.tolist()))
+    lines, total = [], 0.0
+    for v, r in sorted(pairs, key=lambda p: -wait[int(p[1])]):
+        d = float(ctx.distance[row[int(v)], col[int(r)]])
+        total += d
+        closest = ctx.distance[:, col[int(r)]]
+        rank = int((closest < d - 1e-9).sum())
+        why = "the closest free vehicle" if rank == 0 else f"closer vehicles are better used elsewhere (rank {rank + 1})"
+        lines.append(f"- R{int(r)} (waiting {wait[int(r)]:.0f} s) -> V{int(v)} at {d:.0f} m: {why}.")
+    unserved = sorted(set(col) - {int(r) for _, r in pairs})
+    if unserved:
+        lines.append("- Not served now (no free vehicle left, or unreachable): "
+                     + ", ".join(f"R{r}" for r in unserved) + ".")
+    return templates.render(
+        "annotated_answer", vehicles=", ".join(f"V{int(v)}" for v in ctx.free_ids),
+        requests=", ".join(f"R{int(r)}" for r in ctx.request_ids), lines="\n".join(lines), total=f"{total:.0f}",
+        pairs=pairs_text(pairs))
+
+
+# --- grouping ---------------------------------------------------------------------------------------------
+
+def grouping_human(templates: Templates, problem, t: float, near_m: float) -> str:
+    states, refs, ids = problem.states, problem.references, problem.vehicle_ids
+    vehicles = "\n".join(
+        f"- V{int(v)}: ({s[0]:.1f}, {s[1]:.1f}), heading {_deg(s[2])}, speed {s[3]:.1f}, "
+        f"reference speed {ref[-1, 3]:.1f}, reference end ({ref[-1, 0]:.1f}, {ref[-1, 1]:.1f})"
+        for v, s, ref in zip(ids, states, refs))
+    close = []
+    for i in range(len(ids)):
+        for j in range(i + 1, len(ids)):
+            d = math.dist(states[i, :2], states[j, :2])
+            if d < near_m:
+                close.append((d, int(ids[i]), int(ids[j])))
+    pairs = "\n".join(f"- V{a} - V{b}: {d:.1f}" for d, a, b in sorted(close)) or "- none"
+    horizon_s = problem.horizon * problem.dt
+    return templates.render("grouping_human", t=f"{t:.1f}", horizon_s=f"{horizon_s:g}", n=len(ids),
+                            vehicles=vehicles, near_m=f"{near_m:.0f}", pairs=pairs)
+
+
+def grouping_system(templates: Templates, horizon_s: float, risk_distance_m: float) -> str:
+    return templates.render("grouping_system", horizon_s=f"{horizon_s:g}", risk_distance_m=f"{risk_distance_m:.0f}")
+
+
+# --- chat messages ----------------------------------------------------------------------------------------
+
+def image_part(png: bytes) -> dict:
+    return {"type": "image_url", "image_url": {"url": "data:image/png;base64," + base64.b64encode(png).decode()}}
+
+
+def user_message(text: str, png: bytes | None) -> dict:
+    content = [{"type": "text", "text": text}]
+    if png is not None:
+        content.append(image_part(png))
+    return {"role": "user", "content": content}
