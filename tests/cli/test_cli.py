@@ -6,7 +6,7 @@ import pytest
 from typer.testing import CliRunner
 
 from codrive_cli.cli import app
-from conftest import tiny_scenario
+from support import tiny_scenario
 
 runner = CliRunner()
 

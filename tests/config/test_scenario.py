@@ -5,7 +5,7 @@ from pathlib import Path
 import pytest
 
 from codrive_cli.config import ScenarioError, load_scenario, scenario_hash
-from conftest import REPO, tiny_scenario
+from support import REPO, tiny_scenario
 
 SCENARIOS = sorted((REPO / "scenarios").rglob("*.yaml"))
 

@@ -9,7 +9,7 @@ import pytest
 from codrive_cli.config import validate
 from codrive_cli.dispatch.rules import POLICIES
 from codrive_cli.sim.episode import run_episode
-from conftest import tiny_scenario
+from support import tiny_scenario
 
 TIMING_KEYS = {"wall_time_s", "realtime_factor", "dispatch_time_ms_mean", "plan_time_ms_median", "plan_time_ms_p95"}
 
@@ -97,7 +97,7 @@ def test_executed_trajectory_satisfies_the_bicycle_dynamics(tmp_path):
 @pytest.mark.parametrize("name", sorted(POLICIES))
 def test_paper_setting_on_town10hd_completes_with_every_dispatcher(tmp_path, shared_maps, name):
     from codrive_cli.config import load_scenario
-    from conftest import REPO
+    from support import REPO
 
     sc = load_scenario(REPO / "scenarios" / "paper" / "20x40.yaml",
                        [f"map={shared_maps / 'Town10HD.xodr'}", f"dispatcher.name={name}", "output.record=false"])

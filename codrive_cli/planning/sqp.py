@@ -1,0 +1,220 @@
+"""Re-linearisation loop of the cooperative planner for one subgraph, and the parallel driver over subgraphs.
+
+Per outer iteration (sequential convex programming on the nonlinear OCP):
+  1. grow the pair set with every pair of the subgraph whose rear axles come within `pair_cutoff` [m] at some step
+     (pairs are never dropped, so the multipliers of a pair survive re-linearisation as warm starts);
+  2. linearise the bicycle (dynamics.py) and the collision rows (collision.py) around the current trajectories;
+     the cost is exact (quadratic) plus a proximal term sigma ||dz||^2 that keeps the step where the model is valid;
+  3. solve the linearised OCP by decentralised ADMM (admm.py);
+  4. line search alpha in {1, 1/2, 1/4} on the exact rollout u = clip(u + alpha du + K (z' - z - alpha dz)) with
+     the l1 merit J + M sum max(0, -h) (M = `penalty`, the same as the ADMM cap, so the merit is exact);
+  5. stop when the relative merit change is below `cost_tol` and the worst row violation below `viol_tol` [m].
+
+Parked vehicles (moving = False) keep their trajectory and act as obstacles. A moving vehicle that has no pair
+keeps its iLQR plan: nothing constrains it, so that plan is already optimal for the joint problem.
+
+fparams: (9,) [rho, rho_u, sigma, penalty, tol_primal, tol_dual, cost_tol, viol_tol, pair_cutoff];
+iparams: (2,) [admm_iterations, outer_iterations]. Shapes as in ilqr.py; one subgraph is a contiguous block.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from codrive_cli.planning.admm import admm_solve, build_adjacency
+from codrive_cli.planning.collision import pair_min_value, pair_rows_into, pair_violation
+from codrive_cli.planning.dynamics import linearize
+from codrive_cli.planning.ilqr import tracking_cost
+from codrive_cli.sim.bicycle import step_state
+
+
+@njit(cache=True)
+def _close(zi, zj, cutoff):
+    c2 = cutoff * cutoff
+    for k in range(1, zi.shape[0]):
+        if (zi[k, 0] - zj[k, 0]) ** 2 + (zi[k, 1] - zj[k, 1]) ** 2 < c2:
+            return True
+    return False
+
+
+@njit(cache=True)
+def merit_terms(traj, controls, refs, moving, Q, R, geom, cutoff):
+    """(total tracking cost, total violation [m], min row value [m]) of a subgraph's trajectories (n, H+1, 4)."""
+    n = traj.shape[0]
+    cost = 0.0
+    for i in range(n):
+        cost += tracking_cost(traj[i], controls[i], refs[i], Q, R)
+    viol = 0.0
+    min_h = np.inf
+    for i in range(n):
+        for j in range(i + 1, n):
+            if (moving[i] or moving[j]) and _close(traj[i], traj[j], cutoff):
+                viol += pair_violation(traj[i], traj[j], geom)
+                min_h = min(min_h, pair_min_value(traj[i], traj[j], geom))
+    return cost, viol, min_h
+
+
+@njit(cache=True)
+def _grow_pairs(traj, moving, cutoff, flag, pair_veh, u):
+    """Append newly close pairs; returns (pair_veh, u) grown (old rows and multipliers kept in place)."""
+    n = traj.shape[0]
+    H = traj.shape[1] - 1
+    extra = 0
+    for i in range(n):
+        for j in range(i + 1, n):
+            if not flag[i, j] and (moving[i] or moving[j]) and _close(traj[i], traj[j], cutoff):
+                extra += 1
+    if extra == 0:
+        return pair_veh, u
+    P = pair_veh.shape[0]
+    new_pv = np.empty((P + extra, 2), dtype=np.int64)
+    new_u = np.zeros((P + extra, 2, H, 4))
+    new_pv[:P] = pair_veh
+    new_u[:P] = u
+    q = P
+    for i in range(n):
+        for j in range(i + 1, n):
+            if not flag[i, j] and (moving[i] or moving[j]) and _close(traj[i], traj[j], cutoff):
+                flag[i, j] = True
+                new_pv[q, 0] = i
+                new_pv[q, 1] = j
+                q += 1
+    return new_pv, new_u
+
+
+@njit(cache=True)
+def solve_group(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, dt, b, geom, fparams, iparams):
+    """Cooperative solve of one subgraph from its iLQR plans (controls, traj, gains updated in place).
+
+    Returns (outer_iterations, admm_iterations, primal [m], dual [m], violation [m], min_h [m], cost).
+    """
+    rho, rho_u, sigma, penalty, tol_p, tol_d, cost_tol, viol_tol, cutoff = (
+        fparams[0], fparams[1], fparams[2], fparams[3], fparams[4], fparams[5], fparams[6], fparams[7], fparams[8])
+    admm_iters = iparams[0]
+    outer_iters = iparams[1]
+    n = states0.shape[0]
+    H = controls.shape[1]
+    flag = np.zeros((n, n), dtype=np.bool_)
+    pair_veh = np.empty((0, 2), dtype=np.int64)
+    u = np.zeros((0, 2, H, 4))
+    A = np.empty((n, H, 4, 4))
+    B = np.empty((n, H, 4, 2))
+    Wd = np.empty(4)
+    Rd = np.empty(2)
+    for c in range(4):
+        Wd[c] = 2.0 * Q[c] + 2.0 * sigma
+    Rd[0] = 2.0 * R[0]
+    Rd[1] = 2.0 * R[1]
+    w = np.empty((n, H + 1, 4))
+    r = np.empty((n, H, 2))
+    lo = np.empty((n, H, 2))
+    hi = np.empty((n, H, 2))
+    w_in = np.zeros((n, H, 2))
+    m_in = np.zeros((n, H, 2))
+    du = np.empty((n, H, 2))
+    dz = np.empty((n, H + 1, 4))
+    K = np.empty((n, H, 2, 4))
+    history = np.empty((admm_iters, 2))
+    new_traj = np.empty((n, H + 1, 4))
+    new_controls = np.empty((n, H, 2))
+    cost, viol, min_h = merit_terms(traj, controls, refs, moving, Q, R, geom, cutoff)
+    merit = cost + penalty * viol
+    total_admm = 0
+    primal = 0.0
+    dual = 0.0
+    outer = 0
+    for _ in range(outer_iters):
+        pair_veh, u = _grow_pairs(traj, moving, cutoff, flag, pair_veh, u)
+        P = pair_veh.shape[0]
+        if P == 0:
+            break
+        outer += 1
+        for i in range(n):
+            linearize(traj[i], controls[i], dt, b, A[i], B[i])
+            for k in range(H + 1):
+                for c in range(4):
+                    w[i, k, c] = 2.0 * Q[c] * (traj[i, k, c] - refs[i, k, c])
+            for k in range(H):
+                for c in range(2):
+                    r[i, k, c] = 2.0 * R[c] * controls[i, k, c]
+                    lo[i, k, c] = umin[c] - controls[i, k, c]
+                    hi[i, k, c] = umax[c] - controls[i, k, c]
+                    w_in[i, k, c] = 0.0
+        coef = np.empty((P, 2, H, 4, 4))
+        beta = np.empty((P, H, 4))
+        for p in range(P):
+            pair_rows_into(traj[pair_veh[p, 0]], traj[pair_veh[p, 1]], geom, coef[p, 0], coef[p, 1], beta[p])
+        adj_start, adj_pair, adj_side = build_adjacency(pair_veh, n)
+        y = np.zeros((P, 2, H, 4))
+        its = admm_solve(A, B, Wd, w, Rd, r, lo, hi, moving, pair_veh, coef, beta, adj_start, adj_pair, adj_side,
+                         y, u, w_in, m_in, rho, rho_u, penalty / rho, admm_iters, tol_p, tol_d, du, dz, K, history)
+        total_admm += its
+        primal = history[its - 1, 0]
+        dual = history[its - 1, 1]
+        accepted = False
+        alpha = 1.0
+        for _ls in range(3):
+            for i in range(n):
+                stepped = moving[i] and adj_start[i + 1] > adj_start[i]
+                for c in range(4):
+                    new_traj[i, 0, c] = traj[i, 0, c]
+                for k in range(H):
+                    for c in range(2):
+                        if stepped:
+                            v = controls[i, k, c] + alpha * du[i, k, c]
+                            for a in range(4):
+                                v += K[i, k, c, a] * (new_traj[i, k, a] - traj[i, k, a] - alpha * dz[i, k, a])
+                            new_controls[i, k, c] = min(max(v, umin[c]), umax[c])
+                        else:
+                            new_controls[i, k, c] = controls[i, k, c]
+                    if stepped:
+                        x1, y1, t1, v1 = step_state(new_traj[i, k, 0], new_traj[i, k, 1], new_traj[i, k, 2],
+                                                    new_traj[i, k, 3], new_controls[i, k, 0], new_controls[i, k, 1],
+                                                    dt, b)
+                        new_traj[i, k + 1, 0] = x1
+                        new_traj[i, k + 1, 1] = y1
+                        new_traj[i, k + 1, 2] = t1
+                        new_traj[i, k + 1, 3] = v1
+                    else:
+                        for c in range(4):
+                            new_traj[i, k + 1, c] = traj[i, k + 1, c]
+            c_new, v_new, h_new = merit_terms(new_traj, new_controls, refs, moving, Q, R, geom, cutoff)
+            m_new = c_new + penalty * v_new
+            if m_new < merit:
+                accepted = True
+                break
+            alpha *= 0.5
+        if not accepted:
+            break
+        for i in range(n):
+            if moving[i] and adj_start[i + 1] > adj_start[i]:
+                traj[i] = new_traj[i]
+                controls[i] = new_controls[i]
+                gains[i] = K[i]
+        change = merit - m_new
+        merit = m_new
+        cost = c_new
+        viol = v_new
+        min_h = h_new
+        if change < cost_tol * merit and viol < viol_tol:
+            break
+    max_row_violation = max(0.0, -min_h)
+    return outer, total_admm, primal, dual, max_row_violation, min_h, cost
+
+
+@njit(cache=True, parallel=True)
+def solve_groups(starts, states0, refs, controls, traj, gains, moving, Q, R, umin, umax, dt, b, geom, fparams,
+                 iparams, stats):
+    """Solve subgraphs g = 0..G-1 (vehicles starts[g]:starts[g+1] of the permuted arrays) in parallel.
+
+    stats: (G, 7) receives solve_group's return values per subgraph. Arrays are updated in place.
+    """
+    G = starts.shape[0] - 1
+    for g in prange(G):
+        s = starts[g]
+        e = starts[g + 1]
+        out = solve_group(states0[s:e], refs[s:e], controls[s:e], traj[s:e], gains[s:e], moving[s:e], Q, R,
+                          umin, umax, dt, b, geom, fparams, iparams)
+        for c in range(7):
+            stats[g, c] = out[c]

@@ -1,0 +1,25 @@
+"""Helpers shared by tests (import as `from support import ...`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED_MAPS = REPO.parent / "shared" / "maps"
+
+
+def tiny_scenario(**sections) -> dict:
+    """A small, fast episode on the default town (3 vehicles, 6 requests, 40 s)."""
+    data = {
+        "name": "tiny", "map": "builtin:default", "seed": 1,
+        "fleet": {"size": 3},
+        "requests": {"model": "paper", "total": 6, "origin_distance": [15, 200]},
+        "timing": {"duration_s": 40.0},
+        "output": {"record": False},
+    }
+    for key, value in sections.items():
+        if isinstance(value, dict) and isinstance(data.get(key), dict):
+            data[key] = {**data[key], **value}
+        else:
+            data[key] = value
+    return data
