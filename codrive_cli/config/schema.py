@@ -165,6 +165,7 @@ class VLM(Frozen):
     image_px: tuple[int, int] = Field((1024, 1024), description="BEV size (width, height) [px]")
     px_per_m: float = Field(4.0, gt=0)
     extra: dict[str, Any] = Field(default_factory=dict, description="passed through to litellm.completion")
+    templates_dir: Path | None = Field(None, description="folder of prompt templates overriding the packaged ones")
 
     @field_validator("api_key_env")
     @classmethod
@@ -175,12 +176,22 @@ class VLM(Frozen):
 
 
 class Memory(Frozen):
+    """Few-shot memory of past decisions (Chroma store under `path`, images beside it)."""
+
     enabled: bool = False
     path: Path = Path("memory_db")
-    embedder: str = "offline"
-    k: int = Field(3, ge=0, le=20)
-    omega: float = Field(0.5, ge=0, le=1)
+    embedder: Literal["offline", "open_clip"] = Field(
+        "offline", description="offline: bundled MiniLM text model + BEV layout descriptor; open_clip: CLIP")
+    k: int = Field(3, ge=0, le=20, description="few-shot items per prompt")
+    omega: float = Field(0.5, ge=0, le=1, description="similarity = omega cos(image) + (1 - omega) cos(text)")
     reflection: bool = True
+    reflect_with: Literal["vlm", "rule"] = Field("vlm", description="who writes the corrected answer")
+    reflect_regret: float = Field(0.1, ge=0, description="poor when total pickup distance exceeds optimal by this share")
+    store_decisions: bool = Field(False, description="also store the model's good decisions, with their outcome")
+    few_shot_images: bool = Field(True, description="send the BEV of each few-shot item with it")
+    clip_model: str = Field("ViT-B-32", description="open_clip architecture name")
+    clip_pretrained: str | None = Field(None, description="open_clip pretrained tag or local checkpoint file")
+    clip_config: Path | None = Field(None, description="open_clip model config JSON, for custom architectures")
     options: dict[str, Any] = Field(default_factory=dict)
 
 

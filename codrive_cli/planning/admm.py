@@ -33,9 +33,10 @@ Arrays (one subgraph, n vehicles, P pairs, 4 rows per pair and step, horizon H):
   A (n, H, 4, 4), B (n, H, 4, 2); Wd (4,) diagonal state Hessian; w (n, H+1, 4) state gradient;
   Rd (2,) diagonal control Hessian; r (n, H, 2) control gradient; lo, hi (n, H, 2) bounds on du;
   moving (n,) bool (parked vehicles have dz = 0 and send 0);
-  pair_veh (P, 2); coef (P, 2, H, 4, 4) row gradients per side; beta (P, H, 4) [m];
+  pair_veh (P, 2); coef (P, 2, NB, 4, 4) row gradients per side (block k acts on step min(k+1, H));
+  beta (P, NB, 4) [m] (NB = H + braking samples, collision.py);
   adj_start (n+1,), adj_pair (2P,), adj_side (2P,) each vehicle's (pair, side) list;
-  state y, u (P, 2, H, 4) and w_in, m_in (n, H, 2), warm-started by the caller.
+  state y, u (P, 2, NB, 4) and w_in, m_in (n, H, 2), warm-started by the caller.
 """
 
 from __future__ import annotations
@@ -69,30 +70,16 @@ def build_adjacency(pair_veh, n):
 
 
 @njit(cache=True)
-def admm_solve(A, B, Wd, w, Rd, r, lo, hi, moving, pair_veh, coef, beta, adj_start, adj_pair, adj_side,
-               y, u, w_in, m_in, rho, rho_u, cap, max_iter, tol_primal, tol_dual, du, dz, K, history):
-    """Run ADMM from the given state (y, u, w_in, m_in, updated in place); write du, dz, K (n, H, 2, 4).
-
-    history: (max_iter, 2) receives [primal m, dual m] residuals per iteration. Returns the iteration count.
-    Vehicles with moving=False or without rows are left at du = dz = 0.
-    """
+def _factor_all(A, B, Wd, Rd, active, coef, adj_start, adj_pair, adj_side, rho, rho_u, K, Quu_inv):
+    """Per vehicle: factor W_k = diag(Wd) + rho sum_rows c c', R = diag(Rd) + rho_u I (lqr.lqr_factor_into)."""
     n = A.shape[0]
     H = A.shape[1]
-    P = pair_veh.shape[0]
-    active = np.zeros(n, dtype=np.bool_)
-    for i in range(n):
-        active[i] = moving[i] and adj_start[i + 1] > adj_start[i]
-    # factor once: W_k = diag(Wd) + rho sum_rows c c', R = diag(Rd) + rho_u I
-    Quu_inv = np.empty((n, H, 2, 2))
     Wk = np.zeros((H + 1, 4, 4))
     Rm = np.zeros((2, 2))
     Rm[0, 0] = Rd[0] + rho_u
     Rm[1, 1] = Rd[1] + rho_u
     Pm = np.empty((H + 1, 4, 4))
     for i in range(n):
-        du[i] = 0.0
-        dz[i] = 0.0
-        K[i] = 0.0
         if not active[i]:
             continue
         Wk[:] = 0.0
@@ -102,19 +89,46 @@ def admm_solve(A, B, Wd, w, Rd, r, lo, hi, moving, pair_veh, coef, beta, adj_sta
         for e in range(adj_start[i], adj_start[i + 1]):
             p = adj_pair[e]
             s = adj_side[e]
-            for k in range(H):
+            for k in range(coef.shape[2]):
                 for row in range(4):
                     for a in range(4):
-                        ca = coef[p, s, k, row, a]
+                        ca = rho * coef[p, s, k, row, a]
                         for bb in range(4):
-                            Wk[k + 1, a, bb] += rho * ca * coef[p, s, k, row, bb]
+                            Wk[min(k + 1, H), a, bb] += ca * coef[p, s, k, row, bb]
         lqr_factor_into(A[i], B[i], Wk, Rm, K[i], Quu_inv[i], Pm)
+
+
+@njit(cache=True)
+def admm_solve(A, B, Wd, w, Rd, r, lo, hi, moving, pair_veh, coef, beta, adj_start, adj_pair, adj_side,
+               y, u, w_in, m_in, rho, rho_u, penalty, relax, adapt_every, max_iter, tol_primal, tol_dual,
+               du, dz, K, history):
+    """Run ADMM from the given state (y, u, w_in, m_in, updated in place); write du, dz, K (n, H, 2, 4).
+
+    relax: over-relaxation factor in [1, 2) applied to the row and input values before the prox;
+    adapt_every: every this many iterations rho (and rho_u) is doubled or halved when the primal and dual
+    residuals differ by more than 10x, and each vehicle refactors (0 = never). The cap is penalty / rho.
+    history: (max_iter, 3) receives [primal m, dual m, rho] per iteration. Returns (iterations, final rho).
+    Vehicles with moving=False or without rows are left at du = dz = 0.
+    """
+    n = A.shape[0]
+    H = A.shape[1]
+    P = pair_veh.shape[0]
+    active = np.zeros(n, dtype=np.bool_)
+    for i in range(n):
+        active[i] = moving[i] and adj_start[i + 1] > adj_start[i]
+        du[i] = 0.0
+        dz[i] = 0.0
+        K[i] = 0.0
+    Quu_inv = np.empty((n, H, 2, 2))
+    _factor_all(A, B, Wd, Rd, active, coef, adj_start, adj_pair, adj_side, rho, rho_u, K, Quu_inv)
     wl = np.empty((H + 1, 4))
     rl = np.empty((H, 2))
     kff = np.empty((H, 2))
-    msg = np.zeros((P, 2, H, 4))
+    NB = coef.shape[2]
+    msg = np.zeros((P, 2, NB, 4))
     iters = 0
     for it in range(max_iter):
+        cap = penalty / rho
         # 1. local LQR affine passes
         for i in range(n):
             if not active[i]:
@@ -128,24 +142,25 @@ def admm_solve(A, B, Wd, w, Rd, r, lo, hi, moving, pair_veh, coef, beta, adj_sta
             for e in range(adj_start[i], adj_start[i + 1]):
                 p = adj_pair[e]
                 s = adj_side[e]
-                for k in range(H):
+                for k in range(NB):
                     for row in range(4):
                         g = rho * (u[p, s, k, row] - y[p, s, k, row])
-                        for c in range(3):
-                            wl[k + 1, c] += g * coef[p, s, k, row, c]
+                        for c in range(4):
+                            wl[min(k + 1, H), c] += g * coef[p, s, k, row, c]
             lqr_affine_into(A[i], B[i], K[i], Quu_inv[i], wl, rl, kff, du[i], dz[i])
-        # 2. messages to neighbours
+        # 2. messages to neighbours: relaxed row value plus own scaled multiplier
         for i in range(n):
             for e in range(adj_start[i], adj_start[i + 1]):
                 p = adj_pair[e]
                 s = adj_side[e]
-                for k in range(H):
+                for k in range(NB):
                     for row in range(4):
                         v = 0.0
                         if active[i]:
-                            v = u[p, s, k, row]
-                            for c in range(3):
-                                v += coef[p, s, k, row, c] * dz[i, k + 1, c]
+                            cz = 0.0
+                            for c in range(4):
+                                cz += coef[p, s, k, row, c] * dz[i, min(k + 1, H), c]
+                            v = relax * cz + (1.0 - relax) * y[p, s, k, row] + u[p, s, k, row]
                         msg[p, s, k, row] = v
         # 3-4. local prox and dual updates, each vehicle on its own rows
         primal = 0.0
@@ -157,7 +172,7 @@ def admm_solve(A, B, Wd, w, Rd, r, lo, hi, moving, pair_veh, coef, beta, adj_sta
                 p = adj_pair[e]
                 s = adj_side[e]
                 nb_moving = active[pair_veh[p, 1 - s]]
-                for k in range(H):
+                for k in range(NB):
                     for row in range(4):
                         own = msg[p, s, k, row]
                         if nb_moving:
@@ -166,13 +181,16 @@ def admm_solve(A, B, Wd, w, Rd, r, lo, hi, moving, pair_veh, coef, beta, adj_sta
                             t = beta[p, k, row] - own
                         t = min(max(t, 0.0), cap)
                         y_new = own + t
+                        cz = 0.0
+                        for c in range(4):
+                            cz += coef[p, s, k, row, c] * dz[i, min(k + 1, H), c]
                         dual = max(dual, abs(y_new - y[p, s, k, row]))
-                        primal = max(primal, abs(own - u[p, s, k, row] - y_new))
+                        primal = max(primal, abs(cz - y_new))
                         y[p, s, k, row] = y_new
                         u[p, s, k, row] = -t
             for k in range(H):
                 for c in range(2):
-                    v = du[i, k, c] + m_in[i, k, c]
+                    v = relax * du[i, k, c] + (1.0 - relax) * w_in[i, k, c] + m_in[i, k, c]
                     wn = min(max(v, lo[i, k, c]), hi[i, k, c])
                     dual = max(dual, abs(wn - w_in[i, k, c]))
                     primal = max(primal, abs(du[i, k, c] - wn))
@@ -180,7 +198,27 @@ def admm_solve(A, B, Wd, w, Rd, r, lo, hi, moving, pair_veh, coef, beta, adj_sta
                     m_in[i, k, c] = v - wn
         history[it, 0] = primal
         history[it, 1] = dual
+        history[it, 2] = rho
         iters = it + 1
         if primal < tol_primal and dual < tol_dual:
             break
-    return iters
+        if adapt_every > 0 and (it + 1) % adapt_every == 0:
+            scale = 1.0
+            if primal > 10.0 * dual:
+                scale = 2.0
+            elif dual > 10.0 * primal:
+                scale = 0.5
+            if scale != 1.0:
+                rho *= scale
+                rho_u *= scale
+                for p in range(P):  # scaled multipliers u = lambda / rho
+                    for s in range(2):
+                        for k in range(NB):
+                            for row in range(4):
+                                u[p, s, k, row] /= scale
+                for i in range(n):
+                    for k in range(H):
+                        for c in range(2):
+                            m_in[i, k, c] /= scale
+                _factor_all(A, B, Wd, Rd, active, coef, adj_start, adj_pair, adj_side, rho, rho_u, K, Quu_inv)
+    return iters, rho

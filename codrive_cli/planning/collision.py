@@ -1,4 +1,4 @@
-"""The authors' collision model and its Gauss-Newton linearisation (DESIGN §2).
+"""The authors' collision model and its Gauss-Newton linearisation (DESIGN §2), plus a braking envelope.
 
 Ego vehicle i is covered by two circles with centres c_o = p_i + o [cos theta_i, sin theta_i], o in `offsets`
 (+2.68 m, -0.28 m from the rear axle). The other vehicle j is an ellipse with semi-axes (a, b) = (4.275, 2.375) m
@@ -10,11 +10,25 @@ and aligned with theta_j. With S = diag(1/a, 1/b) and R_j the rotation into j's 
 Scaling by a expresses h in metres: moving c_o by |h| metres along the gradient restores the constraint to first
 order (||grad|| >= 1 / a), so a violation in these units bounds the position error from above.
 
-Every ordered pair of vehicles gives, at each step k = 1..H, four rows: i's two circles against j's ellipse (rows
-0, 1) and j's two circles against i's ellipse (rows 2, 3). The norm is convex in c_o - q_j, so for fixed headings
-the linearised row is an inner approximation: a step feasible for it is collision-free.
+Rows. Every pair (i, j) has, per block, four rows: i's two circles against j's ellipse (rows 0, 1) and j's two
+circles against i's ellipse (rows 2, 3). Blocks k = 0..H-1 constrain the states at step k + 1.
 
-geom: (6,) [offset_front m, offset_rear m, a m, b m, e m, margin -]; trajectories (H+1, 4) [x, y, theta, v].
+Braking envelope (our addition), blocks H..H+M-1. The plan is executed for a whole horizon before the next
+re-plan (T_e = T_p), so a plan that ends just short of a conflict at speed leaves the next plan no room to brake.
+These blocks require that, if both vehicles brake at d_brake from the terminal states, they stay clear: at braking
+times tau_m = m T_b / M (T_b the pair's longer stopping time at the linearisation point) each vehicle is moved
+forward by s(v, tau) = v tau - d tau^2 / 2 (v^2 / 2d once stopped). The ellipse test would let a braking
+vehicle "escape" through the far side of an obstacle it overlaps, so these rows use the separating line of the
+terminal states instead: with n the unit normal of the row's ellipse level set at tau = 0 (held fixed, as in
+Gauss-Newton), h = n . (c_o(tau) - q(tau)) - (1 + margin) sqrt((a n_lon)^2 + (b n_lat)^2), i.e. the circle
+centre must stay beyond the tangent line of the inflated ellipse that faces it. Same-speed followers are not
+affected (both shift alike) and a parked vehicle stays put (v = 0).
+
+The norm is convex in c_o - q_j (and the braking rows are half-planes), so for fixed headings and speeds each
+linearised row is an inner approximation.
+
+geom: (8,) [offset_front m, offset_rear m, a m, b m, e m, margin -, d_brake m/s^2, M (0: no envelope)];
+trajectories (H+1, 4) [x, y, theta, v].
 """
 
 from __future__ import annotations
@@ -25,98 +39,167 @@ import numpy as np
 from numba import njit
 
 
-def make_geometry(offsets, semi_axes, ellipse_offset, margin) -> np.ndarray:
-    """Pack the collision model into the (6,) array the kernels take."""
-    return np.array([offsets[0], offsets[1], semi_axes[0], semi_axes[1], ellipse_offset, margin], dtype=np.float64)
+def make_geometry(offsets, semi_axes, ellipse_offset, margin, brake_decel=0.0, brake_samples=0) -> np.ndarray:
+    """Pack the collision model into the (8,) array the kernels take."""
+    samples = brake_samples if brake_decel > 0 else 0
+    return np.array([offsets[0], offsets[1], semi_axes[0], semi_axes[1], ellipse_offset, margin, brake_decel,
+                     samples], dtype=np.float64)
+
+
+@njit(cache=True)
+def n_blocks(geom, horizon):
+    """Row blocks per pair: H steps plus M braking samples."""
+    return horizon + int(geom[7])
 
 
 @njit(cache=True, inline="always")
-def circle_vs_ellipse(xi, yi, ti, xj, yj, tj, o, geom):
-    """Row value h [m] and its gradients w.r.t. (x, y, theta) of the ego i and of the ellipse owner j.
+def circle_vs_ellipse(xi, yi, ti, xj, yj, tj, o, e, geom):
+    """Row value h [m] of ego circle offset o against the ellipse centred e ahead of j, and its gradients.
 
-    Returns (h, gi_x, gi_y, gi_theta, gj_x, gj_y, gj_theta); speed does not enter.
+    Returns (h, dh/dx_i, dh/dy_i, dh/dtheta_i, dh/do, dh/dx_j, dh/dy_j, dh/dtheta_j, dh/de).
     """
     a = geom[2]
     b = geom[3]
-    e = geom[4]
     ci = math.cos(ti)
     si = math.sin(ti)
     cj = math.cos(tj)
     sj = math.sin(tj)
     dx = xi + o * ci - xj - e * cj
     dy = yi + o * si - yj - e * sj
-    xi_ = cj * dx + sj * dy          # along j's heading
-    eta = -sj * dx + cj * dy         # across j's heading
-    n = math.sqrt((xi_ / a) ** 2 + (eta / b) ** 2)
+    lon = cj * dx + sj * dy          # along j's heading
+    lat = -sj * dx + cj * dy         # across j's heading
+    n = math.sqrt((lon / a) ** 2 + (lat / b) ** 2)
     if n > 1e-9:
-        g_xi = xi_ / (a * a * n)
-        g_eta = eta / (b * b * n)
+        g_lon = lon / (a * a * n)
+        g_lat = lat / (b * b * n)
     else:  # coincident centres: push along j's heading
-        g_xi = 1.0 / a
-        g_eta = 0.0
-    gdx = g_xi * cj - g_eta * sj
-    gdy = g_xi * sj + g_eta * cj
+        g_lon = 1.0 / a
+        g_lat = 0.0
+    gdx = a * (g_lon * cj - g_lat * sj)
+    gdy = a * (g_lon * sj + g_lat * cj)
     h = a * (n - 1.0 - geom[5])
     gi_t = o * (-si * gdx + ci * gdy)
-    gj_t = e * (sj * gdx - cj * gdy) + g_xi * eta - g_eta * xi_
-    return h, a * gdx, a * gdy, a * gi_t, -a * gdx, -a * gdy, a * gj_t
+    gi_o = ci * gdx + si * gdy
+    gj_t = e * (sj * gdx - cj * gdy) + a * (g_lon * lat - g_lat * lon)
+    gj_e = -(cj * gdx + sj * gdy)
+    return h, gdx, gdy, gi_t, gi_o, -gdx, -gdy, gj_t, gj_e
+
+
+@njit(cache=True, inline="always")
+def _braking(v, tau, decel):
+    """Distance [m] covered braking from speed v for time tau at decel, and its derivative w.r.t. v."""
+    if v <= 0.0:
+        return 0.0, 0.0
+    if v > decel * tau:
+        return v * tau - 0.5 * decel * tau * tau, tau
+    return 0.5 * v * v / decel, v / decel
+
+
+@njit(cache=True, inline="always")
+def _row(zi, zj, r, geom):
+    """Step row r of pair (i, j) at states zi, zj (4,): (h, gradient w.r.t. zi (4), gradient w.r.t. zj (4))."""
+    e = geom[4]
+    o = geom[r % 2]
+    if r < 2:  # ego i, ellipse j
+        h, a0, a1, a2, _, b0, b1, b2, _ = circle_vs_ellipse(zi[0], zi[1], zi[2], zj[0], zj[1], zj[2], o, e, geom)
+    else:
+        h, b0, b1, b2, _, a0, a1, a2, _ = circle_vs_ellipse(zj[0], zj[1], zj[2], zi[0], zi[1], zi[2], o, e, geom)
+    return h, a0, a1, a2, 0.0, b0, b1, b2, 0.0
+
+
+@njit(cache=True, inline="always")
+def stopping_time(zi, zj, geom):
+    """T_b [s]: the longer stopping time of the pair from its terminal speeds (0 without an envelope)."""
+    H = zi.shape[0] - 1
+    return max(zi[H, 3], zj[H, 3], 0.0) / geom[6] if geom[7] > 0 else 0.0
+
+
+@njit(cache=True, inline="always")
+def _separating_row(ze, zo, o, se, dse, so, dso, geom):
+    """Braking row of ego circle o (ego ze moved se forward) against the owner's ellipse (zo moved so forward).
+
+    The normal is the ellipse level-set gradient of the unshifted configuration. Returns (h, gradient w.r.t. ze
+    (4), gradient w.r.t. zo (4)) with the normal held fixed.
+    """
+    a = geom[2]
+    b = geom[3]
+    e = geom[4]
+    ce, sne = math.cos(ze[2]), math.sin(ze[2])
+    co, sno = math.cos(zo[2]), math.sin(zo[2])
+    g = circle_vs_ellipse(ze[0], ze[1], ze[2], zo[0], zo[1], zo[2], o, e, geom)
+    norm = math.sqrt(g[1] * g[1] + g[2] * g[2])
+    nx, ny = (g[1] / norm, g[2] / norm) if norm > 1e-12 else (co, sno)
+    n_lon = co * nx + sno * ny
+    n_lat = -sno * nx + co * ny
+    support = (1.0 + geom[5]) * math.sqrt((a * n_lon) ** 2 + (b * n_lat) ** 2)
+    oe = o + se
+    oo = e + so
+    dx = ze[0] + oe * ce - zo[0] - oo * co
+    dy = ze[1] + oe * sne - zo[1] - oo * sno
+    h = nx * dx + ny * dy - support
+    ge_t = oe * (-sne * nx + ce * ny)
+    ge_v = dse * (ce * nx + sne * ny)
+    go_t = -oo * (-sno * nx + co * ny)
+    go_v = -dso * (co * nx + sno * ny)
+    return h, nx, ny, ge_t, ge_v, -nx, -ny, go_t, go_v
+
+
+@njit(cache=True, inline="always")
+def _block_row(zi, zj, k, r, H, geom, t_stop):
+    """Row r of block k: (h, gradient w.r.t. zi (4 values), gradient w.r.t. zj (4 values))."""
+    if k < H:
+        return _row(zi[k + 1], zj[k + 1], r, geom)
+    decel = geom[6]
+    tau = (k - H + 1) * t_stop / geom[7]
+    si, dsi = _braking(zi[H, 3], tau, decel)
+    sj, dsj = _braking(zj[H, 3], tau, decel)
+    o = geom[r % 2]
+    if r < 2:
+        return _separating_row(zi[H], zj[H], o, si, dsi, sj, dsj, geom)
+    h, b0, b1, b2, b3, a0, a1, a2, a3 = _separating_row(zj[H], zi[H], o, sj, dsj, si, dsi, geom)
+    return h, a0, a1, a2, a3, b0, b1, b2, b3
 
 
 @njit(cache=True)
 def pair_rows_into(zi, zj, geom, coef_i, coef_j, bound):
-    """Linearise the 4 rows of pair (i, j) at steps 1..H.
+    """Linearise every row of pair (i, j) (braking times from the linearisation point, then held fixed).
 
-    zi, zj: (H+1, 4) trajectories. Writes coef_i, coef_j (H, 4, 4) (row gradients w.r.t. each state, speed column 0)
-    and bound (H, 4) = -h, so that the linearised rows read coef_i . dz_i + coef_j . dz_j >= bound.
+    zi, zj: (H+1, 4) trajectories. Writes coef_i, coef_j (H+M, 4, 4) (row gradients w.r.t. the state of the
+    block's step, min(k + 1, H)) and bound (H+M, 4) = -h, so that the linearised rows read
+    coef_i . dz_i + coef_j . dz_j >= bound.
     """
+    rows_at_braking_time(zi, zj, geom, stopping_time(zi, zj, geom), coef_i, coef_j, bound)
+
+
+@njit(cache=True)
+def rows_at_braking_time(zi, zj, geom, t_stop, coef_i, coef_j, bound):
+    """pair_rows_into with the braking times tau_m = m t_stop / M given."""
     H = zi.shape[0] - 1
-    for k in range(H):
+    for k in range(coef_i.shape[0]):
         for r in range(4):
-            ego_is_i = r < 2
-            o = geom[r % 2]
-            if ego_is_i:
-                h, a0, a1, a2, b0, b1, b2 = circle_vs_ellipse(zi[k + 1, 0], zi[k + 1, 1], zi[k + 1, 2],
-                                                              zj[k + 1, 0], zj[k + 1, 1], zj[k + 1, 2], o, geom)
-            else:
-                h, b0, b1, b2, a0, a1, a2 = circle_vs_ellipse(zj[k + 1, 0], zj[k + 1, 1], zj[k + 1, 2],
-                                                              zi[k + 1, 0], zi[k + 1, 1], zi[k + 1, 2], o, geom)
+            h, a0, a1, a2, a3, b0, b1, b2, b3 = _block_row(zi, zj, k, r, H, geom, t_stop)
             coef_i[k, r, 0] = a0
             coef_i[k, r, 1] = a1
             coef_i[k, r, 2] = a2
-            coef_i[k, r, 3] = 0.0
+            coef_i[k, r, 3] = a3
             coef_j[k, r, 0] = b0
             coef_j[k, r, 1] = b1
             coef_j[k, r, 2] = b2
-            coef_j[k, r, 3] = 0.0
+            coef_j[k, r, 3] = b3
             bound[k, r] = -h
 
 
 @njit(cache=True)
-def pair_min_value(zi, zj, geom):
-    """Smallest row value h [m] of pair (i, j) over steps 1..H (negative: violated)."""
+def pair_values(zi, zj, geom):
+    """(smallest row value h [m], sum of violations max(0, -h) [m]) of pair (i, j) over all blocks."""
+    H = zi.shape[0] - 1
     best = np.inf
-    for k in range(1, zi.shape[0]):
-        for r in range(4):
-            o = geom[r % 2]
-            if r < 2:
-                h = circle_vs_ellipse(zi[k, 0], zi[k, 1], zi[k, 2], zj[k, 0], zj[k, 1], zj[k, 2], o, geom)[0]
-            else:
-                h = circle_vs_ellipse(zj[k, 0], zj[k, 1], zj[k, 2], zi[k, 0], zi[k, 1], zi[k, 2], o, geom)[0]
-            best = min(best, h)
-    return best
-
-
-@njit(cache=True)
-def pair_violation(zi, zj, geom):
-    """Sum of row violations max(0, -h) [m] of pair (i, j) over steps 1..H (the l1 merit term)."""
     total = 0.0
-    for k in range(1, zi.shape[0]):
+    t_stop = stopping_time(zi, zj, geom)
+    for k in range(H + int(geom[7])):
         for r in range(4):
-            o = geom[r % 2]
-            if r < 2:
-                h = circle_vs_ellipse(zi[k, 0], zi[k, 1], zi[k, 2], zj[k, 0], zj[k, 1], zj[k, 2], o, geom)[0]
-            else:
-                h = circle_vs_ellipse(zj[k, 0], zj[k, 1], zj[k, 2], zi[k, 0], zi[k, 1], zi[k, 2], o, geom)[0]
+            h = _block_row(zi, zj, k, r, H, geom, t_stop)[0]
+            best = min(best, h)
             if h < 0.0:
                 total -= h
-    return total
+    return best, total

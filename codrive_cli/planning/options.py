@@ -39,6 +39,8 @@ class CollisionOptions(_Options):
     ellipse_offset: float | None = Field(
         None, description="other's ellipse centre along its heading from its rear axle [m]; default wheelbase / 2")
     safety_margin: float = Field(0.1, ge=0, description="required ||S R (p - p_j)|| - 1 [-]")
+    brake_decel: float = Field(4.0, ge=0, description="braking envelope of the terminal state [m/s^2]; 0 = off")
+    brake_samples: int = Field(5, ge=0, le=50, description="braking times checked by the envelope; 0 = off")
 
 
 class AdmmOptions(TrackingOptions, CollisionOptions):
@@ -47,12 +49,16 @@ class AdmmOptions(TrackingOptions, CollisionOptions):
     rho: float = Field(20.0, gt=0, description="ADMM penalty on the coupling (collision) rows")
     rho_input: float = Field(20.0, gt=0, description="ADMM penalty on the input-bound rows")
     sigma: float = Field(1.0, ge=0, description="proximal weight keeping each step near the linearisation [1/m^2]")
+    relaxation: float = Field(1.6, ge=1.0, lt=2.0, description="ADMM over-relaxation factor")
+    adapt_every: int = Field(25, ge=0, description="rebalance rho every this many ADMM iterations; 0 = fixed rho")
     admm_iterations: int = Field(200, ge=1, le=100000, description="ADMM iteration cap per re-linearisation")
     outer_iterations: int = Field(12, ge=1, le=1000, description="re-linearisation cap")
     primal_tolerance: float = Field(1e-4, gt=0, description="stop ADMM when max row residual is below this [-]")
     dual_tolerance: float = Field(1e-4, gt=0, description="... and the max change of the shared rows is below this")
     cost_tolerance: float = Field(1e-3, gt=0, description="stop re-linearising when the relative cost change < this")
     violation_tolerance: float = Field(1e-3, gt=0, description="... and the worst collision-row violation < this [-]")
+    violation_penalty: float = Field(1e4, gt=0, description="exact l1 penalty M per metre of row violation")
+    pair_cutoff: float = Field(15.0, gt=0, description="pairs get collision rows once within this distance [m]")
     parallel: Literal["threads", "serial"] = Field("threads", description="solve subgraphs on all cores or one")
 
 
@@ -60,8 +66,7 @@ class CentralizedOptions(TrackingOptions, CollisionOptions):
     """`centralized`: one CasADi + IPOPT solve of each subgraph's OCP (reference solver; needs casadi)."""
 
     ipopt_max_iter: int = Field(500, ge=1)
-    ipopt_tol: float = Field(1e-8, gt=0)
-    linearized: bool = Field(False, description="solve the Gauss-Newton linearisation around the iLQR guess only")
+    ipopt_tol: float = Field(1e-6, gt=0)
 
 
 PLANNER_OPTIONS: dict[str, type[_Options]] = {

@@ -13,17 +13,19 @@ Per outer iteration (sequential convex programming on the nonlinear OCP):
 Parked vehicles (moving = False) keep their trajectory and act as obstacles. A moving vehicle that has no pair
 keeps its iLQR plan: nothing constrains it, so that plan is already optimal for the joint problem.
 
-fparams: (9,) [rho, rho_u, sigma, penalty, tol_primal, tol_dual, cost_tol, viol_tol, pair_cutoff];
-iparams: (2,) [admm_iterations, outer_iterations]. Shapes as in ilqr.py; one subgraph is a contiguous block.
+fparams: (10,) [rho, rho_u, sigma, penalty, tol_primal, tol_dual, cost_tol, viol_tol, pair_cutoff, relax];
+iparams: (3,) [admm_iterations, outer_iterations, adapt_every]. Shapes as in ilqr.py; one subgraph is a contiguous block.
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit, prange
 
 from codrive_cli.planning.admm import admm_solve, build_adjacency
-from codrive_cli.planning.collision import pair_min_value, pair_rows_into, pair_violation
+from codrive_cli.planning.collision import n_blocks, pair_rows_into, pair_values
 from codrive_cli.planning.dynamics import linearize
 from codrive_cli.planning.ilqr import tracking_cost
 from codrive_cli.sim.bicycle import step_state
@@ -50,16 +52,18 @@ def merit_terms(traj, controls, refs, moving, Q, R, geom, cutoff):
     for i in range(n):
         for j in range(i + 1, n):
             if (moving[i] or moving[j]) and _close(traj[i], traj[j], cutoff):
-                viol += pair_violation(traj[i], traj[j], geom)
-                min_h = min(min_h, pair_min_value(traj[i], traj[j], geom))
+                h, v = pair_values(traj[i], traj[j], geom)
+                viol += v
+                min_h = min(min_h, h)
     return cost, viol, min_h
 
 
 @njit(cache=True)
-def _grow_pairs(traj, moving, cutoff, flag, pair_veh, u):
+def grow_pairs(traj, moving, cutoff, flag, pair_veh, u):
+    """u: (P, 2, NB, 4) multipliers."""
     """Append newly close pairs; returns (pair_veh, u) grown (old rows and multipliers kept in place)."""
     n = traj.shape[0]
-    H = traj.shape[1] - 1
+    NB = u.shape[2]
     extra = 0
     for i in range(n):
         for j in range(i + 1, n):
@@ -69,7 +73,7 @@ def _grow_pairs(traj, moving, cutoff, flag, pair_veh, u):
         return pair_veh, u
     P = pair_veh.shape[0]
     new_pv = np.empty((P + extra, 2), dtype=np.int64)
-    new_u = np.zeros((P + extra, 2, H, 4))
+    new_u = np.zeros((P + extra, 2, NB, 4))
     new_pv[:P] = pair_veh
     new_u[:P] = u
     q = P
@@ -84,20 +88,51 @@ def _grow_pairs(traj, moving, cutoff, flag, pair_veh, u):
 
 
 @njit(cache=True)
+def linearize_group(traj, controls, refs, Q, R, umin, umax, dt, b, A, B, w, r, lo, hi):
+    """Quadratic model of every vehicle's tracking problem around (traj, controls).
+
+    Writes A (n, H, 4, 4), B (n, H, 4, 2), state gradient w (n, H+1, 4), control gradient r (n, H, 2) and the
+    bounds lo, hi (n, H, 2) on du. The Hessians are constant: diag(2 Q) (+ 2 sigma, by the caller) and diag(2 R).
+    """
+    n = traj.shape[0]
+    H = controls.shape[1]
+    for i in range(n):
+        linearize(traj[i], controls[i], dt, b, A[i], B[i])
+        for k in range(H + 1):
+            for c in range(4):
+                w[i, k, c] = 2.0 * Q[c] * (traj[i, k, c] - refs[i, k, c])
+        for k in range(H):
+            for c in range(2):
+                r[i, k, c] = 2.0 * R[c] * controls[i, k, c]
+                lo[i, k, c] = umin[c] - controls[i, k, c]
+                hi[i, k, c] = umax[c] - controls[i, k, c]
+
+
+@njit(cache=True)
+def linearize_pairs(traj, pair_veh, geom, coef, beta):
+    """Collision rows of every pair: coef (P, 2, NB, 4, 4), beta (P, NB, 4) (collision.pair_rows_into)."""
+    for p in range(pair_veh.shape[0]):
+        pair_rows_into(traj[pair_veh[p, 0]], traj[pair_veh[p, 1]], geom, coef[p, 0], coef[p, 1], beta[p])
+
+
+@njit(cache=True)
 def solve_group(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, dt, b, geom, fparams, iparams):
     """Cooperative solve of one subgraph from its iLQR plans (controls, traj, gains updated in place).
 
     Returns (outer_iterations, admm_iterations, primal [m], dual [m], violation [m], min_h [m], cost).
     """
-    rho, rho_u, sigma, penalty, tol_p, tol_d, cost_tol, viol_tol, cutoff = (
-        fparams[0], fparams[1], fparams[2], fparams[3], fparams[4], fparams[5], fparams[6], fparams[7], fparams[8])
+    rho, rho_u, sigma, penalty, tol_p, tol_d, cost_tol, viol_tol, cutoff, relax = (
+        fparams[0], fparams[1], fparams[2], fparams[3], fparams[4], fparams[5], fparams[6], fparams[7], fparams[8],
+        fparams[9])
     admm_iters = iparams[0]
     outer_iters = iparams[1]
+    adapt_every = iparams[2]
     n = states0.shape[0]
     H = controls.shape[1]
     flag = np.zeros((n, n), dtype=np.bool_)
     pair_veh = np.empty((0, 2), dtype=np.int64)
-    u = np.zeros((0, 2, H, 4))
+    NB = n_blocks(geom, H)
+    u = np.zeros((0, 2, NB, 4))
     A = np.empty((n, H, 4, 4))
     B = np.empty((n, H, 4, 2))
     Wd = np.empty(4)
@@ -115,7 +150,7 @@ def solve_group(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, 
     du = np.empty((n, H, 2))
     dz = np.empty((n, H + 1, 4))
     K = np.empty((n, H, 2, 4))
-    history = np.empty((admm_iters, 2))
+    history = np.empty((admm_iters, 3))
     new_traj = np.empty((n, H + 1, 4))
     new_controls = np.empty((n, H, 2))
     cost, viol, min_h = merit_terms(traj, controls, refs, moving, Q, R, geom, cutoff)
@@ -125,30 +160,23 @@ def solve_group(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, 
     dual = 0.0
     outer = 0
     for _ in range(outer_iters):
-        pair_veh, u = _grow_pairs(traj, moving, cutoff, flag, pair_veh, u)
+        pair_veh, u = grow_pairs(traj, moving, cutoff, flag, pair_veh, u)
         P = pair_veh.shape[0]
         if P == 0:
             break
         outer += 1
-        for i in range(n):
-            linearize(traj[i], controls[i], dt, b, A[i], B[i])
-            for k in range(H + 1):
-                for c in range(4):
-                    w[i, k, c] = 2.0 * Q[c] * (traj[i, k, c] - refs[i, k, c])
-            for k in range(H):
-                for c in range(2):
-                    r[i, k, c] = 2.0 * R[c] * controls[i, k, c]
-                    lo[i, k, c] = umin[c] - controls[i, k, c]
-                    hi[i, k, c] = umax[c] - controls[i, k, c]
-                    w_in[i, k, c] = 0.0
-        coef = np.empty((P, 2, H, 4, 4))
-        beta = np.empty((P, H, 4))
-        for p in range(P):
-            pair_rows_into(traj[pair_veh[p, 0]], traj[pair_veh[p, 1]], geom, coef[p, 0], coef[p, 1], beta[p])
+        linearize_group(traj, controls, refs, Q, R, umin, umax, dt, b, A, B, w, r, lo, hi)
+        w_in[:] = 0.0
+        coef = np.empty((P, 2, NB, 4, 4))
+        beta = np.empty((P, NB, 4))
+        linearize_pairs(traj, pair_veh, geom, coef, beta)
         adj_start, adj_pair, adj_side = build_adjacency(pair_veh, n)
-        y = np.zeros((P, 2, H, 4))
-        its = admm_solve(A, B, Wd, w, Rd, r, lo, hi, moving, pair_veh, coef, beta, adj_start, adj_pair, adj_side,
-                         y, u, w_in, m_in, rho, rho_u, penalty / rho, admm_iters, tol_p, tol_d, du, dz, K, history)
+        y = np.zeros((P, 2, NB, 4))
+        rho_prev = rho
+        its, rho = admm_solve(A, B, Wd, w, Rd, r, lo, hi, moving, pair_veh, coef, beta, adj_start, adj_pair,
+                              adj_side, y, u, w_in, m_in, rho, rho_u, penalty, relax, adapt_every, admm_iters, tol_p,
+                              tol_d, du, dz, K, history)
+        rho_u *= rho / rho_prev  # the adapted penalties carry over with the scaled multipliers
         total_admm += its
         primal = history[its - 1, 0]
         dual = history[its - 1, 1]
@@ -216,5 +244,62 @@ def solve_groups(starts, states0, refs, controls, traj, gains, moving, Q, R, umi
         e = starts[g + 1]
         out = solve_group(states0[s:e], refs[s:e], controls[s:e], traj[s:e], gains[s:e], moving[s:e], Q, R,
                           umin, umax, dt, b, geom, fparams, iparams)
-        for c in range(7):
-            stats[g, c] = out[c]
+        stats[g, 0] = out[0]
+        stats[g, 1] = out[1]
+        stats[g, 2] = out[2]
+        stats[g, 3] = out[3]
+        stats[g, 4] = out[4]
+        stats[g, 5] = out[5]
+        stats[g, 6] = out[6]
+
+
+class LinearizedOCP(NamedTuple):
+    """The convex subproblem of one re-linearisation (shapes as in admm.py); objective in `lq_objective`."""
+
+    A: np.ndarray
+    B: np.ndarray
+    Wd: np.ndarray
+    w: np.ndarray
+    Rd: np.ndarray
+    r: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    moving: np.ndarray
+    pair_veh: np.ndarray
+    coef: np.ndarray
+    beta: np.ndarray
+
+
+def linearized_ocp(traj, controls, refs, moving, Q, R, sigma, umin, umax, dt, b, geom, cutoff) -> LinearizedOCP:
+    """Build the subproblem solve_group would pose at (traj (n, H+1, 4), controls (n, H, 2))."""
+    n, H = controls.shape[:2]
+    A, B = np.empty((n, H, 4, 4)), np.empty((n, H, 4, 2))
+    w, r = np.empty((n, H + 1, 4)), np.empty((n, H, 2))
+    lo, hi = np.empty((n, H, 2)), np.empty((n, H, 2))
+    Q, R = np.asarray(Q, float), np.asarray(R, float)
+    linearize_group(traj, controls, refs, Q, R, np.asarray(umin, float), np.asarray(umax, float), dt, b,
+                    A, B, w, r, lo, hi)
+    pair_veh, _ = grow_pairs(traj, moving, cutoff, np.zeros((n, n), dtype=np.bool_), np.empty((0, 2), np.int64),
+                             np.zeros((0, 2, n_blocks(geom, H), 4)))
+    nb = n_blocks(geom, H)
+    coef, beta = np.empty((len(pair_veh), 2, nb, 4, 4)), np.empty((len(pair_veh), nb, 4))
+    linearize_pairs(traj, pair_veh, geom, coef, beta)
+    return LinearizedOCP(A, B, 2 * Q + 2 * sigma, w, 2 * R, r, lo, hi, moving, pair_veh, coef, beta)
+
+
+def lq_objective(ocp: LinearizedOCP, du: np.ndarray, dz: np.ndarray) -> float:
+    """Model cost change sum_i 1/2 dz'W dz + w'dz + 1/2 du'R du + r'du over moving vehicles."""
+    m = ocp.moving
+    return float((0.5 * ocp.Wd * dz[m, 1:] ** 2 + ocp.w[m, 1:] * dz[m, 1:]).sum()
+                 + (0.5 * ocp.Rd * du[m] ** 2 + ocp.r[m] * du[m]).sum())
+
+
+def row_violation(ocp: LinearizedOCP, dz: np.ndarray) -> float:
+    """Worst violation [m] of the linearised collision rows at dz (n, H+1, 4)."""
+    if len(ocp.pair_veh) == 0:
+        return 0.0
+    i, j = ocp.pair_veh[:, 0], ocp.pair_veh[:, 1]
+    at = np.minimum(np.arange(1, ocp.beta.shape[1] + 1), dz.shape[1] - 1)  # block k reads step min(k + 1, H)
+    lhs = (np.einsum("pkrc,pkc->pkr", ocp.coef[:, 0], dz[i][:, at])
+           + np.einsum("pkrc,pkc->pkr", ocp.coef[:, 1], dz[j][:, at]))
+    return float(max(0.0, (ocp.beta - lhs).max()))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import rerun as rr
 import rerun.blueprint as rrb
 
 # entity roots, shared with the recorder
@@ -12,6 +13,7 @@ LOG_ROOT = "log"
 METRICS_ROOT = "metrics"
 PLANNER_ROOT = "planner"
 RATE_METRICS = ("response_rate", "completion_rate")
+ROUTE_RADIUS_M = 0.3   # line strips without their own radii (the routes) are drawn this wide
 
 
 def episode_blueprint(bounds: tuple[float, float, float, float]) -> rrb.Blueprint:
@@ -25,7 +27,8 @@ def episode_blueprint(bounds: tuple[float, float, float, float]) -> rrb.Blueprin
     others = [f"+ {METRICS_ROOT}/**"] + [f"- {METRICS_ROOT}/{name}" for name in RATE_METRICS]
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial3DView(origin=MAP_ROOT, name="Map", eye_controls=top_down, line_grid=False),
+            rrb.Spatial3DView(origin=MAP_ROOT, name="Map", eye_controls=top_down, line_grid=False,
+                              defaults=[rr.LineStrips3D.from_fields(radii=ROUTE_RADIUS_M)]),
             rrb.Vertical(
                 rrb.Tabs(
                     rrb.Spatial2DView(origin=f"{BEV_ROOT}/dispatch", name="BEV dispatch"),

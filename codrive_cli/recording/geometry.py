@@ -50,6 +50,12 @@ def lookup_colors(table: np.ndarray, codes: np.ndarray) -> np.ndarray:
     return table[safe]
 
 
+def pack_colors(rgba: np.ndarray) -> np.ndarray:
+    """(..., 4) RGBA 0..255 -> (...) uint32 0xRRGGBBAA, the form rerun converts without a per-item loop."""
+    c = np.asarray(rgba).astype(np.uint32)
+    return (c[..., 0] << 24) | (c[..., 1] << 16) | (c[..., 2] << 8) | c[..., 3]
+
+
 def yaw_quaternions(theta: np.ndarray) -> np.ndarray:
     """theta: (...) [rad] about +z -> (..., 4) quaternions [x, y, z, w] (rerun's order)."""
     half = 0.5 * np.asarray(theta, dtype=np.float64)
@@ -68,48 +74,57 @@ def lift(xy: np.ndarray, z: float = 0.0) -> np.ndarray:
     return out
 
 
-class LaneEdges(NamedTuple):
-    left: np.ndarray   # (K, 2) [m], left boundary in driving direction
-    right: np.ndarray  # (K, 2) [m]
+class LaneGeometry(NamedTuple):
+    """All lanes' points in one array; lane i owns rows offsets[i]:offsets[i+1]."""
+
+    centers: np.ndarray       # (P, 2) [m] centreline points, in driving direction
+    left: np.ndarray          # (P, 2) [m] left lane edge (half a width to the left of the centreline)
+    right: np.ndarray         # (P, 2) [m] right lane edge
+    offsets: np.ndarray       # (L + 1,) int64 row offsets
+    in_junction: np.ndarray   # (L,) bool
 
 
-def lane_edges(centerline: np.ndarray, width: float) -> LaneEdges:
-    """Offset a centreline (K, 2) [m] by half the lane width [m] to both sides along its normals."""
-    c = np.asarray(centerline, dtype=np.float64)
-    tangent = np.gradient(c, axis=0) if len(c) > 1 else np.array([[1.0, 0.0]])
-    norm = np.linalg.norm(tangent, axis=1, keepdims=True)
-    tangent = tangent / np.where(norm > 0, norm, 1.0)
-    normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
-    return LaneEdges(c + 0.5 * width * normal, c - 0.5 * width * normal)
+def lane_geometry(lanes) -> LaneGeometry:
+    """Centrelines (K_i, 2) [m] and widths [m] of `lanes` -> their edges, offset along the local normals.
+
+    The tangent at a point is the chord between its neighbours (one-sided at a lane's ends), so a lane
+    is handled without a loop over its points.
+    """
+    lanes = [lane for lane in lanes if len(lane.centerline) >= 2]
+    lengths = np.array([len(lane.centerline) for lane in lanes], dtype=np.int64)
+    offsets = np.concatenate([[0], np.cumsum(lengths)])
+    if not lanes:
+        empty = np.zeros((0, 2))
+        return LaneGeometry(empty, empty, empty, offsets, np.zeros(0, bool))
+    centers = np.concatenate([np.asarray(lane.centerline, dtype=np.float64) for lane in lanes])
+    half_width = np.repeat([0.5 * lane.width for lane in lanes], lengths)
+    index = np.arange(len(centers))
+    first, last = np.repeat(offsets[:-1], lengths), np.repeat(offsets[1:] - 1, lengths)
+    tangent = centers[np.minimum(index + 1, last)] - centers[np.maximum(index - 1, first)]
+    norm = np.linalg.norm(tangent, axis=1)
+    tangent /= np.where(norm > 0, norm, 1.0)[:, None]
+    normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1) * half_width[:, None]
+    return LaneGeometry(centers, centers + normal, centers - normal, offsets,
+                        np.array([lane.in_junction for lane in lanes], dtype=bool))
+
+
+def split_lanes(points: np.ndarray, offsets: np.ndarray) -> list[np.ndarray]:
+    """(P, d) rows of all lanes -> one (K_i, d) array per lane."""
+    return np.split(points, offsets[1:-1])
 
 
 class RoadMesh(NamedTuple):
-    vertices: np.ndarray   # (V, 3) float32 [m], z = 0
+    vertices: np.ndarray   # (2P, 3) float32 [m], z = 0: the P left edge points, then the P right edge points
     triangles: np.ndarray  # (T, 3) uint32 vertex indices
 
 
-def road_mesh(lanes) -> RoadMesh:
-    """One triangle strip per lane between its two edges, all lanes in one mesh (the grey road surface)."""
-    vertices, triangles, offset = [], [], 0
-    for lane in lanes:
-        if len(lane.centerline) < 2:
-            continue
-        left, right = lane_edges(lane.centerline, lane.width)
-        k = len(left)
-        vertices.append(lift(np.concatenate([left, right])))
-        i = np.arange(k - 1, dtype=np.uint32) + offset      # left k, right k + K
-        j = i + k
-        triangles.append(np.concatenate([np.stack([i, j, i + 1], 1), np.stack([j, j + 1, i + 1], 1)]))
-        offset += 2 * k
-    if not vertices:
-        return RoadMesh(np.zeros((0, 3), np.float32), np.zeros((0, 3), np.uint32))
-    return RoadMesh(np.concatenate(vertices), np.concatenate(triangles))
-
-
-def heading_vectors(states: np.ndarray, length: float) -> np.ndarray:
-    """states: (..., 4) [x, y, theta, v] -> (..., 3) float32 arrows of `length` [m] along each heading."""
-    theta = states[..., 2]
-    out = np.zeros(theta.shape + (3,), dtype=np.float32)
-    out[..., 0] = length * np.cos(theta)
-    out[..., 1] = length * np.sin(theta)
-    return out
+def road_mesh(geometry: LaneGeometry) -> RoadMesh:
+    """The grey road surface: two triangles between the edges of every pair of consecutive lane points."""
+    p = len(geometry.centers)
+    vertices = lift(np.concatenate([geometry.left, geometry.right]))
+    segment = np.ones(max(p, 1), dtype=bool)[:p]
+    segment[geometry.offsets[1:] - 1] = False              # a lane's last point starts no segment
+    i = np.flatnonzero(segment).astype(np.uint32)
+    j = i + np.uint32(p)
+    triangles = np.concatenate([np.stack([i, j, i + 1], 1), np.stack([j, j + 1, i + 1], 1)])
+    return RoadMesh(vertices, triangles.reshape(-1, 3).astype(np.uint32))

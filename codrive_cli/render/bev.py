@@ -100,6 +100,10 @@ def _label(image: np.ndarray, text: str, anchor: tuple[int, int], scale: float) 
     cv2.putText(image, text, org, FONT, scale, palette.TEXT, 1, cv2.LINE_AA)
 
 
+def _text_height(scale: float) -> int:
+    return cv2.getTextSize("V0", FONT, scale, 1)[0][1]
+
+
 def draw_vehicle(image: np.ndarray, view: View, state: np.ndarray, length: float, width: float,
                  box_offset: float, colour: tuple[int, int, int], label: str, font_scale: float) -> None:
     """Oriented box, heading arrow and id label. state: (4,) [x m, y m, theta rad, v m/s]."""
@@ -114,14 +118,17 @@ def draw_vehicle(image: np.ndarray, view: View, state: np.ndarray, length: float
     px = view.to_px(corners)
     cv2.fillConvexPoly(image, px, colour, cv2.LINE_8)
     cv2.polylines(image, [px], True, palette.TEXT_OUTLINE, 1, cv2.LINE_8)
-    # heading arrow from the box centre past the front bumper, outlined so it reads on road and background
+    # heading arrow from the box centre past the front bumper
     tail, tip = view.to_px(np.array([center, center + (0.5 * length + max(0.6 * length, 10.0 / view.px_per_m))
                                      * heading]))
-    tail, tip = tuple(int(c) for c in tail), tuple(int(c) for c in tip)
-    cv2.arrowedLine(image, tail, tip, palette.ARROW, 4, cv2.LINE_8, tipLength=0.4)
-    cv2.arrowedLine(image, tail, tip, colour, 2, cv2.LINE_8, tipLength=0.4)
-    top = int(px[:, 1].min())
-    _label(image, label, (int(view.to_px(center)[0, 0]), top), font_scale)
+    cv2.arrowedLine(image, (int(tail[0]), int(tail[1])), (int(tip[0]), int(tip[1])), palette.ARROW, 2,
+                    cv2.LINE_8, tipLength=0.4)
+    # the label goes above the box, or below it when the arrow points up and would be hidden
+    u = int(view.to_px(center)[0, 0])
+    if heading[1] > 0.7:
+        _label(image, label, (u, int(px[:, 1].max()) + _text_height(font_scale) + 6), font_scale)
+    else:
+        _label(image, label, (u, int(min(px[:, 1].min(), tip[1]))), font_scale)
 
 
 def draw_request(image: np.ndarray, view: View, xy: np.ndarray, label: str, font_scale: float) -> None:

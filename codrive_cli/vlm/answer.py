@@ -50,6 +50,8 @@ def _list_at(reply: str, start: int):
         return json.loads(expr)
     except json.JSONDecodeError as exc:
         raise AnswerError(f"answer is not valid list syntax ({exc.msg}): {expr[:80]!r}") from None
+    except RecursionError:
+        raise AnswerError("answer is nested too deeply") from None
 
 
 def extract_list(reply: str):

@@ -63,10 +63,12 @@ class VLMClient:
         cfg = self.cfg
         litellm = _litellm()
         key = os.environ.get(cfg.api_key_env) if cfg.api_key_env else None
-        kwargs = dict(model=cfg.model, messages=messages, temperature=cfg.temperature,
-                      max_tokens=max_tokens or cfg.max_tokens, timeout=cfg.timeout_s, num_retries=0, **cfg.extra)
+        kwargs = {"model": cfg.model, "temperature": cfg.temperature, "max_tokens": max_tokens or cfg.max_tokens,
+                  "timeout": cfg.timeout_s, "num_retries": 0}  # retries are ours, with backoff
         if cfg.api_base:
             kwargs["api_base"] = cfg.api_base
+        kwargs.update(cfg.extra)
+        kwargs["messages"] = messages
         if key:
             kwargs["api_key"] = key
         failures = []
@@ -83,6 +85,8 @@ class VLMClient:
             latency = time.perf_counter() - start
             return self._completion(litellm, response, latency, attempt, key)
         summary = failures[-1] if len(failures) == 1 else f"{failures[-1]} (after {len(failures)} attempts)"
+        if cfg.api_key_env and key is None:
+            summary += f" [environment variable {cfg.api_key_env} is not set]"
         raise ModelCallError(summary)
 
     @staticmethod

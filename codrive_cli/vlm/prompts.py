@@ -38,7 +38,8 @@ class Templates:
 # --- numbers as text --------------------------------------------------------------------------------------
 
 def _deg(theta: float) -> int:
-    return int(round(math.degrees(math.atan2(math.sin(theta), math.cos(theta)))))
+    degrees = int(round(math.degrees(math.atan2(math.sin(theta), math.cos(theta)))))
+    return 180 if degrees == -180 else degrees
 
 
 def pairs_text(pairs: Sequence[Sequence[int]]) -> str:

@@ -4,13 +4,14 @@
         scenario.vlm: model="openai/stub", api_base=stub.api_base
         ... stub.requests  # every request body received (JSON), in order
 
-Listens on 127.0.0.1 on a free port, in a daemon thread. A script is a list (replies in order; the last one
+Listens on 127.0.0.1 (a free port unless one is given), in a daemon thread. A script is a list (replies in order; the last one
 repeats) or a callable `reply(body: dict) -> str | StubReply` that sees each request body.
 """
 
 from __future__ import annotations
 
 import json
+import re
 import threading
 import time
 from dataclasses import dataclass
@@ -53,15 +54,33 @@ def image_urls(body: dict) -> list[str]:
     return urls
 
 
+def last_user_text(body: dict) -> str:
+    """The text of the last user message (the current situation; few-shot examples come before it)."""
+    users = [m for m in body.get("messages", []) if m.get("role") == "user"]
+    return text_of({"messages": users[-1:]})
+
+
+def reverse_order_reply(body: dict) -> str:
+    """A valid answer no rule policy would give: free vehicles by descending id, paired with the waiting
+    requests by ascending id. Grouping questions get `####[]`. Lets tests tell the stub's decisions apart."""
+    text = last_user_text(body)
+    if "collision risk" in text:
+        return "No vehicles are close.\n####[]"
+    free = sorted((int(v) for v in re.findall(r"^- V(\d+):", text, re.M)), reverse=True)
+    waiting = sorted(int(r) for r in re.findall(r"^- R(\d+):", text, re.M))
+    pairs = [[v, r] for v, r in zip(free, waiting)]
+    return "Pairing in reverse order.\n####" + json.dumps(pairs)
+
+
 class StubVLMServer:
-    def __init__(self, script: Script):
+    def __init__(self, script: Script, port: int = 0):
         self._script = script
         self._next = 0
         self._lock = threading.Lock()
         self._stopping = threading.Event()
         self.requests: list[dict] = []       # JSON bodies, in arrival order
         self.headers: list[dict] = []        # matching request headers
-        self._server = ThreadingHTTPServer(("127.0.0.1", 0), self._handler_class())
+        self._server = ThreadingHTTPServer(("127.0.0.1", port), self._handler_class())
         self._server.daemon_threads = True
         self._thread = threading.Thread(target=self._server.serve_forever, name="stub-vlm", daemon=True)
 
@@ -76,6 +95,10 @@ class StubVLMServer:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+    def serve_forever(self) -> None:
+        """Serve in the calling thread (instead of `with`), until interrupted."""
+        self._server.serve_forever()
 
     def close(self) -> None:
         self._stopping.set()
@@ -137,3 +160,16 @@ class StubVLMServer:
                 })
 
         return Handler
+
+
+if __name__ == "__main__":  # python -m codrive_cli.vlm.stub_server [--port N]: a local model for offline demos
+    import argparse
+
+    parser = argparse.ArgumentParser(description="serve reverse_order_reply on 127.0.0.1")
+    parser.add_argument("--port", type=int, default=8000)
+    server = StubVLMServer(reverse_order_reply, port=parser.parse_args().port)
+    print(f"stub VLM at {server.api_base} (model: openai/stub, api_key_env: null); Ctrl-C to stop")
+    try:
+        server.serve_forever()
+    except KeyboardInterrupt:
+        server.close()

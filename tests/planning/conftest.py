@@ -26,6 +26,25 @@ def straight_reference(x0, y0, heading, speed, H=20, dt=0.1):
     return ref
 
 
+def junction8(distances=(18.0, 30.0), lane=1.75, speed=10.0):
+    """Eight vehicles, two per approach of a 4-way junction on the right-hand lane, heading straight through.
+
+    Returns (states (8, 4), references (8, 21, 4)); the leaders start distances[0] before the centre.
+    """
+    refs = []
+    for heading in (0.0, np.pi / 2, np.pi, -np.pi / 2):
+        c, s = np.cos(heading), np.sin(heading)
+        for d in distances:
+            refs.append(straight_reference(-d * c + lane * s, -d * s - lane * c, heading, speed))
+    refs = np.stack(refs)
+    return refs[:, 0].copy(), refs
+
+
+@pytest.fixture
+def junction():
+    return junction8
+
+
 @pytest.fixture
 def line():
     """straight_reference(x0, y0, heading, speed, H=20, dt=0.1) -> (H+1, 4)."""

@@ -22,39 +22,49 @@ def test_yaw_quaternion_turns_the_x_axis_onto_the_heading(theta):
                                atol=1e-6)
 
 
-def test_lane_edges_of_a_straight_lane_are_half_a_width_either_side():
-    centerline = np.stack([np.linspace(0, 10, 6), np.full(6, 5.0)], axis=1)   # driving +x at y = 5
-    left, right = geo.lane_edges(centerline, 4.0)
-    np.testing.assert_allclose(left[:, 1], 7.0)
-    np.testing.assert_allclose(right[:, 1], 3.0)
-    np.testing.assert_allclose(left[:, 0], centerline[:, 0])
-
-
-def test_lane_edges_follow_a_circle():
-    angle = np.linspace(0, math.pi / 2, 50)
-    centerline = 20.0 * np.stack([np.cos(angle), np.sin(angle)], axis=1)      # counter-clockwise: left is inward
-    left, right = geo.lane_edges(centerline, 3.0)
-    np.testing.assert_allclose(np.linalg.norm(left, axis=1), 18.5, atol=1e-2)
-    np.testing.assert_allclose(np.linalg.norm(right, axis=1), 21.5, atol=1e-2)
-
-
 class FakeLane:
-    def __init__(self, k, width=3.0):
-        self.centerline = np.stack([np.arange(k, dtype=float), np.zeros(k)], axis=1)
+    def __init__(self, centerline, width=3.0, in_junction=False):
+        self.centerline = np.asarray(centerline, dtype=float)
         self.width = width
-        self.in_junction = False
+        self.in_junction = in_junction
 
 
-def test_road_mesh_has_two_triangles_per_segment_and_valid_indices():
-    mesh = geo.road_mesh([FakeLane(4), FakeLane(1), FakeLane(3)])   # the one-point lane is skipped
-    assert mesh.vertices.shape == (2 * 4 + 2 * 3, 3)
-    assert mesh.triangles.shape == (2 * 3 + 2 * 2, 3)
+def straight(k, y=0.0):
+    return np.stack([np.arange(k, dtype=float), np.full(k, y)], axis=1)
+
+
+def test_edges_of_a_straight_lane_are_half_a_width_either_side():
+    geometry = geo.lane_geometry([FakeLane(straight(6, y=5.0), width=4.0)])   # driving +x at y = 5
+    np.testing.assert_allclose(geometry.left[:, 1], 7.0)
+    np.testing.assert_allclose(geometry.right[:, 1], 3.0)
+    np.testing.assert_allclose(geometry.left[:, 0], np.arange(6))
+
+
+def test_edges_follow_a_circle_and_lanes_stay_separate():
+    angle = np.linspace(0, math.pi / 2, 50)
+    arc = 20.0 * np.stack([np.cos(angle), np.sin(angle)], axis=1)      # counter-clockwise: left is inward
+    reverse = straight(3, y=-10.0)[::-1]                                # driving -x: left is -y
+    geometry = geo.lane_geometry([FakeLane(arc), FakeLane(np.zeros((1, 2))), FakeLane(reverse, in_junction=True)])
+    assert list(geometry.offsets) == [0, 50, 53]                        # the one-point lane is dropped
+    assert list(geometry.in_junction) == [False, True]
+    left, right = geo.split_lanes(geometry.left, geometry.offsets), geo.split_lanes(geometry.right, geometry.offsets)
+    np.testing.assert_allclose(np.linalg.norm(left[0], axis=1), 18.5, atol=1e-2)
+    np.testing.assert_allclose(np.linalg.norm(right[0], axis=1), 21.5, atol=1e-2)
+    np.testing.assert_allclose(left[1][:, 1], -11.5)                    # the arc's end does not bend this lane
+    np.testing.assert_allclose(right[1][:, 1], -8.5)
+
+
+def test_road_mesh_has_two_triangles_per_segment_covering_the_lane_area():
+    geometry = geo.lane_geometry([FakeLane(straight(4)), FakeLane(straight(3, y=10.0))])
+    mesh = geo.road_mesh(geometry)
+    assert mesh.vertices.shape == (2 * 7, 3)
+    assert mesh.triangles.shape == (2 * (3 + 2), 3)
     assert mesh.triangles.max() == len(mesh.vertices) - 1
-    # the surface of a 3 m wide, 3 m long lane is 9 m^2 (first lane: triangles 0..5)
     v = mesh.vertices.astype(np.float64)
-    tri = v[mesh.triangles[:6]]
+    tri = v[mesh.triangles]
     area = 0.5 * np.abs(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])[:, 2]).sum()
-    assert area == pytest.approx(9.0)
+    assert area == pytest.approx(3.0 * 3 + 3.0 * 2)                    # 3 m wide, 3 m and 2 m long
+    assert geo.road_mesh(geo.lane_geometry([])).triangles.shape == (0, 3)
 
 
 def test_colour_lookup_greys_out_unknown_codes():
@@ -63,8 +73,4 @@ def test_colour_lookup_greys_out_unknown_codes():
     assert tuple(colors[0, 0]) == geo.VEHICLE_COLORS[FREE]
     assert tuple(colors[0, 1]) == geo.VEHICLE_COLORS[TO_DROPOFF]
     assert tuple(colors[0, 2]) == geo.UNKNOWN_COLOR == tuple(colors[0, 3])
-
-
-def test_heading_vectors_have_the_requested_length():
-    states = np.array([[0.0, 0.0, math.pi / 2, 3.0], [1.0, 1.0, math.pi, 0.0]])
-    np.testing.assert_allclose(geo.heading_vectors(states, 2.0), [[0, 2, 0], [-2, 0, 0]], atol=1e-6)
+    assert geo.pack_colors(np.array([[1, 2, 3, 4]]))[0] == 0x01020304

@@ -90,7 +90,7 @@ def recording(tmp_path_factory) -> Recording:
     run_dir = tmp_path_factory.mktemp("run")
     (run_dir / "images").mkdir()
     bev = [png(run_dir / "images" / f"bev{i}.png", 40 * i) for i in range(3)]
-    recorder = RerunRecorder(flush_every=10)   # 25 steps: three flushes, the last one at close
+    recorder = RerunRecorder(flush_rows=10 * N)   # 25 steps: three flushes, the last one at close
     recorder.start(Scenario(), load_network("builtin:default"), run_dir)
     recorder.log_route(DT, 1, np.array([[10.0, 1.0], [30.0, 1.0], [30.0, 20.0]]), "pickup")
     for k in range(STEPS):
@@ -117,25 +117,25 @@ def test_one_entity_per_vehicle_with_a_row_every_step(recording):
     assert recording.entities("/world/vehicles/") == {f"/world/vehicles/{i}" for i in range(N)}
     for i in range(N):
         assert recording.rows[(f"/world/vehicles/{i}", False)] == STEPS
-        assert recording.rows[(f"/world/vehicles/{i}", True)] == 1   # size, label: logged once
-    times = recording.times_s("/world/vehicles/1", "Boxes3D:centers")
+        assert recording.rows[(f"/world/vehicles/{i}", True)] == 1   # box, arrow, label: logged once
+    times = recording.times_s("/world/vehicles/1", "Transform3D:translation")
     np.testing.assert_allclose(times, DT * np.arange(1, STEPS + 1), atol=1e-9)
 
 
-def test_vehicle_boxes_carry_position_heading_and_status_colour(recording):
+def test_vehicle_pose_and_status_colour(recording):
     k = 17
-    centers = recording.column("/world/vehicles/2", "Boxes3D:centers")
     x, y, theta, _ = vehicle_states(k)[2]
-    np.testing.assert_allclose(centers[k][0], [x, y, 0.75], atol=1e-4)
-    quat = recording.column("/world/vehicles/2", "Boxes3D:quaternions")[k][0]
+    translation = recording.column("/world/vehicles/2", "Transform3D:translation")[k][0]
+    np.testing.assert_allclose(translation, [x, y, 0.0], atol=1e-4)
+    quat = recording.column("/world/vehicles/2", "Transform3D:quaternion")[k][0]
     np.testing.assert_allclose(quat, [0, 0, math.sin(theta / 2), math.cos(theta / 2)], atol=1e-6)
     colors = recording.column("/world/vehicles/1", "Boxes3D:colors")
-    r, g, b, a = geo.VEHICLE_COLORS[TO_PICKUP]
-    assert colors[0][0] == (r << 24) | (g << 16) | (b << 8) | a
-    r, g, b, a = geo.VEHICLE_COLORS[FREE]
-    assert colors[12][0] == (r << 24) | (g << 16) | (b << 8) | a
-    arrows = recording.column("/world/vehicles/2", "Arrows3D:vectors")[k][0]
-    np.testing.assert_allclose(arrows, 0.8 * 4.7 * np.array([math.cos(theta), math.sin(theta), 0]), atol=1e-4)
+    assert colors[0] == [int(geo.pack_colors(np.array(geo.VEHICLE_COLORS[TO_PICKUP])))]
+    assert colors[12] == [int(geo.pack_colors(np.array(geo.VEHICLE_COLORS[FREE])))]
+    box = recording.static["/world/vehicles/2"][0]
+    np.testing.assert_allclose(box.column("Boxes3D:half_sizes").to_pylist()[0], [[2.35, 0.9, 0.75]], atol=1e-6)
+    assert box.column("Boxes3D:labels").to_pylist()[0] == ["2"]
+    np.testing.assert_allclose(box.column("Arrows3D:vectors").to_pylist()[0], [[0.8 * 4.7, 0, 0]], atol=1e-5)
 
 
 def test_scalars_at_every_step(recording):
@@ -165,9 +165,11 @@ def test_requests_are_logged_when_their_set_changes(recording):
 
 
 def test_route_is_cleared_when_the_vehicle_becomes_free(recording):
-    assert recording.rows[("/world/routes/1", False)] == 2    # the route, then a Clear at step 12
-    cleared = recording.times_s("/world/routes/1", "Clear:is_recursive")
-    assert cleared == pytest.approx([13 * DT])
+    strips = recording.column("/world/routes/1", "LineStrips3D:strips")
+    assert [len(row) for row in strips] == [1, 0]               # the route, then an empty row at step 12
+    np.testing.assert_allclose(strips[0][0], [[10, 1, 0.05], [30, 1, 0.05], [30, 20, 0.05]], atol=1e-5)
+    assert recording.times_s("/world/routes/1", "LineStrips3D:strips") == pytest.approx([DT, 13 * DT])
+    assert ("/world/routes/0", False) not in recording.rows     # never routed: nothing to clear
 
 
 def test_plans_and_subgraphs(recording):

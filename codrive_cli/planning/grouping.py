@@ -1,0 +1,132 @@
+"""Collision-risk subgraphs: the authors' distance rule, external groupings, and their union-find merge.
+
+Rule (authors' code, DESIGN §2): vehicles i, j are linked when their Manhattan distance is below a safe distance,
+    safe = max(v_i, v_j) * dt * T_n   if their headings differ by less than 45 degrees (same direction), else
+    safe = (v_i + v_j) * dt * T_n,    with T_n = 10 T_p steps (T_p = horizon [s]; 20 steps = 2 s at dt = 0.1 s),
+i.e. the distance each can cover within one horizon. We add `margin_m` (default 20 m)
+because the rule compares rear-axle points while the collision model reaches ~4.7 m from the other's centre, and
+speeds are floored at `min_speed` so a vehicle about to start still links to its close neighbours.
+Subgraphs are the connected components. Pairs come from a k-d tree query in the L1 metric (memory linear in N).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterable, Sequence
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from codrive_cli.planning.base import Grouping, PlanningProblem
+
+
+class UnionFind:
+    """Disjoint sets over 0..n-1 with path halving and union by size."""
+
+    def __init__(self, n: int):
+        self.parent = list(range(n))
+        self.size = [1] * n
+
+    def find(self, a: int) -> int:
+        parent = self.parent
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    def union(self, a: int, b: int) -> None:
+        ra, rb = self.find(a), self.find(b)
+        if ra == rb:
+            return
+        if self.size[ra] < self.size[rb]:
+            ra, rb = rb, ra
+        self.parent[rb] = ra
+        self.size[ra] += self.size[rb]
+
+    def components(self) -> list[list[int]]:
+        """Sets in order of their smallest member, members ascending."""
+        groups: dict[int, list[int]] = {}
+        for a in range(len(self.parent)):
+            groups.setdefault(self.find(a), []).append(a)
+        return list(groups.values())
+
+
+def merge_groups(vehicle_ids: Sequence[int], groups: Iterable[Iterable[int]]) -> list[list[int]]:
+    """Merge overlapping id lists by union-find; every vehicle in no list becomes a singleton; unknown ids ignored.
+
+    Returns lists of indices into vehicle_ids (not ids), each ascending, ordered by their first index.
+    """
+    index = {int(v): i for i, v in enumerate(vehicle_ids)}
+    uf = UnionFind(len(index))
+    for group in groups:
+        members = [index[int(v)] for v in group if int(v) in index]
+        for m in members[1:]:
+            uf.union(members[0], m)
+    return uf.components()
+
+
+@dataclass(frozen=True)
+class RuleGrouping:
+    """The authors' rule grouping (module docstring). horizon_s: T_p [s]; dt [s]."""
+
+    horizon_s: float = 2.0
+    dt: float = 0.1
+    steps_per_horizon_s: float = 10.0  # T_n = 10 T_p
+    margin_m: float = 20.0
+    min_speed: float = 1.0  # [m/s]
+
+    def reach(self, speed: np.ndarray) -> np.ndarray:
+        """Distance [m] a vehicle at `speed` is credited with: v dt T_n."""
+        return np.maximum(np.abs(speed), self.min_speed) * self.dt * self.steps_per_horizon_s * self.horizon_s
+
+    def edges(self, problem: PlanningProblem) -> np.ndarray:
+        """(E, 2) index pairs i < j linked by the rule."""
+        pos = problem.states[:, :2]
+        reach = self.reach(problem.states[:, 3])
+        if len(pos) < 2:
+            return np.empty((0, 2), dtype=np.int64)
+        radius = 2.0 * reach.max() + self.margin_m
+        pairs = cKDTree(pos).query_pairs(radius, p=1, output_type="ndarray")
+        if len(pairs) == 0:
+            return np.empty((0, 2), dtype=np.int64)
+        i, j = pairs[:, 0], pairs[:, 1]
+        dist = np.abs(pos[i] - pos[j]).sum(axis=1)
+        dtheta = np.angle(np.exp(1j * (problem.states[i, 2] - problem.states[j, 2])))
+        same = np.abs(dtheta) < np.pi / 4
+        safe = np.where(same, np.maximum(reach[i], reach[j]), reach[i] + reach[j]) + self.margin_m
+        keep = dist < safe
+        return np.sort(pairs[keep], axis=1)
+
+    def groups(self, problem: PlanningProblem) -> list[list[int]]:
+        uf = UnionFind(problem.size)
+        for i, j in self.edges(problem):
+            uf.union(int(i), int(j))
+        ids = problem.vehicle_ids
+        return [[int(ids[m]) for m in comp] for comp in uf.components()]
+
+
+@dataclass(frozen=True)
+class SingleGroup:
+    """Every vehicle in one subgraph (grouping `none` for the cooperative planner: no pruning)."""
+
+    def groups(self, problem: PlanningProblem) -> list[list[int]]:
+        return [[int(v) for v in problem.vehicle_ids]]
+
+
+@dataclass(frozen=True)
+class UnionOf:
+    """Union of several groupings, e.g. the VLM's answer together with the rule as a safety net."""
+
+    parts: tuple[Grouping, ...]
+
+    def groups(self, problem: PlanningProblem) -> list[list[int]]:
+        return [g for part in self.parts for g in part.groups(problem)]
+
+
+def make_grouping(name: str, timing) -> Grouping:
+    """`rule` or `none` from the scenario (the VLM grouping is built by its own module and passed in)."""
+    if name == "rule":
+        return RuleGrouping(horizon_s=float(timing.horizon_s), dt=float(timing.dt))
+    if name == "none":
+        return SingleGroup()
+    raise ValueError(f"grouping {name!r} is built elsewhere (vlm) or unknown; known here: rule, none")

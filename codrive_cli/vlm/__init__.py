@@ -1,0 +1,4 @@
+"""VLM agents: the dispatcher (`vlm`) and the collision-risk grouping, through litellm.
+
+Importing this package does not import litellm; it loads on the first model call.
+"""

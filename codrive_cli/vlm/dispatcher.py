@@ -1,0 +1,147 @@
+"""The VLM dispatcher (paper §V): BEV image + situation text (+ few-shot memory) -> a validated assignment.
+
+Every model-side problem (provider error, rate limit, timeout, malformed or invalid answer) ends in the
+configured fallback policy's decision with `fallback_reason` set; `decide` never raises for them.
+With `memory.enabled`, the top-K similar past items go into the prompt, and the episode's `on_outcome` calls
+let the reflection step store corrected items for poor decisions.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")  # before anything imports litellm
+
+from pathlib import Path
+
+import numpy as np
+
+from codrive_cli.dispatch.base import Decision, DispatchContext, invalid_pairs_reason
+from codrive_cli.dispatch.registry import make_dispatcher
+from codrive_cli.render.bev import dispatch_view, encode_png
+from codrive_cli.vlm import prompts
+from codrive_cli.vlm.answer import AnswerError, parse_pairs
+from codrive_cli.vlm.client import ModelCallError, VLMClient
+from codrive_cli.vlm.records import ImageLog, add_completion, new_record
+
+
+def unreachable_reason(ctx: DispatchContext, pairs) -> str | None:
+    row = {int(v): i for i, v in enumerate(ctx.free_ids)}
+    col = {int(r): j for j, r in enumerate(ctx.request_ids)}
+    for v, r in pairs:
+        if not np.isfinite(ctx.distance[row[v], col[r]]):
+            return f"request {r} is unreachable from vehicle {v}"
+    return None
+
+
+class VLMDispatcher:
+    name = "vlm"
+    default_distance = "euclidean"  # the paper's prompt matrix; `dispatcher.distance: road` is available
+
+    def __init__(self, scenario, run_dir: Path, client: VLMClient | None = None, bank=None):
+        self.cfg = scenario.vlm
+        self.box_offset = 0.5 * scenario.vehicle.wheelbase
+        self.templates = prompts.Templates(self.cfg.templates_dir)
+        self.client = client or VLMClient(self.cfg)
+        self.fallback = make_dispatcher(self.cfg.fallback, scenario, run_dir)
+        self.images = ImageLog(run_dir, scenario.output.save_images)
+        self.calls = self.fallbacks = 0
+        self.bank = self.reflector = None
+        if scenario.memory.enabled:
+            from codrive_cli.memory.bank import MemoryBank
+            from codrive_cli.memory.reflection import Reflector
+
+            self.bank = bank or MemoryBank(scenario.memory)
+            self.reflector = Reflector(self.bank, scenario.memory, self.templates, self.client, Path(run_dir).name)
+        self.memory_k = scenario.memory.k
+        self.few_shot_images = scenario.memory.few_shot_images
+
+    # --- the decision ---------------------------------------------------------------------------------------
+    def decide(self, ctx: DispatchContext) -> Decision:
+        image, _ = dispatch_view(ctx.world, self.cfg.image_px, self.cfg.px_per_m, self.box_offset)
+        png = encode_png(image)
+        hint = None
+        if self.cfg.hint:
+            from codrive_cli.dispatch.rules import DistanceFirst
+
+            hint = [list(p) for p in DistanceFirst().decide(ctx).pairs]
+        human = prompts.dispatch_human(self.templates, ctx, hint)
+        query, shots = None, []
+        if self.bank is not None:
+            query = self.bank.embed(png, human)
+            shots = self.bank.search(query, k=self.memory_k)
+        system = prompts.dispatch_system(self.templates, ctx.max_wait_s, len(shots))
+        messages, logged = self._messages(system, shots, human, png)
+        record = new_record(self.cfg.model, logged, self.images.save("dispatch", ctx.t, png))
+        record["retrieved"] = [{"id": s.item.id, "kind": s.item.kind, "score": round(s.score, 4),
+                                "image_similarity": round(s.image_similarity, 4),
+                                "text_similarity": round(s.text_similarity, 4)} for s in shots]
+        record["hint"] = hint
+        self.calls += 1
+        try:
+            completion = self.client.complete(messages)
+        except ModelCallError as exc:
+            return self._fall_back(ctx, record, f"model call failed: {exc}")
+        add_completion(record, completion)
+        pairs, reason = self._validated(ctx, completion.text)
+        record["parsed"] = pairs
+        if self.reflector is not None:
+            from codrive_cli.memory.reflection import PendingDecision
+
+            kept = tuple(tuple(p) for p in pairs) if reason is None else ()
+            self.reflector.track(PendingDecision(ctx.t, ctx, png, human, completion.text, kept, query, reason))
+        if reason is not None:
+            return self._fall_back(ctx, record, reason)
+        return Decision(pairs=tuple((v, r) for v, r in pairs), policy=self.name, record=record)
+
+    @staticmethod
+    def _validated(ctx: DispatchContext, text: str) -> tuple[list[list[int]] | None, str | None]:
+        """(pairs, None) for a usable answer, else (pairs or None, why it is rejected)."""
+        try:
+            pairs = parse_pairs(text)
+        except AnswerError as exc:
+            return None, f"malformed answer: {exc}"
+        except Exception as exc:  # whatever a reply does to the parser is the reply's problem, not the episode's
+            return None, f"unparseable answer: {type(exc).__name__}"
+        reason = invalid_pairs_reason(ctx, pairs) or unreachable_reason(ctx, pairs)
+        return pairs, None if reason is None else f"invalid answer: {reason}"
+
+    def _messages(self, system: str, shots, human: str, png: bytes) -> tuple[list[dict], list[dict]]:
+        """(messages sent, their text-only copy for the record; few-shot items appear there as role 'memory')."""
+        sent = [{"role": "system", "content": system}]
+        logged = [{"role": "system", "content": system}]
+        for shot in reversed(shots):  # the most similar example sits next to the question
+            example = self.templates.render("memory_example", score=f"{shot.score:.2f}", human=shot.item.human)
+            image = shot.image_png if self.few_shot_images else None
+            sent += [prompts.user_message(example, image), {"role": "assistant", "content": shot.item.ai}]
+            logged.append({"role": "memory", "content": f"[memory item {shot.item.id}]\n{example}\n---\n{shot.item.ai}"})
+        sent.append(prompts.user_message(human, png))
+        logged.append({"role": "user", "content": human})
+        return sent, logged
+
+    def _fall_back(self, ctx: DispatchContext, record: dict, reason: str) -> Decision:
+        self.fallbacks += 1
+        decision = self.fallback.decide(ctx)
+        record["fallback_reason"] = reason
+        return Decision(pairs=decision.pairs, policy=decision.policy, fallback_reason=reason, record=record)
+
+    # --- hooks for the episode ------------------------------------------------------------------------------
+    def on_outcome(self, t: float, requests, final: bool = False) -> list[dict]:
+        """Report pickups: `requests` is the requests table (request_id, t_pickup; NaN while waiting) or a
+        {request_id: pickup time} mapping. Decisions whose requests are all picked up (all, when final) are
+        judged; returns one dialogue-like record per reflection, for dialogues.jsonl and the recorder."""
+        if self.reflector is None:
+            return []
+        return self.reflector.on_outcome(t, requests, final)
+
+    def stats(self) -> dict:
+        out = {"vlm_calls": self.calls, "fallbacks": self.fallbacks}
+        if self.reflector is not None:
+            out.update(reflections=self.reflector.reflections, memory_decisions_stored=self.reflector.stored_decisions,
+                       memory_items=self.bank.count())
+        return out
+
+
+def make_vlm_dispatcher(scenario, run_dir: Path) -> VLMDispatcher:
+    """Factory registered lazily as dispatcher `vlm` (codrive_cli.dispatch.registry)."""
+    return VLMDispatcher(scenario, Path(run_dir))

@@ -1,0 +1,120 @@
+"""The collision rows: closed-form values, gradients, and the inner-approximation property of the linearisation."""
+
+import numpy as np
+import pytest
+
+from codrive_cli.planning.collision import (circle_vs_ellipse, make_geometry, pair_rows_into, pair_values,
+                                            rows_at_braking_time, stopping_time)
+
+A_LONG, B_LAT, MARGIN = 4.275, 2.375, 0.1
+GEOM = make_geometry((2.68, -0.28), (A_LONG, B_LAT), 1.4, MARGIN)
+BRAKING = make_geometry((2.68, -0.28), (A_LONG, B_LAT), 1.4, MARGIN, brake_decel=4.0, brake_samples=5)
+
+
+@pytest.mark.parametrize("heading", [0.0, 0.7, -2.0])
+def test_circle_on_the_ellipse_boundary_violates_by_the_margin(heading):
+    """A circle centre exactly on j's ellipse (no inflation) has h = -a * margin, ahead or beside."""
+    c, s = np.cos(heading), np.sin(heading)
+    centre = np.array([1.4 * c, 1.4 * s])  # j's ellipse centre, j's rear axle at the origin
+    for lon, lat in ((A_LONG, 0.0), (0.0, B_LAT), (-A_LONG, 0.0)):
+        p = centre + lon * np.array([c, s]) + lat * np.array([-s, c])
+        h = circle_vs_ellipse(p[0], p[1], 0.3, 0.0, 0.0, heading, 0.0, 1.4, GEOM)[0]
+        assert h == pytest.approx(-A_LONG * MARGIN, abs=1e-12)
+
+
+def test_gradients_match_central_differences():
+    rng = np.random.default_rng(3)
+    eps = 1e-6
+    for _ in range(20):
+        z = rng.uniform([-8, -8, -3, 0, -8, -8, -3, 0, -1, 0], [8, 8, 3, 12, 8, 8, 3, 12, 3, 2])
+        args = lambda v: (v[0], v[1], v[2], v[4], v[5], v[6], v[8], v[9], GEOM)  # noqa: E731
+        out = circle_vs_ellipse(*args(z))
+        grads = [out[1], out[2], out[3], out[5], out[6], out[7], out[4], out[8]]
+        for g, idx in zip(grads, [0, 1, 2, 4, 5, 6, 8, 9]):
+            e = np.zeros(10)
+            e[idx] = eps
+            fd = (circle_vs_ellipse(*args(z + e))[0] - circle_vs_ellipse(*args(z - e))[0]) / (2 * eps)
+            assert g == pytest.approx(fd, abs=1e-6)
+
+
+def _trajectories(rng, H=6):
+    zi = np.cumsum(rng.normal(0, 1, (H + 1, 4)), axis=0) + np.array([0, 0, 0, 8.0])
+    zj = zi + rng.normal(0, 3, (H + 1, 4)) + np.array([3.0, 4.0, 1.0, 0.0])
+    zi[:, 3] = np.abs(zi[:, 3])
+    zj[:, 3] = np.abs(zj[:, 3])
+    return zi, zj
+
+
+@pytest.mark.parametrize("geom", [GEOM, BRAKING])
+def test_row_gradients_match_differences(geom):
+    """Step rows: the exact gradient. Braking rows: exact in the speeds (braking times fixed); their separating
+    normal is frozen (Gauss-Newton), so in positions the two sides' gradients are opposite unit vectors."""
+    rng = np.random.default_rng(4)
+    H = 6
+    nb = H + int(geom[7])
+    eps = 1e-6
+    for _ in range(5):
+        zi, zj = _trajectories(rng, H)
+        t_stop = stopping_time(zi, zj, geom)
+        ci, cj, beta = np.empty((nb, 4, 4)), np.empty((nb, 4, 4)), np.empty((nb, 4))
+        pair_rows_into(zi, zj, geom, ci, cj, beta)
+        scratch = np.empty((nb, 4, 4))
+        for k in range(nb):
+            step = min(k + 1, H)
+            for side, coef in ((0, ci), (1, cj)):
+                for c in range(4) if k < H else (3,):
+                    bounds = []
+                    for sign in (1, -1):
+                        z = [zi.copy(), zj.copy()]
+                        z[side][step, c] += sign * eps
+                        b = np.empty((nb, 4))
+                        rows_at_braking_time(z[0], z[1], geom, t_stop, scratch, scratch.copy(), b)
+                        bounds.append(b[k])
+                    np.testing.assert_allclose(coef[k, :, c], -(bounds[0] - bounds[1]) / (2 * eps), atol=1e-5)
+            if k >= H:
+                np.testing.assert_allclose(ci[k, :, :2], -cj[k, :, :2], atol=1e-12)
+                np.testing.assert_allclose(np.hypot(ci[k, :, 0], ci[k, :, 1]), 1.0, atol=1e-12)
+
+
+def test_braking_rows_stop_a_follower_behind_a_parked_vehicle():
+    """Behind a parked car: the braking rows are violated when the stopping distance reaches the car, and
+    lowering the terminal speed is what helps (no escape through the obstacle)."""
+    H = 2
+    zi = np.array([[0.0, 0, 0, 10], [1.0, 0, 0, 10], [2.0, 0, 0, 10]])
+    zj = np.array([[14.0, 0, 0, 0]] * 3)  # parked 12 m ahead of i's terminal rear axle
+    nb = H + int(BRAKING[7])
+    ci, cj, beta = np.empty((nb, 4, 4)), np.empty((nb, 4, 4)), np.empty((nb, 4))
+    pair_rows_into(zi, zj, BRAKING, ci, cj, beta)
+    assert np.all(beta[:H] < 0)       # the steps themselves are clear
+    assert beta[H:].max() > 0         # braking from 10 m/s at 4 m/s^2 takes 12.5 m: too far
+    violated = beta[H:] > 0
+    assert np.all(ci[H:, :, 3][violated] < 0)  # slower is safer, for every violated braking row
+    h, _ = pair_values(np.array([[0.0, 0, 0, 10], [1.0, 0, 0, 10], [2.0, 0, 0, 4.0]]), zj, BRAKING)
+    assert h > 0                      # from 4 m/s the car stops in 2 m: clear
+
+
+def test_linearised_row_is_an_inner_approximation_for_translations():
+    """||.|| is convex in the centre difference: moving positions only, h(z + d) >= h(z) + grad . d."""
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        zi, zj = _trajectories(rng, 1)
+        ci, cj, beta = np.empty((1, 4, 4)), np.empty((1, 4, 4)), np.empty((1, 4))
+        pair_rows_into(zi, zj, GEOM, ci, cj, beta)
+        d = rng.normal(0, 2, (2, 4)) * np.array([1, 1, 0, 0])
+        zi2, zj2 = zi.copy(), zj.copy()
+        zi2[1] += d[0]
+        zj2[1] += d[1]
+        ci2, cj2, beta2 = np.empty((1, 4, 4)), np.empty((1, 4, 4)), np.empty((1, 4))
+        pair_rows_into(zi2, zj2, GEOM, ci2, cj2, beta2)
+        linear = -beta[0] + ci[0] @ d[0] + cj[0] @ d[1]
+        assert np.all(-beta2[0] >= linear - 1e-9)
+
+
+def test_pair_values_report_the_worst_row_and_total_violation():
+    zi = np.array([[0.0, 0, 0, 0], [0.0, 0, 0, 0]])
+    zj = np.array([[30.0, 0, np.pi, 0], [30.0, 0, np.pi, 0]])
+    h, viol = pair_values(zi, zj, GEOM)
+    assert h > 0 and viol == 0.0
+    zj[1, 0] = 5.0  # j's body centre 3.6 m from the origin: deep overlap
+    h, viol = pair_values(zi, zj, GEOM)
+    assert h < -3.0 and viol > -h

@@ -1,0 +1,102 @@
+"""The `admm` planner: reduction to iLQR, independence of subgraphs, permutation equivariance, parked obstacles."""
+
+import numpy as np
+import pytest
+
+from codrive_cli.planning import PlanningProblem, make_planner
+from codrive_cli.planning.collision import make_geometry, pair_values
+from codrive_cli.sim.bicycle import rollout
+
+
+class Fixed:
+    """An external grouping that returns given id lists."""
+
+    def __init__(self, groups):
+        self._groups = groups
+
+    def groups(self, problem):
+        return self._groups
+
+
+def _problem(refs, states=None, ids=None):
+    states = refs[:, 0].copy() if states is None else states
+    ids = np.arange(len(refs)) if ids is None else ids
+    return PlanningProblem(states, refs, ids, 0.1)
+
+
+def _assert_same(a, b, atol):
+    for name in ("controls", "states", "gains"):
+        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=atol, err_msg=name)
+
+
+def test_vehicles_without_neighbours_get_the_plain_ilqr_plan(vehicle, timing, line):
+    refs = np.stack([line(0, 0, 0.0, 10.0), line(500, 500, 1.0, 8.0)])
+    states = refs[:, 0] + np.array([[0, 0.8, 0.05, -2.0], [0, -0.5, 0, 1.0]])
+    problem = _problem(refs, states)
+    together = make_planner("admm", {}, vehicle, timing, Fixed([[0, 1]])).plan(problem)
+    alone = make_planner("independent", {}, vehicle, timing).plan(problem)
+    _assert_same(together, alone, atol=0)
+    assert together.groups == ((0, 1),)
+
+
+def test_inactive_collision_rows_leave_the_ilqr_optimum(vehicle, timing, line):
+    """Side by side on adjacent lanes: the rows exist but never bind, so the joint optimum is each one's own."""
+    refs = np.stack([line(0, 0, 0.0, 10.0), line(0, 3.5, 0.0, 10.0)])
+    states = refs[:, 0] + np.array([[0, -0.3, 0.02, -1.0], [0, 0.3, -0.02, -1.5]])
+    problem = _problem(refs, states)
+    coop = make_planner("admm", {}, vehicle, timing).plan(problem)
+    alone = make_planner("independent", {}, vehicle, timing).plan(problem)
+    assert coop.groups == ((0, 1),) and coop.stats["outer_iterations"] >= 1
+    np.testing.assert_allclose(coop.controls, alone.controls, atol=1e-4)
+
+
+@pytest.fixture
+def two_conflicts(line):
+    """A head-on pair at the origin and a crossing pair 1 km away."""
+    return np.stack([line(0, 0, 0.0, 10.0), line(30, 0.5, np.pi, 10.0),
+                     line(1000, 1000, 0.0, 10.0), line(1015, 985, np.pi / 2, 10.0)])
+
+
+@pytest.mark.parametrize("parallel", ["threads", "serial"])
+def test_disconnected_groups_jointly_equal_separately(vehicle, timing, two_conflicts, parallel):
+    planner = make_planner("admm", {"parallel": parallel}, vehicle, timing)
+    joint = planner.plan(_problem(two_conflicts))
+    assert joint.groups == ((0, 1), (2, 3))
+    for idx in ([0, 1], [2, 3]):
+        alone = planner.plan(_problem(two_conflicts[idx], ids=np.array(idx)))
+        for name in ("controls", "states", "gains"):
+            np.testing.assert_array_equal(getattr(joint, name)[idx], getattr(alone, name))
+    assert joint.stats["max_violation_m"] <= 1e-3
+
+
+def test_threads_and_serial_agree(vehicle, timing, two_conflicts):
+    a = make_planner("admm", {"parallel": "threads"}, vehicle, timing).plan(_problem(two_conflicts))
+    b = make_planner("admm", {"parallel": "serial"}, vehicle, timing).plan(_problem(two_conflicts))
+    _assert_same(a, b, atol=0)
+
+
+def test_permuting_vehicles_permutes_trajectories_and_nothing_else(vehicle, timing, junction):
+    states, refs = junction((25.0, 37.0))
+    ids = np.arange(100, 108)
+    planner = make_planner("admm", {}, vehicle, timing)
+    base = planner.plan(PlanningProblem(states, refs, ids, 0.1))
+    assert base.stats["coupled_groups"] >= 1 and base.stats["admm_iterations"] > 0
+    perm = np.array([5, 2, 7, 0, 3, 6, 1, 4])
+    moved = planner.plan(PlanningProblem(states[perm], refs[perm], ids[perm], 0.1))
+    for name in ("controls", "states", "gains"):
+        np.testing.assert_allclose(getattr(moved, name), getattr(base, name)[perm], rtol=0, atol=1e-6)
+    assert sorted(map(sorted, moved.groups)) == sorted(map(sorted, base.groups))
+    assert moved.stats["cost"] == pytest.approx(base.stats["cost"], rel=1e-9)
+
+
+def test_parked_vehicle_holds_still_and_is_avoided(vehicle, timing, line):
+    refs = np.stack([line(0, 0, 0.0, 10.0), line(30, 0, 0.0, 0.0)])  # the second is parked on the first's path
+    refs[1, :, :2] = refs[1, 0, :2]
+    res = make_planner("admm", {}, vehicle, timing).plan(_problem(refs))
+    np.testing.assert_array_equal(res.controls[1], 0.0)
+    np.testing.assert_array_equal(res.states[1], np.repeat(refs[1, :1], 21, axis=0))
+    geom = make_geometry((2.68, -0.28), (4.275, 2.375), 1.4, 0.1, 4.0, 5)
+    worst, _ = pair_values(res.states[0], res.states[1], geom)
+    assert worst >= -1e-3  # every row, braking envelope included
+    np.testing.assert_allclose(res.states[0], rollout(refs[0, 0], res.controls[0], 0.1, 2.8), atol=1e-12)
+    assert res.states[0, -1, 0] < 30 - 5.9  # stopped (or slowed) behind it: no bumper overlap ahead
