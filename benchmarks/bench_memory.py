@@ -5,7 +5,8 @@
 Vectors have the offline embedder's sizes (BEV descriptor 425 + MiniLM 384), random unit rows (the hardest case
 for the index). Baseline: exact brute-force scoring of all items with numpy in the same process; recall@3 is the
 share of the exact top 3 that the store returns ("planted 1st": the item a query was made from comes first;
-ranks 2 and 3 of random vectors are nearly tied, so recall@3 understates what matters). Embedding a query (offline embedder) is timed separately.
+ranks 2 and 3 of random vectors are nearly tied, so recall@3 understates what matters). Embedding a query
+(offline embedder) is timed separately.
 """
 
 from __future__ import annotations

@@ -78,11 +78,13 @@ def main() -> None:
         ["rerun recording", f"{rec_min:.3f}", f"{rec_med:.3f}", f"{rec_min / base_min:.2f}",
          f"{rec_med / base_med:.2f}", f"{statistics.median(inside):.3f}"],
     ]
-    print(f"\n## Recording overhead: {scenario_path.name}, {scenario.fleet.size} vehicles, "
-          f"{scenario.timing.steps(scenario.timing.duration_s)} steps, {repeats} alternating runs, .rrd {size_mb:.1f} MB")
+    steps = scenario.timing.steps(scenario.timing.duration_s)
+    print(f"\n## Recording overhead: {scenario_path.name}, {scenario.fleet.size} vehicles, {steps} steps, "
+          f"{repeats} alternating runs, .rrd {size_mb:.1f} MB")
     print(tabulate(rows, headers=["mode", "min [s]", "median [s]", "ratio (min)", "ratio (median)",
                                   "inside recorder, median [s]"], tablefmt="github"))
-    print(f"recorder's own time / episode without recording: {statistics.median(inside) / base_med:.1%} (target <= 20 %)")
+    share = statistics.median(inside) / base_med
+    print(f"recorder's own time / episode without recording: {share:.1%} (target <= 20 %)")
 
 
 if __name__ == "__main__":

@@ -19,7 +19,7 @@ _PATH_HELP = "memory folder (Chroma store + images)"
 @memory_app.command(epilog="Example: codrive memory seed scenarios/default.yaml --episodes 5 --path memory_db")
 def seed(
     scenario: Path = typer.Argument(..., help="scenario YAML: map, fleet, requests, vlm and memory settings"),
-    episodes: int = typer.Option(3, min=1, help="episodes to run with the optimal dispatcher (seeds seed, seed+1, ...)"),
+    episodes: int = typer.Option(3, min=1, help="episodes dispatched by optimal (seeds seed, seed+1, ...)"),
     path: Optional[Path] = typer.Option(None, help=f"{_PATH_HELP} (default: the scenario's memory.path)"),
     set_: list[str] = typer.Option([], "--set", help="override a scenario field: dotted.key=value (repeatable)"),
 ) -> None:

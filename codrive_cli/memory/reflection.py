@@ -115,49 +115,46 @@ class Reflector:
 
     def _reflect(self, t: float, decision: PendingDecision, judgement: Judgement) -> dict:
         from codrive_cli.vlm import prompts
+        from codrive_cli.vlm.records import new_record
 
         rule_answer = prompts.annotated_answer(self.templates, decision.ctx, judgement.better)
-        record = {"t": round(t, 6), "kind": "reflection", "decision_t": decision.t, "model": "rule",
-                  "messages": [], "answer": rule_answer, "parsed": [list(p) for p in judgement.better],
-                  "fallback_reason": None, "images": [], "usage": {"prompt_tokens": 0, "completion_tokens": 0},
-                  "latency_s": 0.0, "cost_usd": None, "outcome": judgement.outcome}
+        record = {"t": round(t, 6), "kind": "reflection", "decision_t": decision.t, **new_record("rule", [], [])}
+        record.update(answer=rule_answer, parsed=[list(p) for p in judgement.better], outcome=judgement.outcome)
         ai = rule_answer
         if self.cfg.reflect_with == "vlm" and self.client is not None:
-            ai = self._ask_model(decision, judgement, rule_answer, record)
+            ai = self._ask_model(decision, judgement, record) or rule_answer
         item = self._store(decision, ai, judgement.better, "reflection", judgement.outcome)
         self.reflections += 1
         record["memory_item"] = item.id
         return record
 
-    def _ask_model(self, decision: PendingDecision, judgement: Judgement, rule_answer: str, record: dict) -> str:
-        """The model's corrected reasoning if it ends with the better assignment, else the rule's."""
+    def _ask_model(self, decision: PendingDecision, judgement: Judgement, record: dict) -> str | None:
+        """The model's corrected reasoning if it ends with the better assignment, else None (the rule's is used)."""
         from codrive_cli.vlm import prompts
         from codrive_cli.vlm.answer import AnswerError, parse_pairs
         from codrive_cli.vlm.client import ModelCallError
+        from codrive_cli.vlm.records import add_completion
 
-        outcome = judgement.outcome
         system = self.templates.render("reflection_system")
         human = self.templates.render(
             "reflection_human", human=decision.human, answer=decision.answer[-4000:] or "(empty)",
             outcome=judgement.why, better_pairs=prompts.pairs_text(judgement.better),
-            better_total=f"{outcome['optimal_distance_m']:.0f}")
-        messages = [{"role": "system", "content": system}, prompts.user_message(human, decision.png)]
-        record.update(model=self.client.cfg.model, messages=[{"role": "system", "content": system},
-                                                             {"role": "user", "content": human}])
+            better_total=f"{judgement.outcome['optimal_distance_m']:.0f}")
+        record.update(model=self.client.cfg.model,
+                      messages=[{"role": "system", "content": system}, {"role": "user", "content": human}])
         try:
-            completion = self.client.complete(messages)
+            completion = self.client.complete([{"role": "system", "content": system},
+                                               prompts.user_message(human, decision.png)])
         except ModelCallError as exc:
             record["fallback_reason"] = f"reflection call failed, rule answer stored: {exc}"
-            return rule_answer
-        record.update(answer=completion.text[:20000], latency_s=round(completion.latency_s, 4),
-                      cost_usd=completion.cost_usd,
-                      usage={"prompt_tokens": completion.prompt_tokens, "completion_tokens": completion.completion_tokens})
+            return None
+        add_completion(record, completion)
         try:
             pairs = parse_pairs(completion.text)
         except AnswerError as exc:
             record["fallback_reason"] = f"reflection answer unusable ({exc}), rule answer stored"
-            return rule_answer
+            return None
         if {tuple(p) for p in pairs} != {tuple(p) for p in judgement.better}:
             record["fallback_reason"] = "reflection answer differs from the better assignment, rule answer stored"
-            return rule_answer
+            return None
         return completion.text

@@ -43,18 +43,14 @@ class TeacherDispatcher:
         self.source, self.sink = source, sink
 
     def decide(self, ctx):
-        from codrive_cli.dispatch.rules import DistanceFirst
-        from codrive_cli.render.bev import dispatch_view, encode_png
-        from codrive_cli.vlm import prompts
+        from codrive_cli.vlm.dispatcher import situation
+        from codrive_cli.vlm.prompts import annotated_answer
 
         decision = self.inner.decide(ctx)
         if decision.pairs:
-            hint = [list(p) for p in DistanceFirst().decide(ctx).pairs] if self.cfg.hint else None
-            image, _ = dispatch_view(ctx.world, self.cfg.image_px, self.cfg.px_per_m, self.box_offset)
-            self.sink.append(SeedExample(
-                png=encode_png(image), human=prompts.dispatch_human(self.templates, ctx, hint),
-                ai=prompts.annotated_answer(self.templates, ctx, decision.pairs), pairs=tuple(decision.pairs),
-                t=float(ctx.t), source=self.source))
+            now = situation(ctx, self.cfg, self.templates, self.box_offset)
+            self.sink.append(SeedExample(png=now.png, human=now.human, pairs=tuple(decision.pairs), t=float(ctx.t),
+                                         ai=annotated_answer(self.templates, ctx, decision.pairs), source=self.source))
         return decision
 
 
@@ -82,10 +78,8 @@ def teacher_examples(scenario, episodes: int) -> Iterator[SeedExample]:
         sc = teacher_scenario(scenario, index)
         sink: list[SeedExample] = []
         with tempfile.TemporaryDirectory(prefix="codrive-seed-") as tmp:
-            episode = Episode(sc, Path(tmp), NullRecorder())
-            if episode.dispatcher is not None:  # None when the scenario spawns no requests
-                episode.dispatcher = TeacherDispatcher(sc, f"{sc.name}/seed={sc.seed}", sink)
-                episode.run()
+            teacher = TeacherDispatcher(sc, f"{sc.name}/seed={sc.seed}", sink)
+            Episode(sc, Path(tmp), NullRecorder(), dispatcher=teacher).run()
         yield from sink
 
 

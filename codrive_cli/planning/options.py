@@ -38,7 +38,8 @@ class CollisionOptions(_Options):
     ellipse_semi_axes: tuple[float, float] = Field((4.275, 2.375), description="other's ellipse [m] (long, lat)")
     ellipse_offset: float | None = Field(
         None, description="other's ellipse centre along its heading from its rear axle [m]; default wheelbase / 2")
-    safety_margin: float = Field(0.1, ge=0, description="required ||S R (p - p_j)|| - 1 [-]")
+    safety_margin: float = Field(
+        0.2, ge=0, description="required ||S R (p - p_j)|| - 1 [-]; the authors used 0.1, which misses oblique box overlaps")
     brake_decel: float = Field(4.0, ge=0, description="braking envelope of the terminal state [m/s^2]; 0 = off")
     brake_samples: int = Field(5, ge=0, le=50, description="braking times checked by the envelope; 0 = off")
 

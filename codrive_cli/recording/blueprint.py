@@ -21,7 +21,7 @@ def episode_blueprint(bounds: tuple[float, float, float, float]) -> rrb.Blueprin
     xmin, ymin, xmax, ymax = bounds
     cx, cy = 0.5 * (xmin + xmax), 0.5 * (ymin + ymax)
     height = 1.1 * max(xmax - xmin, ymax - ymin, 10.0)
-    top_down = rrb.EyeControls3D(position=(cx, cy - 1e-3 * height, height), look_target=(cx, cy, 0.0),
+    top_down = rrb.EyeControls3D(position=(cx, cy - 0.05 * height, height), look_target=(cx, cy, 0.0),
                                  eye_up=(0.0, 0.0, 1.0))
     rates = [f"+ {METRICS_ROOT}/{name}" for name in RATE_METRICS]
     others = [f"+ {METRICS_ROOT}/**"] + [f"- {METRICS_ROOT}/{name}" for name in RATE_METRICS]

@@ -48,6 +48,9 @@ GROUP_PALETTE = geo.pack_colors(np.array(
     [(230, 25, 75, 255), (60, 180, 75, 255), (0, 130, 200, 255), (245, 130, 48, 255), (145, 30, 180, 255),
      (70, 240, 240, 255), (240, 50, 230, 255), (210, 245, 60, 255), (250, 190, 212, 255), (0, 128, 128, 255)]))
 
+ROUTE_COLORS = {purpose: geo.pack_colors(np.array([rgba])) for purpose, rgba in
+                [*geo.ROUTE_COLORS.items(), (None, geo.UNKNOWN_COLOR)]}   # (1,) packed, by route purpose
+
 
 def _time(times: list[float]) -> list[rr.TimeColumn]:
     return [rr.TimeColumn(TIMELINE, duration=np.asarray(times, dtype=np.float64))]
@@ -109,7 +112,8 @@ def _map_archetypes(network) -> list[tuple[str, object]]:
     edges = [geo.lift(e, 0.02) for side in (lanes.left, lanes.right)
              for e, keep in zip(geo.split_lanes(side, lanes.offsets), outside) if keep]
     centers = [geo.lift(c, 0.03) for c in geo.split_lanes(lanes.centers, lanes.offsets)]
-    center_colors = geo.pack_colors(np.where(lanes.in_junction[:, None], [[120, 120, 200, 255]], [[200, 200, 200, 255]]))
+    center_colors = geo.pack_colors(np.where(lanes.in_junction[:, None], [[120, 120, 200, 255]],
+                                             [[200, 200, 200, 255]]))
     archetypes = [
         (f"{MAP_ROOT}/map/surface", rr.Mesh3D(vertex_positions=mesh.vertices, triangle_indices=mesh.triangles,
                                              albedo_factor=(90, 90, 90, 255))),
@@ -148,6 +152,7 @@ class RerunRecorder:
         self._run_dir = run_dir
         self._half_size = (0.5 * scenario.vehicle.length, 0.5 * scenario.vehicle.width, 0.5 * VEHICLE_HEIGHT_M)
         self._vehicle_ids: np.ndarray | None = None   # the fleet of the buffered steps
+        self._ids_source = None                       # the array it was copied from (an identity fast path)
         self._times: list[float] = []
         self._states: list[np.ndarray] = []
         self._status: list[np.ndarray] = []
@@ -178,10 +183,10 @@ class RerunRecorder:
 
     def log_step(self, frame: StepFrame) -> None:
         ids = frame.vehicle_ids
-        if self._vehicle_ids is not None and ids is not self._vehicle_ids and not np.array_equal(ids, self._vehicle_ids):
+        if self._vehicle_ids is not None and ids is not self._ids_source and not np.array_equal(ids, self._vehicle_ids):
             self._drain_steps()   # the fleet changed: its columns end here
         if self._vehicle_ids is None:
-            self._vehicle_ids = ids
+            self._vehicle_ids, self._ids_source = np.array(ids), ids
             self._log_vehicle_statics(ids)
         status = np.array(frame.status, dtype=np.int64)   # a copy: the episode updates status in place
         self._times.append(frame.t)
@@ -194,7 +199,7 @@ class RerunRecorder:
             self._flush()
 
     def log_route(self, t: float, vehicle_id: int, route_xy: np.ndarray, purpose: str) -> None:
-        color = geo.pack_colors(np.array([geo.ROUTE_COLORS.get(purpose, geo.UNKNOWN_COLOR)]))
+        color = ROUTE_COLORS.get(purpose, ROUTE_COLORS[None])
         self._row(f"{MAP_ROOT}/routes/{int(vehicle_id)}", rr.LineStrips3D).add(
             t, 1, strips=[geo.lift(np.asarray(route_xy)[:, :2], 0.05)], colors=color)   # width: the view default
 
@@ -234,7 +239,8 @@ class RerunRecorder:
             if path.is_file():
                 self._stream.log(f"{BEV_ROOT}/{kind}", rr.EncodedImage(path=path))
             else:
-                self._row(f"{LOG_ROOT}/events", rr.TextLog).add(t, 1, text=[f"missing BEV image {image}"], level=["WARN"])
+                self._row(f"{LOG_ROOT}/events", rr.TextLog).add(t, 1, text=[f"missing BEV image {image}"],
+                                                                level=["WARN"])
 
     def log_event(self, t: float, text: str) -> None:
         self._row(f"{LOG_ROOT}/events", rr.TextLog).add(t, 1, text=[text], level=["INFO"])
@@ -337,9 +343,10 @@ class RerunRecorder:
         self._row(f"{MAP_ROOT}/requests/origins", rr.Points3D).add(
             frame.t, len(at_origin), positions=geo.lift(np.asarray(frame.request_origin)[at_origin], 0.1),
             colors=colors[at_origin], labels=[names[i] for i in at_origin])
+        destinations = np.asarray(frame.request_destination)[to_destination]
         self._row(f"{MAP_ROOT}/requests/destinations", rr.Points3D).add(
-            frame.t, len(to_destination), positions=geo.lift(np.asarray(frame.request_destination)[to_destination], 0.1),
-            colors=colors[to_destination], labels=[f"r{int(ids[i])} dest" for i in to_destination])
+            frame.t, len(to_destination), positions=geo.lift(destinations, 0.1), colors=colors[to_destination],
+            labels=[f"r{int(ids[i])} dest" for i in to_destination])
 
     def _clear_routes_of_freed(self, t: float, ids: np.ndarray, status: np.ndarray) -> None:
         last, last_ids = self._last_status, self._last_status_ids

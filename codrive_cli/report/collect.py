@@ -52,7 +52,7 @@ def _sweep_entries(folder: Path, cache: dict) -> dict:
 
 
 def load_results(root: Path, exclude: Path | None = None) -> Results:
-    root = Path(root)
+    root = Path(root).resolve()
     rows, failed, sweeps, grid_keys = [], [], {}, []
     for marker in sorted(root.rglob("*.json")):
         if marker.name not in ("summary.json", "failed.json"):

@@ -27,24 +27,41 @@ def _series(runs: pd.DataFrame, file: str, columns: list[str]) -> pd.DataFrame:
         if path.is_file():
             frame = pd.read_parquet(path, columns=columns)
             parts.append(frame.assign(setting=run.setting, method=run.method, seed=run.seed))
-    return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=columns + ["setting", "method"])
+    if not parts:
+        return pd.DataFrame(columns=columns + ["setting", "method", "seed"])
+    return pd.concat(parts, ignore_index=True)
 
 
 def _file_name(setting: str) -> str:
     return "".join(c if c.isalnum() or c in "x-_" else "_" for c in setting)
 
 
-def plot_rates(runs: pd.DataFrame, folder: Path) -> list[Path]:
-    """plots/rates_<setting>.png: RR(t) and CR(t), one line per method."""
+def rate_curves(runs: pd.DataFrame) -> pd.DataFrame:
+    """Mean over seeds of RR(t) and CR(t) [%]: columns setting, method, t, RR, CR."""
     steps = _series(runs, "steps.parquet", ["t", "response_rate", "completion_rate"])
+    steps["t"] = steps["t"].astype(float).round(6)
+    curves = steps.groupby(["setting", "method", "t"])[["response_rate", "completion_rate"]].mean() * 100
+    return curves.rename(columns={"response_rate": "RR", "completion_rate": "CR"}).reset_index()
+
+
+def slot_penalties(runs: pd.DataFrame) -> pd.DataFrame:
+    """Mean over seeds of the distance penalty per slot: columns setting, method, slot, t_start, t_end, DP."""
+    slots = _series(runs, "slots.parquet", ["slot", "t_start", "t_end", "DP"])
+    return slots.groupby(["setting", "method", "slot"]).agg(
+        t_start=("t_start", "first"), t_end=("t_end", "first"), DP=("DP", "mean")).reset_index()
+
+
+def plot_rates(runs: pd.DataFrame, folder: Path) -> list[Path]:
+    """rates_<setting>.png: RR(t) and CR(t), one line per method."""
+    curves = rate_curves(runs)
     paths = []
-    for setting in setting_order(steps["setting"]):
-        data = steps[steps["setting"] == setting].assign(t=lambda d: d["t"].round(6))
+    for setting in setting_order(curves["setting"]):
+        data = curves[curves["setting"] == setting]
         fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharex=True)
         for method in method_order(data["method"]):
-            mean = data[data["method"] == method].groupby("t")[["response_rate", "completion_rate"]].mean()
-            for ax, column in zip(axes, ("response_rate", "completion_rate")):
-                ax.plot(mean.index, 100 * mean[column], label=method_name(method), lw=1.5)
+            line = data[data["method"] == method]
+            for ax, column in zip(axes, ("RR", "CR")):
+                ax.plot(line["t"], line[column], label=method_name(method), lw=1.5)
         for ax, title in zip(axes, ("response rate RR(t)", "completion rate CR(t)")):
             ax.set(title=f"{setting}: {title}", xlabel="simulation time [s]", ylabel="% of spawned requests",
                    ylim=(0, 100))
@@ -55,26 +72,25 @@ def plot_rates(runs: pd.DataFrame, folder: Path) -> list[Path]:
 
 
 def plot_distance_penalty(runs: pd.DataFrame, folder: Path) -> list[Path]:
-    """plots/dp_<setting>.png: distance penalty DP per slot, grouped bars per method."""
-    slots = _series(runs, "slots.parquet", ["slot", "t_start", "t_end", "DP"])
+    """dp_<setting>.png: distance penalty per slot, grouped bars per method."""
+    penalties = slot_penalties(runs)
     paths = []
-    for setting in setting_order(slots["setting"]):
-        data = slots[slots["setting"] == setting]
+    for setting in setting_order(penalties["setting"]):
+        data = penalties[penalties["setting"] == setting]
         methods = method_order(data["method"])
-        mean = data.groupby(["method", "slot"])["DP"].mean()
         spans = data.groupby("slot")[["t_start", "t_end"]].first()
-        width = 0.8 / max(len(methods), 1)
-        fig, ax = plt.subplots(figsize=(max(6.0, 0.6 * len(spans) * max(len(methods), 2) / 2), 4))
+        width = 0.8 / len(methods)
+        fig, ax = plt.subplots(figsize=(min(12.0, max(6.0, 0.2 * len(spans) * len(methods))), 4))
         for i, method in enumerate(methods):
-            values = mean.loc[method].reindex(spans.index)
+            values = data[data["method"] == method].set_index("slot")["DP"].reindex(spans.index)
             ax.bar(np.arange(len(spans)) + (i - (len(methods) - 1) / 2) * width, values, width,
                    label=method_name(method))
         ax.set_xticks(np.arange(len(spans)), [f"{a:.0f}-{b:.0f}" for a, b in spans.to_numpy()], rotation=45,
                       fontsize=8)
         ax.set(title=f"{setting}: distance penalty per slot (lower is safer)", xlabel="slot [s]",
-               ylabel="DP = exp(-d_min / d_max)", ylim=(0, 1))
+               ylabel="DP = exp(-d_min / d_max)", ylim=(0, 1.18))
         ax.grid(axis="y", alpha=0.3)
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=8, loc="upper center", ncol=len(methods), frameon=False)
         paths.append(_save(fig, folder / f"dp_{_file_name(setting)}.png"))
     return paths
 

@@ -1,7 +1,8 @@
 """The paper's Table II: rows setting x metric, columns methods, mean ± std over seeds, best per row in bold.
 
 std is the sample standard deviation (ddof = 1); a cell with one seed shows the mean alone. "Best" compares
-the means as printed (rounded), so equal printed values are all bold; rows with a single method bold nothing.
+the means as printed (rounded), so equal printed values are all bold; a row with a single method, or with
+all methods equal, bolds nothing.
 """
 
 from __future__ import annotations
@@ -93,7 +94,7 @@ def table2(runs: pd.DataFrame, metrics: list[Metric]) -> pd.DataFrame:
     table["best"] = False
     for _, group in table.groupby(["setting", "metric"]):
         printed = group["mean"].round(int(group["decimals"].iloc[0]))
-        if printed.notna().sum() < 2:
+        if printed.notna().sum() < 2 or printed.nunique() < 2:   # one method, or all equal: nobody is best
             continue
         target = printed.max() if group["higher_is_better"].iloc[0] else printed.min()
         table.loc[group.index[printed == target], "best"] = True

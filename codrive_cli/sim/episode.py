@@ -53,7 +53,8 @@ def _wrap(angle: np.ndarray) -> np.ndarray:
 
 
 class Episode:
-    def __init__(self, scenario: Scenario, run_dir: Path, recorder, progress: Callable[[float], None] | None = None):
+    def __init__(self, scenario: Scenario, run_dir: Path, recorder, progress: Callable[[float], None] | None = None,
+                 dispatcher=None):
         self.sc, self.run_dir, self.recorder, self.progress = scenario, run_dir, recorder, progress
         timing, vehicle = scenario.timing, scenario.vehicle
         self.dt, self.H = timing.dt, timing.horizon_steps
@@ -71,7 +72,8 @@ class Episode:
         else:
             specs = []
         self.requests = RequestTable(specs)
-        self.dispatcher = make_dispatcher(scenario.dispatcher.name, scenario, run_dir) if specs else None
+        # `dispatcher` replaces the scenario's policy (e.g. the memory seeder's annotating teacher)
+        self.dispatcher = (dispatcher or make_dispatcher(scenario.dispatcher.name, scenario, run_dir)) if specs else None
         self.fallback = None
         self.grouping_records: list[tuple[float, dict]] = []
         self.planner = self._make_planner()
@@ -190,12 +192,24 @@ class Episode:
         return u
 
     # --- events ---------------------------------------------------------------------------------------------
+    def _report_outcomes(self, t: float, final: bool = False) -> None:
+        """Let a learning dispatcher (VLM + memory) reflect on decisions whose outcome is now known."""
+        on_outcome = getattr(self.dispatcher, "on_outcome", None)
+        if on_outcome is None:
+            return
+        for record in on_outcome(t, self.requests.frame(), final=final):
+            record = {"t": round(t, 6), "kind": "reflection", **record}
+            self.dialogues.append(record)
+            self.recorder.log_dialogue(t, "reflection", record)
+
     def _serve(self, t: float) -> None:
         fleet, req, radius = self.fleet, self.requests, self.sc.requests.pickup_radius
+        picked_any = False
         for vid in np.flatnonzero(fleet.status == TO_PICKUP):
             rid = fleet.request[vid]
             if math.dist(fleet.states[vid, :2], req.origin[rid]) <= radius:
                 req.pick(rid, t)
+                picked_any = True
                 route = self.network.route(fleet.states[vid, :2], req.destination[rid], float(fleet.states[vid, 2]))
                 if route is None:
                     route = self.network.route(req.origin[rid], req.destination[rid], None)
@@ -211,6 +225,8 @@ class Episode:
                 req.arrive(rid, t)
                 fleet.status[vid], fleet.request[vid], fleet.idle_since[vid] = FREE, -1, t
                 fleet.set_route(vid, None)
+        if picked_any:
+            self._report_outcomes(t)
 
     # --- the loop -------------------------------------------------------------------------------------------
     def run(self) -> dict:
@@ -241,6 +257,7 @@ class Episode:
             self._log_step(t_next, k)
             if self.progress is not None and (k + 1) % report_every == 0:
                 self.progress(t_next)
+        self._report_outcomes(n_steps * self.dt, final=True)
         self.wall_time_s = time.perf_counter() - wall_start
         return self._finish(n_steps)
 
@@ -319,7 +336,8 @@ class Episode:
             "plan_time_ms_median": float(np.median(plan_ms)) if plan_ms.size else 0.0,
             "plan_time_ms_p95": float(np.quantile(plan_ms, 0.95)) if plan_ms.size else 0.0,
             "fallbacks": sum(1 for d in self.decisions if d["fallback_reason"]),
-            "vlm_calls": len(self.dialogues),
+            "vlm_calls": sum(1 for d in self.dialogues if d["kind"] in ("dispatch", "grouping")),
+            "reflections": sum(1 for d in self.dialogues if d["kind"] == "reflection"),
             "n_vehicles": len(self.fleet), "n_requests": len(self.requests),
             "setting": f"{len(self.fleet)}x{len(self.requests)}",
             "dispatcher": sc.dispatcher.name, "planner": sc.planner.name, "grouping": sc.planner.grouping,
@@ -333,7 +351,7 @@ class Episode:
 
 
 def run_episode(scenario: Scenario, *, out_dir: Path | None = None, record: bool | None = None,
-                progress: Callable[[float], None] | None = None) -> EpisodeResult:
+                progress: Callable[[float], None] | None = None, dispatcher=None) -> EpisodeResult:
     """Run one episode and write its results to <out_dir>/<run_id>/ (summary.json last, atomically)."""
     run_dir = Path(out_dir or scenario.output.dir) / run_id(scenario)
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -341,5 +359,5 @@ def run_episode(scenario: Scenario, *, out_dir: Path | None = None, record: bool
         (run_dir / stale).unlink(missing_ok=True)
     write_json(run_dir / "scenario.json", scenario.model_dump(mode="json"))
     recorder = make_recorder(scenario.output.record if record is None else record)
-    summary = Episode(scenario, run_dir, recorder, progress).run()
+    summary = Episode(scenario, run_dir, recorder, progress, dispatcher).run()
     return EpisodeResult(run_dir, summary)

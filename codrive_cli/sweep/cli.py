@@ -38,7 +38,8 @@ def sweep_command(
         spec = restrict(load_sweep(sweep_file), methods=methods, seeds=seeds, grid=grid, overrides=set_, out=out)
         if dry_run:
             runs, status = plan(spec)
-            table = Table("run", "status", "method", "seed", "grid", title=f"{spec.name}: {len(runs)} runs -> {spec.out}")
+            table = Table("run", "status", "method", "seed", "grid",
+                          title=f"{spec.name}: {len(runs)} runs -> {spec.out}")
             for r in runs:
                 table.add_row(r.run_id, status[r.run_id], r.method or "-", str(r.seed), escape(str(r.params or "")))
             Console().print(table)

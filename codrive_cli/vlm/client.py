@@ -59,11 +59,12 @@ class VLMClient:
     def __init__(self, cfg):
         self.cfg = cfg
 
-    def complete(self, messages: list[dict], max_tokens: int | None = None) -> Completion:
+    def complete(self, messages: list[dict]) -> Completion:
+        """One completion of `messages` (OpenAI chat format); raises ModelCallError when none comes."""
         cfg = self.cfg
         litellm = _litellm()
         key = os.environ.get(cfg.api_key_env) if cfg.api_key_env else None
-        kwargs = {"model": cfg.model, "temperature": cfg.temperature, "max_tokens": max_tokens or cfg.max_tokens,
+        kwargs = {"model": cfg.model, "temperature": cfg.temperature, "max_tokens": cfg.max_tokens,
                   "timeout": cfg.timeout_s, "num_retries": 0}  # retries are ours, with backoff
         if cfg.api_base:
             kwargs["api_base"] = cfg.api_base

@@ -12,6 +12,7 @@ import os
 
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")  # before anything imports litellm
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +35,26 @@ def unreachable_reason(ctx: DispatchContext, pairs) -> str | None:
     return None
 
 
+@dataclass(frozen=True)
+class Situation:
+    """What the model is shown for one decision."""
+
+    png: bytes                               # the BEV
+    human: str                               # the human message
+    hint: list[list[int]] | None             # the Distance-First answer quoted in it, if any
+
+
+def situation(ctx: DispatchContext, cfg, templates: prompts.Templates, box_offset: float) -> Situation:
+    """BEV + human message of a dispatch context (cfg: scenario.vlm). Also used to seed the memory."""
+    image, _ = dispatch_view(ctx.world, cfg.image_px, cfg.px_per_m, box_offset)
+    hint = None
+    if cfg.hint:
+        from codrive_cli.dispatch.rules import DistanceFirst
+
+        hint = [list(p) for p in DistanceFirst().decide(ctx).pairs]
+    return Situation(encode_png(image), prompts.dispatch_human(templates, ctx, hint), hint)
+
+
 class VLMDispatcher:
     name = "vlm"
     default_distance = "euclidean"  # the paper's prompt matrix; `dispatcher.distance: road` is available
@@ -45,6 +66,7 @@ class VLMDispatcher:
         self.client = client or VLMClient(self.cfg)
         self.fallback = make_dispatcher(self.cfg.fallback, scenario, run_dir)
         self.images = ImageLog(run_dir, scenario.output.save_images)
+        self.few_shot_images = scenario.memory.few_shot_images
         self.calls = self.fallbacks = 0
         self.bank = self.reflector = None
         if scenario.memory.enabled:
@@ -53,30 +75,19 @@ class VLMDispatcher:
 
             self.bank = bank or MemoryBank(scenario.memory)
             self.reflector = Reflector(self.bank, scenario.memory, self.templates, self.client, Path(run_dir).name)
-        self.memory_k = scenario.memory.k
-        self.few_shot_images = scenario.memory.few_shot_images
 
     # --- the decision ---------------------------------------------------------------------------------------
     def decide(self, ctx: DispatchContext) -> Decision:
-        image, _ = dispatch_view(ctx.world, self.cfg.image_px, self.cfg.px_per_m, self.box_offset)
-        png = encode_png(image)
-        hint = None
-        if self.cfg.hint:
-            from codrive_cli.dispatch.rules import DistanceFirst
-
-            hint = [list(p) for p in DistanceFirst().decide(ctx).pairs]
-        human = prompts.dispatch_human(self.templates, ctx, hint)
-        query, shots = None, []
-        if self.bank is not None:
-            query = self.bank.embed(png, human)
-            shots = self.bank.search(query, k=self.memory_k)
+        now = situation(ctx, self.cfg, self.templates, self.box_offset)
+        query = self.bank.embed(now.png, now.human) if self.bank is not None else None
+        shots = self.bank.search(query) if self.bank is not None else []
         system = prompts.dispatch_system(self.templates, ctx.max_wait_s, len(shots))
-        messages, logged = self._messages(system, shots, human, png)
-        record = new_record(self.cfg.model, logged, self.images.save("dispatch", ctx.t, png))
+        messages, logged = self._messages(system, shots, now)
+        record = new_record(self.cfg.model, logged, self.images.save("dispatch", ctx.t, now.png))
         record["retrieved"] = [{"id": s.item.id, "kind": s.item.kind, "score": round(s.score, 4),
                                 "image_similarity": round(s.image_similarity, 4),
                                 "text_similarity": round(s.text_similarity, 4)} for s in shots]
-        record["hint"] = hint
+        record["hint"] = now.hint
         self.calls += 1
         try:
             completion = self.client.complete(messages)
@@ -85,11 +96,11 @@ class VLMDispatcher:
         add_completion(record, completion)
         pairs, reason = self._validated(ctx, completion.text)
         record["parsed"] = pairs
-        if self.reflector is not None:
+        if self.reflector is not None:  # judged later, when the pickups are known (on_outcome)
             from codrive_cli.memory.reflection import PendingDecision
 
             kept = tuple(tuple(p) for p in pairs) if reason is None else ()
-            self.reflector.track(PendingDecision(ctx.t, ctx, png, human, completion.text, kept, query, reason))
+            self.reflector.track(PendingDecision(ctx.t, ctx, now.png, now.human, completion.text, kept, query, reason))
         if reason is not None:
             return self._fall_back(ctx, record, reason)
         return Decision(pairs=tuple((v, r) for v, r in pairs), policy=self.name, record=record)
@@ -106,7 +117,7 @@ class VLMDispatcher:
         reason = invalid_pairs_reason(ctx, pairs) or unreachable_reason(ctx, pairs)
         return pairs, None if reason is None else f"invalid answer: {reason}"
 
-    def _messages(self, system: str, shots, human: str, png: bytes) -> tuple[list[dict], list[dict]]:
+    def _messages(self, system: str, shots, now: Situation) -> tuple[list[dict], list[dict]]:
         """(messages sent, their text-only copy for the record; few-shot items appear there as role 'memory')."""
         sent = [{"role": "system", "content": system}]
         logged = [{"role": "system", "content": system}]
@@ -114,9 +125,10 @@ class VLMDispatcher:
             example = self.templates.render("memory_example", score=f"{shot.score:.2f}", human=shot.item.human)
             image = shot.image_png if self.few_shot_images else None
             sent += [prompts.user_message(example, image), {"role": "assistant", "content": shot.item.ai}]
-            logged.append({"role": "memory", "content": f"[memory item {shot.item.id}]\n{example}\n---\n{shot.item.ai}"})
-        sent.append(prompts.user_message(human, png))
-        logged.append({"role": "user", "content": human})
+            logged.append({"role": "memory",
+                           "content": f"[memory item {shot.item.id}]\n{example}\n---\n{shot.item.ai}"})
+        sent.append(prompts.user_message(now.human, now.png))
+        logged.append({"role": "user", "content": now.human})
         return sent, logged
 
     def _fall_back(self, ctx: DispatchContext, record: dict, reason: str) -> Decision:

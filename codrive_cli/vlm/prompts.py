@@ -27,8 +27,8 @@ class Templates:
         packaged = resources.files("codrive_cli.vlm") / "templates"
         for name in TEMPLATE_NAMES:
             custom = Path(override_dir) / f"{name}.md" if override_dir is not None else None
-            text = custom.read_text() if custom is not None and custom.is_file() else (packaged / f"{name}.md").read_text()
-            self._texts[name] = Template(text)
+            source = custom if custom is not None and custom.is_file() else packaged / f"{name}.md"
+            self._texts[name] = Template(source.read_text())
 
     def render(self, name: str, **values) -> str:
         """Fill template `name`; a missing placeholder value is a KeyError naming it."""
@@ -95,7 +95,8 @@ def annotated_answer(templates: Templates, ctx, pairs: Sequence[Sequence[int]]) 
         total += d
         closest = ctx.distance[:, col[int(r)]]
         rank = int((closest < d - 1e-9).sum())
-        why = "the closest free vehicle" if rank == 0 else f"closer vehicles are better used elsewhere (rank {rank + 1})"
+        why = ("the closest free vehicle" if rank == 0
+               else f"closer vehicles are better used elsewhere (rank {rank + 1})")
         lines.append(f"- R{int(r)} (waiting {wait[int(r)]:.0f} s) -> V{int(v)} at {d:.0f} m: {why}.")
     unserved = sorted(set(col) - {int(r) for _, r in pairs})
     if unserved:

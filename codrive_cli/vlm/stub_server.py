@@ -4,8 +4,8 @@
         scenario.vlm: model="openai/stub", api_base=stub.api_base
         ... stub.requests  # every request body received (JSON), in order
 
-Listens on 127.0.0.1 (a free port unless one is given), in a daemon thread. A script is a list (replies in order; the last one
-repeats) or a callable `reply(body: dict) -> str | StubReply` that sees each request body.
+Listens on 127.0.0.1 (a free port unless one is given), in a daemon thread. A script is a list (replies in
+order; the last one repeats) or a callable `reply(body: dict) -> str | StubReply` that sees each request body.
 """
 
 from __future__ import annotations
@@ -168,7 +168,7 @@ if __name__ == "__main__":  # python -m codrive_cli.vlm.stub_server [--port N]: 
     parser = argparse.ArgumentParser(description="serve reverse_order_reply on 127.0.0.1")
     parser.add_argument("--port", type=int, default=8000)
     server = StubVLMServer(reverse_order_reply, port=parser.parse_args().port)
-    print(f"stub VLM at {server.api_base} (model: openai/stub, api_key_env: null); Ctrl-C to stop")
+    print(f"stub VLM at {server.api_base} (model: hosted_vllm/stub, api_key_env: null); Ctrl-C to stop")
     try:
         server.serve_forever()
     except KeyboardInterrupt:

@@ -47,14 +47,14 @@ def test_inactive_collision_rows_leave_the_ilqr_optimum(vehicle, timing, line):
     coop = make_planner("admm", {}, vehicle, timing).plan(problem)
     alone = make_planner("independent", {}, vehicle, timing).plan(problem)
     assert coop.groups == ((0, 1),) and coop.stats["outer_iterations"] >= 1
-    np.testing.assert_allclose(coop.controls, alone.controls, atol=1e-4)
+    np.testing.assert_allclose(coop.controls, alone.controls, atol=1e-3)  # to the ADMM tolerance
 
 
 @pytest.fixture
 def two_conflicts(line):
     """A head-on pair at the origin and a crossing pair 1 km away."""
     return np.stack([line(0, 0, 0.0, 10.0), line(30, 0.5, np.pi, 10.0),
-                     line(1000, 1000, 0.0, 10.0), line(1015, 985, np.pi / 2, 10.0)])
+                     line(1000, 1000, 0.0, 10.0), line(1025, 975, np.pi / 2, 10.0)])
 
 
 @pytest.mark.parametrize("parallel", ["threads", "serial"])

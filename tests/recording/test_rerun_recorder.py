@@ -3,14 +3,11 @@
 import math
 import subprocess
 import sys
-from collections import Counter
 from pathlib import Path
 
 import numpy as np
-import pyarrow as pa
 import pytest
 import rerun as rr
-from rerun.chunk import RrdReader
 
 from codrive_cli.config.schema import Scenario
 from codrive_cli.dispatch.base import FREE, TO_DROPOFF, TO_PICKUP
@@ -18,40 +15,11 @@ from codrive_cli.recording import geometry as geo
 from codrive_cli.recording.base import ASSIGNED, WAITING, StepFrame
 from codrive_cli.recording.rerun_recorder import RerunRecorder
 from codrive_cli.roads import load_network
+from rrd_reader import Recording
 
 DT = 0.1
 STEPS = 25
 N = 3
-
-
-class Recording:
-    """Rows and columns of one .rrd, by entity path."""
-
-    def __init__(self, path: Path):
-        reader = RrdReader(path)
-        self.has_blueprint = bool(reader.blueprints())
-        self.rows: Counter = Counter()
-        self.batches: dict[str, list[pa.RecordBatch]] = {}
-        self.static: dict[str, list[pa.RecordBatch]] = {}
-        for chunk in reader.stream().collect().stream().to_chunks():
-            self.rows[(chunk.entity_path, chunk.is_static)] += chunk.num_rows
-            target = self.static if chunk.is_static else self.batches
-            target.setdefault(chunk.entity_path, []).append(chunk.to_record_batch())
-
-    def entities(self, prefix: str) -> set[str]:
-        return {path for path, _ in self.rows if path.startswith(prefix)}
-
-    def column(self, entity: str, name: str) -> list:
-        """Temporal values of one component, sorted by sim_time."""
-        pairs = []
-        for batch in self.batches[entity]:
-            if name in batch.schema.names:
-                pairs += zip(batch.column("sim_time").to_pylist(), batch.column(name).to_pylist())
-        return [value for _, value in sorted(pairs, key=lambda p: p[0])]
-
-    def times_s(self, entity: str, name: str) -> list[float]:
-        times = [t for b in self.batches[entity] if name in b.schema.names for t in b.column("sim_time").to_pylist()]
-        return sorted(t.total_seconds() if hasattr(t, "total_seconds") else t / 1e9 for t in times)
 
 
 def vehicle_states(k: int) -> np.ndarray:
@@ -188,7 +156,8 @@ def test_static_map_version_and_blueprint(recording):
     assert not any(path.startswith("/world/map") and not static for path, static in recording.rows)
     properties = recording.static["/__properties/codrive"][0]
     assert properties.column("rerun_sdk").to_pylist() == [[rr.__version__]]
-    assert recording.has_blueprint
+    assert {"Map", "BEV dispatch", "Dispatch dialogue", "RR(t), CR(t)", "world", "bev/dispatch",
+            "dialogue/dispatch"} <= recording.blueprint_strings
 
 
 def test_rerun_cli_verifies_the_file(tmp_path):

@@ -1,0 +1,105 @@
+"""Sweep files expand into validated, uniquely named scenarios."""
+
+from pathlib import Path
+
+import pytest
+import yaml
+from support import REPO, tiny_scenario
+
+from codrive_cli.config.loader import run_id
+from codrive_cli.sweep import SweepError, expand, load_sweep, restrict
+
+
+@pytest.fixture
+def sweep_file(tmp_path, write_scenario):
+    write_scenario(tiny_scenario(), "tiny.yaml")
+
+    def write(**spec) -> Path:
+        path = tmp_path / "sweeps" / "sweep.yaml"
+        path.parent.mkdir(exist_ok=True)
+        path.write_text(yaml.safe_dump({"base": "../tiny.yaml", "out": str(tmp_path / "out"), **spec}))
+        return path
+
+    return write
+
+
+def test_grid_methods_and_seeds_expand_to_their_product(sweep_file):
+    spec = load_sweep(sweep_file(methods=["distance_first", "fcfs"], grid={"fleet.size": [2, 3]}, seeds=2))
+    runs = expand(spec)
+    assert len(runs) == 8
+    assert len({r.run_id for r in runs}) == 8
+    for r in runs:
+        assert r.scenario.dispatcher.name == r.method
+        assert r.scenario.fleet.size == r.params["fleet.size"]
+        assert r.scenario.seed == r.seed
+        assert r.run_id == run_id(r.scenario)
+        assert r.scenario.requests.total == 6          # from the base file, relative to the sweep file
+    assert sorted({(r.method, r.params["fleet.size"], r.seed) for r in runs}) == [
+        (m, n, s) for m in ("distance_first", "fcfs") for n in (2, 3) for s in (0, 1)]
+
+
+def test_methods_may_set_several_fields_and_presets_are_known(sweep_file):
+    spec = load_sweep(sweep_file(methods=[{"label": "optimal-road", "set": {"dispatcher.name": "optimal",
+                                                                            "dispatcher.distance": "road"}},
+                                          "codrivevlm"], seeds=[4]))
+    first, second = expand(spec)
+    assert (first.method, first.scenario.dispatcher.name, first.scenario.dispatcher.distance) == \
+        ("optimal-road", "optimal", "road")
+    assert second.scenario.dispatcher.name == "vlm"
+    assert second.scenario.planner.grouping == "vlm" and second.scenario.memory.enabled
+    assert first.seed == second.seed == 4
+
+
+def test_an_invalid_point_names_its_field(sweep_file):
+    spec = load_sweep(sweep_file(grid={"fleet.size": [2, 0]}))
+    with pytest.raises(SweepError) as info:
+        expand(spec)
+    assert "1 invalid point" in str(info.value)
+    assert "fleet.size" in str(info.value) and "{'fleet.size': 0}" in str(info.value)
+
+
+def test_points_that_resolve_to_the_same_scenario_are_rejected(sweep_file):
+    spec = load_sweep(sweep_file(grid={"output.record": [True, False]}))   # output is not part of the hash
+    with pytest.raises(SweepError, match="the same scenario"):
+        expand(spec)
+
+
+def test_bad_sweep_files(tmp_path, sweep_file):
+    with pytest.raises(SweepError, match="not found"):
+        load_sweep(tmp_path / "nope.yaml")
+    with pytest.raises(SweepError, match="grid"):
+        load_sweep(sweep_file(grid={"fleet.size": []}))
+    with pytest.raises(SweepError, match="seeds"):
+        load_sweep(sweep_file(seeds=0))
+    with pytest.raises(SweepError, match="unknown_key"):
+        load_sweep(sweep_file(unknown_key=1))
+
+
+def test_command_line_restrictions(sweep_file):
+    spec = load_sweep(sweep_file(methods=["distance_first", "fcfs", "optimal"], grid={"fleet.size": [2, 3]}, seeds=5))
+    narrowed = restrict(spec, methods="fcfs,idle_first", seeds="2", grid=["fleet.size=4"],
+                        overrides=["timing.duration_s=10"])
+    assert [m.label for m in narrowed.methods] == ["fcfs", "idle_first"]
+    assert narrowed.seeds == (0, 1)
+    assert narrowed.grid == {"fleet.size": (4,)}
+    runs = expand(narrowed)
+    assert len(runs) == 4
+    assert all(r.scenario.timing.duration_s == 10 for r in runs)
+    assert restrict(spec, seeds="3,7").seeds == (3, 7)
+    assert restrict(spec, seeds="[5]").seeds == (5,)
+
+
+@pytest.mark.parametrize("name, settings, methods", [("paper_table2", 5, 5), ("paper_fewshot", 1, 1)])
+def test_shipped_paper_sweeps_expand(name, settings, methods):
+    spec = load_sweep(REPO / "scenarios" / "sweeps" / f"{name}.yaml")
+    runs = expand(restrict(spec, seeds="1"))
+    grid_points = 6 if name == "paper_fewshot" else 1
+    assert len(runs) == settings * methods * grid_points
+    assert len({r.run_id for r in runs}) == len(runs)
+    if name == "paper_table2":
+        assert {f"{r.scenario.fleet.size}x{r.scenario.requests.total}" for r in runs} == \
+            {"10x30", "15x30", "15x40", "20x40", "25x40"}
+        assert {r.method for r in runs} == {"distance_first", "idle_first", "fcfs", "mixed_first", "optimal"}
+    else:
+        assert sorted(r.scenario.memory.k for r in runs) == [0, 1, 2, 3, 4, 5]
+        assert all(r.scenario.dispatcher.name == "vlm" and not r.scenario.memory.reflection for r in runs)
