@@ -16,6 +16,7 @@ so a rerun finds its finished runs again and identical points collapse into an e
 from __future__ import annotations
 
 import itertools
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -114,7 +115,7 @@ def _resolve(path: Path, folder: Path) -> Path:
     path = Path(path).expanduser()
     if path.is_absolute() or path.exists():
         return path
-    return folder / path
+    return Path(os.path.normpath(folder / path))
 
 
 def load_sweep(path: Path) -> SweepSpec:

@@ -69,3 +69,16 @@ def test_memory_commands(tmp_path, write_scenario, no_internet):
     cleared = runner.invoke(memory_app, ["clear", "--path", db, "--yes"])
     assert cleared.exit_code == 0 and f"removed {n} items" in cleared.output
     assert cli_ops.stats(tmp_path / "db")["spaces"] == {} and no_internet == []
+
+
+def test_poor_decisions_in_an_episode_are_reflected_on_and_stored(tmp_path, stub, no_internet):
+    # Reverse-order pairing is valid but far from optimal: the episode's outcomes must trigger reflections.
+    server = stub(reverse_order_reply)
+    sc = scenario(tmp_path, server.api_base, reflect_with="rule").model_copy(update={"seed": 3})
+    result = run_episode(sc)
+    assert result.summary["reflections"] > 0
+    dialogues = [json.loads(line) for line in (result.run_dir / "dialogues.jsonl").read_text().splitlines()]
+    assert sum(d["kind"] == "reflection" for d in dialogues) == result.summary["reflections"]
+    kinds = {row["kind"] for row in cli_ops.list_items(tmp_path / "memory_db", limit=1000)}
+    assert "reflection" in kinds
+    assert no_internet == []
