@@ -1,7 +1,7 @@
 """The lane waypoint graph: nodes on driving-lane centrelines, queries for routing and spawning.
 
-Coordinates are the map's planar frame in metres. For OpenDRIVE maps this is CARLA's frame
-(y = -y_xodr, the frame CARLA's simulator and tools use); headings are atan2(dy, dx) in that frame,
+Coordinates are the map's planar right-handed frame in metres. For OpenDRIVE maps this is the .xodr file's
+own frame (CARLA's is y_carla = -y); headings are atan2(dy, dx) in that frame,
 which equals CARLA's yaw. Headings are in (-pi, pi].
 """
 

@@ -1,7 +1,9 @@
 """OpenDRIVE (.xodr) maps through the `carla` wheel, offline (no simulator server).
 
 `carla.Map(name, xodr_text)` parses the file; `get_topology()` lists (lane start, successor lane start)
-pairs of driving lanes. Positions are CARLA's frame (y = -y_xodr), headings are CARLA's yaw.
+pairs of driving lanes. CARLA's frame is left-handed (y_carla = -y_xodr); we convert back to the file's own
+right-handed frame (x, y as in the .xodr; heading = -yaw_carla), so every view draws right-hand traffic on the
+right and coordinates match other OpenDRIVE tools. Negate y to get CARLA coordinates.
 Lane changes follow the waypoint's `lane_change` flag (from the lane markings) and only go to a
 Driving lane of the same direction, outside junctions.
 """
@@ -24,7 +26,7 @@ def _key(wp) -> tuple[int, int, int]:
 
 def _xy(wp) -> tuple[float, float]:
     loc = wp.transform.location
-    return (loc.x, loc.y)
+    return (loc.x, -loc.y)  # back to the .xodr's right-handed frame
 
 
 def read_xodr(path: Path) -> str:
@@ -102,7 +104,7 @@ def build_opendrive(path: str | Path, step: float = 1.0) -> RoadNetwork:
         drafts.append(
             LaneDraft(
                 node_xy=np.array([_xy(w) for w in waypoints]),
-                node_heading=np.radians([w.transform.rotation.yaw for w in waypoints]),
+                node_heading=-np.radians([w.transform.rotation.yaw for w in waypoints]),
                 end_xy=np.array(_xy(lane_end)),
                 width=float(np.mean([w.lane_width for w in waypoints])),
                 in_junction=bool(entry.is_junction),

@@ -66,14 +66,14 @@ def test_node_headings_follow_the_lane_direction(town):
     assert np.percentile(err, 99) < math.radians(5)
 
 
-def test_positions_are_in_carla_frame_with_y_flipped(town10, shared_maps):
+def test_positions_are_in_the_files_right_handed_frame(town10, shared_maps):
     # Each road's reference line starts at (x, y) in the file: a lane centre lies a lane width or so
-    # away from (x, -y) in CARLA's frame.
+    # away from it (carla's own frame would put it near (x, -y)).
     root = ET.parse(shared_maps / "Town10HD.xodr").getroot()
     starts = np.array([[float(g.get("x")), float(g.get("y"))] for g in root.iter("geometry")])
     flipped = np.hypot(*(town10.node_xy[cKDTree(town10.node_xy).query(starts * [1, -1])[1]] - starts * [1, -1]).T)
     unflipped = np.hypot(*(town10.node_xy[cKDTree(town10.node_xy).query(starts)[1]] - starts).T)
-    assert np.median(flipped) < 3.0 < np.median(unflipped)
+    assert np.median(unflipped) < 3.0 < np.median(flipped)
 
 
 def test_edges_never_join_opposite_directions(town):
@@ -140,3 +140,20 @@ def test_unknown_builtin_raises_map_error():
         load_network("builtin:nope")
     with pytest.raises(MapError, match="grid-1x5"):
         load_network("builtin:grid-1x5")
+
+
+@pytest.mark.parametrize("name", ["town10", "town01", "default_town"])
+def test_traffic_keeps_right_in_a_right_handed_frame(name, request):
+    # Oncoming traffic passes on the driver's left: the nearest opposite-direction node lies to the left.
+    net = request.getfixturevalue(name)
+    tree = cKDTree(net.node_xy)
+    sides = []
+    for i in range(0, len(net.node_xy), 7):
+        for j in tree.query_ball_point(net.node_xy[i], 6.0):
+            if abs(_wrap(net.node_heading[j] - net.node_heading[i])) > math.radians(170):
+                d = net.node_xy[j] - net.node_xy[i]
+                sides.append(math.cos(net.node_heading[i]) * d[1] - math.sin(net.node_heading[i]) * d[0])
+                break
+    sides = np.array(sides)
+    assert len(sides) > 100
+    assert (sides > 0).mean() > 0.95
