@@ -6,15 +6,20 @@ scenarios/safety/grid50.yaml). Closed loop with T_e = T_p = 2 s: each cycle plan
 state, so later cycles contain the braking and yielding that the conflicts cause. Columns: planning wall time per
 cycle (median, p95) of `admm` (rule subgraphs, numba threads on all cores), of `centralized` (CasADi + IPOPT on the
 same subgraphs, N <= 32), the predecessor's per-solve figures (Liu et al., T-IV 2024, Table V, 30 steps), the
-largest subgraph, the worst collision-row value of the executed plans (>= 0: clear) and the peak resident memory.
+largest rule subgraph and interaction component, the worst collision-row value of the plans (margin 0, >= 0: the
+model's shapes do not touch), and the planner's memory: each N runs in a fresh process (the numba cache warmed
+by the parent), and "mem MB" is its peak resident memory above the same process's level after a warm-up plan.
 
     python benchmarks/bench_planner.py            (about 2-3 minutes on 2 cores)
 """
 
 from __future__ import annotations
 
+import json
 import os
 import resource
+import subprocess
+import sys
 import time
 from types import SimpleNamespace
 
@@ -65,48 +70,61 @@ def references(states: np.ndarray, dirs: np.ndarray, anchors: np.ndarray) -> np.
     return refs
 
 
-def closed_loop(planner, n: int, cycles: int) -> tuple[list[float], int, float]:
-    """Per-cycle plan times [s], the largest subgraph and the worst row value [m] of the executed plans."""
+def closed_loop(planner, n: int, cycles: int) -> dict:
+    """Per-cycle plan times [s], the largest subgraph and component, the worst row value [m] of the plans."""
     states, dirs = grid_layout(n)
     anchors = states[:, :2].copy()
     geom = make_geometry((2.68, -0.28), (4.275, 2.375), 1.4, 0.0)  # margin 0: actual clearance of the model
-    times, largest, worst = [], 0, np.inf
+    times, largest, component, worst = [], 0, 0, np.inf
     for _ in range(cycles):
         problem = PlanningProblem(states, references(states, dirs, anchors), np.arange(n), DT)
         t0 = time.perf_counter()
         plan = planner.plan(problem)
         times.append(time.perf_counter() - t0)
         largest = max(largest, max(len(g) for g in plan.groups))
+        component = max(component, plan.stats.get("max_component_size", 0))
         for group in plan.groups:
             for a in range(len(group)):
                 for b in range(a + 1, len(group)):
                     worst = min(worst, pair_values(plan.states[group[a]], plan.states[group[b]], geom)[0])
         states = plan.states[:, -1].copy()
-    return times, largest, worst
+    return {"times": times, "group": largest, "component": component, "worst": float(worst)}
+
+
+def _rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def one(n: int) -> dict:
+    """Run size n in this (fresh) process: admm, and IPOPT for n <= 32."""
+    admm = make_planner("admm", {}, VEHICLE, TIMING)
+    closed_loop(admm, 8, 2)  # load the cache, size the thread pool
+    base = _rss_mb()
+    out = closed_loop(admm, n, cycles=8 if n <= 256 else 4)
+    out["mem_mb"] = _rss_mb() - base
+    if n <= 32:
+        out["ipopt"] = closed_loop(make_planner("centralized", {}, VEHICLE, TIMING), n, cycles=3)["times"]
+    return out
 
 
 def main() -> None:
-    admm = make_planner("admm", {}, VEHICLE, TIMING)
-    closed_loop(admm, 8, 2)  # compile (or load the cache) outside the timings
-    ipopt = make_planner("centralized", {}, VEHICLE, TIMING)
+    closed_loop(make_planner("admm", {}, VEHICLE, TIMING), 8, 2)  # compile once, into the cache
     print(f"{'N':>5} {'admm med ms':>12} {'admm p95 ms':>12} {'IPOPT med s':>12} {'predecessor s':>14} "
-          f"{'x pred.':>8} {'x IPOPT':>8} {'max group':>9} {'min row m':>10} {'peak RSS MB':>12}")
+          f"{'x pred.':>8} {'x IPOPT':>8} {'group':>6} {'comp.':>6} {'min row m':>10} {'mem MB':>7}")
     for n in SIZES:
-        times, largest, worst = closed_loop(admm, n, cycles=8 if n <= 256 else 4)
-        med, p95 = np.median(times), np.quantile(times, 0.95)
-        ip = "-"
-        ratio_ip = "-"
-        if n <= 32:
-            ip_times, _, _ = closed_loop(ipopt, n, cycles=2)
-            ip = f"{np.median(ip_times):.2f}"
-            ratio_ip = f"{np.median(ip_times) / med:.0f}"
+        run = subprocess.run([sys.executable, __file__, "--one", str(n)], capture_output=True, text=True, check=True)
+        r = json.loads(run.stdout.strip().splitlines()[-1])
+        med, p95 = np.median(r["times"]), np.quantile(r["times"], 0.95)
+        ip = np.median(r["ipopt"]) if "ipopt" in r else None
         pred = PREDECESSOR.get(n)
-        rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-        print(f"{n:>5} {1e3 * med:>12.1f} {1e3 * p95:>12.1f} {ip:>12} {pred if pred else '-':>14} "
-              f"{(f'{pred / med:.0f}' if pred else '-'):>8} {ratio_ip:>8} {largest:>9} {worst:>10.2f} {rss:>12.0f}",
-              flush=True)
+        print(f"{n:>5} {1e3 * med:>12.1f} {1e3 * p95:>12.1f} {(f'{ip:.2f}' if ip else '-'):>12} "
+              f"{(pred or '-'):>14} {(f'{pred / med:.0f}' if pred else '-'):>8} {(f'{ip / med:.0f}' if ip else '-'):>8} "
+              f"{r['group']:>6} {r['component']:>6} {r['worst']:>10.2f} {r['mem_mb']:>7.1f}", flush=True)
     print("targets on 2 cores: 32 vehicles <= 25 ms per cycle; 1000 vehicles <= 1 s per 2-s cycle")
 
 
 if __name__ == "__main__":
-    main()
+    if len(sys.argv) == 3 and sys.argv[1] == "--one":
+        print(json.dumps(one(int(sys.argv[2]))))
+    else:
+        main()

@@ -3,7 +3,8 @@
 Run: make bench (or python benchmarks/bench_recording.py [scenario.yaml] [repeats]). After a warm-up of both
 modes (numba compilation, lazy imports), the two modes alternate `repeats` times; the table gives the minimum and
 the median of each (the minimum is the least disturbed by other load on the machine), their ratios, and the time
-spent inside the recorder's own methods, measured directly.
+spent inside the recorder's own methods, measured directly (a little high: the timing wrapper costs a few us per
+call). Not included: importing rerun-sdk, about 0.3 s once per process, paid only by processes that record.
 """
 
 from __future__ import annotations

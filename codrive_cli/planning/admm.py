@@ -34,7 +34,7 @@ Arrays (one subgraph, n vehicles, P pairs, 4 rows per pair and step, horizon H):
   Rd (2,) diagonal control Hessian; r (n, H, 2) control gradient; lo, hi (n, H, 2) bounds on du;
   moving (n,) bool (parked vehicles have dz = 0 and send 0);
   pair_veh (P, 2); coef (P, 2, NB, 4, 4) row gradients per side (block k acts on step min(k+1, H));
-  beta (P, NB, 4) [m] (NB = H + braking samples, collision.py);
+  beta (P, NB, 4) [m] (NB = H + braking samples, collision.py; -inf: row switched off);
   adj_start (n+1,), adj_pair (2P,), adj_side (2P,) each vehicle's (pair, side) list;
   state y, u (P, 2, NB, 4) and w_in, m_in (n, H, 2), warm-started by the caller.
 """
@@ -70,7 +70,7 @@ def build_adjacency(pair_veh, n):
 
 
 @njit(cache=True)
-def _factor_all(A, B, Wd, Rd, active, coef, adj_start, adj_pair, adj_side, rho, rho_u, K, Quu_inv):
+def _factor_all(A, B, Wd, Rd, active, coef, beta, adj_start, adj_pair, adj_side, rho, rho_u, K, Quu_inv):
     """Per vehicle: factor W_k = diag(Wd) + rho sum_rows c c', R = diag(Rd) + rho_u I (lqr.lqr_factor_into)."""
     n = A.shape[0]
     H = A.shape[1]
@@ -91,6 +91,8 @@ def _factor_all(A, B, Wd, Rd, active, coef, adj_start, adj_pair, adj_side, rho, 
             s = adj_side[e]
             for k in range(coef.shape[2]):
                 for row in range(4):
+                    if beta[p, k, row] == -np.inf:
+                        continue
                     for a in range(4):
                         ca = rho * coef[p, s, k, row, a]
                         for bb in range(4):
@@ -120,7 +122,7 @@ def admm_solve(A, B, Wd, w, Rd, r, lo, hi, moving, pair_veh, coef, beta, adj_sta
         dz[i] = 0.0
         K[i] = 0.0
     Quu_inv = np.empty((n, H, 2, 2))
-    _factor_all(A, B, Wd, Rd, active, coef, adj_start, adj_pair, adj_side, rho, rho_u, K, Quu_inv)
+    _factor_all(A, B, Wd, Rd, active, coef, beta, adj_start, adj_pair, adj_side, rho, rho_u, K, Quu_inv)
     wl = np.empty((H + 1, 4))
     rl = np.empty((H, 2))
     kff = np.empty((H, 2))
@@ -144,6 +146,8 @@ def admm_solve(A, B, Wd, w, Rd, r, lo, hi, moving, pair_veh, coef, beta, adj_sta
                 s = adj_side[e]
                 for k in range(NB):
                     for row in range(4):
+                        if beta[p, k, row] == -np.inf:
+                            continue
                         g = rho * (u[p, s, k, row] - y[p, s, k, row])
                         for c in range(4):
                             wl[min(k + 1, H), c] += g * coef[p, s, k, row, c]
@@ -155,6 +159,8 @@ def admm_solve(A, B, Wd, w, Rd, r, lo, hi, moving, pair_veh, coef, beta, adj_sta
                 s = adj_side[e]
                 for k in range(NB):
                     for row in range(4):
+                        if beta[p, k, row] == -np.inf:
+                            continue
                         v = 0.0
                         if active[i]:
                             cz = 0.0
@@ -174,6 +180,8 @@ def admm_solve(A, B, Wd, w, Rd, r, lo, hi, moving, pair_veh, coef, beta, adj_sta
                 nb_moving = active[pair_veh[p, 1 - s]]
                 for k in range(NB):
                     for row in range(4):
+                        if beta[p, k, row] == -np.inf:
+                            continue
                         own = msg[p, s, k, row]
                         if nb_moving:
                             t = 0.5 * (beta[p, k, row] - own - msg[p, 1 - s, k, row])
@@ -220,5 +228,5 @@ def admm_solve(A, B, Wd, w, Rd, r, lo, hi, moving, pair_veh, coef, beta, adj_sta
                     for k in range(H):
                         for c in range(2):
                             m_in[i, k, c] /= scale
-                _factor_all(A, B, Wd, Rd, active, coef, adj_start, adj_pair, adj_side, rho, rho_u, K, Quu_inv)
+                _factor_all(A, B, Wd, Rd, active, coef, beta, adj_start, adj_pair, adj_side, rho, rho_u, K, Quu_inv)
     return iters, rho

@@ -13,6 +13,7 @@ import numpy as np
 
 from codrive_cli.planning.base import Bounds, Grouping, PlanningProblem, PlanResult
 from codrive_cli.planning.collision import make_geometry
+from codrive_cli.planning.cooperative import interaction_components
 from codrive_cli.planning.grouping import RuleGrouping, merge_groups
 from codrive_cli.planning.ilqr import solve_tracking
 from codrive_cli.planning.options import CentralizedOptions
@@ -116,35 +117,45 @@ def _pair_rows(ca, Zi, Zj, geom, t_stop):
     return ca.vertcat(*rows)
 
 
-def solve_ocp(states, refs, controls0, traj0, moving, Q, R, umin, umax, dt, b, geom, max_iter=500, tol=1e-6):
-    """Nonlinear OCP of one subgraph. Arrays as in ilqr.py. Returns (controls, states, solve_time_s, success)."""
+def _model(ca, H, dt, b, Q, R, geom):
+    """SX building blocks, evaluated per vehicle and pair so the NLP graph stays small."""
+    z, u = ca.SX.sym("z", 4), ca.SX.sym("u", 2)
+    g = z[3] * dt * ca.sin(u[0])
+    f = b + z[3] * dt * ca.cos(u[0]) - ca.sqrt(b * b - g * g)
+    step = ca.Function("step", [z, u], [ca.vertcat(z[0] + f * ca.cos(z[2]), z[1] + f * ca.sin(z[2]),
+                                                   z[2] + ca.asin(g / b), z[3] + dt * u[1])])
+    zi, zj, t_stop = ca.SX.sym("zi", H + 1, 4), ca.SX.sym("zj", H + 1, 4), ca.SX.sym("t_stop")
+    rows = ca.Function("rows", [zi, zj, t_stop], [_pair_rows(ca, zi, zj, geom, t_stop)])
+    return step, rows
+
+
+def solve_ocp(states, refs, controls0, traj0, moving, Q, R, umin, umax, dt, b, geom, max_iter=500, tol=1e-6,
+              pair_cutoff=30.0):
+    """Nonlinear OCP of one subgraph from a warm start (arrays as in ilqr.py); rows for every pair whose warm
+    start comes within pair_cutoff [m]. Returns (controls, states, solve_time_s, success)."""
+    from codrive_cli.planning.sqp import _close
+
     ca = _casadi()
     n, H = controls0.shape[:2]
+    step, rows = _model(ca, H, dt, b, Q, R, geom)
     opti = ca.Opti()
     U = [opti.variable(H, 2) if moving[i] else ca.DM(controls0[i]) for i in range(n)]
     Z = [opti.variable(H + 1, 4) if moving[i] else ca.DM(traj0[i]) for i in range(n)]
     obj = 0
-    for i in range(n):
-        if not moving[i]:
-            continue
+    for i in np.flatnonzero(moving):
         opti.subject_to(Z[i][0, :] == ca.DM(states[i]).T)
         opti.subject_to(opti.bounded(ca.repmat(ca.DM(umin).T, H, 1), U[i], ca.repmat(ca.DM(umax).T, H, 1)))
         for k in range(H):
-            x, y, th, v = Z[i][k, 0], Z[i][k, 1], Z[i][k, 2], Z[i][k, 3]
-            g = v * dt * ca.sin(U[i][k, 0])
-            f = b + v * dt * ca.cos(U[i][k, 0]) - ca.sqrt(b * b - g * g)
-            opti.subject_to(Z[i][k + 1, :] == ca.horzcat(x + f * ca.cos(th), y + f * ca.sin(th),
-                                                          th + ca.asin(g / b), v + dt * U[i][k, 1]))
+            opti.subject_to(Z[i][k + 1, :].T == step(Z[i][k, :].T, U[i][k, :].T))
         err = Z[i][1:, :] - ca.DM(refs[i, 1:])
         obj += ca.sum1(err ** 2 @ ca.DM(Q)) + ca.sum1(U[i] ** 2 @ ca.DM(R))
         opti.set_initial(U[i], controls0[i])
         opti.set_initial(Z[i], traj0[i])
     for i in range(n):
         for j in range(i + 1, n):
-            if not (moving[i] or moving[j]):
-                continue
-            t_stop = max(traj0[i, -1, 3], traj0[j, -1, 3], 0.0) / geom[6] if geom[7] > 0 else 0.0
-            opti.subject_to(_pair_rows(ca, Z[i], Z[j], geom, t_stop) >= 0)
+            if (moving[i] or moving[j]) and _close(traj0[i], traj0[j], pair_cutoff):
+                t_stop = max(traj0[i, -1, 3], traj0[j, -1, 3], 0.0) / geom[6] if geom[7] > 0 else 0.0
+                opti.subject_to(rows(Z[i], Z[j], t_stop) >= 0)
     opti.minimize(obj)
     _ipopt(opti, max_iter, tol)
     t0 = time.perf_counter()
@@ -185,10 +196,11 @@ class CentralizedPlanner:
         groups = merge_groups(problem.vehicle_ids, self.grouping.groups(problem))
         controls, states = warm.controls.copy(), warm.states.copy()
         ipopt_s, failures = 0.0, 0
-        for g in (g for g in groups if len(g) > 1 and moving[g].any()):
+        for g in interaction_components(groups, warm.states, moving, o.interaction_distance):
             c, _, elapsed, ok = solve_ocp(problem.states[g], refs[g], warm.controls[g], warm.states[g], moving[g],
                                           np.asarray(o.Q), np.asarray(o.R), bnd.umin, bnd.umax, problem.dt,
-                                          bnd.wheelbase, self.geometry, o.ipopt_max_iter, o.ipopt_tol)
+                                          bnd.wheelbase, self.geometry, o.ipopt_max_iter, o.ipopt_tol,
+                                          o.pair_cutoff)
             ipopt_s += elapsed
             failures += not ok
             controls[g] = c

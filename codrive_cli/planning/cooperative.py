@@ -1,8 +1,12 @@
 """`admm`: cooperative planning per collision-risk subgraph (DESIGN §2).
 
 Every cycle: (1) each vehicle's box-DDP iLQR plan (ilqr.py) as the warm start; (2) subgraphs from the grouping,
-merged by union-find, singletons kept; (3) every subgraph with at least two vehicles, one of them moving, is solved
-by the re-linearisation loop of sqp.py, whose inner solver is the decentralised dual consensus ADMM of admm.py.
+merged by union-find, singletons kept (these are what PlanResult.groups reports); (3) each subgraph is split into
+the connected components of its interaction graph, linking vehicles whose warm-start plans come within
+`interaction_distance` at the same step: in a dense grid the rule chains whole road networks into one subgraph,
+although each vehicle only ever meets a few others, and separate components converge (and stop) separately;
+(4) every component with two or more vehicles, one of them moving, is solved by the re-linearisation loop of
+sqp.py, whose inner solver is the decentralised dual consensus ADMM of admm.py.
 
 Parallelism: subgraphs are independent, so `solve_groups` runs them in a numba `prange` (threads sharing the
 arrays, no copies), largest first for load balance. A process pool was not used: pickling the arrays and waking
@@ -20,7 +24,7 @@ from codrive_cli.planning.collision import make_geometry
 from codrive_cli.planning.grouping import RuleGrouping, merge_groups
 from codrive_cli.planning.ilqr import solve_tracking
 from codrive_cli.planning.options import AdmmOptions
-from codrive_cli.planning.sqp import solve_group, solve_groups
+from codrive_cli.planning.sqp import interaction_labels, solve_group, solve_groups
 
 
 class AdmmPlanner:
@@ -36,7 +40,7 @@ class AdmmPlanner:
                                       o.brake_decel, o.brake_samples)
         self.fparams = np.array([o.rho, o.rho_input, o.sigma, o.violation_penalty, o.primal_tolerance,
                                  o.dual_tolerance, o.cost_tolerance, o.violation_tolerance, o.pair_cutoff,
-                                 o.relaxation])
+                                 o.relaxation, o.row_activation])
         self.iparams = np.array([o.admm_iterations, o.outer_iterations, o.adapt_every], dtype=np.int64)
 
     def plan(self, problem: PlanningProblem) -> PlanResult:
@@ -51,9 +55,10 @@ class AdmmPlanner:
         moving = ~problem.parked()
         groups = merge_groups(problem.vehicle_ids, self.grouping.groups(problem))
         t_group = time.perf_counter()
-        coupled = sorted((g for g in groups if len(g) > 1 and moving[g].any()), key=len, reverse=True)
+        coupled = sorted(interaction_components(groups, warm.states, moving, o.interaction_distance), key=len,
+                         reverse=True)
         controls, states, gains = warm.controls, warm.states, warm.gains
-        stats_g = np.zeros((len(coupled), 7))
+        stats_g = np.zeros((len(coupled), 8))
         if coupled:
             order = np.concatenate([np.asarray(g) for g in coupled])
             starts = np.concatenate([[0], np.cumsum([len(g) for g in coupled])]).astype(np.int64)
@@ -74,14 +79,35 @@ class AdmmPlanner:
             "ilqr_time_s": t_ilqr - t0,
             "grouping_time_s": t_group - t_ilqr,
             "groups": len(groups),
-            "coupled_groups": len(coupled),
+            "components": len(coupled),
+            "max_component_size": max((len(g) for g in coupled), default=0),
             "max_group_size": max((len(g) for g in groups), default=0),
             "outer_iterations": int(stats_g[:, 0].max(initial=0)),
             "admm_iterations": int(stats_g[:, 1].sum()),
             "primal_residual": float(stats_g[:, 2].max(initial=0.0)),
             "dual_residual": float(stats_g[:, 3].max(initial=0.0)),
             "max_violation_m": float(stats_g[:, 4].max(initial=0.0)),
+            "pairs": int(stats_g[:, 7].sum()),
             "cost": float(warm.cost[~np.isin(np.arange(problem.size), np.concatenate(coupled or [[]]))].sum()
                           + stats_g[:, 6].sum()),
         }
         return PlanResult(controls, states, gains, tuple(tuple(int(ids[m]) for m in g) for g in groups), stats)
+
+
+def interaction_components(groups: list[list[int]], traj: np.ndarray, moving: np.ndarray,
+                           distance: float) -> list[np.ndarray]:
+    """Split subgraphs (index lists) into components of plans within `distance` [m] at one step (sqp.py).
+
+    Returns index arrays of the components with two or more vehicles, at least one of them moving.
+    """
+    out = []
+    for g in groups:
+        g = np.asarray(g)
+        if len(g) < 2 or not moving[g].any():
+            continue
+        labels = interaction_labels(np.ascontiguousarray(traj[g]), np.ascontiguousarray(moving[g]), distance)
+        for label in np.unique(labels):
+            members = g[labels == label]
+            if len(members) > 1 and moving[members].any():
+                out.append(members)
+    return out

@@ -54,18 +54,23 @@ class AdmmOptions(TrackingOptions, CollisionOptions):
     adapt_every: int = Field(25, ge=0, description="rebalance rho every this many ADMM iterations; 0 = fixed rho")
     admm_iterations: int = Field(200, ge=1, le=100000, description="ADMM iteration cap per re-linearisation")
     outer_iterations: int = Field(12, ge=1, le=1000, description="re-linearisation cap")
-    primal_tolerance: float = Field(1e-4, gt=0, description="stop ADMM when max row residual is below this [-]")
-    dual_tolerance: float = Field(1e-4, gt=0, description="... and the max change of the shared rows is below this")
+    primal_tolerance: float = Field(1e-3, gt=0, description="stop ADMM when max row residual is below this [-]")
+    dual_tolerance: float = Field(1e-3, gt=0, description="... and the max change of the shared rows is below this")
     cost_tolerance: float = Field(1e-3, gt=0, description="stop re-linearising when the relative cost change < this")
     violation_tolerance: float = Field(1e-3, gt=0, description="... and the worst collision-row violation < this [-]")
     violation_penalty: float = Field(1e4, gt=0, description="exact l1 penalty M per metre of row violation")
     pair_cutoff: float = Field(15.0, gt=0, description="pairs get collision rows once within this distance [m]")
+    row_activation: float = Field(5.0, gt=0, description="rows clearer than this at the linearisation are off [m]")
+    interaction_distance: float = Field(
+        30.0, gt=0, description="a subgraph is solved per component of warm-start plans this close at one step [m]")
     parallel: Literal["threads", "serial"] = Field("threads", description="solve subgraphs on all cores or one")
 
 
 class CentralizedOptions(TrackingOptions, CollisionOptions):
     """`centralized`: one CasADi + IPOPT solve of each subgraph's OCP (reference solver; needs casadi)."""
 
+    interaction_distance: float = Field(30.0, gt=0, description="as for admm: solve per interaction component [m]")
+    pair_cutoff: float = Field(30.0, gt=0, description="pairs whose warm starts come this close get rows [m]")
     ipopt_max_iter: int = Field(500, ge=1)
     ipopt_tol: float = Field(1e-6, gt=0)
 

@@ -13,7 +13,8 @@ Per outer iteration (sequential convex programming on the nonlinear OCP):
 Parked vehicles (moving = False) keep their trajectory and act as obstacles. A moving vehicle that has no pair
 keeps its iLQR plan: nothing constrains it, so that plan is already optimal for the joint problem.
 
-fparams: (10,) [rho, rho_u, sigma, penalty, tol_primal, tol_dual, cost_tol, viol_tol, pair_cutoff, relax];
+fparams: (11,) [rho, rho_u, sigma, penalty, tol_primal, tol_dual, cost_tol, viol_tol, pair_cutoff, relax,
+row_activation];
 iparams: (3,) [admm_iterations, outer_iterations, adapt_every]. Shapes as in ilqr.py; one subgraph is a contiguous block.
 """
 
@@ -109,21 +110,61 @@ def linearize_group(traj, controls, refs, Q, R, umin, umax, dt, b, A, B, w, r, l
 
 
 @njit(cache=True)
-def linearize_pairs(traj, pair_veh, geom, coef, beta):
-    """Collision rows of every pair: coef (P, 2, NB, 4, 4), beta (P, NB, 4) (collision.pair_rows_into)."""
+def linearize_pairs(traj, pair_veh, geom, activation, coef, beta):
+    """Collision rows of every pair: coef (P, 2, NB, 4, 4), beta (P, NB, 4) (collision.pair_rows_into).
+
+    Rows clearer than `activation` [m] at the linearisation point are switched off (beta = -inf, no gradient):
+    they cannot bind within one step, and leaving them out saves the ADMM their work and their damping.
+    """
     for p in range(pair_veh.shape[0]):
         pair_rows_into(traj[pair_veh[p, 0]], traj[pair_veh[p, 1]], geom, coef[p, 0], coef[p, 1], beta[p])
+        for k in range(beta.shape[1]):
+            for r in range(4):
+                if -beta[p, k, r] > activation:
+                    beta[p, k, r] = -np.inf
+                    for s in range(2):
+                        for c in range(4):
+                            coef[p, s, k, r, c] = 0.0
+
+
+@njit(cache=True)
+def _root(parent, a):
+    while parent[a] != a:
+        parent[a] = parent[parent[a]]
+        a = parent[a]
+    return a
+
+
+@njit(cache=True)
+def interaction_labels(traj, moving, distance):
+    """Connected components of "rear axles within `distance` [m] at the same step" over traj (n, H+1, 4).
+
+    Pairs of parked vehicles do not link. Returns (n,) component labels (the smallest member index).
+    """
+    n = traj.shape[0]
+    parent = np.arange(n)
+    for i in range(n):
+        for j in range(i + 1, n):
+            if (moving[i] or moving[j]) and _close(traj[i], traj[j], distance):
+                ri = _root(parent, i)
+                rj = _root(parent, j)
+                if ri != rj:
+                    parent[max(ri, rj)] = min(ri, rj)
+    labels = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        labels[i] = _root(parent, i)
+    return labels
 
 
 @njit(cache=True)
 def solve_group(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, dt, b, geom, fparams, iparams):
     """Cooperative solve of one subgraph from its iLQR plans (controls, traj, gains updated in place).
 
-    Returns (outer_iterations, admm_iterations, primal [m], dual [m], violation [m], min_h [m], cost).
+    Returns (outer_iterations, admm_iterations, primal [m], dual [m], violation [m], min_h [m], cost, pairs).
     """
-    rho, rho_u, sigma, penalty, tol_p, tol_d, cost_tol, viol_tol, cutoff, relax = (
+    rho, rho_u, sigma, penalty, tol_p, tol_d, cost_tol, viol_tol, cutoff, relax, activation = (
         fparams[0], fparams[1], fparams[2], fparams[3], fparams[4], fparams[5], fparams[6], fparams[7], fparams[8],
-        fparams[9])
+        fparams[9], fparams[10])
     admm_iters = iparams[0]
     outer_iters = iparams[1]
     adapt_every = iparams[2]
@@ -169,7 +210,7 @@ def solve_group(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, 
         w_in[:] = 0.0
         coef = np.empty((P, 2, NB, 4, 4))
         beta = np.empty((P, NB, 4))
-        linearize_pairs(traj, pair_veh, geom, coef, beta)
+        linearize_pairs(traj, pair_veh, geom, activation, coef, beta)
         adj_start, adj_pair, adj_side = build_adjacency(pair_veh, n)
         y = np.zeros((P, 2, NB, 4))
         rho_prev = rho
@@ -228,7 +269,7 @@ def solve_group(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, 
         if change < cost_tol * merit and viol < viol_tol:
             break
     max_row_violation = max(0.0, -min_h)
-    return outer, total_admm, primal, dual, max_row_violation, min_h, cost
+    return outer, total_admm, primal, dual, max_row_violation, min_h, cost, pair_veh.shape[0]
 
 
 @njit(cache=True, parallel=True)
@@ -236,7 +277,7 @@ def solve_groups(starts, states0, refs, controls, traj, gains, moving, Q, R, umi
                  iparams, stats):
     """Solve subgraphs g = 0..G-1 (vehicles starts[g]:starts[g+1] of the permuted arrays) in parallel.
 
-    stats: (G, 7) receives solve_group's return values per subgraph. Arrays are updated in place.
+    stats: (G, 8) receives solve_group's return values per subgraph. Arrays are updated in place.
     """
     G = starts.shape[0] - 1
     for g in prange(G):
@@ -251,6 +292,7 @@ def solve_groups(starts, states0, refs, controls, traj, gains, moving, Q, R, umi
         stats[g, 4] = out[4]
         stats[g, 5] = out[5]
         stats[g, 6] = out[6]
+        stats[g, 7] = out[7]
 
 
 class LinearizedOCP(NamedTuple):
@@ -270,7 +312,8 @@ class LinearizedOCP(NamedTuple):
     beta: np.ndarray
 
 
-def linearized_ocp(traj, controls, refs, moving, Q, R, sigma, umin, umax, dt, b, geom, cutoff) -> LinearizedOCP:
+def linearized_ocp(traj, controls, refs, moving, Q, R, sigma, umin, umax, dt, b, geom, cutoff,
+                   activation=np.inf) -> LinearizedOCP:
     """Build the subproblem solve_group would pose at (traj (n, H+1, 4), controls (n, H, 2))."""
     n, H = controls.shape[:2]
     A, B = np.empty((n, H, 4, 4)), np.empty((n, H, 4, 2))
@@ -283,7 +326,7 @@ def linearized_ocp(traj, controls, refs, moving, Q, R, sigma, umin, umax, dt, b,
                              np.zeros((0, 2, n_blocks(geom, H), 4)))
     nb = n_blocks(geom, H)
     coef, beta = np.empty((len(pair_veh), 2, nb, 4, 4)), np.empty((len(pair_veh), nb, 4))
-    linearize_pairs(traj, pair_veh, geom, coef, beta)
+    linearize_pairs(traj, pair_veh, geom, activation, coef, beta)
     return LinearizedOCP(A, B, 2 * Q + 2 * sigma, w, 2 * R, r, lo, hi, moving, pair_veh, coef, beta)
 
 

@@ -39,6 +39,25 @@ def test_vehicles_without_neighbours_get_the_plain_ilqr_plan(vehicle, timing, li
     assert together.groups == ((0, 1),)
 
 
+def test_vehicle_without_neighbours_inside_a_solved_subgraph_keeps_its_ilqr_plan(vehicle, timing, line):
+    """The re-linearisation loop itself, on a head-on pair plus a far vehicle in the same block."""
+    from codrive_cli.planning.sqp import solve_group
+
+    refs = np.stack([line(0, 0, 0.0, 10.0), line(30, 0.5, np.pi, 10.0), line(400, 0, 0.3, 9.0)])
+    states = refs[:, 0] + np.array([[0, 0, 0, 0], [0, 0, 0, 0], [0, 0.6, 0.0, -1.0]])
+    planner = make_planner("admm", {}, vehicle, timing)
+    alone = make_planner("independent", {}, vehicle, timing).plan(_problem(refs, states))
+    controls, traj, gains = alone.controls.copy(), alone.states.copy(), alone.gains.copy()
+    out = solve_group(states, refs, controls, traj, gains, np.ones(3, bool), np.array(planner.options.Q),
+                      np.array(planner.options.R), planner.bounds.umin, planner.bounds.umax, 0.1, 2.8,
+                      planner.geometry, planner.fparams, planner.iparams)
+    assert out[0] >= 1 and out[4] <= 1e-3                      # the pair was solved, and is clear
+    assert np.abs(controls[:2] - alone.controls[:2]).max() > 0.01  # ... by changing its plans
+    np.testing.assert_array_equal(controls[2], alone.controls[2])
+    np.testing.assert_array_equal(traj[2], alone.states[2])
+    np.testing.assert_array_equal(gains[2], alone.gains[2])
+
+
 def test_inactive_collision_rows_leave_the_ilqr_optimum(vehicle, timing, line):
     """Side by side on adjacent lanes: the rows exist but never bind, so the joint optimum is each one's own."""
     refs = np.stack([line(0, 0, 0.0, 10.0), line(0, 3.5, 0.0, 10.0)])
@@ -80,7 +99,7 @@ def test_permuting_vehicles_permutes_trajectories_and_nothing_else(vehicle, timi
     ids = np.arange(100, 108)
     planner = make_planner("admm", {}, vehicle, timing)
     base = planner.plan(PlanningProblem(states, refs, ids, 0.1))
-    assert base.stats["coupled_groups"] >= 1 and base.stats["admm_iterations"] > 0
+    assert base.stats["components"] >= 1 and base.stats["admm_iterations"] > 0
     perm = np.array([5, 2, 7, 0, 3, 6, 1, 4])
     moved = planner.plan(PlanningProblem(states[perm], refs[perm], ids[perm], 0.1))
     for name in ("controls", "states", "gains"):
