@@ -7,8 +7,11 @@ state, so later cycles contain the braking and yielding that the conflicts cause
 cycle (median, p95) of `admm` (rule subgraphs, numba threads on all cores), of `centralized` (CasADi + IPOPT on the
 same subgraphs, N <= 32), the predecessor's per-solve figures (Liu et al., T-IV 2024, Table V, 30 steps), the
 largest rule subgraph and interaction component, the worst collision-row value of the plans (margin 0, >= 0: the
-model's shapes do not touch), and the planner's memory: each N runs in a fresh process (the numba cache warmed
-by the parent), and "mem MB" is its peak resident memory above the same process's level after a warm-up plan.
+model's shapes do not touch), and memory. Each N runs in a fresh process (numba cache warmed by the parent);
+"RSS MB" is its peak resident memory above its own level after a warm-up plan (0 when the planner fits in memory
+the process already had), "arrays MB" the planner's arrays from their shapes: per vehicle ~15 kB (problem, plan,
+linearisation, ADMM state) plus ~12 kB per pair with collision rows (H + M = 25 blocks of 4 rows), at the
+largest pair count of the run. Both grow linearly with N as long as the pairs per vehicle stay bounded.
 
     python benchmarks/bench_planner.py            (about 2-3 minutes on 2 cores)
 """
@@ -75,7 +78,7 @@ def closed_loop(planner, n: int, cycles: int) -> dict:
     states, dirs = grid_layout(n)
     anchors = states[:, :2].copy()
     geom = make_geometry((2.68, -0.28), (4.275, 2.375), 1.4, 0.0)  # margin 0: actual clearance of the model
-    times, largest, component, worst = [], 0, 0, np.inf
+    times, largest, component, worst, pairs = [], 0, 0, np.inf, 0
     for _ in range(cycles):
         problem = PlanningProblem(states, references(states, dirs, anchors), np.arange(n), DT)
         t0 = time.perf_counter()
@@ -83,12 +86,14 @@ def closed_loop(planner, n: int, cycles: int) -> dict:
         times.append(time.perf_counter() - t0)
         largest = max(largest, max(len(g) for g in plan.groups))
         component = max(component, plan.stats.get("max_component_size", 0))
+        pairs = max(pairs, plan.stats.get("pairs", 0))
         for group in plan.groups:
             for a in range(len(group)):
                 for b in range(a + 1, len(group)):
                     worst = min(worst, pair_values(plan.states[group[a]], plan.states[group[b]], geom)[0])
         states = plan.states[:, -1].copy()
-    return {"times": times, "group": largest, "component": component, "worst": float(worst)}
+    return {"times": times, "group": largest, "component": component, "worst": float(worst),
+            "arrays_mb": (15e3 * n + 12e3 * pairs) / 1e6}
 
 
 def _rss_mb() -> float:
@@ -110,7 +115,7 @@ def one(n: int) -> dict:
 def main() -> None:
     closed_loop(make_planner("admm", {}, VEHICLE, TIMING), 8, 2)  # compile once, into the cache
     print(f"{'N':>5} {'admm med ms':>12} {'admm p95 ms':>12} {'IPOPT med s':>12} {'predecessor s':>14} "
-          f"{'x pred.':>8} {'x IPOPT':>8} {'group':>6} {'comp.':>6} {'min row m':>10} {'mem MB':>7}")
+          f"{'x pred.':>8} {'x IPOPT':>8} {'group':>6} {'comp.':>6} {'min row m':>10} {'RSS MB':>7} {'arrays MB':>9}")
     for n in SIZES:
         run = subprocess.run([sys.executable, __file__, "--one", str(n)], capture_output=True, text=True, check=True)
         r = json.loads(run.stdout.strip().splitlines()[-1])
@@ -119,7 +124,8 @@ def main() -> None:
         pred = PREDECESSOR.get(n)
         print(f"{n:>5} {1e3 * med:>12.1f} {1e3 * p95:>12.1f} {(f'{ip:.2f}' if ip else '-'):>12} "
               f"{(pred or '-'):>14} {(f'{pred / med:.0f}' if pred else '-'):>8} {(f'{ip / med:.0f}' if ip else '-'):>8} "
-              f"{r['group']:>6} {r['component']:>6} {r['worst']:>10.2f} {r['mem_mb']:>7.1f}", flush=True)
+              f"{r['group']:>6} {r['component']:>6} {r['worst']:>10.2f} {r['mem_mb']:>7.1f} {r['arrays_mb']:>9.1f}",
+              flush=True)
     print("targets on 2 cores: 32 vehicles <= 25 ms per cycle; 1000 vehicles <= 1 s per 2-s cycle")
 
 

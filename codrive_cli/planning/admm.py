@@ -10,18 +10,21 @@ Splitting. Each row p is shared by its two vehicles; vehicle i owns a share y_{p
 multiplier u_{p,i} (vehicle j owns y_{p,j}, u_{p,j}). Per iteration, in synchronous rounds:
 
   1. local LQR   dz_i = argmin LQ_i + rho/2 sum_p (c_{p,i}' dz_i - y_{p,i} + u_{p,i})^2 + rho_u/2 |du_i - w_i + m_i|^2
-  2. message     vehicle i sends v_{p,i} = c_{p,i}' dz_i + u_{p,i} to its neighbour j (one number per shared row)
+  2. message     vehicle i sends v_{p,i} = c_{p,i}' dz_i + u_{p,i} to its neighbour j (one number per shared row;
+                 with over-relaxation `relax`, c' dz is replaced by relax c' dz + (1 - relax) y)
   3. local prox  with s = v_{p,i} + v_{p,j}:  y_{p,i} = v_{p,i} + t,  t = clip((beta_p - s) / 2, 0, M / rho)
                  (both ends compute the same t from the same two messages; a parked neighbour contributes 0 and
                  the moving vehicle takes the whole shift t = clip(beta_p - v_{p,i}, 0, M / rho))
   4. local dual  u_{p,i} <- v_{p,i} - y_{p,i} = -t;  input split w_i = clip(du_i + m_i, lo, hi), m_i += du_i - w_i
 
-This is ADMM applied to the dual of the coupling constraints with per-vehicle copies of the multipliers,
-lambda_{p,i} = -rho u_{p,i} = rho t, kept in consensus by step 3 (each pair of copies is equal after every
-round). It is the dual consensus ADMM of Chang, Hong & Wang (2015) with the multiplier sign constraint moved from
-the local step into the pairwise consensus step: their local step carries a hinge [.]_+ whose active set changes
-the quadratic, ours is a plain LQR whose quadratic part rho * sum c c' + rho_u I is fixed within a
-re-linearisation, so each vehicle factors once and runs only the cached affine pass (`lqr.py`) per iteration.
+This is two-block ADMM on the splitting "row share = own row value" (equivalently Douglas-Rachford on the dual
+of the coupling rows), with per-vehicle copies of the multipliers lambda_{p,i} = -rho u_{p,i} = rho t that
+step 3 keeps in consensus (both copies are equal after every round). It is the dual consensus ADMM of Chang,
+Hong & Wang (2015) with the multiplier sign constraint moved from the local step into the pairwise consensus
+step: their local step carries a hinge [.]_+ whose active set changes the quadratic, ours is a plain LQR whose
+quadratic part rho * sum c c' + rho_u I is fixed within a re-linearisation, so each vehicle factors once and
+runs only the cached affine pass (`lqr.py`) per iteration. Every `adapt_every` iterations rho is doubled or
+halved when the primal and dual residuals differ by 10x (residual balancing); only then do vehicles refactor.
 The cap M / rho on t is the prox of an exact l1 penalty M [beta - s]_+: the linearised problem stays solvable when
 the rows are infeasible (the multipliers are bounded by M), and it equals the hard constraint when M exceeds them.
 

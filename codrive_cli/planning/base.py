@@ -89,7 +89,9 @@ class Bounds:
 def make_planner(name: str, options: Any, vehicle: Any, timing: Any, grouping: Grouping | None = None) -> Planner:
     """Build a planner by name. `options` is a dict (validated here) or an options model instance.
 
-    vehicle: has wheelbase, length, width, steer_max, accel_min, accel_max, v_ref; timing: has dt, horizon_s, replan_s.
+    vehicle: has wheelbase, length, width, steer_max, accel_min, accel_max, v_ref; timing: has dt, horizon_s,
+    replan_s. grouping: the collision-risk subgraphs for `admm` / `centralized`; None means the authors' rule
+    (grouping.RuleGrouping); grouping.make_grouping("none", timing) puts every vehicle in one subgraph.
     """
     from codrive_cli.planning.options import PLANNER_OPTIONS
 

@@ -29,7 +29,8 @@ def _casadi():
 
 def _ipopt(opti, max_iter: int, tol: float) -> None:
     opti.solver("ipopt", {"print_time": False},
-                {"max_iter": max_iter, "tol": tol, "print_level": 0, "sb": "yes", "acceptable_tol": tol})
+                {"max_iter": max_iter, "tol": tol, "print_level": 0, "sb": "yes", "acceptable_tol": 100 * tol,
+                 "acceptable_iter": 5})
 
 
 def solve_lq(ocp, max_iter: int = 500, tol: float = 1e-10) -> tuple[np.ndarray, np.ndarray, float]:

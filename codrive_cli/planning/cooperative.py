@@ -8,9 +8,12 @@ although each vehicle only ever meets a few others, and separate components conv
 (4) every component with two or more vehicles, one of them moving, is solved by the re-linearisation loop of
 sqp.py, whose inner solver is the decentralised dual consensus ADMM of admm.py.
 
-Parallelism: subgraphs are independent, so `solve_groups` runs them in a numba `prange` (threads sharing the
-arrays, no copies), largest first for load balance. A process pool was not used: pickling the arrays and waking
-workers costs ~1 ms per task, as much as a whole 32-vehicle cycle (see benchmarks/bench_planner.py).
+Parallelism: components are independent, so `solve_groups` runs them in a numba `prange` (threads sharing the
+arrays, no copies), largest first for load balance. Measured on the 2-core machine in the benchmark grid: 1.8-2.0x
+over one thread (32 vehicles 12.5 -> 7.1 ms, 1000 vehicles 340 -> 175 ms per cycle). A process pool was measured
+too: ~0.25 ms per task of pickling and IPC on top of the solve (a typical component takes 0.5-2 ms), a numba cache
+load per worker and a second copy of the arrays, with nothing more to gain on 2 cores, so threads it is.
+`parallel: serial` runs the same kernel on one thread.
 """
 
 from __future__ import annotations

@@ -1,6 +1,7 @@
 """Box-constrained iLQR (box-DDP) tracking one reference per vehicle, batched over vehicles with `prange`.
 
-Cost of one vehicle (authors' form, no 1/2):  J = sum_{k=1..H} (z_k - zref_k)' Q (z_k - zref_k) + sum_{k=0..H-1} u_k' R u_k
+Cost of one vehicle (authors' form, no 1/2):
+    J = sum_{k=1..H} (z_k - zref_k)' Q (z_k - zref_k) + sum_{k=0..H-1} u_k' R u_k
 with Q = diag(Q), R = diag(R), subject to the exact bicycle and u_min <= u_k <= u_max.
 
 Input bounds: box-DDP (Tassa, Mansard & Todorov 2014). At every step of the backward pass the 2-D box QP

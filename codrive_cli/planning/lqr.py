@@ -111,10 +111,14 @@ def lqr_affine_into(A, B, K, Quu_inv, w, r, kff, du, dx):
         qu1 = r[k, 1] + Bk[0, 1] * p0 + Bk[1, 1] * p1 + Bk[2, 1] * p2 + Bk[3, 1] * p3
         kff[k, 0] = -(Quu_inv[k, 0, 0] * qu0 + Quu_inv[k, 0, 1] * qu1)
         kff[k, 1] = -(Quu_inv[k, 1, 0] * qu0 + Quu_inv[k, 1, 1] * qu1)
-        n0 = w[k, 0] + Ak[0, 0] * p0 + Ak[1, 0] * p1 + Ak[2, 0] * p2 + Ak[3, 0] * p3 + K[k, 0, 0] * qu0 + K[k, 1, 0] * qu1
-        n1 = w[k, 1] + Ak[0, 1] * p0 + Ak[1, 1] * p1 + Ak[2, 1] * p2 + Ak[3, 1] * p3 + K[k, 0, 1] * qu0 + K[k, 1, 1] * qu1
-        n2 = w[k, 2] + Ak[0, 2] * p0 + Ak[1, 2] * p1 + Ak[2, 2] * p2 + Ak[3, 2] * p3 + K[k, 0, 2] * qu0 + K[k, 1, 2] * qu1
-        n3 = w[k, 3] + Ak[0, 3] * p0 + Ak[1, 3] * p1 + Ak[2, 3] * p2 + Ak[3, 3] * p3 + K[k, 0, 3] * qu0 + K[k, 1, 3] * qu1
+        n0 = (w[k, 0] + Ak[0, 0] * p0 + Ak[1, 0] * p1 + Ak[2, 0] * p2 + Ak[3, 0] * p3
+              + K[k, 0, 0] * qu0 + K[k, 1, 0] * qu1)
+        n1 = (w[k, 1] + Ak[0, 1] * p0 + Ak[1, 1] * p1 + Ak[2, 1] * p2 + Ak[3, 1] * p3
+              + K[k, 0, 1] * qu0 + K[k, 1, 1] * qu1)
+        n2 = (w[k, 2] + Ak[0, 2] * p0 + Ak[1, 2] * p1 + Ak[2, 2] * p2 + Ak[3, 2] * p3
+              + K[k, 0, 2] * qu0 + K[k, 1, 2] * qu1)
+        n3 = (w[k, 3] + Ak[0, 3] * p0 + Ak[1, 3] * p1 + Ak[2, 3] * p2 + Ak[3, 3] * p3
+              + K[k, 0, 3] * qu0 + K[k, 1, 3] * qu1)
         p0, p1, p2, p3 = n0, n1, n2, n3
     for i in range(4):
         dx[0, i] = 0.0

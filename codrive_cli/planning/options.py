@@ -15,9 +15,6 @@ class _Options(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
 
-NonNegative = Field(ge=0)
-
-
 class TrackingOptions(_Options):
     """Tracking cost and the per-vehicle iLQR."""
 
@@ -38,8 +35,8 @@ class CollisionOptions(_Options):
     ellipse_semi_axes: tuple[float, float] = Field((4.275, 2.375), description="other's ellipse [m] (long, lat)")
     ellipse_offset: float | None = Field(
         None, description="other's ellipse centre along its heading from its rear axle [m]; default wheelbase / 2")
-    safety_margin: float = Field(
-        0.2, ge=0, description="required ||S R (p - p_j)|| - 1 [-]; the authors used 0.1, which misses oblique box overlaps")
+    safety_margin: float = Field(0.2, ge=0, description="required ||S R (p - p_j)|| - 1 [-]; the authors' 0.1 "
+                                 "misses oblique box overlaps (tests/planning/test_collision.py)")
     brake_decel: float = Field(4.0, ge=0, description="braking envelope of the terminal state [m/s^2]; 0 = off")
     brake_samples: int = Field(5, ge=0, le=50, description="braking times checked by the envelope; 0 = off")
 
@@ -49,15 +46,15 @@ class AdmmOptions(TrackingOptions, CollisionOptions):
 
     rho: float = Field(20.0, gt=0, description="ADMM penalty on the coupling (collision) rows")
     rho_input: float = Field(20.0, gt=0, description="ADMM penalty on the input-bound rows")
-    sigma: float = Field(1.0, ge=0, description="proximal weight keeping each step near the linearisation [1/m^2]")
+    sigma: float = Field(1.0, ge=0, description="proximal weight on state steps (trust region; grows on failed steps)")
     relaxation: float = Field(1.6, ge=1.0, lt=2.0, description="ADMM over-relaxation factor")
     adapt_every: int = Field(25, ge=0, description="rebalance rho every this many ADMM iterations; 0 = fixed rho")
     admm_iterations: int = Field(200, ge=1, le=100000, description="ADMM iteration cap per re-linearisation")
     outer_iterations: int = Field(12, ge=1, le=1000, description="re-linearisation cap")
-    primal_tolerance: float = Field(1e-3, gt=0, description="stop ADMM when max row residual is below this [-]")
-    dual_tolerance: float = Field(1e-3, gt=0, description="... and the max change of the shared rows is below this")
+    primal_tolerance: float = Field(1e-3, gt=0, description="stop ADMM when max row residual is below this [m]")
+    dual_tolerance: float = Field(1e-3, gt=0, description="... and the max change of the row shares is below this [m]")
     cost_tolerance: float = Field(1e-3, gt=0, description="stop re-linearising when the relative cost change < this")
-    violation_tolerance: float = Field(1e-3, gt=0, description="... and the worst collision-row violation < this [-]")
+    violation_tolerance: float = Field(1e-3, gt=0, description="... and the worst collision-row violation < this [m]")
     violation_penalty: float = Field(1e4, gt=0, description="exact l1 penalty M per metre of row violation")
     pair_cutoff: float = Field(15.0, gt=0, description="pairs get collision rows once within this distance [m]")
     row_activation: float = Field(5.0, gt=0, description="rows clearer than this at the linearisation are off [m]")

@@ -1,13 +1,17 @@
 """Re-linearisation loop of the cooperative planner for one subgraph, and the parallel driver over subgraphs.
 
-Per outer iteration (sequential convex programming on the nonlinear OCP):
+Start: the iLQR plans and, if their collision rows are violated, also the same plans with every vehicle of a
+violated pair braking straight ahead (`braking_start`); the better of the two results is kept. Per outer iteration
+(sequential convex programming on the nonlinear OCP):
   1. grow the pair set with every pair of the subgraph whose rear axles come within `pair_cutoff` [m] at some step
      (pairs are never dropped, so the multipliers of a pair survive re-linearisation as warm starts);
   2. linearise the bicycle (dynamics.py) and the collision rows (collision.py) around the current trajectories;
      the cost is exact (quadratic) plus a proximal term sigma ||dz||^2 that keeps the step where the model is valid;
   3. solve the linearised OCP by decentralised ADMM (admm.py);
   4. line search alpha in {1, 1/2, 1/4} on the exact rollout u = clip(u + alpha du + K (z' - z - alpha dz)) with
-     the l1 merit J + M sum max(0, -h) (M = `penalty`, the same as the ADMM cap, so the merit is exact);
+     the l1 merit J + M sum max(0, -h) (M = `penalty`, the same as the ADMM cap, so the merit is exact); when no
+     step decreases the merit, sigma grows 4x (a smaller trust region) and the iteration is repeated, and it
+     shrinks back towards its option value after full steps;
   5. stop when the relative merit change is below `cost_tol` and the worst row violation below `viol_tol` [m].
 
 Parked vehicles (moving = False) keep their trajectory and act as obstacles. A moving vehicle that has no pair
@@ -15,7 +19,8 @@ keeps its iLQR plan: nothing constrains it, so that plan is already optimal for 
 
 fparams: (11,) [rho, rho_u, sigma, penalty, tol_primal, tol_dual, cost_tol, viol_tol, pair_cutoff, relax,
 row_activation];
-iparams: (3,) [admm_iterations, outer_iterations, adapt_every]. Shapes as in ilqr.py; one subgraph is a contiguous block.
+iparams: (3,) [admm_iterations, outer_iterations, adapt_every]. Shapes as in ilqr.py; a subgraph is a contiguous
+block of the arrays.
 """
 
 from __future__ import annotations
@@ -57,6 +62,41 @@ def merit_terms(traj, controls, refs, moving, Q, R, geom, cutoff):
                 viol += v
                 min_h = min(min_h, h)
     return cost, viol, min_h
+
+
+@njit(cache=True)
+def braking_start(traj, controls, moving, umin, dt, b, geom, cutoff, new_traj, new_controls):
+    """Alternative warm start: every moving vehicle with a violated pair brakes straight ahead at umin[1] (to
+    rest, not beyond). Writes new_traj, new_controls; returns whether any vehicle was changed.
+
+    This is the manoeuvre the braking envelope of the previous plan certified (collision.py), so it is clear
+    whenever that plan was; and where the iLQR plans overlap deeply, their linearised rows point at the nearest
+    way out, which can be forwards through the obstacle, while from the braking start it is backwards.
+    """
+    n = traj.shape[0]
+    H = controls.shape[1]
+    brake = np.zeros(n, dtype=np.bool_)
+    for i in range(n):
+        for j in range(i + 1, n):
+            if (moving[i] or moving[j]) and _close(traj[i], traj[j], cutoff):
+                if pair_values(traj[i], traj[j], geom)[1] > 0.0:
+                    brake[i] = moving[i]
+                    brake[j] = moving[j]
+    new_traj[:] = traj
+    new_controls[:] = controls
+    for i in range(n):
+        if not brake[i]:
+            continue
+        for k in range(H):
+            new_controls[i, k, 0] = 0.0
+            new_controls[i, k, 1] = min(max(umin[1], -new_traj[i, k, 3] / dt), 0.0)
+            x1, y1, t1, v1 = step_state(new_traj[i, k, 0], new_traj[i, k, 1], new_traj[i, k, 2], new_traj[i, k, 3],
+                                        new_controls[i, k, 0], new_controls[i, k, 1], dt, b)
+            new_traj[i, k + 1, 0] = x1
+            new_traj[i, k + 1, 1] = y1
+            new_traj[i, k + 1, 2] = t1
+            new_traj[i, k + 1, 3] = v1
+    return brake.any()
 
 
 @njit(cache=True)
@@ -157,10 +197,10 @@ def interaction_labels(traj, moving, distance):
 
 
 @njit(cache=True)
-def solve_group(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, dt, b, geom, fparams, iparams):
-    """Cooperative solve of one subgraph from its iLQR plans (controls, traj, gains updated in place).
+def _relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, dt, b, geom, fparams, iparams):
+    """The re-linearisation loop from the start (controls, traj, gains), which it updates in place.
 
-    Returns (outer_iterations, admm_iterations, primal [m], dual [m], violation [m], min_h [m], cost, pairs).
+    Returns (outer_iterations, admm_iterations, primal [m], dual [m], violation [m], min_h [m], cost, pairs, merit).
     """
     rho, rho_u, sigma, penalty, tol_p, tol_d, cost_tol, viol_tol, cutoff, relax, activation = (
         fparams[0], fparams[1], fparams[2], fparams[3], fparams[4], fparams[5], fparams[6], fparams[7], fparams[8],
@@ -178,8 +218,9 @@ def solve_group(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, 
     B = np.empty((n, H, 4, 2))
     Wd = np.empty(4)
     Rd = np.empty(2)
+    sig = sigma  # proximal weight, grown when no step is accepted (trust region)
     for c in range(4):
-        Wd[c] = 2.0 * Q[c] + 2.0 * sigma
+        Wd[c] = 2.0 * Q[c] + 2.0 * sig
     Rd[0] = 2.0 * R[0]
     Rd[1] = 2.0 * R[1]
     w = np.empty((n, H + 1, 4))
@@ -254,8 +295,17 @@ def solve_group(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, 
                 accepted = True
                 break
             alpha *= 0.5
-        if not accepted:
-            break
+        if not accepted:  # the model misled: shrink the trust region and solve again from the same point
+            sig *= 4.0
+            if sig > 1e4 * max(sigma, 1.0):
+                break
+            for c in range(4):
+                Wd[c] = 2.0 * Q[c] + 2.0 * sig
+            continue
+        if alpha == 1.0 and sig > sigma:  # full steps again: widen it back
+            sig = max(sigma, 0.5 * sig)
+            for c in range(4):
+                Wd[c] = 2.0 * Q[c] + 2.0 * sig
         for i in range(n):
             if moving[i] and adj_start[i + 1] > adj_start[i]:
                 traj[i] = new_traj[i]
@@ -269,7 +319,36 @@ def solve_group(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, 
         if change < cost_tol * merit and viol < viol_tol:
             break
     max_row_violation = max(0.0, -min_h)
-    return outer, total_admm, primal, dual, max_row_violation, min_h, cost, pair_veh.shape[0]
+    return outer, total_admm, primal, dual, max_row_violation, min_h, cost, pair_veh.shape[0], merit
+
+
+@njit(cache=True)
+def solve_group(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, dt, b, geom, fparams, iparams):
+    """Cooperative solve of one subgraph from its iLQR plans (controls, traj, gains updated in place).
+
+    When the iLQR plans violate collision rows, the loop also runs from the braking start (`braking_start`) and
+    the result with the lower merit is kept: the iLQR start finds ways around (overtaking, swerving), the braking
+    start the yielding solutions that the iLQR start can miss when its plans overlap deeply.
+    Returns (outer_iterations, admm_iterations, primal [m], dual [m], violation [m], min_h [m], cost, pairs).
+    """
+    cutoff = fparams[8]
+    viol = merit_terms(traj, controls, refs, moving, Q, R, geom, cutoff)[1]
+    alt_traj = np.empty_like(traj)
+    alt_controls = np.empty_like(controls)
+    braking = viol > 0.0 and braking_start(traj, controls, moving, umin, dt, b, geom, cutoff, alt_traj, alt_controls)
+    alt_gains = gains.copy()
+    out = _relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, dt, b, geom, fparams, iparams)
+    if not braking:
+        return out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7]
+    alt = _relinearize(states0, refs, alt_controls, alt_traj, alt_gains, moving, Q, R, umin, umax, dt, b, geom,
+                       fparams, iparams)
+    admm_iterations = out[1] + alt[1]
+    if alt[8] < out[8]:
+        controls[:] = alt_controls
+        traj[:] = alt_traj
+        gains[:] = alt_gains
+        out = alt
+    return out[0], admm_iterations, out[2], out[3], out[4], out[5], out[6], out[7]
 
 
 @njit(cache=True, parallel=True)

@@ -118,3 +118,25 @@ def test_pair_values_report_the_worst_row_and_total_violation():
     zj[1, 0] = 5.0  # j's body centre 3.6 m from the origin: deep overlap
     h, viol = pair_values(zi, zj, GEOM)
     assert h < -3.0 and viol > -h
+
+
+def test_default_margin_covers_every_oriented_box_overlap():
+    """With the default margin, two 4.7 m x 1.8 m boxes (centred wheelbase / 2 ahead of the rear axle) that
+    overlap always violate a row; the authors' 0.1 misses oblique overlaps (found by the same sampling)."""
+    from codrive_cli.metrics.boxes import pair_geometry
+    from codrive_cli.planning.options import AdmmOptions
+
+    rng = np.random.default_rng(7)
+    poses = np.column_stack([rng.uniform(-7, 7, 40000), rng.uniform(-5, 5, 40000), rng.uniform(-np.pi, np.pi, 40000)])
+
+    def worst_overlapping_row(margin):
+        geom = make_geometry((2.68, -0.28), (A_LONG, B_LAT), 1.4, margin)
+        worst = -np.inf
+        for x, y, th in poses:
+            pair = np.array([[0.0, 0.0, 0.0, 0.0], [x, y, th, 0.0]])
+            if len(pair_geometry(pair, 4.7, 1.8, 1.4).overlaps):
+                worst = max(worst, pair_values(pair[[0, 0]], pair[[1, 1]], geom)[0])
+        return worst
+
+    assert worst_overlapping_row(AdmmOptions().safety_margin) < -0.1
+    assert worst_overlapping_row(0.1) > 0
