@@ -123,9 +123,7 @@ def make_route(
         win -= 1
     poly = min(order, win - 1)
     if win >= 3 and poly >= 1:
-        smooth = np.column_stack(
-            (savgol_filter(pts[:, 0], win, poly), savgol_filter(pts[:, 1], win, poly))
-        )
+        smooth = savgol_filter(pts, win, poly, axis=0)  # x and y together: one filter design
         smooth[0], smooth[-1] = pts[0], pts[-1]
         pts = densify(smooth, step_m)
 
