@@ -32,3 +32,20 @@ def write_scenario(tmp_path):
         return path
 
     return write
+
+
+@pytest.fixture
+def stub():
+    """stub(script) -> a started local OpenAI-compatible StubVLMServer on 127.0.0.1, stopped after the test."""
+    from codrive_cli.vlm.stub_server import StubVLMServer
+
+    servers = []
+
+    def start(script):
+        server = StubVLMServer(script).__enter__()
+        servers.append(server)
+        return server
+
+    yield start
+    for server in servers:
+        server.close()

@@ -10,7 +10,6 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "vlm"))  # vlm_situation: the hand-made situation
 
-from codrive_cli.vlm.stub_server import StubVLMServer  # noqa: E402
 
 LOOPBACK = {"127.0.0.1", "::1", "localhost"}
 
@@ -48,16 +47,3 @@ def no_internet(monkeypatch):
     monkeypatch.setattr(socket.socket, "connect_ex", connect_ex)
     return attempts
 
-
-@pytest.fixture
-def stub():
-    servers = []
-
-    def start(script):
-        server = StubVLMServer(script).__enter__()
-        servers.append(server)
-        return server
-
-    yield start
-    for server in servers:
-        server.close()
