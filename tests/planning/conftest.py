@@ -2,13 +2,10 @@
 
 from __future__ import annotations
 
-import os
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
-
-os.environ.setdefault("NUMBA_CACHE_DIR", "/tmp/numba_cache")
 
 VEHICLE = SimpleNamespace(wheelbase=2.8, length=4.7, width=1.8, steer_max=0.6, accel_min=-5.0, accel_max=3.0,
                           v_ref=10.0)
