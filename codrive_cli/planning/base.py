@@ -21,6 +21,7 @@ class PlanningProblem:
     references: np.ndarray   # (N, H+1, 4) reference states; row 0 ~ current; theta continuous along each row
     vehicle_ids: np.ndarray  # (N,) int ids, stable across cycles
     dt: float                # [s]
+    t: float = 0.0           # simulation time of the current states [s]
 
     def __post_init__(self) -> None:
         n = self.states.shape[0]

@@ -95,12 +95,16 @@ class Episode:
     def _make_planner(self):
         from codrive_cli.planning import make_planner
 
+        from codrive_cli.planning.grouping import make_grouping
+
         cfg = self.sc.planner
-        grouping = None
         if cfg.grouping == "vlm":
             from codrive_cli.vlm.grouping import VLMGrouping
 
-            grouping = VLMGrouping(self.sc, self.run_dir, on_record=lambda t, rec: self.grouping_records.append((t, rec)))
+            grouping = VLMGrouping(self.sc, self.run_dir, network=self.network,
+                                   on_record=lambda t, rec: self.grouping_records.append((t, rec)))
+        else:
+            grouping = make_grouping(cfg.grouping, self.sc.timing)
         return make_planner(cfg.name, cfg.options, self.sc.vehicle, self.sc.timing, grouping)
 
     def _event(self, t: float, text: str) -> None:
@@ -169,7 +173,7 @@ class Episode:
 
         refs = self.fleet.references(t, self.H, self.dt)
         problem = PlanningProblem(states=self.fleet.states.copy(), references=refs, vehicle_ids=self.fleet.ids.copy(),
-                                  dt=self.dt)
+                                  dt=self.dt, t=t)
         start = time.perf_counter()
         self.plan = self.planner.plan(problem)
         self.plan_times_ms.append(1e3 * (time.perf_counter() - start))

@@ -45,8 +45,7 @@ class VLMGrouping:
 
     def groups(self, problem) -> list[list[int]]:
         """problem: codrive_cli.planning.base.PlanningProblem -> groups of vehicle ids covering every vehicle."""
-        t = getattr(problem, "t", None)
-        t = float(t) if t is not None else self.calls * float(self.sc.timing.replan_s)
+        t = float(problem.t)
         self.calls += 1
         vehicle = self.sc.vehicle
         image, _ = grouping_view(self.network, problem.states, problem.vehicle_ids, problem.references,

@@ -12,7 +12,7 @@ from codrive_cli.vlm.stub_server import StubReply, image_urls, last_user_text
 from vlm_situation import CANARY, make_context, vlm_scenario
 
 
-def problem(H=20, dt=0.1):
+def problem(H=20, dt=0.1, t_now=0.0):
     """Vehicles 10 and 11 nose to tail, 12 near 11, 13 far away; all at 8 m/s along +x."""
     xs = {10: 0.0, 11: 8.0, 12: 20.0, 13: 400.0}
     ids = np.array(sorted(xs))
@@ -20,7 +20,7 @@ def problem(H=20, dt=0.1):
     t = np.arange(H + 1) * dt
     refs = np.stack([np.column_stack((s[0] + 8.0 * t, np.zeros(H + 1), np.zeros(H + 1), np.full(H + 1, 8.0)))
                      for s in states])
-    return PlanningProblem(states=states, references=refs, vehicle_ids=ids, dt=dt)
+    return PlanningProblem(states=states, references=refs, vehicle_ids=ids, dt=dt, t=t_now)
 
 
 def grouping(tmp_path, records, **vlm):
@@ -65,9 +65,9 @@ def test_bad_answers_fall_back_to_the_rule_grouping(tmp_path, stub, canary_key, 
     assert why in records[0][1]["fallback_reason"]
 
 
-def test_calls_are_timed_by_the_replan_clock(tmp_path):
+def test_calls_are_timed_by_the_problems_clock(tmp_path):
     records = []
     agent = grouping(tmp_path, records, extra={"mock_response": "####[]"})
-    agent.groups(problem())
-    agent.groups(problem())
-    assert [t for t, _ in records] == [0.0, 2.0]
+    agent.groups(problem(t_now=4.0))
+    agent.groups(problem(t_now=6.0))
+    assert [t for t, _ in records] == [4.0, 6.0]
