@@ -79,6 +79,10 @@ class ScriptedVehicle(Frozen):
 
 class Fleet(Frozen):
     size: int = Field(10, ge=1, le=5000, description="number of vehicles")
+    wait_at: Literal["lane", "kerb"] = Field(
+        "lane", description="where vehicles stop for pickups, drop-offs and while idle: on the lane centre, as in "
+                            "the authors' code (idle vehicles are obstacles), or beside the road, clear of traffic")
+    kerb_clearance_m: float = Field(0.4, ge=0, description="gap between a stopped vehicle's side and the lane edge [m]")
     scripted: tuple[ScriptedVehicle, ...] | None = None
 
     @model_validator(mode="after")

@@ -18,6 +18,11 @@ from scipy.spatial import cKDTree
 from codrive_cli.roads.routing import Route, make_route
 from codrive_cli.roads.search import astar
 
+# Same-direction lanes are stacked this far apart at most when counting lanes to a node's right [lane widths].
+_NEIGHBOUR_TOLERANCE = 0.5
+# Kerb spots keep this far (along the road) from any junction node [m], clear of turning traffic.
+KERB_JUNCTION_CLEARANCE_M = 10.0
+
 # A node is heading-compatible when its lane direction is within this angle of the query heading.
 HEADING_TOLERANCE_RAD = math.radians(60.0)
 
@@ -95,6 +100,8 @@ class RoadNetwork:
         self._heading_cos = np.cos(self.node_heading)
         self._heading_sin = np.sin(self.node_heading)
         self._spawn_nodes: np.ndarray | None = None
+        self._kerb_nodes: np.ndarray | None = None
+        self.node_width = _frozen(np.array([lane.width for lane in self.lanes])[self.node_lane])
 
     def __repr__(self) -> str:
         return (
@@ -179,6 +186,49 @@ class RoadNetwork:
         unique_src, inverse = np.unique(src_nodes, return_inverse=True)
         dist = dijkstra(self.graph, directed=True, indices=unique_src)
         return dist[np.ix_(inverse, dst_nodes)]
+
+    # --- kerb ---------------------------------------------------------------------------------
+
+    def lanes_to_right(self, nodes: np.ndarray, max_lanes: int = 6) -> np.ndarray:
+        """How many same-direction driving lanes lie to the right of each node's lane: (n,) int."""
+        nodes = np.asarray(nodes, dtype=np.int64).reshape(-1)
+        count = np.zeros(len(nodes), dtype=np.int64)
+        active = np.ones(len(nodes), dtype=bool)
+        right = np.column_stack((self._heading_sin[nodes], -self._heading_cos[nodes]))
+        for k in range(1, max_lanes + 1):
+            probe = self.node_xy[nodes] + right * (k * self.node_width[nodes])[:, None]
+            hits = self._kdtree.query_ball_point(probe, _NEIGHBOUR_TOLERANCE * self.node_width[nodes])
+            for i in np.flatnonzero(active):
+                near = np.asarray(hits[i], dtype=np.int64)
+                same = near.size and self._compatible(near, float(self.node_heading[nodes[i]])).any()
+                count[i] += bool(same)
+                active[i] = bool(same)
+            if not active.any():
+                break
+        return count
+
+    def kerb_points(self, nodes: np.ndarray, clearance_m: float) -> np.ndarray:
+        """Points beside the road's right edge, level with each node: (n, 2) [m].
+
+        clearance_m: distance from the edge of the rightmost same-direction lane to the point (for a stopped
+        vehicle: half its width plus a margin), so a vehicle waiting there leaves every lane free.
+        """
+        nodes = np.asarray(nodes, dtype=np.int64).reshape(-1)
+        offset = (self.lanes_to_right(nodes) + 0.5) * self.node_width[nodes] + clearance_m
+        right = np.column_stack((self._heading_sin[nodes], -self._heading_cos[nodes]))
+        return self.node_xy[nodes] + right * offset[:, None]
+
+    def kerb_nodes(self) -> np.ndarray:
+        """Spawn nodes on a road's rightmost lane, at least KERB_JUNCTION_CLEARANCE_M from any junction node."""
+        if self._kerb_nodes is None:
+            nodes = self.spawn_nodes()
+            nodes = nodes[self.lanes_to_right(nodes) == 0]
+            junction = np.flatnonzero(self.node_in_junction)
+            if junction.size and nodes.size:
+                gap, _ = cKDTree(self.node_xy[junction]).query(self.node_xy[nodes])
+                nodes = nodes[gap >= KERB_JUNCTION_CLEARANCE_M]
+            self._kerb_nodes = _frozen(nodes)
+        return self._kerb_nodes
 
     # --- spawning ----------------------------------------------------------------------------
 

@@ -137,3 +137,26 @@ def make_route(
         heading -= 2 * math.pi * round(heading[0] / (2 * math.pi))  # first heading in (-pi, pi]
     node_idx = _EMPTY_NODES if nodes is None else np.asarray(nodes, dtype=np.int64)
     return Route(xy=pts, heading=heading, s=s, nodes=node_idx)
+
+
+def _smoothstep(u: np.ndarray) -> np.ndarray:
+    u = np.clip(u, 0.0, 1.0)
+    return u * u * (3.0 - 2.0 * u)
+
+
+def attach_ends(route: Route, start_xy, goal_xy, ramp_m: float = 15.0, step_m: float = 1.0) -> Route:
+    """Bend a lane route so it starts beside start_xy and ends beside goal_xy (e.g. at the kerb).
+
+    The lateral offsets of start_xy and goal_xy from the route's first and last points [m, left positive] are
+    blended in and out with a smoothstep over ramp_m [m] (shorter on short routes), along each point's normal.
+    Longitudinal offsets are ignored: the route still begins and ends level with its first and last nodes.
+    """
+    if len(route.xy) < 2:
+        return route
+    normal = np.column_stack((-np.sin(route.heading), np.cos(route.heading)))  # left of travel
+    start_off = float(np.dot(np.asarray(start_xy, float) - route.xy[0], normal[0]))
+    goal_off = float(np.dot(np.asarray(goal_xy, float) - route.xy[-1], normal[-1]))
+    ramp = max(min(ramp_m, 0.5 * route.length), 1e-6)
+    offset = start_off * (1.0 - _smoothstep(route.s / ramp)) + goal_off * _smoothstep((route.s - route.length + ramp) / ramp)
+    points = route.xy + normal * offset[:, None]
+    return make_route(points, step_m=step_m, window=5, order=2, nodes=route.nodes)

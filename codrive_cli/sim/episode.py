@@ -26,9 +26,10 @@ from codrive_cli.metrics.boxes import pair_geometry
 from codrive_cli.metrics.episode import distance_penalty_slots, request_summary
 from codrive_cli.recording import StepFrame, make_recorder
 from codrive_cli.roads import load_network
+from codrive_cli.roads.routing import attach_ends
 from codrive_cli.sim.bicycle import step_fleet
 from codrive_cli.sim.fleet import Fleet, scripted_fleet, spawn_fleet
-from codrive_cli.sim.requests import RequestTable, csv_schedule, paper_schedule
+from codrive_cli.sim.requests import RequestTable, StoppingPlaces, csv_schedule, paper_schedule
 from codrive_cli.sim.versions import package_versions
 
 
@@ -60,15 +61,16 @@ class Episode:
         self.dt, self.H = timing.dt, timing.horizon_steps
         self.network = load_network(scenario.map, interp_step_m=scenario.route_step_m)
         rng_fleet, rng_requests = (np.random.default_rng(s) for s in np.random.SeedSequence(scenario.seed).spawn(2))
+        places = StoppingPlaces.for_fleet(self.network, scenario.fleet, vehicle)
         if scenario.fleet.scripted is not None:
             self.fleet = scripted_fleet(scenario.fleet.scripted, vehicle, scenario.route_step_m)
         else:
-            self.fleet = spawn_fleet(self.network, scenario.fleet.size, vehicle, rng_fleet, 2.0 * vehicle.length)
+            self.fleet = spawn_fleet(places, scenario.fleet.size, vehicle, rng_fleet, 2.0 * vehicle.length)
         req = scenario.requests
         if req.model == "paper":
-            specs = paper_schedule(req, timing, scenario.fleet.size, self.network, rng_requests)
+            specs = paper_schedule(req, timing, scenario.fleet.size, places, self.network, rng_requests)
         elif req.model == "csv":
-            specs = csv_schedule(req.csv, self.network)
+            specs = csv_schedule(req.csv, places)
         else:
             specs = []
         self.requests = RequestTable(specs)
@@ -106,6 +108,12 @@ class Episode:
         else:
             grouping = make_grouping(cfg.grouping, self.sc.timing)
         return make_planner(cfg.name, cfg.options, self.sc.vehicle, self.sc.timing, grouping)
+
+    def _route(self, from_xy, heading: float | None, to_xy):
+        """A lane route from a vehicle's position to a stopping point, bent at both ends to start and end beside
+        them (kerb stops), or None when unreachable."""
+        route = self.network.route(from_xy, to_xy, heading)
+        return None if route is None else attach_ends(route, from_xy, to_xy, step_m=self.sc.route_step_m)
 
     def _event(self, t: float, text: str) -> None:
         self.events.append({"t": round(t, 6), "event": text})
@@ -149,7 +157,7 @@ class Episode:
         self.dispatch_times_ms.append(elapsed_ms)
         applied = []
         for vid, rid in decision.pairs:
-            route = self.network.route(self.fleet.states[vid, :2], self.requests.origin[rid], float(self.fleet.states[vid, 2]))
+            route = self._route(self.fleet.states[vid, :2], float(self.fleet.states[vid, 2]), self.requests.origin[rid])
             if route is None:
                 self.infeasible.add((vid, rid))
                 self._event(t, f"no road route from vehicle {vid} to request {rid}: assignment skipped")
@@ -214,9 +222,7 @@ class Episode:
             if math.dist(fleet.states[vid, :2], req.origin[rid]) <= radius:
                 req.pick(rid, t)
                 picked_any = True
-                route = self.network.route(fleet.states[vid, :2], req.destination[rid], float(fleet.states[vid, 2]))
-                if route is None:
-                    route = self.network.route(req.origin[rid], req.destination[rid], None)
+                route = self._route(fleet.states[vid, :2], float(fleet.states[vid, 2]), req.destination[rid])
                 fleet.status[vid] = TO_DROPOFF
                 fleet.set_route(vid, route)
                 if route is None:

@@ -62,22 +62,19 @@ class Fleet:
         return refs
 
 
-def spawn_fleet(network, size: int, vehicle, rng: np.random.Generator, min_spacing: float) -> Fleet:
-    """Free vehicles at rest on distinct driving-lane waypoints at least `min_spacing` [m] apart."""
-    nodes = network.spawn_nodes()
-    order = rng.permutation(nodes)
+def spawn_fleet(places, size: int, vehicle, rng: np.random.Generator, min_spacing: float) -> Fleet:
+    """Free vehicles at rest at distinct stopping places (sim.requests.StoppingPlaces) >= min_spacing [m] apart."""
     chosen: list[int] = []
-    for node in order:
-        xy = network.node_xy[node]
-        if all(math.dist(xy, network.node_xy[c]) >= min_spacing for c in chosen):
-            chosen.append(int(node))
+    for k in rng.permutation(len(places.nodes)):
+        if all(math.dist(places.xy[k], places.xy[c]) >= min_spacing for c in chosen):
+            chosen.append(int(k))
             if len(chosen) == size:
                 break
     if len(chosen) < size:
         raise ValueError(f"the map has room for only {len(chosen)} vehicles {min_spacing:.1f} m apart, "
                          f"fleet.size={size}")
-    chosen_arr = np.array(chosen)
-    states = np.column_stack([network.node_xy[chosen_arr], network.node_heading[chosen_arr], np.zeros(size)])
+    heading = places.network.node_heading[places.nodes[chosen]]
+    states = np.column_stack([places.xy[chosen], heading, np.zeros(size)])
     return Fleet(states, np.full(size, FREE), vehicle)
 
 

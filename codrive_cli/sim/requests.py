@@ -33,14 +33,14 @@ def _sample_near(rng, candidates_xy: np.ndarray, centre: np.ndarray, low: float,
     return int(rng.choice(pool)) if pool.size else None
 
 
-def paper_schedule(cfg, timing, fleet_size: int, network, rng: np.random.Generator, max_tries: int = 200) -> list[RequestSpec]:
+def paper_schedule(cfg, timing, fleet_size: int, places, network, rng: np.random.Generator,
+                   max_tries: int = 200) -> list[RequestSpec]:
     """The authors' generator: (fleet + 1) requests at t = 0, then randint(lo, hi) every T_s until `total`.
 
     Origins lie origin_distance [m] from a seed point, destinations destination_distance [m] (Euclidean) from their
-    origin and reachable by road; both on driving lanes outside junctions.
+    origin and reachable by road; both at the `places` where vehicles stop (kerb spots or lane nodes).
     """
-    nodes = network.spawn_nodes()
-    xy = network.node_xy[nodes]
+    nodes, xy = places.nodes, places.xy
     seed_point = np.asarray(cfg.seed_point) if cfg.seed_point is not None else xy[rng.integers(len(xy))]
     initial = cfg.initial if cfg.initial is not None else fleet_size + 1
     times, t, count = [], 0.0, min(initial, cfg.total)
@@ -53,7 +53,7 @@ def paper_schedule(cfg, timing, fleet_size: int, network, rng: np.random.Generat
         for _ in range(max_tries):
             o = _sample_near(rng, xy, seed_point, *cfg.origin_distance)
             if o is None:
-                raise RequestFileError(f"no driving-lane point lies {cfg.origin_distance} m from the seed point "
+                raise RequestFileError(f"no stopping place lies {cfg.origin_distance} m from the seed point "
                                        f"{seed_point.tolist()}: widen requests.origin_distance")
             d = _sample_near(rng, xy, xy[o], *cfg.destination_distance)
             if d is not None and d != o and network.shortest_path(int(nodes[o]), int(nodes[d])) is not None:
@@ -65,8 +65,8 @@ def paper_schedule(cfg, timing, fleet_size: int, network, rng: np.random.Generat
     return specs
 
 
-def csv_schedule(path, network) -> list[RequestSpec]:
-    """Replay a trip table with columns t, ox, oy, dx, dy [s, m]; points are snapped to the nearest lane waypoint."""
+def csv_schedule(path, places) -> list[RequestSpec]:
+    """Replay a trip table with columns t, ox, oy, dx, dy [s, m]; points snap to the nearest stopping place."""
     try:
         table = pd.read_csv(path)
     except Exception as exc:  # noqa: BLE001 - any parse failure is a bad input file
@@ -77,11 +77,39 @@ def csv_schedule(path, network) -> list[RequestSpec]:
     table = table.sort_values("t", kind="stable")
     specs = []
     for row in table.itertuples(index=False):
-        o = network.nearest_node((row.ox, row.oy))
-        d = network.nearest_node((row.dx, row.dy))
-        reachable = network.shortest_path(o, d) is not None
-        specs.append(RequestSpec(float(row.t), tuple(network.node_xy[o]), tuple(network.node_xy[d]), reachable))
+        (o, o_xy), (d, d_xy) = places.snap((row.ox, row.oy)), places.snap((row.dx, row.dy))
+        reachable = places.network.shortest_path(o, d) is not None
+        specs.append(RequestSpec(float(row.t), tuple(o_xy), tuple(d_xy), reachable))
     return specs
+
+
+@dataclass(frozen=True)
+class StoppingPlaces:
+    """Where vehicles stop and passengers wait: kerb spots beside the rightmost lane, or lane nodes.
+
+    nodes: (n,) graph nodes; xy: (n, 2) [m] the stopping points level with them.
+    """
+
+    network: object
+    nodes: np.ndarray
+    xy: np.ndarray
+    kerb_clearance_m: float | None   # None: stop on the lane centre
+
+    @classmethod
+    def for_fleet(cls, network, fleet_cfg, vehicle) -> "StoppingPlaces":
+        if fleet_cfg.wait_at == "lane":
+            nodes = network.spawn_nodes()
+            return cls(network, nodes, network.node_xy[nodes], None)
+        clearance = 0.5 * vehicle.width + fleet_cfg.kerb_clearance_m
+        nodes = network.kerb_nodes()
+        return cls(network, nodes, network.kerb_points(nodes, clearance), clearance)
+
+    def snap(self, xy) -> tuple[int, np.ndarray]:
+        """The node nearest to xy [m] and its stopping point."""
+        node = self.network.nearest_node(xy)
+        if self.kerb_clearance_m is None:
+            return node, self.network.node_xy[node]
+        return node, self.network.kerb_points([node], self.kerb_clearance_m)[0]
 
 
 class RequestTable:

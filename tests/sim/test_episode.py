@@ -105,3 +105,17 @@ def test_paper_setting_on_town10hd_completes_with_every_dispatcher(tmp_path, sha
     assert summary["sim_time_s"] == pytest.approx(200.0)
     assert summary["n_vehicles"] == 20 and summary["n_requests"] == 40
     assert summary["response_rate"] > 0.5
+
+
+def test_kerb_stops_keep_idle_vehicles_out_of_the_lanes(tmp_path):
+    from codrive_cli.roads import load_network
+
+    result = run(tmp_path, fleet={"size": 3, "wait_at": "kerb"}, timing={"duration_s": 80.0})
+    net = load_network("builtin:default")
+    requests = pd.read_parquet(result.run_dir / "requests.parquet")
+    gap, _ = net._kdtree.query(requests[["origin_x", "origin_y"]].to_numpy())
+    assert np.all(gap > 2.5)  # passengers wait beside the road
+    assert result.summary["response_rate"] > 0
+    traj = pd.read_parquet(result.run_dir / "trajectories.parquet")
+    start = traj[traj["t"] == 0.0][["x", "y"]].to_numpy()
+    assert np.all(net._kdtree.query(start)[0] > 2.5)  # vehicles start parked at the kerb
