@@ -18,7 +18,8 @@ timing:
 dispatcher:
   name: distance_first
 planner:
-  name: independent
+  name: admm            # cooperative: rule subgraphs + dual consensus ADMM; `independent` is the uncoordinated baseline
+  grouping: rule
 output:
   dir: results
   record: true

@@ -16,6 +16,7 @@ vehicle: {wheelbase: 2.8, length: 4.7, width: 1.8, steer_max: 0.6, accel_min: -5
 dispatcher:
   name: distance_first
 planner:
-  name: independent
+  name: admm            # cooperative: rule subgraphs + dual consensus ADMM; `independent` is the uncoordinated baseline
+  grouping: rule
 output:
   dir: results
