@@ -107,10 +107,7 @@ def _mount() -> None:
     app.add_typer(memory_app, name="memory", help="Manage the multimodal decision memory (Chroma + CLIP).")
 
 
-try:
-    _mount()
-except ImportError:  # pragma: no cover - a package still being written must not break `codrive run`
-    pass
+_mount()
 
 
 def main() -> None:
