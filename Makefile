@@ -2,7 +2,6 @@
 PY ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
-export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
 export LITELLM_LOCAL_MODEL_COST_MAP := True
 
 .PHONY: install install-light run test bench clean
@@ -27,4 +26,4 @@ bench:
 	$(BIN)/python benchmarks/run_all.py
 
 clean:
-	rm -rf .numba_cache .pytest_cache results/*/
+	rm -rf .pytest_cache "$${XDG_CACHE_HOME:-$$HOME/.cache}/codrive/numba"

@@ -1,12 +1,10 @@
-"""Shared test fixtures. Tests never reach the network; numba caches go to a writable folder."""
+"""Shared test fixtures. Tests never reach the network (numba's cache folder is chosen by codrive_cli)."""
 
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 
-os.environ.setdefault("NUMBA_CACHE_DIR", str(Path(tempfile.gettempdir()) / "codrive-numba-cache"))
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
 import pytest

@@ -39,21 +39,23 @@ def color_table(colors: dict[int, tuple], size: int = 8) -> np.ndarray:
     return table
 
 
-VEHICLE_COLOR_TABLE = color_table(VEHICLE_COLORS)
-REQUEST_COLOR_TABLE = color_table(REQUEST_COLORS)
-
-
 def lookup_colors(table: np.ndarray, codes: np.ndarray) -> np.ndarray:
-    """codes: (...) int -> (..., 4) uint8 RGBA; codes outside the table are grey."""
+    """codes: (...) int -> table rows (..., *table.shape[1:]); codes outside the table get its last row (grey)."""
     codes = np.asarray(codes, dtype=np.int64)
     safe = np.where((codes >= 0) & (codes < len(table)), codes, len(table) - 1)
     return table[safe]
 
 
 def pack_colors(rgba: np.ndarray) -> np.ndarray:
-    """(..., 4) RGBA 0..255 -> (...) uint32 0xRRGGBBAA, the form rerun converts without a per-item loop."""
+    """(..., 4) RGBA 0..255 -> (...) uint32 0xRRGGBBAA, rerun's colour component."""
     c = np.asarray(rgba).astype(np.uint32)
     return (c[..., 0] << 24) | (c[..., 1] << 16) | (c[..., 2] << 8) | c[..., 3]
+
+
+VEHICLE_COLOR_TABLE = color_table(VEHICLE_COLORS)
+REQUEST_COLOR_TABLE = color_table(REQUEST_COLORS)
+VEHICLE_PACKED_COLORS = pack_colors(VEHICLE_COLOR_TABLE)   # (8,) uint32, by status code
+REQUEST_PACKED_COLORS = pack_colors(REQUEST_COLOR_TABLE)   # (8,) uint32, by request state
 
 
 def yaw_quaternions(theta: np.ndarray) -> np.ndarray:

@@ -14,22 +14,24 @@ Entity layout (blueprint.py arranges the views):
     planner/<name>                            per-cycle planner statistics (subgraph count and size, stats)
     log/events                                text log of episode events
 
-Speed: a `log` call costs ~0.1-0.3 ms in the SDK, about a whole simulation step of 20 vehicles. So everything
-that recurs (vehicles, scalars, requests, routes, plans) is buffered and sent with one `send_columns` per
-entity once `flush_rows` vehicle-steps are buffered (a 2000-step episode of 20 vehicles: once, at close);
-only the rare VLM calls and events are logged directly. The static map is converted once per network. An explicit
-RecordingStream is used (never the global one), so runs in parallel processes or threads never mix.
+Speed: a `log` call costs ~0.1-0.3 ms in the SDK, about a whole simulation step of 20 vehicles, and rerun's
+Batch classes convert their input item by item. So the per-step hooks only keep raw copies of the numbers
+(a few us a step); everything that recurs is turned into arrow columns in one piece (columns.py) and sent with
+one `send_columns` per entity once `flush_rows` vehicle-steps are buffered (a 2000-step episode of 20
+vehicles: once, at close). Only the rare VLM calls are logged directly. The static map is converted once per
+network. An explicit RecordingStream is used (never the global one), so parallel runs never mix.
 """
 
 from __future__ import annotations
 
-import functools
 import json
 import weakref
 from collections import defaultdict
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
+import pyarrow as pa
 import rerun as rr
 
 from codrive_cli.config.loader import run_id, scenario_hash
@@ -38,63 +40,103 @@ from codrive_cli.recording import geometry as geo
 from codrive_cli.recording.base import ARRIVED, ASSIGNED, ONBOARD, REQUEST_STATE_NAMES, StepFrame
 from codrive_cli.recording.blueprint import (BEV_ROOT, DIALOGUE_ROOT, LOG_ROOT, MAP_ROOT, METRICS_ROOT,
                                              PLANNER_ROOT, episode_blueprint)
+from codrive_cli.recording.columns import TIMELINE, column, offsets, times, values
 from codrive_cli.recording.text import dialogue_markdown
 
-TIMELINE = "sim_time"
 APPLICATION_ID = "codrive"
 RERUN_VERSION = rr.__version__
 VEHICLE_HEIGHT_M = 1.5
 GROUP_PALETTE = geo.pack_colors(np.array(
     [(230, 25, 75, 255), (60, 180, 75, 255), (0, 130, 200, 255), (245, 130, 48, 255), (145, 30, 180, 255),
      (70, 240, 240, 255), (240, 50, 230, 255), (210, 245, 60, 255), (250, 190, 212, 255), (0, 128, 128, 255)]))
+ROUTE_COLORS = {purpose: int(geo.pack_colors(np.array(rgba))) for purpose, rgba in
+                [*geo.ROUTE_COLORS.items(), (None, geo.UNKNOWN_COLOR)]}   # packed, by route purpose
 
-ROUTE_COLORS = {purpose: geo.pack_colors(np.array([rgba])) for purpose, rgba in
-                [*geo.ROUTE_COLORS.items(), (None, geo.UNKNOWN_COLOR)]}   # (1,) packed, by route purpose
-
-
-def _time(times: list[float]) -> list[rr.TimeColumn]:
-    return [rr.TimeColumn(TIMELINE, duration=np.asarray(times, dtype=np.float64))]
-
-
-@functools.lru_cache(maxsize=None)
-def _batch_type(component_type: str):
-    return getattr(rr.components, component_type.rsplit(".", 1)[-1] + "Batch")
+TRANSLATION, QUATERNION = rr.Transform3D.descriptor_translation(), rr.Transform3D.descriptor_quaternion()
+BOX_COLORS = rr.Boxes3D.descriptor_colors()
+POSITIONS, POINT_COLORS, POINT_LABELS = (rr.Points3D.descriptor_positions(), rr.Points3D.descriptor_colors(),
+                                         rr.Points3D.descriptor_labels())
+STRIPS, STRIP_COLORS, STRIP_LABELS = (rr.LineStrips3D.descriptor_strips(), rr.LineStrips3D.descriptor_colors(),
+                                      rr.LineStrips3D.descriptor_labels())
+SCALARS = rr.Scalars.descriptor_scalars()
 
 
-def _column(descriptor, values, lengths=None) -> rr.ComponentColumn:
-    """A component column built straight from its batch type: ~3x cheaper than `Archetype.columns(...)`."""
-    return rr.ComponentColumn(descriptor, _batch_type(descriptor.component_type)(values), lengths=lengths)
+class _Route(NamedTuple):
+    t: float
+    order: int                 # call order among steps: 2k - 1 between step k - 1 and step k, 2k for step k
+    points: np.ndarray | None  # (K, 3) float32 [m]; None: the route is cleared
+    color: int                 # packed RGBA
 
 
-def _concat(parts: list):
-    """Join the per-row parts of one component: arrays of equal trailing shape stack, anything else flattens."""
-    if all(isinstance(p, np.ndarray) for p in parts) and len({p.shape[1:] for p in parts}) == 1:
-        return np.concatenate(parts)
-    return [item for part in parts for item in part]
+class _Plan(NamedTuple):
+    t: float
+    vehicle_ids: np.ndarray    # (N,) int64
+    xy: np.ndarray             # (N, H+1, 2) float32 [m] predicted positions
+    groups: tuple[tuple[int, ...], ...]
 
 
-class _Rows:
-    """Buffered rows of one entity: each row a batch of `n` instances at one time, sent as partitioned columns."""
+class _Subgraphs(NamedTuple):
+    """How one planning cycle's subgraphs are drawn."""
 
-    def __init__(self, archetype):
-        self.archetype = archetype
-        self.times: list[float] = []
-        self.lengths: list[int] = []
-        self.parts: dict[str, list] = defaultdict(list)
+    colors: np.ndarray         # (N,) packed colour of each vehicle's trajectory: its subgraph's
+    link_rows: list[int]       # vehicle rows of the multi-vehicle subgraphs, one subgraph after the other
+    link_lengths: list[int]    # members of each multi-vehicle subgraph
+    link_colors: list[int]     # packed
+    labels: list[str]
 
-    def add(self, t: float, n: int, **components) -> None:
-        self.times.append(float(t))
-        self.lengths.append(int(n))
-        for name, value in components.items():
-            self.parts[name].append(value)
 
-    def send(self, stream: rr.RecordingStream, path: str) -> None:
-        if not self.times:
-            return
-        columns = [_column(getattr(self.archetype, f"descriptor_{name}")(), _concat(parts), self.lengths)
-                   for name, parts in self.parts.items()]
-        stream.send_columns(path, indexes=_time(self.times), columns=columns)
-        self.times, self.lengths, self.parts = [], [], defaultdict(list)
+def _subgraphs(vehicle_ids: list[int], groups: tuple[tuple[int, ...], ...]) -> _Subgraphs:
+    row_of = {v: i for i, v in enumerate(vehicle_ids)}
+    group_of_row = [0] * len(vehicle_ids)   # vehicles in no subgraph take the first colour
+    layout = _Subgraphs(None, [], [], [], [])
+    for g, members in enumerate(groups):
+        rows = [row_of[v] for v in members if v in row_of]
+        for row in rows:
+            group_of_row[row] = g
+        if len(rows) > 1:
+            layout.link_rows.extend(rows)
+            layout.link_lengths.append(len(rows))
+            layout.link_colors.append(int(GROUP_PALETTE[g % len(GROUP_PALETTE)]))
+            layout.labels.append(f"subgraph {g}: {sorted(int(v) for v in members)}")
+    return layout._replace(colors=GROUP_PALETTE[np.array(group_of_row) % len(GROUP_PALETTE)])
+
+
+class _FleetSteps:
+    """Copies of the vehicle poses and status of up to `capacity` consecutive steps of one fleet."""
+
+    def __init__(self, ids: np.ndarray, first_step: int, capacity: int):
+        self.source = ids                     # the array the ids came from (an identity fast path)
+        self.ids = np.array(ids, dtype=np.int64)
+        self.first_step = first_step          # global index of the first buffered step
+        self.count = 0
+        self.times = np.empty(capacity)                       # [s]
+        self.states = np.empty((capacity, len(self.ids), 4))  # [x m, y m, theta rad, v m/s]
+        self.status = np.empty((capacity, len(self.ids)), dtype=np.int64)
+
+    def holds(self, ids: np.ndarray) -> bool:
+        return ids is self.source or np.array_equal(ids, self.ids)
+
+    def add(self, t: float, states: np.ndarray, status: np.ndarray) -> bool:
+        """Copy one step in (the episode updates its arrays in place); True when the buffer is full."""
+        k = self.count
+        self.times[k], self.states[k], self.status[k] = t, states, status
+        self.count = k + 1
+        return self.count == len(self.times)
+
+
+class _ScalarRuns:
+    """StepFrame.scalars as tables, one per run of consecutive steps with the same names."""
+
+    def __init__(self):
+        self.runs: list[tuple[tuple[str, ...], list[float], list[tuple]]] = []   # (names, times, rows)
+
+    def add(self, t: float, scalars: dict[str, float]) -> None:
+        names = tuple(scalars)
+        if not self.runs or self.runs[-1][0] != names:
+            self.runs.append((names, [], []))
+        _, times_, rows = self.runs[-1]
+        times_.append(t)
+        rows.append(tuple(scalars.values()))
 
 
 _MAP_CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
@@ -135,6 +177,22 @@ def _bounds(network) -> tuple[float, float, float, float]:
     return float(xmin), float(ymin), float(xmax), float(ymax)
 
 
+def _labels(render, *keys: np.ndarray) -> pa.Array:
+    """M strings render(*key) for the M rows of the int key columns, each distinct key rendered once."""
+    rendered: dict[tuple, str] = {}
+    return pa.array([rendered[key] if key in rendered else rendered.setdefault(key, render(*key))
+                     for key in zip(*(k.tolist() for k in keys))], type=pa.string())
+
+
+def _vehicle_shape(half_size: tuple[float, float, float]) -> list[rr.ComponentColumn]:
+    """Box and heading arrow in the vehicle frame, one static row (shared by every vehicle)."""
+    length, _, height = (2 * h for h in half_size)
+    box = rr.Boxes3D.columns(centers=[(0.0, 0.0, 0.5 * height)], half_sizes=[half_size], fill_mode=["solid"])
+    arrow = rr.Arrows3D.columns(origins=[(0.0, 0.0, height + 0.1)], vectors=[(0.8 * length, 0.0, 0.0)],
+                                radii=[0.15], colors=[0xFFFFFFFF])
+    return [*box, *arrow]
+
+
 class RerunRecorder:
     """codrive_cli.recording.base.Recorder writing a rerun .rrd file."""
 
@@ -150,19 +208,20 @@ class RerunRecorder:
         run_dir.mkdir(parents=True, exist_ok=True)
         self.path = run_dir / "episode.rrd"
         self._run_dir = run_dir
-        self._half_size = (0.5 * scenario.vehicle.length, 0.5 * scenario.vehicle.width, 0.5 * VEHICLE_HEIGHT_M)
-        self._vehicle_ids: np.ndarray | None = None   # the fleet of the buffered steps
-        self._ids_source = None                       # the array it was copied from (an identity fast path)
-        self._times: list[float] = []
-        self._states: list[np.ndarray] = []
-        self._status: list[np.ndarray] = []
-        self._step_scalars: list[dict[str, float]] = []   # StepFrame.scalars of the buffered steps
-        self._scalars: dict[str, tuple[list[float], list[float]]] = defaultdict(lambda: ([], []))
-        self._rows: dict[str, _Rows] = {}
-        self._last_requests: tuple | None = None
-        self._last_status: np.ndarray | None = None
-        self._last_status_ids: np.ndarray | None = None
+        self._vehicle_shape = _vehicle_shape(
+            (0.5 * scenario.vehicle.length, 0.5 * scenario.vehicle.width, 0.5 * VEHICLE_HEIGHT_M))
+        self._n_steps = 0                                  # log_step calls so far
+        self._steps: _FleetSteps | None = None
+        self._last_status: tuple[np.ndarray, np.ndarray] | None = None   # (ids, status) of the last sent step
         self._static_vehicles: set[int] = set()
+        self._step_scalars = _ScalarRuns()
+        self._planner_scalars: dict[str, tuple[list[float], list[float]]] = defaultdict(lambda: ([], []))
+        self._request_key: bytes | None = None
+        self._requests: list[tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+        self._routes: dict[int, list[_Route]] = defaultdict(list)
+        self._first_route: dict[int, int] = {}             # vehicle id -> number of steps before its first route
+        self._plans: list[_Plan] = []
+        self._events: list[tuple[float, str, str]] = []
 
         stream = rr.RecordingStream(APPLICATION_ID)
         stream.set_log_time_enabled(False)   # wall-clock stamps would only add a confusing second timeline
@@ -175,53 +234,45 @@ class RerunRecorder:
         stream.log("meta/scenario", rr.TextDocument(json.dumps(scenario.model_dump(mode="json"), indent=2),
                                                     media_type="text/plain"), static=True)
         stream.log(MAP_ROOT, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        self._log_map(network)
+        for path, archetype in _map_archetypes(network):
+            stream.log(path, archetype, static=True)
         stream.log(f"{MAP_ROOT}/requests/origins", rr.Points3D.from_fields(radii=1.5), static=True)
         stream.log(f"{MAP_ROOT}/requests/destinations", rr.Points3D.from_fields(radii=1.0), static=True)
         stream.log(f"{MAP_ROOT}/plans", rr.LineStrips3D.from_fields(radii=0.25), static=True)
         stream.log(f"{MAP_ROOT}/subgraphs", rr.LineStrips3D.from_fields(radii=0.15), static=True)
 
     def log_step(self, frame: StepFrame) -> None:
-        ids = frame.vehicle_ids
-        if self._vehicle_ids is not None and ids is not self._ids_source and not np.array_equal(ids, self._vehicle_ids):
-            self._drain_steps()   # the fleet changed: its columns end here
-        if self._vehicle_ids is None:
-            self._vehicle_ids, self._ids_source = np.array(ids), ids
-            self._log_vehicle_statics(ids)
-        status = np.array(frame.status, dtype=np.int64)   # a copy: the episode updates status in place
-        self._times.append(frame.t)
-        self._states.append(np.array(frame.states, dtype=np.float64))
-        self._status.append(status)
-        self._step_scalars.append(dict(frame.scalars))
-        self._requests_if_changed(frame)
-        self._clear_routes_of_freed(frame.t, ids, status)
-        if len(self._times) * len(ids) >= self.flush_rows:
+        steps = self._steps
+        if steps is None or not steps.holds(frame.vehicle_ids):
+            self._send_steps()   # the fleet changed: its columns end here
+            capacity = max(1, -(-self.flush_rows // max(1, len(frame.vehicle_ids))))
+            steps = self._steps = _FleetSteps(frame.vehicle_ids, self._n_steps, capacity)
+        self._n_steps += 1
+        full = steps.add(frame.t, frame.states, frame.status)
+        self._step_scalars.add(frame.t, frame.scalars)
+        key = np.asarray(frame.request_state).tobytes()
+        if key != self._request_key:
+            self._request_key = key
+            self._requests.append((frame.t, np.array(frame.request_ids, dtype=np.int64),
+                                   np.array(frame.request_origin, dtype=np.float64).reshape(-1, 2),
+                                   np.array(frame.request_destination, dtype=np.float64).reshape(-1, 2),
+                                   np.array(frame.request_state, dtype=np.int64)))
+        if full:
             self._flush()
 
     def log_route(self, t: float, vehicle_id: int, route_xy: np.ndarray, purpose: str) -> None:
-        color = ROUTE_COLORS.get(purpose, ROUTE_COLORS[None])
-        self._row(f"{MAP_ROOT}/routes/{int(vehicle_id)}", rr.LineStrips3D).add(
-            t, 1, strips=[geo.lift(np.asarray(route_xy)[:, :2], 0.05)], colors=color)   # width: the view default
+        vid = int(vehicle_id)
+        self._first_route.setdefault(vid, self._n_steps)
+        self._routes[vid].append(_Route(float(t), 2 * self._n_steps - 1, geo.lift(np.asarray(route_xy)[:, :2], 0.05),
+                                        ROUTE_COLORS.get(purpose, ROUTE_COLORS[None])))
 
     def log_plan(self, t: float, vehicle_ids: np.ndarray, predicted: np.ndarray,
                  groups: tuple[tuple[int, ...], ...], stats: dict) -> None:
         """predicted: (N, H+1, 4) [x m, y m, theta rad, v m/s], rows in `vehicle_ids` order."""
-        ids = [int(v) for v in np.asarray(vehicle_ids)]
-        predicted = np.asarray(predicted, dtype=np.float64).reshape(len(ids), -1, 4)
-        group_of = {int(v): g for g, members in enumerate(groups) for v in members}
-        colors = GROUP_PALETTE[[group_of.get(v, 0) % len(GROUP_PALETTE) for v in ids]]
-        self._row(f"{MAP_ROOT}/plans", rr.LineStrips3D).add(t, len(ids), strips=geo.lift(predicted[..., :2], 0.3),
-                                                            colors=colors)
-        row_of = {v: i for i, v in enumerate(ids)}
-        links, link_colors, labels = [], [], []
-        for g, members in enumerate(groups):
-            rows = [row_of[int(v)] for v in members if int(v) in row_of]
-            if len(rows) > 1:
-                links.append(geo.lift(predicted[rows, 0, :2], 1.6))
-                link_colors.append(GROUP_PALETTE[g % len(GROUP_PALETTE)])
-                labels.append(f"subgraph {g}: {sorted(int(v) for v in members)}")
-        self._row(f"{MAP_ROOT}/subgraphs", rr.LineStrips3D).add(
-            t, len(links), strips=links, colors=np.array(link_colors, dtype=np.uint32), labels=labels)
+        ids = np.array(vehicle_ids, dtype=np.int64)
+        xy = np.asarray(predicted, dtype=np.float64).reshape(len(ids), -1, 4)[..., :2].astype(np.float32)
+        groups = tuple(map(tuple, groups))
+        self._plans.append(_Plan(float(t), ids, xy, groups))
         self._scalar(f"{PLANNER_ROOT}/n_subgraphs", t, len(groups))
         self._scalar(f"{PLANNER_ROOT}/largest_subgraph", t, max((len(g) for g in groups), default=0))
         for key, value in stats.items():
@@ -229,7 +280,7 @@ class RerunRecorder:
                 self._scalar(f"{PLANNER_ROOT}/{key}", t, value)
 
     def log_dialogue(self, t: float, kind: str, record: dict) -> None:
-        self._at(t)
+        self._stream.set_time(TIMELINE, duration=float(t))
         self._stream.log(f"{DIALOGUE_ROOT}/{kind}",
                          rr.TextDocument(dialogue_markdown(t, kind, record), media_type=rr.MediaType.MARKDOWN))
         for image in record.get("images") or []:
@@ -239,11 +290,10 @@ class RerunRecorder:
             if path.is_file():
                 self._stream.log(f"{BEV_ROOT}/{kind}", rr.EncodedImage(path=path))
             else:
-                self._row(f"{LOG_ROOT}/events", rr.TextLog).add(t, 1, text=[f"missing BEV image {image}"],
-                                                                level=["WARN"])
+                self._events.append((float(t), f"missing BEV image {image}", "WARN"))
 
     def log_event(self, t: float, text: str) -> None:
-        self._row(f"{LOG_ROOT}/events", rr.TextLog).add(t, 1, text=[text], level=["INFO"])
+        self._events.append((float(t), str(text), "INFO"))
 
     def close(self) -> Path | None:
         if self._stream is None:
@@ -254,108 +304,140 @@ class RerunRecorder:
         self._stream = None
         return self.path
 
-    # --- buffering ---------------------------------------------------------------------------------------
-
-    def _at(self, t: float) -> None:
-        self._stream.set_time(TIMELINE, duration=float(t))
-
-    def _row(self, path: str, archetype) -> _Rows:
-        rows = self._rows.get(path)
-        if rows is None:
-            rows = self._rows[path] = _Rows(archetype)
-        return rows
+    # --- sending the buffers -----------------------------------------------------------------------------
 
     def _scalar(self, path: str, t: float, value) -> None:
-        times, values = self._scalars[path]
-        times.append(float(t))
-        values.append(float(value))
+        times_, values_ = self._planner_scalars[path]
+        times_.append(float(t))
+        values_.append(float(value))
+
+    def _send(self, path: str, t, columns: list[rr.ComponentColumn]) -> None:
+        self._stream.send_columns(path, indexes=times(t), columns=columns)
 
     def _flush(self) -> None:
-        self._drain_steps()
-        for path, (times, values) in self._scalars.items():
-            if times:
-                self._stream.send_columns(path, indexes=_time(times),
-                                          columns=[_column(rr.Scalars.descriptor_scalars(), np.asarray(values))])
-        self._scalars.clear()
-        for path, rows in self._rows.items():
-            rows.send(self._stream, path)
+        self._send_steps()   # first: it adds the clearing rows of the routes
+        self._send_step_scalars()
+        self._send_requests()
+        self._send_routes()
+        self._send_plans()
+        for path, (t, v) in self._planner_scalars.items():
+            self._send(path, t, [column(SCALARS, values(SCALARS, v))])
+        self._planner_scalars.clear()
+        if self._events:
+            t, text, level = zip(*self._events)
+            self._send(f"{LOG_ROOT}/events", t, [column(rr.TextLog.descriptor_text(), pa.array(text)),
+                                                 column(rr.TextLog.descriptor_level(), pa.array(level))])
+            self._events = []
 
-    def _drain_steps(self) -> None:
-        """Send the buffered vehicle poses and move the buffered step scalars to the scalar buffers."""
-        for name in {name for scalars in self._step_scalars for name in scalars}:
-            times, values = self._scalars[f"{METRICS_ROOT}/{name}"]
-            times += [t for t, scalars in zip(self._times, self._step_scalars) if name in scalars]
-            values += [float(scalars[name]) for scalars in self._step_scalars if name in scalars]
-        if self._times:
-            self._send_vehicle_columns()
-        self._times, self._states, self._status, self._step_scalars = [], [], [], []
-        self._vehicle_ids = None
-
-    def _send_vehicle_columns(self) -> None:
-        """Each vehicle's pose as a Transform3D column (its box and arrow are static, in the vehicle frame)."""
-        states = np.stack(self._states, axis=1)                                           # (N, T, 4)
-        translations = np.ascontiguousarray(geo.lift(states[..., :2]))                    # (N, T, 3)
-        quaternions = np.ascontiguousarray(geo.yaw_quaternions(states[..., 2]))           # (N, T, 4)
-        colors = np.ascontiguousarray(geo.pack_colors(
-            geo.lookup_colors(geo.VEHICLE_COLOR_TABLE, np.stack(self._status, axis=1))))  # (N, T)
-        time = _time(self._times)
-        for i, vid in enumerate(int(v) for v in self._vehicle_ids):
-            columns = [_column(rr.Transform3D.descriptor_translation(), translations[i]),
-                       _column(rr.Transform3D.descriptor_quaternion(), quaternions[i]),
-                       _column(rr.Boxes3D.descriptor_colors(), colors[i])]
-            self._stream.send_columns(f"{MAP_ROOT}/vehicles/{vid}", indexes=time, columns=columns)
-
-    # --- what is drawn -----------------------------------------------------------------------------------
-
-    def _log_map(self, network) -> None:
-        for path, archetype in _map_archetypes(network):
-            self._stream.log(path, archetype, static=True)
-
-    def _log_vehicle_statics(self, ids: np.ndarray) -> None:
-        """Box and heading arrow in the vehicle frame, and the id label: static, one columnar send per vehicle."""
-        length, _, height = (2 * h for h in self._half_size)
-        shape = [
-            (rr.Boxes3D.descriptor_centers(), [(0.0, 0.0, 0.5 * height)]),
-            (rr.Boxes3D.descriptor_half_sizes(), [self._half_size]),
-            (rr.Boxes3D.descriptor_fill_mode(), ["solid"]),
-            (rr.Arrows3D.descriptor_origins(), [(0.0, 0.0, height + 0.1)]),
-            (rr.Arrows3D.descriptor_vectors(), [(0.8 * length, 0.0, 0.0)]),
-            (rr.Arrows3D.descriptor_radii(), [0.15]),
-            (rr.Arrows3D.descriptor_colors(), [0xFFFFFFFF]),
-        ]
-        for vid in (int(v) for v in ids):
+    def _send_steps(self) -> None:
+        """Each vehicle's pose and status colour as columns of one entity; its box and arrow once, static."""
+        steps = self._steps
+        if steps is None or steps.count == 0:
+            return
+        ids, n = steps.ids, steps.count
+        for vid in ids.tolist():
             if vid not in self._static_vehicles:
                 self._static_vehicles.add(vid)
-                columns = [_column(d, v) for d, v in shape] + [_column(rr.Boxes3D.descriptor_labels(), [str(vid)])]
-                self._stream.send_columns(f"{MAP_ROOT}/vehicles/{vid}", indexes=[], columns=columns)   # static
+                label = column(rr.Boxes3D.descriptor_labels(), pa.array([str(vid)]))
+                self._stream.send_columns(f"{MAP_ROOT}/vehicles/{vid}", indexes=[],
+                                          columns=[*self._vehicle_shape, label])
+        states = steps.states[:n].transpose(1, 0, 2)                  # (N, T, 4), vehicle-major below
+        status = steps.status[:n].T                                   # (N, T)
+        translations = values(TRANSLATION, geo.lift(states[..., :2]).reshape(-1, 3))
+        quaternions = values(QUATERNION, geo.yaw_quaternions(states[..., 2]).reshape(-1, 4))
+        colors = values(BOX_COLORS, geo.lookup_colors(geo.VEHICLE_PACKED_COLORS, status).ravel())
+        index, rows = times(steps.times[:n]), np.arange(n + 1, dtype=np.int32)
+        for i, vid in enumerate(ids.tolist()):
+            columns = [column(d, a.slice(i * n, n), rows) for d, a in   # slices of the fleet's arrays: no copy
+                       ((TRANSLATION, translations), (QUATERNION, quaternions), (BOX_COLORS, colors))]
+            self._stream.send_columns(f"{MAP_ROOT}/vehicles/{vid}", indexes=index, columns=columns)
+        self._clear_routes_of_freed(steps, status)
+        steps.first_step += n
+        steps.count = 0
 
-    def _requests_if_changed(self, frame: StepFrame) -> None:
-        state = np.asarray(frame.request_state)
-        key = (len(state), state.tobytes())
-        if key == self._last_requests:
-            return
-        self._last_requests = key
-        ids = np.asarray(frame.request_ids)
-        names = [f"r{int(r)} {REQUEST_STATE_NAMES.get(int(s), s)}" for r, s in zip(ids, state)]
-        colors = geo.pack_colors(geo.lookup_colors(geo.REQUEST_COLOR_TABLE, state))
-        at_origin = np.flatnonzero((state != ONBOARD) & (state != ARRIVED))
-        to_destination = np.flatnonzero((state == ASSIGNED) | (state == ONBOARD))
-        self._row(f"{MAP_ROOT}/requests/origins", rr.Points3D).add(
-            frame.t, len(at_origin), positions=geo.lift(np.asarray(frame.request_origin)[at_origin], 0.1),
-            colors=colors[at_origin], labels=[names[i] for i in at_origin])
-        destinations = np.asarray(frame.request_destination)[to_destination]
-        self._row(f"{MAP_ROOT}/requests/destinations", rr.Points3D).add(
-            frame.t, len(to_destination), positions=geo.lift(destinations, 0.1), colors=colors[to_destination],
-            labels=[f"r{int(ids[i])} dest" for i in to_destination])
+    def _clear_routes_of_freed(self, steps: _FleetSteps, status: np.ndarray) -> None:
+        """An empty route row where a routed vehicle becomes free. status: (N, T) of the buffered steps."""
+        before = status[:, :-1]
+        if self._last_status is not None and np.array_equal(self._last_status[0], steps.ids):
+            before = np.concatenate([self._last_status[1][:, None], before], axis=1)
+        self._last_status = (steps.ids, status[:, -1].copy())
+        skipped = status.shape[1] - before.shape[1]   # the first step has nothing to compare with
+        freed = (status[:, skipped:] == FREE) & (before != FREE)
+        for i, k in zip(*np.nonzero(freed)):
+            vid, k = int(steps.ids[i]), skipped + int(k)
+            step = steps.first_step + k
+            if self._first_route.get(vid, step + 1) <= step:
+                self._routes[vid].append(_Route(float(steps.times[k]), 2 * step, None, 0))
 
-    def _clear_routes_of_freed(self, t: float, ids: np.ndarray, status: np.ndarray) -> None:
-        last, last_ids = self._last_status, self._last_status_ids
-        self._last_status, self._last_status_ids = status, ids
-        if last is None or last.tobytes() == status.tobytes():
+    def _send_step_scalars(self) -> None:
+        """StepFrame.scalars: one column per name and run of steps with the same names."""
+        for names, t, rows in self._step_scalars.runs:
+            index, table = times(t), np.array(rows, dtype=np.float64).reshape(len(rows), len(names))
+            for j, name in enumerate(names):
+                self._stream.send_columns(f"{METRICS_ROOT}/{name}", indexes=index,
+                                          columns=[column(SCALARS, values(SCALARS, table[:, j]))])
+        self._step_scalars = _ScalarRuns()
+
+    def _send_requests(self) -> None:
+        """Origins of requests not yet picked up and destinations of those assigned or on board, per change."""
+        if not self._requests:
             return
-        if last_ids is not ids and not np.array_equal(last_ids, ids):
+        t, ids, origin, destination, state = zip(*self._requests)
+        row = np.repeat(np.arange(len(t)), [len(s) for s in state])
+        ids, origin, destination, state = map(np.concatenate, (ids, origin, destination, state))
+        colors = geo.lookup_colors(geo.REQUEST_PACKED_COLORS, state)
+        at_origin = (state != ONBOARD) & (state != ARRIVED)
+        to_destination = (state == ASSIGNED) | (state == ONBOARD)
+        for name, keep, points, labels in [
+            ("origins", at_origin, origin,
+             lambda: _labels(lambda r, s: f"r{r} {REQUEST_STATE_NAMES.get(s, s)}", ids[at_origin], state[at_origin])),
+            ("destinations", to_destination, destination, lambda: _labels(lambda r: f"r{r} dest", ids[to_destination])),
+        ]:
+            rows = offsets(np.bincount(row[keep], minlength=len(t)))
+            labels = labels()
+            self._send(f"{MAP_ROOT}/requests/{name}", t, [
+                column(POSITIONS, values(POSITIONS, geo.lift(points[keep], 0.1)), rows),
+                column(POINT_COLORS, values(POINT_COLORS, colors[keep]), rows),
+                column(POINT_LABELS, labels, rows)])
+        self._requests = []
+
+    def _send_routes(self) -> None:
+        for vid, routes in self._routes.items():
+            if not routes:
+                continue
+            routes.sort(key=lambda r: (r.t, r.order))
+            drawn = [r for r in routes if r.points is not None]
+            rows = offsets([0 if r.points is None else 1 for r in routes])
+            points = np.concatenate([r.points for r in drawn]) if drawn else np.zeros((0, 3), np.float32)
+            strips = values(STRIPS, points, strip_lengths=[len(r.points) for r in drawn])
+            self._send(f"{MAP_ROOT}/routes/{vid}", [r.t for r in routes], [
+                column(STRIPS, strips, rows), column(STRIP_COLORS, values(STRIP_COLORS, [r.color for r in drawn]), rows)])
+        self._routes = defaultdict(list)
+
+    def _send_plans(self) -> None:
+        """Predicted trajectories coloured by subgraph, and a link through each multi-vehicle subgraph."""
+        plans, self._plans = self._plans, []
+        if not plans:
             return
-        for vid in ids[(status == FREE) & (last != FREE)]:
-            path = f"{MAP_ROOT}/routes/{int(vid)}"
-            if path in self._rows:   # an empty row clears the drawn route
-                self._row(path, rr.LineStrips3D).add(t, 0, strips=[], colors=np.zeros(0, np.uint32))
+        layouts: dict[tuple, _Subgraphs] = {}   # planning cycles often repeat the fleet and its grouping
+        for plan in plans:
+            key = (plan.vehicle_ids.tobytes(), plan.groups)
+            if key not in layouts:
+                layouts[key] = _subgraphs(plan.vehicle_ids.tolist(), plan.groups)
+        drawn = [layouts[(plan.vehicle_ids.tobytes(), plan.groups)] for plan in plans]
+        t, n_vehicles = [plan.t for plan in plans], [len(plan.xy) for plan in plans]
+        points = geo.lift(np.concatenate([plan.xy.reshape(-1, 2) for plan in plans]), 0.3)
+        strip_lengths = np.repeat([plan.xy.shape[1] for plan in plans], n_vehicles)
+        rows = offsets(n_vehicles)
+        self._send(f"{MAP_ROOT}/plans", t, [
+            column(STRIPS, values(STRIPS, points, strip_lengths), rows),
+            column(STRIP_COLORS, values(STRIP_COLORS, np.concatenate([d.colors for d in drawn])), rows)])
+        first_rows = offsets(n_vehicles)[:-1]   # where each plan's vehicles start among all plans' vehicles
+        link_rows = np.concatenate([start + np.asarray(d.link_rows, dtype=np.int64) for start, d in zip(first_rows, drawn)])
+        starts = np.concatenate([plan.xy[:, 0] for plan in plans])   # (sum N, 2) the vehicles' current positions
+        rows = offsets([len(d.link_lengths) for d in drawn])
+        self._send(f"{MAP_ROOT}/subgraphs", t, [
+            column(STRIPS, values(STRIPS, geo.lift(starts[link_rows], 1.6), [n for d in drawn for n in d.link_lengths]),
+                   rows),
+            column(STRIP_COLORS, values(STRIP_COLORS, [c for d in drawn for c in d.link_colors]), rows),
+            column(STRIP_LABELS, pa.array([label for d in drawn for label in d.labels], type=pa.string()), rows)])
