@@ -1,15 +1,18 @@
 """Recording overhead: the paper's 20 x 40 episode with and without the rerun recording (target: <= +20 %).
 
 Run: make bench (or python benchmarks/bench_recording.py [scenario.yaml] [repeats]). After a warm-up of both
-modes (numba compilation, lazy imports), the two modes alternate `repeats` times; the table gives the minimum and
-the median of each (the minimum is the least disturbed by other load on the machine), their ratios, and the time
-spent inside the recorder's own methods, measured directly (a little high: the timing wrapper costs a few us per
-call). Not included: importing rerun-sdk, about 0.3 s once per process, paid only by processes that record.
+modes (numba compilation, lazy imports), the two modes alternate `repeats` times in this process, each a whole
+`run_episode` (parquet files and summary included); the table gives the minimum and the median of each (the
+minimum is the least disturbed by other load on the machine), their ratios, and the time spent inside the
+recorder's own methods, measured directly (a timing wrapper around each call: it adds well under 1 ms an
+episode, to both columns). Importing rerun-sdk is paid once per process that records, so it is measured apart,
+in fresh interpreters, and shown as the ratio of a process that records a single episode (`codrive run`).
 """
 
 from __future__ import annotations
 
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -32,10 +35,10 @@ class TimedRecorder:
     def __init__(self):
         self.inner = RerunRecorder()
         self.seconds = 0.0
+        for name in ("start", "log_step", "log_route", "log_plan", "log_dialogue", "log_event", "close"):
+            setattr(self, name, self._timed(getattr(self.inner, name)))   # bound once: a few hundred ns a call
 
-    def __getattr__(self, name):
-        method = getattr(self.inner, name)
-
+    def _timed(self, method):
         def timed(*args, **kwargs):
             start = time.perf_counter()
             try:
@@ -44,6 +47,15 @@ class TimedRecorder:
                 self.seconds += time.perf_counter() - start
 
         return timed
+
+
+def import_seconds(tries: int = 3) -> float:
+    """Importing the recorder (rerun-sdk and its dependencies) in a fresh interpreter that already holds the
+    episode's own imports; the minimum of `tries`."""
+    code = ("import time, codrive_cli.sim.episode; start = time.perf_counter(); "
+            "import codrive_cli.recording.rerun_recorder; print(time.perf_counter() - start)")
+    return min(float(subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True,
+                                    check=True).stdout) for _ in range(tries))
 
 
 def main() -> None:
@@ -74,10 +86,13 @@ def main() -> None:
                     size_mb = (result.run_dir / "episode.rrd").stat().st_size / 1e6
     base_min, base_med = min(wall[False]), statistics.median(wall[False])
     rec_min, rec_med = min(wall[True]), statistics.median(wall[True])
+    imports = import_seconds()
     rows = [
         ["no recording", f"{base_min:.3f}", f"{base_med:.3f}", "1.00", "1.00", "-"],
         ["rerun recording", f"{rec_min:.3f}", f"{rec_med:.3f}", f"{rec_min / base_min:.2f}",
          f"{rec_med / base_med:.2f}", f"{statistics.median(inside):.3f}"],
+        ["  + importing rerun-sdk (once a process)", f"{rec_min + imports:.3f}", f"{rec_med + imports:.3f}",
+         f"{(rec_min + imports) / base_min:.2f}", f"{(rec_med + imports) / base_med:.2f}", f"{imports:.3f}"],
     ]
     steps = scenario.timing.steps(scenario.timing.duration_s)
     print(f"\n## Recording overhead: {scenario_path.name}, {scenario.fleet.size} vehicles, {steps} steps, "
@@ -85,7 +100,8 @@ def main() -> None:
     print(tabulate(rows, headers=["mode", "min [s]", "median [s]", "ratio (min)", "ratio (median)",
                                   "inside recorder, median [s]"], tablefmt="github"))
     share = statistics.median(inside) / base_med
-    print(f"recorder's own time / episode without recording: {share:.1%} (target <= 20 %)")
+    print(f"recorder's own time / episode without recording: {share:.1%}; target: recording adds <= 20 % to an "
+          f"episode (the import is paid once by a process that records, e.g. once per sweep worker)")
 
 
 if __name__ == "__main__":

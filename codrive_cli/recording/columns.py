@@ -85,4 +85,4 @@ class TimeIndex(NamedTuple):
 def times(t) -> list[TimeIndex]:
     """t: (R,) [s] -> the sim_time index, in ns rounded to nearest as `set_time` rounds (so rows line up)."""
     nanos = np.rint(np.asarray(t, dtype=np.float64) * 1e9).astype(np.int64)
-    return [TimeIndex(pa.array(nanos, type=pa.duration("ns")))]
+    return [TimeIndex(pa.array(nanos).view(pa.duration("ns")))]   # a view: converting to duration is ~40x slower

@@ -15,16 +15,21 @@ Entity layout (blueprint.py arranges the views):
     log/events                                text log of episode events
 
 Speed: a `log` call costs ~0.1-0.3 ms in the SDK, about a whole simulation step of 20 vehicles, and rerun's
-Batch classes convert their input item by item. So the per-step hooks only keep raw copies of the numbers
-(a few us a step); everything that recurs is turned into arrow columns in one piece (columns.py) and sent with
-one `send_columns` per entity once `flush_rows` vehicle-steps are buffered (a 2000-step episode of 20
-vehicles: once, at close). Only the rare VLM calls are logged directly. The static map is converted once per
-network. An explicit RecordingStream is used (never the global one), so parallel runs never mix.
+Batch classes convert their input item by item. So the hooks only keep raw copies of the numbers (a few us a
+step); everything is turned into arrow columns in one piece (columns.py) and sent with one `send_columns` per
+entity once `flush_rows` vehicle-steps are buffered (a 2000-step episode of 20 vehicles: once, at close). The
+stream itself is opened at that first send: while the episode runs, rerun's encoding threads have nothing to
+do and never take a core from the planner's parallel (numba prange) loops, which would stall them. The static
+map is converted once per network. An explicit RecordingStream is used (never the global one), so parallel
+runs never mix.
 """
 
 from __future__ import annotations
 
+import itertools
 import json
+import math
+import mimetypes
 import weakref
 from collections import defaultdict
 from pathlib import Path
@@ -40,7 +45,7 @@ from codrive_cli.recording import geometry as geo
 from codrive_cli.recording.base import ARRIVED, ASSIGNED, ONBOARD, REQUEST_STATE_NAMES, StepFrame
 from codrive_cli.recording.blueprint import (BEV_ROOT, DIALOGUE_ROOT, LOG_ROOT, MAP_ROOT, METRICS_ROOT,
                                              PLANNER_ROOT, episode_blueprint)
-from codrive_cli.recording.columns import TIMELINE, column, offsets, times, values
+from codrive_cli.recording.columns import column, offsets, times, values
 from codrive_cli.recording.text import dialogue_markdown
 
 APPLICATION_ID = "codrive"
@@ -73,6 +78,7 @@ class _Plan(NamedTuple):
     vehicle_ids: np.ndarray    # (N,) int64
     xy: np.ndarray             # (N, H+1, 2) float32 [m] predicted positions
     groups: tuple[tuple[int, ...], ...]
+    stats: dict
 
 
 class _Subgraphs(NamedTuple):
@@ -108,35 +114,22 @@ class _FleetSteps:
         self.source = ids                     # the array the ids came from (an identity fast path)
         self.ids = np.array(ids, dtype=np.int64)
         self.first_step = first_step          # global index of the first buffered step
-        self.count = 0
-        self.times = np.empty(capacity)                       # [s]
+        self.times: list[float] = []                          # [s]; as many as steps are buffered
         self.states = np.empty((capacity, len(self.ids), 4))  # [x m, y m, theta rad, v m/s]
         self.status = np.empty((capacity, len(self.ids)), dtype=np.int64)
+        self.scalars: list[dict[str, float]] = []             # StepFrame.scalars
 
     def holds(self, ids: np.ndarray) -> bool:
         return ids is self.source or np.array_equal(ids, self.ids)
 
-    def add(self, t: float, states: np.ndarray, status: np.ndarray) -> bool:
+    def add(self, frame: StepFrame) -> bool:
         """Copy one step in (the episode updates its arrays in place); True when the buffer is full."""
-        k = self.count
-        self.times[k], self.states[k], self.status[k] = t, states, status
-        self.count = k + 1
-        return self.count == len(self.times)
-
-
-class _ScalarRuns:
-    """StepFrame.scalars as tables, one per run of consecutive steps with the same names."""
-
-    def __init__(self):
-        self.runs: list[tuple[tuple[str, ...], list[float], list[tuple]]] = []   # (names, times, rows)
-
-    def add(self, t: float, scalars: dict[str, float]) -> None:
-        names = tuple(scalars)
-        if not self.runs or self.runs[-1][0] != names:
-            self.runs.append((names, [], []))
-        _, times_, rows = self.runs[-1]
-        times_.append(t)
-        rows.append(tuple(scalars.values()))
+        k = len(self.times)
+        self.states[k] = frame.states
+        self.status[k] = frame.status
+        self.times.append(frame.t)
+        self.scalars.append(dict(frame.scalars))
+        return k + 1 == len(self.states)
 
 
 _MAP_CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
@@ -197,8 +190,9 @@ class RerunRecorder:
     """codrive_cli.recording.base.Recorder writing a rerun .rrd file."""
 
     def __init__(self, flush_rows: int = 100_000):
-        self.flush_rows = flush_rows   # buffered vehicle-steps before a send (about 5 MB)
+        self.flush_rows = flush_rows   # buffered vehicle-steps before a send (40 B each: 4 MB)
         self.path: Path | None = None
+        self._scenario = None
         self._stream: rr.RecordingStream | None = None
 
     # --- Recorder protocol -------------------------------------------------------------------------------
@@ -208,48 +202,30 @@ class RerunRecorder:
         run_dir.mkdir(parents=True, exist_ok=True)
         self.path = run_dir / "episode.rrd"
         self._run_dir = run_dir
+        self._scenario, self._network = scenario, network
         self._vehicle_shape = _vehicle_shape(
             (0.5 * scenario.vehicle.length, 0.5 * scenario.vehicle.width, 0.5 * VEHICLE_HEIGHT_M))
         self._n_steps = 0                                  # log_step calls so far
         self._steps: _FleetSteps | None = None
         self._last_status: tuple[np.ndarray, np.ndarray] | None = None   # (ids, status) of the last sent step
         self._static_vehicles: set[int] = set()
-        self._step_scalars = _ScalarRuns()
-        self._planner_scalars: dict[str, tuple[list[float], list[float]]] = defaultdict(lambda: ([], []))
         self._request_key: bytes | None = None
         self._requests: list[tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
         self._routes: dict[int, list[_Route]] = defaultdict(list)
         self._first_route: dict[int, int] = {}             # vehicle id -> number of steps before its first route
         self._plans: list[_Plan] = []
+        self._documents: dict[str, tuple[list[float], list[str]]] = defaultdict(lambda: ([], []))
+        self._images: dict[str, tuple[list[float], list[bytes], list[str]]] = defaultdict(lambda: ([], [], []))
         self._events: list[tuple[float, str, str]] = []
-
-        stream = rr.RecordingStream(APPLICATION_ID)
-        stream.set_log_time_enabled(False)   # wall-clock stamps would only add a confusing second timeline
-        stream.set_log_tick_enabled(False)
-        stream.save(self.path, default_blueprint=episode_blueprint(_bounds(network)))
-        self._stream = stream
-        stream.send_recording_name(run_id(scenario))
-        stream.send_property("codrive", rr.AnyValues(rerun_sdk=RERUN_VERSION, scenario=scenario.name,
-                                                     scenario_hash=scenario_hash(scenario), seed=scenario.seed))
-        stream.log("meta/scenario", rr.TextDocument(json.dumps(scenario.model_dump(mode="json"), indent=2),
-                                                    media_type="text/plain"), static=True)
-        stream.log(MAP_ROOT, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        for path, archetype in _map_archetypes(network):
-            stream.log(path, archetype, static=True)
-        stream.log(f"{MAP_ROOT}/requests/origins", rr.Points3D.from_fields(radii=1.5), static=True)
-        stream.log(f"{MAP_ROOT}/requests/destinations", rr.Points3D.from_fields(radii=1.0), static=True)
-        stream.log(f"{MAP_ROOT}/plans", rr.LineStrips3D.from_fields(radii=0.25), static=True)
-        stream.log(f"{MAP_ROOT}/subgraphs", rr.LineStrips3D.from_fields(radii=0.15), static=True)
 
     def log_step(self, frame: StepFrame) -> None:
         steps = self._steps
         if steps is None or not steps.holds(frame.vehicle_ids):
             self._send_steps()   # the fleet changed: its columns end here
-            capacity = max(1, -(-self.flush_rows // max(1, len(frame.vehicle_ids))))
+            capacity = max(1, math.ceil(self.flush_rows / max(1, len(frame.vehicle_ids))))
             steps = self._steps = _FleetSteps(frame.vehicle_ids, self._n_steps, capacity)
         self._n_steps += 1
-        full = steps.add(frame.t, frame.states, frame.status)
-        self._step_scalars.add(frame.t, frame.scalars)
+        full = steps.add(frame)
         key = np.asarray(frame.request_state).tobytes()
         if key != self._request_key:
             self._request_key = key
@@ -263,7 +239,8 @@ class RerunRecorder:
     def log_route(self, t: float, vehicle_id: int, route_xy: np.ndarray, purpose: str) -> None:
         vid = int(vehicle_id)
         self._first_route.setdefault(vid, self._n_steps)
-        self._routes[vid].append(_Route(float(t), 2 * self._n_steps - 1, geo.lift(np.asarray(route_xy)[:, :2], 0.05),
+        points = geo.lift(np.asarray(route_xy)[:, :2], 0.05)   # drawn as wide as the map view's default
+        self._routes[vid].append(_Route(float(t), 2 * self._n_steps - 1, points,
                                         ROUTE_COLORS.get(purpose, ROUTE_COLORS[None])))
 
     def log_plan(self, t: float, vehicle_ids: np.ndarray, predicted: np.ndarray,
@@ -271,24 +248,21 @@ class RerunRecorder:
         """predicted: (N, H+1, 4) [x m, y m, theta rad, v m/s], rows in `vehicle_ids` order."""
         ids = np.array(vehicle_ids, dtype=np.int64)
         xy = np.asarray(predicted, dtype=np.float64).reshape(len(ids), -1, 4)[..., :2].astype(np.float32)
-        groups = tuple(map(tuple, groups))
-        self._plans.append(_Plan(float(t), ids, xy, groups))
-        self._scalar(f"{PLANNER_ROOT}/n_subgraphs", t, len(groups))
-        self._scalar(f"{PLANNER_ROOT}/largest_subgraph", t, max((len(g) for g in groups), default=0))
-        for key, value in stats.items():
-            if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_)):
-                self._scalar(f"{PLANNER_ROOT}/{key}", t, value)
+        self._plans.append(_Plan(float(t), ids, xy, tuple(map(tuple, groups)), dict(stats)))
 
     def log_dialogue(self, t: float, kind: str, record: dict) -> None:
-        self._stream.set_time(TIMELINE, duration=float(t))
-        self._stream.log(f"{DIALOGUE_ROOT}/{kind}",
-                         rr.TextDocument(dialogue_markdown(t, kind, record), media_type=rr.MediaType.MARKDOWN))
+        times_, texts = self._documents[kind]
+        times_.append(float(t))
+        texts.append(dialogue_markdown(t, kind, record))
         for image in record.get("images") or []:
             path = Path(image)
             if not path.is_absolute() and not path.exists():
                 path = self._run_dir / path
-            if path.is_file():
-                self._stream.log(f"{BEV_ROOT}/{kind}", rr.EncodedImage(path=path))
+            if path.is_file():   # read now: the episode may go on to overwrite or remove its images
+                times_, blobs, media_types = self._images[kind]
+                times_.append(float(t))
+                blobs.append(path.read_bytes())
+                media_types.append(mimetypes.guess_type(path.name)[0] or "image/png")
             else:
                 self._events.append((float(t), f"missing BEV image {image}", "WARN"))
 
@@ -296,33 +270,56 @@ class RerunRecorder:
         self._events.append((float(t), str(text), "INFO"))
 
     def close(self) -> Path | None:
-        if self._stream is None:
+        if self._scenario is None:   # never started, or closed already
             return self.path
+        stream = self._open()   # an episode without a single step still gets its map and layout
         self._flush()
-        self._stream.flush(timeout_sec=120.0)
-        self._stream.disconnect()
-        self._stream = None
+        stream.flush(timeout_sec=120.0)
+        stream.disconnect()
+        self._stream = self._scenario = self._network = None
         return self.path
 
     # --- sending the buffers -----------------------------------------------------------------------------
 
-    def _scalar(self, path: str, t: float, value) -> None:
-        times_, values_ = self._planner_scalars[path]
-        times_.append(float(t))
-        values_.append(float(value))
+    def _send(self, path: str, t, columns) -> None:
+        self._open().send_columns(path, indexes=times(t), columns=columns)
 
-    def _send(self, path: str, t, columns: list[rr.ComponentColumn]) -> None:
-        self._stream.send_columns(path, indexes=times(t), columns=columns)
+    def _open(self) -> rr.RecordingStream:
+        """The recording stream, opened at the first send (at close for a short episode): until then rerun has
+        nothing to encode, so its threads never compete with the episode's own (numba prange) threads."""
+        if self._stream is not None:
+            return self._stream
+        scenario, network = self._scenario, self._network
+        stream = self._stream = rr.RecordingStream(APPLICATION_ID)
+        stream.set_log_time_enabled(False)   # wall-clock stamps would only add a confusing second timeline
+        stream.set_log_tick_enabled(False)
+        stream.save(self.path, default_blueprint=episode_blueprint(_bounds(network)))
+        stream.send_recording_name(run_id(scenario))
+        stream.send_property("codrive", rr.AnyValues(rerun_sdk=RERUN_VERSION, scenario=scenario.name,
+                                                     scenario_hash=scenario_hash(scenario), seed=scenario.seed))
+        stream.log("meta/scenario", rr.TextDocument(json.dumps(scenario.model_dump(mode="json"), indent=2),
+                                                    media_type="text/plain"), static=True)
+        stream.log(MAP_ROOT, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        for path, archetype in _map_archetypes(network):
+            stream.log(path, archetype, static=True)
+        stream.log(f"{MAP_ROOT}/requests/origins", rr.Points3D.from_fields(radii=1.5), static=True)
+        stream.log(f"{MAP_ROOT}/requests/destinations", rr.Points3D.from_fields(radii=1.0), static=True)
+        stream.log(f"{MAP_ROOT}/plans", rr.LineStrips3D.from_fields(radii=0.25), static=True)
+        stream.log(f"{MAP_ROOT}/subgraphs", rr.LineStrips3D.from_fields(radii=0.15), static=True)
+        return stream
 
     def _flush(self) -> None:
         self._send_steps()   # first: it adds the clearing rows of the routes
-        self._send_step_scalars()
         self._send_requests()
         self._send_routes()
         self._send_plans()
-        for path, (t, v) in self._planner_scalars.items():
-            self._send(path, t, [column(SCALARS, values(SCALARS, v))])
-        self._planner_scalars.clear()
+        for kind, (t, texts) in self._documents.items():
+            self._send(f"{DIALOGUE_ROOT}/{kind}", t,
+                       rr.TextDocument.columns(text=texts, media_type=[rr.MediaType.MARKDOWN] * len(texts)))
+        for kind, (t, blobs, media_types) in self._images.items():
+            self._send(f"{BEV_ROOT}/{kind}", t, rr.EncodedImage.columns(blob=blobs, media_type=media_types))
+        self._documents.clear()
+        self._images.clear()
         if self._events:
             t, text, level = zip(*self._events)
             self._send(f"{LOG_ROOT}/events", t, [column(rr.TextLog.descriptor_text(), pa.array(text)),
@@ -332,28 +329,29 @@ class RerunRecorder:
     def _send_steps(self) -> None:
         """Each vehicle's pose and status colour as columns of one entity; its box and arrow once, static."""
         steps = self._steps
-        if steps is None or steps.count == 0:
+        if steps is None or not steps.times:
             return
-        ids, n = steps.ids, steps.count
+        ids, n = steps.ids, len(steps.times)
         for vid in ids.tolist():
             if vid not in self._static_vehicles:
                 self._static_vehicles.add(vid)
                 label = column(rr.Boxes3D.descriptor_labels(), pa.array([str(vid)]))
-                self._stream.send_columns(f"{MAP_ROOT}/vehicles/{vid}", indexes=[],
+                self._open().send_columns(f"{MAP_ROOT}/vehicles/{vid}", indexes=[],
                                           columns=[*self._vehicle_shape, label])
         states = steps.states[:n].transpose(1, 0, 2)                  # (N, T, 4), vehicle-major below
         status = steps.status[:n].T                                   # (N, T)
         translations = values(TRANSLATION, geo.lift(states[..., :2]).reshape(-1, 3))
         quaternions = values(QUATERNION, geo.yaw_quaternions(states[..., 2]).reshape(-1, 4))
         colors = values(BOX_COLORS, geo.lookup_colors(geo.VEHICLE_PACKED_COLORS, status).ravel())
-        index, rows = times(steps.times[:n]), np.arange(n + 1, dtype=np.int32)
+        index, rows = times(steps.times), np.arange(n + 1, dtype=np.int32)
         for i, vid in enumerate(ids.tolist()):
             columns = [column(d, a.slice(i * n, n), rows) for d, a in   # slices of the fleet's arrays: no copy
                        ((TRANSLATION, translations), (QUATERNION, quaternions), (BOX_COLORS, colors))]
-            self._stream.send_columns(f"{MAP_ROOT}/vehicles/{vid}", indexes=index, columns=columns)
+            self._open().send_columns(f"{MAP_ROOT}/vehicles/{vid}", indexes=index, columns=columns)
         self._clear_routes_of_freed(steps, status)
+        self._send_step_scalars(steps.times, steps.scalars)
         steps.first_step += n
-        steps.count = 0
+        steps.times, steps.scalars = [], []
 
     def _clear_routes_of_freed(self, steps: _FleetSteps, status: np.ndarray) -> None:
         """An empty route row where a routed vehicle becomes free. status: (N, T) of the buffered steps."""
@@ -369,14 +367,17 @@ class RerunRecorder:
             if self._first_route.get(vid, step + 1) <= step:
                 self._routes[vid].append(_Route(float(steps.times[k]), 2 * step, None, 0))
 
-    def _send_step_scalars(self) -> None:
+    def _send_step_scalars(self, t: list[float], scalars: list[dict[str, float]]) -> None:
         """StepFrame.scalars: one column per name and run of steps with the same names."""
-        for names, t, rows in self._step_scalars.runs:
-            index, table = times(t), np.array(rows, dtype=np.float64).reshape(len(rows), len(names))
+        first = 0
+        for names, run in itertools.groupby(scalars, key=tuple):
+            rows = [tuple(step.values()) for step in run]
+            table = np.array(rows, dtype=np.float64).reshape(len(rows), len(names))
+            index = times(t[first:first + len(rows)])
+            first += len(rows)
             for j, name in enumerate(names):
-                self._stream.send_columns(f"{METRICS_ROOT}/{name}", indexes=index,
+                self._open().send_columns(f"{METRICS_ROOT}/{name}", indexes=index,
                                           columns=[column(SCALARS, values(SCALARS, table[:, j]))])
-        self._step_scalars = _ScalarRuns()
 
     def _send_requests(self) -> None:
         """Origins of requests not yet picked up and destinations of those assigned or on board, per change."""
@@ -388,17 +389,15 @@ class RerunRecorder:
         colors = geo.lookup_colors(geo.REQUEST_PACKED_COLORS, state)
         at_origin = (state != ONBOARD) & (state != ARRIVED)
         to_destination = (state == ASSIGNED) | (state == ONBOARD)
-        for name, keep, points, labels in [
-            ("origins", at_origin, origin,
-             lambda: _labels(lambda r, s: f"r{r} {REQUEST_STATE_NAMES.get(s, s)}", ids[at_origin], state[at_origin])),
-            ("destinations", to_destination, destination, lambda: _labels(lambda r: f"r{r} dest", ids[to_destination])),
-        ]:
+        labels = {"origins": _labels(lambda r, s: f"r{r} {REQUEST_STATE_NAMES.get(s, s)}", ids[at_origin],
+                                     state[at_origin]),
+                  "destinations": _labels(lambda r: f"r{r} dest", ids[to_destination])}
+        for name, keep, points in [("origins", at_origin, origin), ("destinations", to_destination, destination)]:
             rows = offsets(np.bincount(row[keep], minlength=len(t)))
-            labels = labels()
             self._send(f"{MAP_ROOT}/requests/{name}", t, [
                 column(POSITIONS, values(POSITIONS, geo.lift(points[keep], 0.1)), rows),
                 column(POINT_COLORS, values(POINT_COLORS, colors[keep]), rows),
-                column(POINT_LABELS, labels, rows)])
+                column(POINT_LABELS, labels[name], rows)])
         self._requests = []
 
     def _send_routes(self) -> None:
@@ -411,7 +410,8 @@ class RerunRecorder:
             points = np.concatenate([r.points for r in drawn]) if drawn else np.zeros((0, 3), np.float32)
             strips = values(STRIPS, points, strip_lengths=[len(r.points) for r in drawn])
             self._send(f"{MAP_ROOT}/routes/{vid}", [r.t for r in routes], [
-                column(STRIPS, strips, rows), column(STRIP_COLORS, values(STRIP_COLORS, [r.color for r in drawn]), rows)])
+                column(STRIPS, strips, rows),
+                column(STRIP_COLORS, values(STRIP_COLORS, [r.color for r in drawn]), rows)])
         self._routes = defaultdict(list)
 
     def _send_plans(self) -> None:
@@ -432,12 +432,29 @@ class RerunRecorder:
         self._send(f"{MAP_ROOT}/plans", t, [
             column(STRIPS, values(STRIPS, points, strip_lengths), rows),
             column(STRIP_COLORS, values(STRIP_COLORS, np.concatenate([d.colors for d in drawn])), rows)])
-        first_rows = offsets(n_vehicles)[:-1]   # where each plan's vehicles start among all plans' vehicles
-        link_rows = np.concatenate([start + np.asarray(d.link_rows, dtype=np.int64) for start, d in zip(first_rows, drawn)])
+        first_rows = rows[:-1]   # where each plan's vehicles start among all plans' vehicles
+        link_rows = np.concatenate([first + np.asarray(d.link_rows, dtype=np.int64)
+                                    for first, d in zip(first_rows, drawn)])
         starts = np.concatenate([plan.xy[:, 0] for plan in plans])   # (sum N, 2) the vehicles' current positions
+        links = geo.lift(starts[link_rows], 1.6)
         rows = offsets([len(d.link_lengths) for d in drawn])
+        self._send_planner_scalars(plans)
         self._send(f"{MAP_ROOT}/subgraphs", t, [
-            column(STRIPS, values(STRIPS, geo.lift(starts[link_rows], 1.6), [n for d in drawn for n in d.link_lengths]),
-                   rows),
+            column(STRIPS, values(STRIPS, links, [n for d in drawn for n in d.link_lengths]), rows),
             column(STRIP_COLORS, values(STRIP_COLORS, [c for d in drawn for c in d.link_colors]), rows),
             column(STRIP_LABELS, pa.array([label for d in drawn for label in d.labels], type=pa.string()), rows)])
+
+    def _send_planner_scalars(self, plans: list[_Plan]) -> None:
+        """Subgraph count and size, and every numeric planner statistic (booleans are not plotted), per cycle."""
+        series: dict[str, tuple[list[float], list[float]]] = defaultdict(lambda: ([], []))
+        for plan in plans:
+            numbers = {"n_subgraphs": len(plan.groups), "largest_subgraph": max(map(len, plan.groups), default=0)}
+            numbers.update((key, value) for key, value in plan.stats.items() if
+                           isinstance(value, (int, float, np.integer, np.floating)) and
+                           not isinstance(value, (bool, np.bool_)))
+            for key, value in numbers.items():
+                times_, values_ = series[key]
+                times_.append(plan.t)
+                values_.append(float(value))
+        for key, (t, v) in series.items():
+            self._send(f"{PLANNER_ROOT}/{key}", t, [column(SCALARS, values(SCALARS, v))])

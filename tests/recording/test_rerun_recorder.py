@@ -176,3 +176,37 @@ def test_rerun_cli_verifies_the_file(tmp_path):
     result = subprocess.run([str(rerun_cli), "rrd", "verify", str(path)], capture_output=True, text=True,
                             env={"RERUN_ANALYTICS": "false", "PATH": "/usr/bin:/bin"})
     assert result.returncode == 0, result.stderr
+
+
+def drive(recorder: RerunRecorder, run_dir: Path, steps: int = 16) -> None:
+    """The fixture's first `steps` steps and its route, without plans, dialogues or events."""
+    recorder.start(Scenario(), load_network("builtin:default"), run_dir)
+    recorder.log_route(DT, 1, np.array([[10.0, 1.0], [30.0, 1.0], [30.0, 20.0]]), "pickup")
+    for k in range(steps):
+        ids, origin, destination, state = request_arrays(k)
+        recorder.log_step(StepFrame(t=(k + 1) * DT, vehicle_ids=np.arange(N), states=vehicle_states(k),
+                                    status=vehicle_status(k), request_ids=ids, request_origin=origin,
+                                    request_destination=destination, request_state=state,
+                                    scalars={"response_rate": k / 100}))
+
+
+@pytest.mark.parametrize("flush_steps", [1, 12, 1000])   # 12: vehicle 1 becomes free right after a flush
+def test_what_is_recorded_does_not_depend_on_when_buffers_are_sent(tmp_path, flush_steps):
+    recorder = RerunRecorder(flush_rows=flush_steps * N)
+    drive(recorder, tmp_path)
+    recording = Recording(recorder.close())
+    assert recording.rows[("/world/vehicles/1", False)] == 16
+    assert [len(row) for row in recording.column("/world/routes/1", "LineStrips3D:strips")] == [1, 0]
+    assert recording.times_s("/world/routes/1", "LineStrips3D:strips") == pytest.approx([DT, 13 * DT])
+    np.testing.assert_allclose(np.ravel(recording.column("/metrics/response_rate", "Scalars:scalars")),
+                               np.arange(16) / 100)
+    assert recording.rows[("/world/requests/origins", False)] == 3
+
+
+def test_rerun_gets_nothing_until_the_buffers_are_sent(tmp_path):
+    recorder = RerunRecorder()
+    drive(recorder, tmp_path)
+    assert not (tmp_path / "episode.rrd").exists()   # no stream yet: rerun's threads stay idle during the run
+    assert recorder.close() == tmp_path / "episode.rrd"
+    assert recorder.close() == tmp_path / "episode.rrd"   # a second close is harmless
+    assert Recording(tmp_path / "episode.rrd").rows[("/world/vehicles/0", False)] == 16
