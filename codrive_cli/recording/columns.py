@@ -29,7 +29,8 @@ class Arrow(NamedTuple):
 
 @functools.lru_cache(maxsize=None)
 def arrow_type(descriptor) -> pa.DataType:
-    """The arrow type rerun stores the component of `descriptor` as (e.g. fixed_size_list<float32>[3])."""
+    """The arrow type rerun stores the component of `descriptor` as (e.g. fixed_size_list<float32>[3]): the one
+    its generated Batch class declares (tests/recording/test_columns.py compares with what those classes build)."""
     batch = getattr(rr.components, descriptor.component_type.rsplit(".", 1)[-1] + "Batch")
     return batch._ARROW_DATATYPE
 

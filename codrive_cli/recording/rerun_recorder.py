@@ -108,7 +108,7 @@ def _subgraphs(vehicle_ids: list[int], groups: tuple[tuple[int, ...], ...]) -> _
 
 
 class _FleetSteps:
-    """Copies of the vehicle poses and status of up to `capacity` consecutive steps of one fleet."""
+    """Copies of the vehicle poses, status and step scalars of up to `capacity` consecutive steps of one fleet."""
 
     def __init__(self, ids: np.ndarray, first_step: int, capacity: int):
         self.source = ids                     # the array the ids came from (an identity fast path)
@@ -327,7 +327,8 @@ class RerunRecorder:
             self._events = []
 
     def _send_steps(self) -> None:
-        """Each vehicle's pose and status colour as columns of one entity; its box and arrow once, static."""
+        """Each vehicle's pose and status colour as columns of one entity (its box and arrow once, static), then
+        the step scalars."""
         steps = self._steps
         if steps is None or not steps.times:
             return
