@@ -12,7 +12,7 @@ import time
 import numpy as np
 
 from codrive_cli.planning.base import Bounds, Grouping, PlanningProblem, PlanResult
-from codrive_cli.planning.collision import make_geometry
+from codrive_cli.planning.collision import geometry_for
 from codrive_cli.planning.cooperative import interaction_components
 from codrive_cli.planning.grouping import RuleGrouping, merge_groups
 from codrive_cli.planning.ilqr import solve_tracking
@@ -180,10 +180,7 @@ class CentralizedPlanner:
         self.options = options
         self.bounds = bounds
         self.grouping = grouping or RuleGrouping(horizon_s=float(timing.horizon_s), dt=float(timing.dt))
-        o = options
-        offset = o.ellipse_offset if o.ellipse_offset is not None else 0.5 * bounds.wheelbase
-        self.geometry = make_geometry(o.circle_offsets, o.ellipse_semi_axes, offset, o.safety_margin,
-                                      o.brake_decel, o.brake_samples)
+        self.geometry = geometry_for(options, bounds.wheelbase)
 
     def plan(self, problem: PlanningProblem) -> PlanResult:
         from codrive_cli.sim.bicycle import rollout

@@ -23,7 +23,7 @@ import time
 import numpy as np
 
 from codrive_cli.planning.base import Bounds, Grouping, PlanningProblem, PlanResult
-from codrive_cli.planning.collision import make_geometry
+from codrive_cli.planning.collision import geometry_for
 from codrive_cli.planning.grouping import RuleGrouping, merge_groups
 from codrive_cli.planning.ilqr import solve_tracking
 from codrive_cli.planning.options import AdmmOptions
@@ -37,10 +37,8 @@ class AdmmPlanner:
         self.options = options
         self.bounds = bounds
         self.grouping = grouping or RuleGrouping(horizon_s=float(timing.horizon_s), dt=float(timing.dt))
+        self.geometry = geometry_for(options, bounds.wheelbase)
         o = options
-        offset = o.ellipse_offset if o.ellipse_offset is not None else 0.5 * bounds.wheelbase
-        self.geometry = make_geometry(o.circle_offsets, o.ellipse_semi_axes, offset, o.safety_margin,
-                                      o.brake_decel, o.brake_samples)
         self.fparams = np.array([o.rho, o.rho_input, o.sigma, o.violation_penalty, o.primal_tolerance,
                                  o.dual_tolerance, o.cost_tolerance, o.violation_tolerance, o.pair_cutoff,
                                  o.relaxation, o.row_activation])
