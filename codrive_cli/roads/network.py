@@ -15,6 +15,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components, dijkstra
 from scipy.spatial import cKDTree
 
+from codrive_cli.roads.georef import Georeference
 from codrive_cli.roads.routing import Route, make_route
 from codrive_cli.roads.search import astar
 
@@ -58,6 +59,7 @@ class RoadNetwork:
     node_heading: (P,) float64 [rad]; node_lane: (P,) int32 index into lanes; node_in_junction: (P,) bool.
     graph: (P, P) csr_matrix, directed, weight = length [m]: same-lane successors, lane-to-successor-lane
     links and lane-change edges to a same-direction neighbour lane a few metres ahead.
+    georef: maps (lon, lat) onto this frame (roads/georef.py), None when the map has no georeference.
     """
 
     def __init__(
@@ -69,8 +71,10 @@ class RoadNetwork:
         node_lane: np.ndarray,
         graph: sp.csr_matrix,
         interp_step_m: float,
+        georef: Georeference | None = None,
     ):
         self.name = name
+        self.georef = georef
         self.lanes = tuple(lanes)
         self.interp_step_m = float(interp_step_m)
         self.node_xy = _frozen(np.asarray(node_xy, dtype=np.float64))

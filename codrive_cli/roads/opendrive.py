@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from codrive_cli.roads.builder import LANE_CHANGE_AHEAD_M, LaneChangeRequests, LaneDraft, assemble
+from codrive_cli.roads.georef import read_georeference
 from codrive_cli.roads.network import MapError, RoadNetwork
 
 
@@ -130,4 +131,6 @@ def build_opendrive(path: str | Path, step: float = 1.0) -> RoadNetwork:
                     target_lane = lane_index.get(_key(target))
                     if target_lane is not None and not target.is_junction:
                         changes.add(lane_i, node_i, target_lane, _xy(target))
-    return assemble(path.stem, drafts, changes, step)
+    network = assemble(path.stem, drafts, changes, step)
+    network.georef = read_georeference(path)
+    return network
