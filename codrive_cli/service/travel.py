@@ -1,0 +1,212 @@
+"""Road travel distances and times between many points, fast enough for city-scale batch dispatch.
+
+The lane graph has a node every metre or so, but most nodes lie on chains (one way in, one way out). The oracle
+contracts those chains once per network: the remaining "hubs" (branch and merge points, lane-change ends) form a
+graph about 7x smaller. A road distance from node u to node v is then
+
+    d(u, v) = down_m[u] + H[down_hub[u], up_hub[v]] + up_m[v]
+
+(down_hub: the first hub reached from u, up_hub: the last hub passed before v, H: hub-to-hub shortest paths),
+or simply up_m[v] - up_m[u] when v lies ahead of u on the same chain. H comes from bounded multi-source
+Dijkstra searches (scipy, `limit`) from the distinct source hubs of a query, in chunks so memory stays small.
+
+`TravelTable` is the per-cycle cache: all pairwise distances among the points a dispatch batch touches, computed
+once, then looked up by local index.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import dijkstra
+
+# Source hubs per scipy Dijkstra call: bounds the dense (chunk, hubs) block held at once.
+_CHUNK = 256
+
+
+@dataclass(frozen=True)
+class ChainContraction:
+    """The lane graph with degree-1 chains contracted, for one network.
+
+    is_hub: (P,) bool; hub_index: (P,) int64 index into the hub graph, -1 for chain nodes.
+    down_hub / down_m: (P,) the first hub reached from each node and the distance to it [m] (itself, 0 for hubs).
+    up_hub / up_m: (P,) the last hub before each node and the distance from it [m] (itself, 0 for hubs).
+    chain: (P,) id of the chain a node lies on (its first node), -1 for hubs.
+    hub_graph: (H, H) csr_matrix of hub-to-hub road lengths [m].
+    """
+
+    is_hub: np.ndarray
+    hub_index: np.ndarray
+    down_hub: np.ndarray
+    down_m: np.ndarray
+    up_hub: np.ndarray
+    up_m: np.ndarray
+    chain: np.ndarray
+    hub_graph: sp.csr_matrix
+
+
+def _unique_neighbour(graph: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray]:
+    """(P,) the first neighbour of each row and the edge weight (-1, 0 for rows without one)."""
+    n = graph.shape[0]
+    deg = np.diff(graph.indptr)
+    nxt = np.full(n, -1, np.int64)
+    w = np.zeros(n)
+    has = deg > 0
+    nxt[has] = graph.indices[graph.indptr[:-1][has]]
+    w[has] = graph.data[graph.indptr[:-1][has]]
+    return nxt, w
+
+
+def _jump_to_hub(step: np.ndarray, step_w: np.ndarray, is_hub: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Follow `step` from every node until a hub, by pointer doubling: (hub, distance [m], resolved mask)."""
+    n = len(step)
+    ptr = np.where(is_hub, np.arange(n), step)
+    dist = np.where(is_hub, 0.0, step_w)
+    for _ in range(int(np.ceil(np.log2(max(n, 2)))) + 1):
+        ok = ptr >= 0
+        done = np.zeros(n, bool)
+        done[ok] = is_hub[ptr[ok]]
+        if done[ok].all() and ok.all():
+            break
+        move = ok & ~done
+        dist[move] += dist[ptr[move]]
+        ptr[move] = ptr[ptr[move]]
+    resolved = (ptr >= 0) & is_hub[np.maximum(ptr, 0)]
+    return ptr, dist, resolved
+
+
+def contract_chains(graph: sp.csr_matrix) -> ChainContraction:
+    """Contract every node with exactly one in-edge and one out-edge (graph: (P, P) csr, weights [m])."""
+    graph = sp.csr_matrix(graph)
+    n = graph.shape[0]
+    out_deg = np.diff(graph.indptr)
+    in_deg = np.bincount(graph.indices, minlength=n)
+    is_hub = (out_deg != 1) | (in_deg != 1)
+    succ, succ_w = _unique_neighbour(graph)
+    rev = graph.T.tocsr()
+    pred, pred_w = _unique_neighbour(rev)
+    while True:
+        down_hub, down_m, ok_down = _jump_to_hub(succ, succ_w, is_hub)
+        up_hub, up_m, ok_up = _jump_to_hub(pred, pred_w, is_hub)
+        stuck = ~(ok_down & ok_up)
+        if not stuck.any():
+            break
+        is_hub = is_hub | stuck  # a chain closed on itself: its nodes become hubs
+    # A chain's id is its head, the chain node right after the upstream hub: walk back by pointer doubling
+    # (heads point to themselves, so every chain node converges on its own head).
+    chain = np.full(n, -1, np.int64)
+    chain_nodes = np.flatnonzero(~is_hub)
+    head_ptr = np.arange(n)
+    head_ptr[chain_nodes] = np.where(is_hub[pred[chain_nodes]], chain_nodes, pred[chain_nodes])
+    for _ in range(int(np.ceil(np.log2(max(n, 2)))) + 1):
+        nxt = head_ptr[head_ptr]
+        if np.array_equal(nxt, head_ptr):
+            break
+        head_ptr = nxt
+    chain[chain_nodes] = head_ptr[chain_nodes]
+
+    hubs = np.flatnonzero(is_hub)
+    hub_index = np.full(n, -1, np.int64)
+    hub_index[hubs] = np.arange(len(hubs))
+    coo = graph.tocoo()
+    src_ok = is_hub[coo.row]
+    rows, cols, w = coo.row[src_ok], coo.col[src_ok], coo.data[src_ok]
+    w = w + down_m[cols]
+    cols = down_hub[cols]
+    a, b = hub_index[rows], hub_index[cols]
+    order = np.lexsort((w, b, a))
+    a, b, w = a[order], b[order], w[order]
+    keep = np.ones(len(a), bool)
+    keep[1:] = (a[1:] != a[:-1]) | (b[1:] != b[:-1])  # the shortest of parallel edges
+    hub_graph = sp.csr_matrix((w[keep], (a[keep], b[keep])), shape=(len(hubs), len(hubs)))
+    return ChainContraction(is_hub, hub_index, down_hub, down_m, up_hub, up_m, chain, hub_graph)
+
+
+class RoadTravel:
+    """Road distances [m] and times [s] at `speed_mps` on one RoadNetwork (contracted once, at construction).
+
+    All matrix queries take node indices (snap points with `snap`) and an optional search bound `limit_m`:
+    pairs farther than the bound come back as np.inf, as do unreachable ones.
+    """
+
+    def __init__(self, network, speed_mps: float):
+        if not speed_mps > 0:
+            raise ValueError(f"speed_mps must be positive, got {speed_mps}")
+        self.network = network
+        self.speed_mps = float(speed_mps)
+        self.contraction = contract_chains(network.graph)
+
+    def snap(self, xy, heading=None) -> np.ndarray:
+        """(N,) node indices for points xy (N, 2) [m]; with headings (N,) [rad], heading-compatible nodes."""
+        return self.network.nearest_nodes(np.asarray(xy, float).reshape(-1, 2), heading)
+
+    def node_distances(self, src: np.ndarray, dst: np.ndarray, limit_m: float = np.inf) -> np.ndarray:
+        """(S, D) float64 road distances [m] from nodes src (S,) to nodes dst (D,); np.inf beyond limit_m."""
+        c = self.contraction
+        src = np.asarray(src, np.int64).reshape(-1)
+        dst = np.asarray(dst, np.int64).reshape(-1)
+        out = np.full((len(src), len(dst)), np.inf)
+        if not len(src) or not len(dst):
+            return out
+        src_hub, src_inv = np.unique(c.hub_index[c.down_hub[src]], return_inverse=True)
+        dst_hub = c.hub_index[c.up_hub[dst]]
+        tail = c.down_m[src][:, None]
+        head = c.up_m[dst][None, :]
+        for start in range(0, len(src_hub), _CHUNK):
+            block = dijkstra(c.hub_graph, directed=True, indices=src_hub[start:start + _CHUNK], limit=limit_m)
+            rows = np.flatnonzero((src_inv >= start) & (src_inv < start + _CHUNK))
+            out[rows] = block[np.ix_(src_inv[rows] - start, dst_hub)]
+        out += tail + head
+        # v ahead of u on u's own chain: straight along it, never through the hubs.
+        same = (c.chain[src][:, None] == c.chain[dst][None, :]) & (c.chain[src][:, None] >= 0)
+        ahead = same & (c.up_m[dst][None, :] >= c.up_m[src][:, None])
+        along = c.up_m[dst][None, :] - c.up_m[src][:, None]
+        out = np.where(ahead, np.minimum(out, along), out)
+        out[src[:, None] == dst[None, :]] = 0.0
+        out[out > limit_m] = np.inf
+        return out
+
+    def node_times(self, src: np.ndarray, dst: np.ndarray, limit_s: float = np.inf) -> np.ndarray:
+        """(S, D) float64 travel times [s] at speed_mps; np.inf beyond limit_s."""
+        return self.node_distances(src, dst, limit_s * self.speed_mps) / self.speed_mps
+
+    def table(self, nodes: np.ndarray, limit_m: float = np.inf) -> "TravelTable":
+        """All pairwise distances among `nodes` (K,), for one dispatch cycle."""
+        unique, inverse = np.unique(np.asarray(nodes, np.int64).reshape(-1), return_inverse=True)
+        return TravelTable(unique, self.node_distances(unique, unique, limit_m), self.speed_mps, inverse)
+
+
+@dataclass(frozen=True)
+class TravelTable:
+    """Cached pairwise road distances among a cycle's nodes.
+
+    nodes: (K,) distinct node ids; distance_m: (K, K) [m], np.inf beyond the search bound; speed_mps: [m/s];
+    index_of_input: (M,) index into nodes of each node given to RoadTravel.table (in the given order).
+    """
+
+    nodes: np.ndarray
+    distance_m: np.ndarray
+    speed_mps: float
+    index_of_input: np.ndarray
+
+    @property
+    def time_s(self) -> np.ndarray:
+        """(K, K) travel times [s]."""
+        return self.distance_m / self.speed_mps
+
+    def index(self, nodes) -> np.ndarray:
+        """Local indices of node ids (each must be in the table)."""
+        nodes = np.asarray(nodes, np.int64)
+        idx = np.searchsorted(self.nodes, nodes)
+        if np.any(idx >= len(self.nodes)) or np.any(self.nodes[np.minimum(idx, len(self.nodes) - 1)] != nodes):
+            raise KeyError("node not in the travel table")
+        return idx
+
+
+def euclidean_times(xy_from: np.ndarray, xy_to: np.ndarray, speed_mps: float) -> np.ndarray:
+    """(A, B) straight-line travel times [s] between points (A, 2), (B, 2) [m]: a synthetic oracle for tests."""
+    a = np.asarray(xy_from, float).reshape(-1, 2)
+    b = np.asarray(xy_to, float).reshape(-1, 2)
+    return np.hypot(a[:, None, 0] - b[None, :, 0], a[:, None, 1] - b[None, :, 1]) / speed_mps
