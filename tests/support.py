@@ -9,10 +9,11 @@ SHARED_MAPS = REPO.parent / "shared" / "maps"
 
 
 def tiny_scenario(**sections) -> dict:
-    """A small, fast episode on the default town (3 vehicles, 6 requests, 40 s)."""
+    """A small, fast episode on the default town (3 vehicles, 6 requests, 40 s, the `independent` planner)."""
     data = {
         "name": "tiny", "map": "builtin:default", "seed": 1,
         "fleet": {"size": 3},
+        "planner": {"name": "independent"},  # the schema's default is admm; tests about planning choose it
         "requests": {"model": "paper", "total": 6, "origin_distance": [15, 200]},
         "timing": {"duration_s": 40.0},
         "output": {"record": False},

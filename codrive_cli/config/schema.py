@@ -8,11 +8,23 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
 
 PositiveFloat = float
+
+
+def _plain_name(value: str) -> str:
+    """A name that becomes one folder under the output folder: never a path that could lead out of it."""
+    if not value or value.strip() != value:
+        raise ValueError("must be a non-empty name without leading or trailing spaces")
+    if "/" in value or "\\" in value or ".." in value or any(ord(c) < 32 for c in value):
+        raise ValueError(f"{value!r} is not a plain name: no path separators, no '..', no control characters")
+    return value
+
+
+PlainName = Annotated[str, AfterValidator(_plain_name)]
 
 
 class Frozen(BaseModel):
@@ -128,18 +140,17 @@ DistanceKind = Literal["euclidean", "manhattan", "road"]
 class Dispatcher(Frozen):
     name: str = "distance_first"
     distance: DistanceKind | None = Field(None, description="distance matrix metric; default per policy")
-    options: dict[str, Any] = Field(default_factory=dict)
 
     @model_validator(mode="after")
     def _known(self) -> "Dispatcher":
         from codrive_cli.dispatch.registry import validate_dispatcher
 
-        validate_dispatcher(self.name, self.options)
+        validate_dispatcher(self.name, {})
         return self
 
 
 class Planner(Frozen):
-    name: str = "independent"
+    name: str = Field("admm", description="the paper's cooperative planner by default")
     grouping: Literal["rule", "vlm", "none"] = "rule"
     options: dict[str, Any] = Field(default_factory=dict)
 
@@ -196,7 +207,6 @@ class Memory(Frozen):
     clip_model: str = Field("ViT-B-32", description="open_clip architecture name")
     clip_pretrained: str | None = Field(None, description="open_clip pretrained tag or local checkpoint file")
     clip_config: Path | None = Field(None, description="open_clip model config JSON, for custom architectures")
-    options: dict[str, Any] = Field(default_factory=dict)
 
 
 class Metrics(Frozen):
@@ -206,13 +216,13 @@ class Metrics(Frozen):
 
 class Output(Frozen):
     dir: Path = Path("results")
-    run_name: str | None = None
+    run_name: PlainName | None = Field(None, description="the run folder's name under dir (default: name-hash)")
     record: bool = True
     save_images: bool = True
 
 
 class Scenario(Frozen):
-    name: str = "scenario"
+    name: PlainName = "scenario"
     map: str = "builtin:default"
     seed: int = Field(0, ge=0)
     fleet: Fleet = Fleet()
