@@ -1,5 +1,8 @@
 """Bird's-eye-view images for the VLM agents (OpenCV): a dispatch view and a grouping view.
 
+Rendering runs at every dispatch: lanes outside the view are skipped, lane markings are computed once per
+network (markings.py), and id labels are placed without overlap (labels.py).
+
 World frame: the map's planar frame [m], x right, y up. Image frame: pixels, y down. A view has a fixed
 scale (px_per_m); it centres on the action (the objects that matter for the question) and zooms out only
 when the action would not fit. Vehicle states are rear-axle poses [x m, y m, theta rad, v m/s]; the box is
@@ -11,10 +14,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from types import SimpleNamespace
+
 import cv2
 import numpy as np
 
 from codrive_cli.render import palette
+from codrive_cli.render.labels import PlacedLabel, place_labels
+from codrive_cli.render.markings import dashes, lane_markings
 
 FONT = cv2.FONT_HERSHEY_SIMPLEX
 MIN_LANE_PX_FOR_LINES = 10     # lane markings and centrelines only when a lane is at least this wide [px]
@@ -67,46 +74,86 @@ def _offset_polyline(line: np.ndarray, offset: float) -> np.ndarray:
     return line + offset * normal
 
 
-def draw_roads(image: np.ndarray, view: View, lanes) -> None:
-    """Grey lane surfaces, white lane markings outside junctions, thin centrelines (1 px)."""
+def _visible_lanes(view: View, lanes) -> list[tuple[int, object, np.ndarray]]:
     x0, y0, x1, y1 = view.world_bounds()
     visible = []
-    for lane in lanes:
+    for i, lane in enumerate(lanes):
         line = np.asarray(lane.centerline, dtype=np.float64)
         pad = lane.width
         if len(line) < 2 or line[:, 0].max() < x0 - pad or line[:, 0].min() > x1 + pad \
                 or line[:, 1].max() < y0 - pad or line[:, 1].min() > y1 + pad:
             continue
-        visible.append((lane, line))
-    for lane, line in visible:
+        visible.append((i, lane, line))
+    return visible
+
+
+def draw_roads(image: np.ndarray, view: View, network) -> None:
+    """Grey lane surfaces; outside junctions, lane markings (solid at road edges and between opposite
+    directions, dashed between lanes of one direction) and direction arrows; thin centrelines (1 px).
+    `network`: has .lanes (or is a sequence of lanes)."""
+    lanes = network.lanes if hasattr(network, "lanes") else tuple(network)
+    visible = _visible_lanes(view, lanes)
+    for _, lane, line in visible:
         thickness = max(1, int(round(lane.width * view.px_per_m)))
         cv2.polylines(image, [view.to_px(line)], False, palette.ROAD, thickness, cv2.LINE_8)
-    lane_px = min((lane.width for lane, _ in visible), default=0.0) * view.px_per_m
-    if lane_px >= MIN_LANE_PX_FOR_LINES:  # zoomed far out, lines would bury the lanes
-        for lane, line in visible:
-            if not lane.in_junction:
-                for side in (-0.5, 0.5):
-                    edge = view.to_px(_offset_polyline(line, side * lane.width))
-                    cv2.polylines(image, [edge], False, palette.LANE_MARKING, 1, cv2.LINE_8)
-        for _, line in visible:
-            cv2.polylines(image, [view.to_px(line)], False, palette.CENTRELINE, 1, cv2.LINE_8)
-
-
-def _label(image: np.ndarray, text: str, anchor: tuple[int, int], scale: float) -> None:
-    """White text with a black outline, centred above `anchor` (legible on any background)."""
-    (w, h), _ = cv2.getTextSize(text, FONT, scale, 1)
-    org = (int(anchor[0] - w / 2), int(anchor[1] - 4))
-    cv2.putText(image, text, org, FONT, scale, palette.TEXT_OUTLINE, 3, cv2.LINE_AA)
-    cv2.putText(image, text, org, FONT, scale, palette.TEXT, 1, cv2.LINE_AA)
+    lane_px = min((lane.width for _, lane, _ in visible), default=0.0) * view.px_per_m
+    if lane_px < MIN_LANE_PX_FOR_LINES:  # zoomed far out, lines would bury the lanes
+        return
+    marks = lane_markings(network if hasattr(network, "lanes") else SimpleNamespace(lanes=lanes))
+    shown = {i: (lane, line) for i, lane, line in visible}
+    solid, dashed = [], []
+    for mark in marks.markings:
+        if mark.lane not in shown:
+            continue
+        lane, line = shown[mark.lane]
+        edge = _offset_polyline(line, mark.side * lane.width)
+        if mark.style == "dashed":
+            dashed += [view.to_px(piece) for piece in dashes(edge)]
+        else:
+            solid.append(view.to_px(edge))
+    cv2.polylines(image, solid, False, palette.LANE_MARKING, 1, cv2.LINE_8)
+    cv2.polylines(image, dashed, False, palette.LANE_MARKING, 1, cv2.LINE_8)
+    cv2.polylines(image, [view.to_px(line) for _, _, line in visible], False, palette.CENTRELINE, 1, cv2.LINE_8)
+    for arrow in marks.arrows:
+        if arrow.lane in shown:
+            tail, tip = view.to_px(np.array([arrow.tail, arrow.tip]))
+            cv2.arrowedLine(image, (int(tail[0]), int(tail[1])), (int(tip[0]), int(tip[1])), palette.LANE_ARROW, 1,
+                            cv2.LINE_8, tipLength=0.45)
 
 
 def _text_height(scale: float) -> int:
     return cv2.getTextSize("V0", FONT, scale, 1)[0][1]
 
 
+def _label_size(text: str, scale: float) -> tuple[int, int]:
+    """(w, h) of a label's box [px]: the text, its outline and a 2-px margin."""
+    (w, h), baseline = cv2.getTextSize(text, FONT, scale, 1)
+    return w + 6, h + baseline + 5
+
+
+def draw_label(image: np.ndarray, placed: PlacedLabel, scale: float) -> None:
+    """White text with a black outline on a dark box; a leader line to its object when placed away from it."""
+    u0, v0, u1, v1 = placed.box
+    if placed.leader:
+        a0, b0, a1, b1 = placed.anchor
+        cu, cv = 0.5 * (u0 + u1), 0.5 * (v0 + v1)
+        start = (int(np.clip(cu, a0, a1)), int(np.clip(cv, b0, b1)))   # the object's box point nearest the label
+        end = (int(np.clip(0.5 * (a0 + a1), u0, u1 - 1)), int(np.clip(0.5 * (b0 + b1), v0, v1 - 1)))
+        cv2.line(image, start, end, palette.LEADER, 1, cv2.LINE_8)
+    cv2.rectangle(image, (u0, v0), (u1 - 1, v1 - 1), palette.LABEL_BOX, -1, cv2.LINE_8)
+    (_, h), baseline = cv2.getTextSize(placed.text, FONT, scale, 1)
+    org = (u0 + 3, v1 - 3 - baseline)
+    cv2.putText(image, placed.text, org, FONT, scale, palette.TEXT_OUTLINE, 3, cv2.LINE_AA)
+    cv2.putText(image, placed.text, org, FONT, scale, palette.TEXT, 1, cv2.LINE_AA)
+
+
+def _bounds(px: np.ndarray) -> tuple[int, int, int, int]:
+    return int(px[:, 0].min()), int(px[:, 1].min()), int(px[:, 0].max()) + 1, int(px[:, 1].max()) + 1
+
+
 def draw_vehicle(image: np.ndarray, view: View, state: np.ndarray, length: float, width: float,
-                 box_offset: float, colour: tuple[int, int, int], label: str, font_scale: float) -> None:
-    """Oriented box, heading arrow and id label. state: (4,) [x m, y m, theta rad, v m/s]."""
+                 box_offset: float, colour: tuple[int, int, int]) -> tuple[int, int, int, int]:
+    """Oriented box and heading arrow; returns the pixel box they cover. state: (4,) [x m, y m, theta rad, v]."""
     x, y, theta = float(state[0]), float(state[1]), float(state[2])
     length = max(length, MIN_VEHICLE_PX[0] / view.px_per_m)
     width = max(width, MIN_VEHICLE_PX[1] / view.px_per_m)
@@ -123,32 +170,43 @@ def draw_vehicle(image: np.ndarray, view: View, state: np.ndarray, length: float
                                      * heading]))
     cv2.arrowedLine(image, (int(tail[0]), int(tail[1])), (int(tip[0]), int(tip[1])), palette.ARROW, 2,
                     cv2.LINE_8, tipLength=0.4)
-    # the label goes above the box, or below it when the arrow points up and would be hidden
-    u = int(view.to_px(center)[0, 0])
-    if heading[1] > 0.7:
-        _label(image, label, (u, int(px[:, 1].max()) + _text_height(font_scale) + 6), font_scale)
-    else:
-        _label(image, label, (u, int(min(px[:, 1].min(), tip[1]))), font_scale)
+    return _bounds(np.vstack([px, tip[None, :]]))
 
 
-def draw_request(image: np.ndarray, view: View, xy: np.ndarray, label: str, font_scale: float) -> None:
-    """Red square (3 m, at least 10 px) with its id label."""
+def draw_request(image: np.ndarray, view: View, xy: np.ndarray) -> tuple[int, int, int, int]:
+    """Red square (3 m, at least 10 px); returns its pixel box."""
     half = max(1.5 * view.px_per_m, 5.0)
     u, v = view.to_px(xy)[0]
     corners = (int(u - half), int(v - half)), (int(u + half), int(v + half))
     cv2.rectangle(image, *corners, palette.REQUEST, -1, cv2.LINE_8)
     cv2.rectangle(image, *corners, palette.TEXT_OUTLINE, 1, cv2.LINE_8)
-    _label(image, label, (int(u), int(v - half)), font_scale)
+    return corners[0][0], corners[0][1], corners[1][0] + 1, corners[1][1] + 1
 
 
-def draw_scale_bar(image: np.ndarray, view: View) -> None:
-    """A bar of a round length in the bottom-left corner, so distances can be read off the image."""
+def draw_labels(image: np.ndarray, objects: list[tuple[str, tuple[int, int, int, int]]], scale: float,
+                reserved=()) -> tuple[PlacedLabel, ...]:
+    """Place (without overlap) and draw the labels of `objects` [(text, pixel box)]; returns where they went."""
+    items = [(text, box, _label_size(text, scale)) for text, box in objects]
+    placed = place_labels(items, [box for _, box in objects], (image.shape[1], image.shape[0]), reserved)
+    for label in placed:
+        draw_label(image, label, scale)
+    return tuple(placed)
+
+
+def draw_scale_bar(image: np.ndarray, view: View) -> tuple[int, int, int, int]:
+    """A bar of a round length in the bottom-left corner, so distances can be read off the image; returns the
+    pixel box of the bar and its caption (kept clear of labels)."""
     target_m = 0.2 * view.width / view.px_per_m
     length_m = max(m for m in (1, 2, 5, 10, 20, 50, 100, 200, 500, 1000) if m <= max(target_m, 1))
     u0, v0 = 15, view.height - 15
     u1 = u0 + int(round(length_m * view.px_per_m))
     cv2.line(image, (u0, v0), (u1, v0), palette.TEXT, 3, cv2.LINE_8)
-    _label(image, f"{length_m} m", ((u0 + u1) // 2, v0 - 4), 0.5)
+    text = f"{length_m} m"
+    (w, h), _ = cv2.getTextSize(text, FONT, 0.5, 1)
+    org = (int((u0 + u1) / 2 - w / 2), v0 - 8)
+    cv2.putText(image, text, org, FONT, 0.5, palette.TEXT_OUTLINE, 3, cv2.LINE_AA)
+    cv2.putText(image, text, org, FONT, 0.5, palette.TEXT, 1, cv2.LINE_AA)
+    return min(u0, org[0]) - 2, org[1] - h - 2, max(u1, org[0] + w) + 2, v0 + 3
 
 
 def _font_scale(view: View) -> float:
@@ -157,11 +215,18 @@ def _font_scale(view: View) -> float:
 
 # --- the two views ------------------------------------------------------------------------------------------
 
-def dispatch_view(world, size_px: tuple[int, int], px_per_m: float, box_offset: float) -> tuple[np.ndarray, View]:
-    """The dispatch BEV: free vehicles green, occupied yellow, other traffic orange, unassigned requests red.
+@dataclass(frozen=True)
+class Rendered:
+    image: np.ndarray                   # (H, W, 3) uint8 BGR
+    view: View
+    labels: tuple[PlacedLabel, ...]     # where every id label went (pixel boxes; none intersect)
+
+
+def render_dispatch(world, size_px: tuple[int, int], px_per_m: float, box_offset: float) -> Rendered:
+    """The dispatch BEV: free vehicles green, occupied yellow, other traffic orange, unassigned requests red,
+    each with its id label (placed without overlap).
 
     world: codrive_cli.dispatch.base.WorldView. Centred on the free vehicles and unassigned requests.
-    Returns the (H, W, 3) uint8 BGR image and its view.
     """
     from codrive_cli.dispatch.base import FREE, SCRIPTED
 
@@ -170,39 +235,77 @@ def dispatch_view(world, size_px: tuple[int, int], px_per_m: float, box_offset: 
     action = np.vstack([states[status == FREE, :2], np.asarray(world.request_xy, dtype=np.float64).reshape(-1, 2)])
     view = fit_view(action if len(action) else states[:, :2], size_px, px_per_m)
     image = np.full((view.height, view.width, 3), palette.BACKGROUND, dtype=np.uint8)
-    draw_roads(image, view, world.network.lanes)
-    scale = _font_scale(view)
+    draw_roads(image, view, world.network)
+    objects = []
     for vid, state, code in zip(np.asarray(world.vehicle_ids), states, status):
         colour = palette.FREE if code == FREE else palette.SCRIPTED if code == SCRIPTED else palette.OCCUPIED
-        draw_vehicle(image, view, state, world.vehicle_length, world.vehicle_width, box_offset, colour,
-                     f"V{int(vid)}", scale)
+        box = draw_vehicle(image, view, state, world.vehicle_length, world.vehicle_width, box_offset, colour)
+        objects.append((f"V{int(vid)}", box))
     for rid, xy in zip(np.asarray(world.request_ids), np.asarray(world.request_xy)):
-        draw_request(image, view, xy, f"R{int(rid)}", scale)
-    draw_scale_bar(image, view)
-    return image, view
+        objects.append((f"R{int(rid)}", draw_request(image, view, xy)))
+    bar = draw_scale_bar(image, view)
+    labels = draw_labels(image, _in_image(objects, view), _font_scale(view), reserved=[bar])
+    return Rendered(image, view, labels)
 
 
-def grouping_view(network, states: np.ndarray, vehicle_ids: np.ndarray, references: np.ndarray | None,
-                  size_px: tuple[int, int], px_per_m: float, length: float, width: float,
-                  box_offset: float) -> tuple[np.ndarray, View]:
-    """The grouping BEV: every vehicle sky blue with id and heading, reference paths as thin lines.
+def dispatch_view(world, size_px: tuple[int, int], px_per_m: float, box_offset: float) -> tuple[np.ndarray, View]:
+    """render_dispatch's (image, view)."""
+    rendered = render_dispatch(world, size_px, px_per_m, box_offset)
+    return rendered.image, rendered.view
+
+
+def render_grouping(network, states: np.ndarray, vehicle_ids: np.ndarray, references: np.ndarray | None,
+                    size_px: tuple[int, int], px_per_m: float, length: float, width: float, box_offset: float,
+                    routes=None) -> Rendered:
+    """The grouping BEV: every vehicle sky blue with id and heading, and the way ahead of each in its own colour:
+    its route ahead (`routes`: per vehicle (K, 2) [m] or None), else its reference path.
 
     states: (N, 4) [x m, y m, theta rad, v m/s]; references: (N, H+1, 4) or None; network: has .lanes or None.
     """
     states = np.asarray(states, dtype=np.float64)
-    points = states[:, :2] if references is None else np.vstack([states[:, :2], references[:, :, :2].reshape(-1, 2)])
+    paths = []
+    for i in range(len(states)):
+        route = routes[i] if routes is not None else None
+        if route is not None and len(route) >= 2:
+            paths.append(np.asarray(route, dtype=np.float64)[:, :2])
+        elif references is not None:
+            paths.append(np.asarray(references[i][:, :2], dtype=np.float64))
+        else:
+            paths.append(None)
+    points = np.vstack([states[:, :2]] + [p for p in paths if p is not None])
     view = fit_view(points, size_px, px_per_m)
     image = np.full((view.height, view.width, 3), palette.BACKGROUND, dtype=np.uint8)
     if network is not None:
-        draw_roads(image, view, network.lanes)
-    if references is not None:
-        for ref in references:
-            cv2.polylines(image, [view.to_px(ref[:, :2])], False, palette.REFERENCE, 2, cv2.LINE_AA)
-    scale = _font_scale(view)
+        draw_roads(image, view, network)
+    for i, path in enumerate(paths):
+        if path is None:
+            continue
+        colour = palette.ROUTE_COLOURS[i % len(palette.ROUTE_COLOURS)]
+        px = view.to_px(path)
+        cv2.polylines(image, [px], False, colour, 2, cv2.LINE_8)
+        cv2.circle(image, (int(px[-1, 0]), int(px[-1, 1])), 4, colour, -1, cv2.LINE_8)
+    objects = []
     for vid, state in zip(np.asarray(vehicle_ids), states):
-        draw_vehicle(image, view, state, length, width, box_offset, palette.SKY_BLUE, f"V{int(vid)}", scale)
-    draw_scale_bar(image, view)
-    return image, view
+        box = draw_vehicle(image, view, state, length, width, box_offset, palette.SKY_BLUE)
+        objects.append((f"V{int(vid)}", box))
+    bar = draw_scale_bar(image, view)
+    labels = draw_labels(image, _in_image(objects, view), _font_scale(view), reserved=[bar])
+    return Rendered(image, view, labels)
+
+
+def grouping_view(network, states: np.ndarray, vehicle_ids: np.ndarray, references: np.ndarray | None,
+                  size_px: tuple[int, int], px_per_m: float, length: float, width: float,
+                  box_offset: float, routes=None) -> tuple[np.ndarray, View]:
+    """render_grouping's (image, view)."""
+    rendered = render_grouping(network, states, vehicle_ids, references, size_px, px_per_m, length, width,
+                               box_offset, routes)
+    return rendered.image, rendered.view
+
+
+def _in_image(objects, view: View):
+    """The objects whose box is at least partly in the image (others get no label)."""
+    return [(text, box) for text, box in objects if box[2] > 0 and box[3] > 0 and box[0] < view.width
+            and box[1] < view.height]
 
 
 def encode_png(image: np.ndarray) -> bytes:

@@ -16,12 +16,18 @@ REQUEST = (0, 0, 230)         # red squares: unassigned requests
 SKY_BLUE = (235, 206, 135)    # grouping view: every active vehicle
 REFERENCE = (200, 160, 90)    # grouping view: reference paths over the horizon
 ARROW = (20, 20, 20)
+LANE_ARROW = (235, 235, 235)  # driving-direction arrows on lanes
 TEXT = (255, 255, 255)
 TEXT_OUTLINE = (0, 0, 0)
+LABEL_BOX = (0, 0, 0)         # behind every id label
+LEADER = (210, 210, 210)      # line from a label placed away from its object to the object
+# grouping view: each vehicle's route ahead in its own colour (none of them a class colour above)
+ROUTE_COLOURS = ((14, 127, 255), (44, 160, 44), (40, 39, 214), (189, 103, 148), (34, 189, 188), (194, 119, 227),
+                 (75, 86, 140), (207, 190, 23), (127, 127, 255), (0, 255, 191))
 
 # Semantic classes the memory's structural descriptor counts, in a fixed order.
 CLASS_COLOURS = {
-    "road": (ROAD, LANE_MARKING, CENTRELINE),
+    "road": (ROAD, LANE_MARKING, CENTRELINE, LANE_ARROW),
     "free": (FREE,),
     "occupied": (OCCUPIED, SCRIPTED),
     "request": (REQUEST,),

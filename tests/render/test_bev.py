@@ -63,10 +63,11 @@ def test_dispatch_view_draws_each_object_in_its_class_colour():
     assert colour_at(image, view, side(states[3])) == palette.SCRIPTED
     assert colour_at(image, view, (-30, 8)) == palette.REQUEST
     assert colour_at(image, view, (10, -8)) == palette.REQUEST
-    assert colour_at(image, view, (-45, 0.8)) == palette.ROAD        # lane surface away from objects
-    assert colour_at(image, view, (-45, 0.0)) == palette.CENTRELINE  # 1-px centre line
-    assert colour_at(image, view, (-45, 1.75)) == palette.LANE_MARKING
-    assert colour_at(image, view, (-45, 12.0)) == palette.BACKGROUND
+    assert colour_at(image, view, (-52, 0.8)) == palette.ROAD        # lane surface away from objects and arrows
+    assert colour_at(image, view, (-52, 0.0)) == palette.CENTRELINE  # 1-px centre line
+    assert colour_at(image, view, (-52, 1.75)) == palette.LANE_MARKING  # a lone lane: solid edge lines
+    assert colour_at(image, view, (-52, -1.75)) == palette.LANE_MARKING
+    assert colour_at(image, view, (-52, 12.0)) == palette.BACKGROUND
 
 
 def test_heading_arrow_points_forward_and_labels_sit_above_the_objects():
@@ -83,15 +84,16 @@ def test_heading_arrow_points_forward_and_labels_sit_above_the_objects():
     assert (above == palette.TEXT).all(axis=2).sum() > 10  # the "R10" label
 
 
-def test_grouping_view_shows_every_vehicle_sky_blue_with_its_reference():
-    states = np.array([[-10.0, 0.0, 0.0, 8.0], [10.0, 0.0, math.pi, 8.0]])
+def test_grouping_view_shows_every_vehicle_sky_blue_with_its_reference_in_its_own_colour():
+    states = np.array([[-10.0, 0.0, 0.0, 8.0], [10.0, 0.0, 0.0, 8.0]])
     refs = np.stack([np.column_stack((s[0] + np.cos(s[2]) * np.linspace(0, 16, 21), np.zeros(21),
                                       np.full(21, s[2]), np.full(21, 8.0))) for s in states])
     image, view = grouping_view(straight_road(), states, np.array([4, 7]), refs, SIZE, PX_PER_M, 4.7, 1.8, OFFSET)
     for s in states:
         centre = (s[0] + OFFSET * math.cos(s[2]), 0.5)
         assert colour_at(image, view, centre) == palette.SKY_BLUE
-    assert (image == palette.REFERENCE).all(axis=2).sum() > 0
+    for i, s in enumerate(states):  # the reference end: a dot in the vehicle's colour
+        assert colour_at(image, view, (s[0] + 16 * math.cos(s[2]), 0.0)) == palette.ROUTE_COLOURS[i]
     assert not (image == palette.FREE).all(axis=2).any()
 
 
