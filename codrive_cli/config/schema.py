@@ -12,6 +12,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from codrive_cli.config.demand import GeneratedDemand, TripTable
+
 PositiveFloat = float
 
 
@@ -105,9 +107,9 @@ class Fleet(Frozen):
 
 
 class Requests(Frozen):
-    """Passenger requests: the paper's random phases, a CSV replay, or none (scripted safety runs)."""
+    """Passenger requests: the paper's random phases, a CSV replay, a trip table, generated city demand, or none."""
 
-    model: Literal["paper", "csv", "none"] = "paper"
+    model: Literal["paper", "csv", "trips", "generated", "none"] = "paper"
     total: int = Field(30, ge=0, description="requests spawned over the episode (paper: 30 or 40)")
     initial: int | None = Field(None, ge=0, description="spawned at t=0; default fleet.size + 1 (paper)")
     per_period: tuple[int, int] = Field((0, 3), description="inclusive randint range spawned every request_period_s")
@@ -115,6 +117,8 @@ class Requests(Frozen):
     destination_distance: tuple[float, float] = Field((10.0, 30.0), description="Euclidean origin-destination range [m]")
     seed_point: tuple[float, float] | None = Field(None, description="[m]; default a random spawn node")
     csv: Path | None = Field(None, description="columns t,ox,oy,dx,dy [s, m]; required when model=csv")
+    trips: TripTable | None = Field(None, description="trip table (CSV / Parquet) or {path, ...}; model=trips")
+    generated: GeneratedDemand = GeneratedDemand()
     pickup_radius: float = Field(5.0, gt=0, description="pickup and drop-off distance [m]")
 
     @field_validator("per_period", "origin_distance", "destination_distance")
@@ -124,6 +128,13 @@ class Requests(Frozen):
             raise ValueError(f"expected 0 <= low <= high, got {list(value)}")
         return value
 
+    @field_validator("csv")
+    @classmethod
+    def _csv_rows(cls, value: Path | None) -> Path | None:
+        from codrive_cli.demand.trips import check_csv
+
+        return check_csv(value)  # a short row or a NaN is named by its row here, before any work
+
     @model_validator(mode="after")
     def _csv_given(self) -> "Requests":
         if self.model == "csv":
@@ -131,6 +142,8 @@ class Requests(Frozen):
                 raise ValueError("model=csv needs a csv path")
             if not self.csv.is_file():
                 raise ValueError(f"csv file not found: {self.csv}")
+        if self.model == "trips" and self.trips is None:
+            raise ValueError("model=trips needs trips: a trip table path")
         return self
 
 
