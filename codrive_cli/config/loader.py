@@ -116,4 +116,15 @@ def scenario_hash(scenario: Scenario) -> str:
 
 
 def run_id(scenario: Scenario) -> str:
-    return scenario.output.run_name or f"{scenario.name}-{scenario_hash(scenario)[:10]}"
+    """`output.run_name`, else `<name>-<hash>`: the hash of the scenario and, for a run that reads the memory, of the
+    memory's content too (codrive_cli.memory.snapshot), so runs against different memories never share a folder."""
+    if scenario.output.run_name:
+        return scenario.output.run_name
+    digest = scenario_hash(scenario)
+    if scenario.memory.enabled:
+        from codrive_cli.memory.snapshot import memory_fingerprint
+
+        memory = memory_fingerprint(scenario)
+        if memory is not None:
+            digest = hashlib.sha256(f"{digest}+memory:{memory}".encode()).hexdigest()
+    return f"{scenario.name}-{digest[:10]}"

@@ -25,6 +25,20 @@ class MemoryBank:
         self.embedder = embedder or make_embedder(memory_cfg)
         self.store = store or MemoryStore(memory_cfg.path)
 
+    @classmethod
+    def for_run(cls, memory_cfg, run_dir, embedder: Embedder | None = None) -> "MemoryBank":
+        """The bank of one run: a read-only snapshot of memory_cfg.path; new items go to <run_dir>/memory/."""
+        from pathlib import Path
+
+        from codrive_cli.memory.snapshot import RUN_FOLDER, RunMemory
+
+        return cls(memory_cfg, embedder, RunMemory.open(memory_cfg.path, Path(run_dir) / RUN_FOLDER))
+
+    @property
+    def fingerprint(self) -> str | None:
+        """Content hash of the snapshot a run reads (None for the shared store itself, or an empty snapshot)."""
+        return getattr(self.store, "fingerprint", None)
+
     @property
     def space(self) -> str:
         return self.embedder.key

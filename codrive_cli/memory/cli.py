@@ -37,6 +37,26 @@ def seed(
                     f"({report['items_in_space']} in total) under {report['path']}")
 
 
+@memory_app.command(epilog="Example: codrive memory merge results/paper_fewshot --path memory_db")
+def merge(
+    results_dir: Path = typer.Argument(..., help="a results folder: runs whose <run>/memory/ holds new items"),
+    path: Path = typer.Option(_DEFAULT_PATH, help=_PATH_HELP),
+) -> None:
+    """Fold the reflections (and stored decisions) of finished runs into the memory, in run-id order.
+
+    Runs read a snapshot of the memory and write what they learn to their own folder; nothing reaches the shared
+    memory until this command. Items merged before are skipped, so merging twice adds nothing.
+    """
+    from codrive_cli.memory import cli_ops
+
+    if not Path(results_dir).is_dir():
+        Console(stderr=True).print(f"[bold red]error:[/] results folder not found: {results_dir}", highlight=False)
+        raise typer.Exit(2)
+    report = cli_ops.merge(results_dir, path)
+    Console().print(f"merged {report['added']} items from {report['runs']} runs into {report['path']} "
+                    f"({report['skipped']} already there)")
+
+
 @memory_app.command("list", epilog="Example: codrive memory list --kind reflection --limit 50")
 def list_(
     path: Path = typer.Option(_DEFAULT_PATH, help=_PATH_HELP),

@@ -81,3 +81,10 @@ def export(path: Path, out: Path, space: str | None = None) -> int:
                     shutil.copyfile(image, out / "images" / image.name)
                 count += 1
     return count
+
+
+def merge(results_dir: Path, path: Path) -> dict:
+    """Fold the items the finished runs under results_dir learned (<run>/memory/) into the store, in run-id order."""
+    from codrive_cli.memory.snapshot import merge_runs
+
+    return merge_runs(Path(results_dir), Path(path))

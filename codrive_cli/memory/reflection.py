@@ -16,6 +16,7 @@ from typing import Any, Mapping
 
 from codrive_cli.memory.bank import MemoryBank, Query
 from codrive_cli.memory.items import MemoryItem
+from codrive_cli.memory.snapshot import with_id
 
 
 @dataclass(frozen=True)
@@ -110,6 +111,7 @@ class Reflector:
     def _store(self, decision: PendingDecision, ai: str, pairs, kind: str, outcome: dict) -> MemoryItem:
         item = MemoryItem(human=decision.human, ai=ai, parsed=tuple(tuple(p) for p in pairs), kind=kind,
                           outcome=outcome, source=self.source, t=decision.t)
+        item = with_id(item, self.source, kind, decision.t)  # the same run stores the same ids
         self.bank.add(item, decision.png, decision.query)
         return item
 

@@ -134,6 +134,31 @@ class MemoryStore:
             offset += len(got["ids"])
             remaining -= len(got["ids"])
 
+    def dump(self, space: str) -> tuple[list[MemoryItem], np.ndarray, np.ndarray]:
+        """Every item of a space with its vectors: (items, image (n, Di), text (n, Dt)), sorted by item id."""
+        collection = self._collection(space)
+        image_dim = int(collection.metadata["image_dim"])
+        items, vectors, page, offset = [], [], 500, 0
+        while True:
+            got = collection.get(limit=page, offset=offset, include=["embeddings", "documents", "metadatas"])
+            if not len(got["ids"]):
+                break
+            items += [_item(i, d, m) for i, d, m in zip(got["ids"], got["documents"], got["metadatas"])]
+            vectors.append(np.asarray(got["embeddings"], dtype=np.float32))
+            offset += len(got["ids"])
+        order = sorted(range(len(items)), key=lambda i: items[i].id)
+        matrix = np.concatenate(vectors)[order] if vectors else np.zeros((0, image_dim), np.float32)
+        return [items[i] for i in order], matrix[:, :image_dim], matrix[:, image_dim:]
+
+    def known_ids(self, space: str, ids: Sequence[str]) -> set[str]:
+        """Those of `ids` already stored in the space."""
+        if not ids or not self._has(space):
+            return set()
+        return set(self._collection(space).get(ids=list(ids), include=[])["ids"])
+
+    def close(self) -> None:
+        self.client.close()
+
     def query(self, space: str, image_vector: np.ndarray, text_vector: np.ndarray, k: int,
               omega: float) -> list[Retrieved]:
         """The k items of highest omega cos(image) + (1 - omega) cos(text), best first."""

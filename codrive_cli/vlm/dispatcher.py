@@ -73,7 +73,7 @@ class VLMDispatcher:
             from codrive_cli.memory.bank import MemoryBank
             from codrive_cli.memory.reflection import Reflector
 
-            self.bank = bank or MemoryBank(scenario.memory)
+            self.bank = bank or MemoryBank.for_run(scenario.memory, run_dir)  # snapshot in, new items to run_dir
             self.reflector = Reflector(self.bank, scenario.memory, self.templates, self.client, Path(run_dir).name)
 
     # --- the decision ---------------------------------------------------------------------------------------

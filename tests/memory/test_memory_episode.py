@@ -8,6 +8,7 @@ from typer.testing import CliRunner
 from codrive_cli.config import validate
 from codrive_cli.memory import cli_ops
 from codrive_cli.memory.cli import memory_app
+from codrive_cli.memory.snapshot import load_snapshot, memory_fingerprint, run_items
 from codrive_cli.sim.episode import run_episode
 from codrive_cli.vlm.stub_server import image_urls, reverse_order_reply
 from support import tiny_scenario
@@ -71,14 +72,39 @@ def test_memory_commands(tmp_path, write_scenario, no_internet):
     assert cli_ops.stats(tmp_path / "db")["spaces"] == {} and no_internet == []
 
 
-def test_poor_decisions_in_an_episode_are_reflected_on_and_stored(tmp_path, stub, no_internet):
+def test_runs_learn_into_their_own_folder_and_merge_folds_it_in(tmp_path, stub, no_internet):
     # Reverse-order pairing is valid but far from optimal: the episode's outcomes must trigger reflections.
+    cli_ops.seed(scenario(tmp_path), episodes=1)
+    store = tmp_path / "memory_db"
+    before = load_snapshot(store)
     server = stub(reverse_order_reply)
     sc = scenario(tmp_path, server.api_base, reflect_with="rule").model_copy(update={"seed": 3})
-    result = run_episode(sc)
-    assert result.summary["reflections"] > 0
-    dialogues = [json.loads(line) for line in (result.run_dir / "dialogues.jsonl").read_text().splitlines()]
-    assert sum(d["kind"] == "reflection" for d in dialogues) == result.summary["reflections"]
-    kinds = {row["kind"] for row in cli_ops.list_items(tmp_path / "memory_db", limit=1000)}
-    assert "reflection" in kinds
+    first = run_episode(sc)
+    assert first.summary["reflections"] > 0
+    dialogues = [json.loads(line) for line in (first.run_dir / "dialogues.jsonl").read_text().splitlines()]
+    assert sum(d["kind"] == "reflection" for d in dialogues) == first.summary["reflections"]
+
+    # The shared store is untouched; the reflections sit in the run's folder, with their images.
+    assert load_snapshot(store).fingerprint == before.fingerprint and before.fingerprint is not None
+    assert {row["kind"] for row in cli_ops.list_items(store, limit=1000)} == {"seed"}
+    learned = run_items(first.run_dir)
+    assert [item.kind for _, item, *_ in learned] == ["reflection"] * first.summary["reflections"]
+    assert all(png is not None for *_, png in learned)
+
+    merged = CliRunner().invoke(memory_app, ["merge", str(tmp_path / "results"), "--path", str(store)])
+    assert merged.exit_code == 0, merged.output
+    assert f"merged {len(learned)} items from 1 runs" in merged.output
+    stored = {row["id"]: row["kind"] for row in cli_ops.list_items(store, limit=1000)}
+    assert {item.id for _, item, *_ in learned} <= {i for i, kind in stored.items() if kind == "reflection"}
+    again = CliRunner().invoke(memory_app, ["merge", str(tmp_path / "results"), "--path", str(store)])
+    assert f"merged 0 items from 1 runs" in again.output and len(cli_ops.list_items(store, limit=1000)) == len(stored)
+
+    # Another memory content, another run id: the same scenario does not reuse the first run's folder.
+    assert load_snapshot(store).fingerprint != before.fingerprint
+    assert memory_fingerprint(sc) == load_snapshot(store).fingerprint
+    second = run_episode(sc)
+    assert second.run_dir.name != first.run_dir.name and second.run_dir.parent == first.run_dir.parent
+    retrieved = {r["id"] for line in (second.run_dir / "dialogues.jsonl").read_text().splitlines()
+                 for r in json.loads(line).get("retrieved", [])}
+    assert retrieved & {item.id for _, item, *_ in learned}  # the merged reflections are now recalled
     assert no_internet == []
