@@ -1,0 +1,135 @@
+"""Schedule feasibility and cheapest insertion: numba kernels over stop codes and a travel-time matrix.
+
+A schedule is an ordered array of stop codes (2 * rider + kind, see `service.model`), driven from a start
+location at a start time with some seats already taken. Checking it walks the stops once: arrival times from
+the travel-time matrix T (K, K) [s], plus `dwell` [s] at each stop; a pickup must come no later than the rider's
+latest pickup, the load never exceeds the capacity, and each drop-off comes within the rider's longest allowed
+ride after the pickup (the actual one for riders on board). The cost is the Alonso-Mora delay: the sum over
+drop-offs of (drop-off time - request time - direct ride) [s].
+
+Rider arrays travel together as the tuple `rider_arrays(riders)`:
+(origin, destination, t_request, party, picked_at, direct_s, latest_pickup, max_ride_s).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from codrive_cli.service.model import (CAPACITY, DETOUR, MAX_WAIT, ORDER, UNREACHABLE, VIOLATIONS, Evaluation,
+                                       Riders, ServiceConstraints, VehicleState, encode)
+
+_EPS = 1e-9
+
+
+def rider_arrays(riders: Riders) -> tuple:
+    return (riders.origin, riders.destination, riders.t_request, riders.party, riders.picked_at,
+            riders.direct_s, riders.latest_pickup, riders.max_ride_s)
+
+
+@njit(cache=True)
+def evaluate_codes(codes, n, start, t0, load0, capacity, dwell, T, rider, out_times):
+    """Check the first n stops of codes from location start at time t0 [s] with load0 seats taken.
+
+    rider: the rider-array tuple; out_times: (>= n,) float64 filled with the arrival time at each stop [s].
+    Returns (violation code, delay [s], duration [s]).
+    """
+    origin, destination, t_request, party, picked_at, direct, latest_pickup, max_ride = rider
+    t = t0
+    loc = start
+    load = load0
+    delay = 0.0
+    for k in range(n):
+        code = codes[k]
+        r = code // 2
+        pickup = code % 2 == 0
+        nxt = origin[r] if pickup else destination[r]
+        leg = T[loc, nxt]
+        if not np.isfinite(leg):
+            return UNREACHABLE, np.inf, np.inf
+        t += leg
+        out_times[k] = t
+        if pickup:
+            if t > latest_pickup[r] + _EPS:
+                return MAX_WAIT, np.inf, np.inf
+            load += party[r]
+            if load > capacity:
+                return CAPACITY, np.inf, np.inf
+        else:
+            t_pick = picked_at[r]
+            if not np.isfinite(t_pick):
+                t_pick = np.nan
+                for q in range(k):
+                    if codes[q] == 2 * r:
+                        t_pick = out_times[q]
+                if not np.isfinite(t_pick):
+                    return ORDER, np.inf, np.inf
+            if t - t_pick > max_ride[r] + _EPS:
+                return DETOUR, np.inf, np.inf
+            load -= party[r]
+            delay += t - t_request[r] - direct[r]
+        t += dwell
+        loc = nxt
+    return 0, delay, t - t0
+
+
+@njit(cache=True)
+def best_insertion_codes(codes, n, r, start, t0, load0, capacity, dwell, T, rider, buf, times):
+    """Cheapest feasible insertion of rider r's pickup and drop-off into the first n stops of codes.
+
+    buf: (>= n + 2,) int64 scratch that holds the best new schedule on return; times: (>= n + 2,) float64 scratch.
+    Returns (delay of the new schedule [s] or inf if none is feasible, pickup position, drop-off position);
+    ties go to the earliest positions.
+    """
+    best = np.inf
+    best_i = -1
+    best_j = -1
+    trial = np.empty(n + 2, np.int64)
+    for i in range(n + 1):
+        for j in range(i, n + 1):
+            # new order: codes[:i], P, codes[i:j], D, codes[j:n]
+            m = 0
+            for k in range(i):
+                trial[m] = codes[k]
+                m += 1
+            trial[m] = 2 * r
+            m += 1
+            for k in range(i, j):
+                trial[m] = codes[k]
+                m += 1
+            trial[m] = 2 * r + 1
+            m += 1
+            for k in range(j, n):
+                trial[m] = codes[k]
+                m += 1
+            status, delay, _ = evaluate_codes(trial, n + 2, start, t0, load0, capacity, dwell, T, rider, times)
+            if status == 0 and delay < best - _EPS:
+                best, best_i, best_j = delay, i, j
+                for k in range(n + 2):
+                    buf[k] = trial[k]
+    return best, best_i, best_j
+
+
+def evaluate_schedule(schedule, vehicle: VehicleState, riders: Riders, time_s: np.ndarray,
+                      constraints: ServiceConstraints) -> Evaluation:
+    """Check a schedule (Stops, (rider, kind) pairs or codes) for one vehicle; see the module docstring."""
+    codes = np.asarray(schedule, np.int64) if isinstance(schedule, np.ndarray) else encode(schedule)
+    times = np.full(len(codes), np.nan)
+    status, delay, duration = evaluate_codes(codes, len(codes), int(vehicle.location), float(vehicle.t_ready),
+                                             int(vehicle.load), int(constraints.capacity), float(constraints.dwell_s),
+                                             np.asarray(time_s, float), rider_arrays(riders), times)
+    if status:
+        times[:] = np.nan
+    return Evaluation(VIOLATIONS[int(status)], float(delay), float(duration), times)
+
+
+def best_insertion(schedule, rider: int, vehicle: VehicleState, riders: Riders, time_s: np.ndarray,
+                   constraints: ServiceConstraints) -> tuple[np.ndarray | None, float]:
+    """The cheapest feasible schedule with `rider` inserted, as codes, and its delay [s]; (None, inf) if none."""
+    codes = np.asarray(schedule, np.int64) if isinstance(schedule, np.ndarray) else encode(schedule)
+    n = len(codes)
+    buf = np.empty(n + 2, np.int64)
+    delay, i, _ = best_insertion_codes(codes, n, int(rider), int(vehicle.location), float(vehicle.t_ready),
+                                       int(vehicle.load), int(constraints.capacity), float(constraints.dwell_s),
+                                       np.asarray(time_s, float), rider_arrays(riders), buf, np.empty(n + 2))
+    return (buf.copy(), float(delay)) if i >= 0 else (None, np.inf)
