@@ -76,6 +76,7 @@ def run(
     """Run one closed-loop episode and print its metrics."""
     from codrive_cli.roads import MapError
     from codrive_cli.sim.episode import run_episode
+    from codrive_cli.sim.fleet import FleetSizeError
     from codrive_cli.sim.requests import RequestFileError
 
     try:
@@ -89,7 +90,7 @@ def run(
         try:
             result = run_episode(sc, out_dir=out, record=False if no_record else None,
                                  progress=lambda t: progress.update(task, completed=t))
-        except (MapError, RequestFileError) as exc:
+        except (MapError, RequestFileError, FleetSizeError) as exc:
             fail(str(exc))
     print_summary(result.summary, result.run_dir)
 
@@ -105,6 +106,9 @@ def _mount() -> None:
     app.command("report", epilog="Example: codrive report results/paper_table2")(report_command)
     app.command("view", epilog="Example: codrive view results/default-1a2b3c4d5e")(view_command)
     app.add_typer(memory_app, name="memory", help="Manage the multimodal decision memory (Chroma + CLIP).")
+    from codrive_cli.osm.cli import map_app
+
+    app.add_typer(map_app, name="map", help="Road maps: import OpenStreetMap extracts as OpenDRIVE.")
 
 
 _mount()

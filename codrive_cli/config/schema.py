@@ -12,6 +12,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from codrive_cli.config.density import RecordingDensity, TrajectoryDensity
 from codrive_cli.config.demand import GeneratedDemand, TripTable
 
 PositiveFloat = float
@@ -78,6 +79,7 @@ class VehicleParams(Frozen):
     accel_min: float = Field(-5.0, lt=0, description="[m/s^2]")
     accel_max: float = Field(3.0, gt=0, description="[m/s^2]")
     v_ref: float = Field(10.0, gt=0, description="cruise speed [m/s]")
+    v_min: float = Field(0.0, description="speed floor [m/s]; 0 = no reversing, < 0 allows reversing to -v_min")
     decel_comfort: float = Field(2.0, gt=0, description="deceleration used to shape stops in references [m/s^2]")
     lateral_accel_max: float = Field(3.0, gt=0, description="caps reference speed in curves [m/s^2]")
 
@@ -153,6 +155,10 @@ DistanceKind = Literal["euclidean", "manhattan", "road"]
 class Dispatcher(Frozen):
     name: str = "distance_first"
     distance: DistanceKind | None = Field(None, description="distance matrix metric; default per policy")
+    radius_m: float | None = Field(None, gt=0, description="candidate pairs only within this straight-line "
+                                                           "distance [m]; default all pairs")
+    max_candidates: int | None = Field(None, ge=1, description="candidate vehicles per request: the nearest n; "
+                                                               "default all")
 
     @model_validator(mode="after")
     def _known(self) -> "Dispatcher":
@@ -194,12 +200,29 @@ class VLM(Frozen):
     px_per_m: float = Field(4.0, gt=0)
     extra: dict[str, Any] = Field(default_factory=dict, description="passed through to litellm.completion")
     templates_dir: Path | None = Field(None, description="folder of prompt templates overriding the packaged ones")
+    image: bool = Field(True, description="send the BEV image; false: text only (the paper's w/o-BEV ablation)")
+    route_ahead_m: float = Field(50.0, gt=0, description="grouping view: each vehicle's route drawn this far [m]")
+    replay: Path | None = Field(None, description="answer from the records (answers/*.jsonl) under this run or "
+                                                  "sweep folder instead of calling the provider")
+    replay_missing: Literal["error", "fallback"] = Field(
+        "error", description="a request with no record under `replay`: stop, or fall back with the reason recorded")
+    cache: Path | None = Field(None, description="answer cache folder shared across runs: identical requests paid once")
+    max_cost_usd: float | None = Field(None, gt=0, description="provider spend per run [USD]; past it, fall back")
+    input_cost_per_token: float | None = Field(None, ge=0, description="custom price [USD/token]; else litellm's")
+    output_cost_per_token: float | None = Field(None, ge=0, description="custom price [USD/token]; else litellm's")
 
     @field_validator("api_key_env")
     @classmethod
     def _env_name(cls, value: str | None) -> str | None:
         if value is not None and not value.replace("_", "").isalnum():
             raise ValueError("must be the NAME of an environment variable, not a key")
+        return value
+
+    @field_validator("replay")
+    @classmethod
+    def _replay_exists(cls, value: Path | None) -> Path | None:
+        if value is not None and not Path(value).is_dir():
+            raise ValueError(f"replay folder not found: {value}")
         return value
 
 
@@ -232,6 +255,8 @@ class Output(Frozen):
     run_name: PlainName | None = Field(None, description="the run folder's name under dir (default: name-hash)")
     record: bool = True
     save_images: bool = True
+    recording: RecordingDensity = RecordingDensity()
+    trajectories: TrajectoryDensity = TrajectoryDensity()
 
 
 class Scenario(Frozen):
@@ -254,6 +279,14 @@ class Scenario(Frozen):
     @classmethod
     def _map_exists(cls, value: str) -> str:
         if value.startswith("builtin:"):
+            return value
+        if value.startswith("osm:"):  # an OSM source, imported and cached at load (codrive_cli/osm)
+            from codrive_cli.osm import OsmImportError, parse_source
+
+            try:
+                parse_source(value[len("osm:"):])
+            except OsmImportError as exc:
+                raise ValueError(str(exc)) from None
             return value
         if not Path(value).is_file():
             raise ValueError(f"map file not found: {value}")

@@ -6,21 +6,29 @@ lane-change requests. The builder adds the three edge kinds with weight = Euclid
 same-lane successors, last node -> first node of each successor lane, and lane changes snapped to
 the nearest node of the target lane; a lane change also costs LANE_CHANGE_PENALTY_M, so routes do not
 weave between lanes to shave the inner lane's shorter curve.
+
+Only the largest strongly connected component is kept (every node can reach every other): islands, dead ends
+and one-way fragments a vehicle could enter but never leave are pruned, and `RoadNetwork.pruned` says how much.
+A lane keeps its whole centreline (for drawing) when only some of its nodes are pruned.
 """
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from codrive_cli.roads.network import Lane, RoadNetwork
+from codrive_cli.roads.network import Lane, Pruned, RoadNetwork
+
+log = logging.getLogger(__name__)
 
 # Bump when the built network changes for the same input (invalidates on-disk caches).
-BUILDER_VERSION = 2
+BUILDER_VERSION = 3
 # Lane changes end this far ahead along the target lane, so the smoothed manoeuvre stays drivable.
 LANE_CHANGE_AHEAD_M = 10.0
 # Extra cost of a lane change [m]: changes happen where they shorten a route by more than this.
@@ -58,6 +66,23 @@ class LaneChangeRequests:
         self.target_xy.append((float(target_xy[0]), float(target_xy[1])))
 
 
+def drop_cusps(points: np.ndarray) -> np.ndarray:
+    """The polyline without the points where it turns back on itself (consecutive segments more than 90 deg apart).
+
+    points: (K, 2) [m] -> (K', 2) [m], first and last point kept. A lane offset to the inside of a curve tighter than
+    the offset (netconvert's junction lanes) folds back; nodes placed by arc length on the fold would bunch up.
+    """
+    for _ in range(len(points)):
+        seg = np.diff(points, axis=0)
+        turn_back = np.flatnonzero(np.einsum("ij,ij->i", seg[:-1], seg[1:]) < 0.0) + 1
+        if turn_back.size == 0:
+            break
+        keep = np.ones(len(points), dtype=bool)
+        keep[turn_back[::2]] = False  # every other one: removing one changes its neighbours' turns
+        points = points[keep]
+    return points
+
+
 def resample_polyline(points: np.ndarray, step: float):
     """Equidistant nodes on a polyline, its end excluded.
 
@@ -69,16 +94,24 @@ def resample_polyline(points: np.ndarray, step: float):
     s = np.concatenate(([0.0], np.cumsum(seg_len)))
     count = max(1, math.ceil(s[-1] / step - 1e-9))
     s_nodes = np.arange(count) * (s[-1] / count)
-    xy = np.column_stack((np.interp(s_nodes, s, points[:, 0]), np.interp(s_nodes, s, points[:, 1])))
-    seg_heading = np.arctan2(seg[:, 1], seg[:, 0])
-    heading = seg_heading[np.clip(np.searchsorted(s, s_nodes, side="right") - 1, 0, len(seg) - 1)]
+    def at(s_query):
+        return np.column_stack((np.interp(s_query, s, points[:, 0]), np.interp(s_query, s, points[:, 1])))
+
+    xy = at(s_nodes)
+    # Tangents from a central chord a quarter step either side (exact on straights, second order on curves).
+    half = 0.25 * min(step, s[-1])
+    chord = at(np.minimum(s_nodes + half, s[-1])) - at(np.maximum(s_nodes - half, 0.0))
+    heading = np.arctan2(chord[:, 1], chord[:, 0])
     return xy, heading, points[-1].copy()
 
 
 def assemble(
-    name: str, drafts: list[LaneDraft], changes: LaneChangeRequests, step: float
+    name: str, drafts: list[LaneDraft], changes: LaneChangeRequests, step: float, prune: bool = True
 ) -> RoadNetwork:
-    """Build the network: nodes from the drafts, then successor, link and lane-change edges."""
+    """Build the network: nodes from the drafts, then successor, link and lane-change edges.
+
+    prune: keep only the largest strongly connected component (maps); False keeps every node (hand-made graphs).
+    """
     counts = np.array([len(d.node_xy) for d in drafts], dtype=np.int64)
     first = np.concatenate(([0], np.cumsum(counts)[:-1]))
     node_xy = np.vstack([d.node_xy for d in drafts])
@@ -124,6 +157,14 @@ def assemble(
     weight = np.maximum(np.hypot(*(node_xy[pair[:, 1]] - node_xy[pair[:, 0]]).T), MIN_EDGE_M) + penalty_pair
     count = len(node_xy)
     graph = sp.csr_matrix((weight, (pair[:, 0], pair[:, 1])), shape=(count, count))
+    keep, pruned = _largest_component(graph, node_lane, drafts) if prune else (None, Pruned(0, 0, 0.0))
+    if pruned.nodes:
+        graph = graph[keep][:, keep]
+        node_xy, node_heading, node_lane = node_xy[keep], node_heading[keep], node_lane[keep]
+        lane_kept = np.unique(node_lane)
+        drafts = [drafts[i] for i in lane_kept]
+        node_lane = np.searchsorted(lane_kept, node_lane).astype(np.int32)
+        log.info("map %s: pruned %s", name, pruned.summary())
 
     lanes = tuple(
         Lane(
@@ -136,4 +177,19 @@ def assemble(
     )
     for lane in lanes:
         lane.centerline.flags.writeable = False
-    return RoadNetwork(name, lanes, node_xy, node_heading, node_lane, graph, step)
+    return RoadNetwork(name, lanes, node_xy, node_heading, node_lane, graph, step, pruned=pruned)
+
+
+def _largest_component(graph: sp.csr_matrix, node_lane: np.ndarray, drafts: list[LaneDraft]):
+    """Mask (P,) of the nodes in the largest strongly connected component, and what lies outside it."""
+    _, labels = connected_components(graph, directed=True, connection="strong")
+    keep = labels == np.bincount(labels).argmax()
+    if keep.all():
+        return keep, Pruned(0, 0, 0.0)
+    kept_lanes = np.zeros(len(drafts), dtype=bool)
+    kept_lanes[node_lane[keep]] = True
+    lane_m = sum(
+        np.hypot(*np.diff(np.vstack((d.node_xy, d.end_xy)), axis=0).T).sum()
+        for d, kept in zip(drafts, kept_lanes) if not kept
+    )
+    return keep, Pruned(int((~keep).sum()), int((~kept_lanes).sum()), float(lane_m))

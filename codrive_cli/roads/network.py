@@ -46,6 +46,18 @@ class Lane:
     key: tuple
 
 
+@dataclass(frozen=True)
+class Pruned:
+    """What the loader dropped outside the largest strongly connected component (unroutable islands)."""
+
+    nodes: int
+    lanes: int  # lanes with no node left
+    lane_m: float  # their length [m]
+
+    def summary(self) -> str:
+        return f"{self.nodes} nodes, {self.lanes} lanes ({self.lane_m / 1000:.2f} lane-km) outside the largest strongly connected component"
+
+
 def _frozen(a: np.ndarray) -> np.ndarray:
     a = np.ascontiguousarray(a)
     a.flags.writeable = False
@@ -60,6 +72,7 @@ class RoadNetwork:
     graph: (P, P) csr_matrix, directed, weight = length [m]: same-lane successors, lane-to-successor-lane
     links and lane-change edges to a same-direction neighbour lane a few metres ahead.
     georef: maps (lon, lat) onto this frame (roads/georef.py), None when the map has no georeference.
+    pruned: what the builder dropped outside the largest strongly connected component (see roads/builder.py).
     """
 
     def __init__(
@@ -72,9 +85,11 @@ class RoadNetwork:
         graph: sp.csr_matrix,
         interp_step_m: float,
         georef: Georeference | None = None,
+        pruned: Pruned | None = None,
     ):
         self.name = name
         self.georef = georef
+        self.pruned = pruned or Pruned(0, 0, 0.0)
         self.lanes = tuple(lanes)
         self.interp_step_m = float(interp_step_m)
         self.node_xy = _frozen(np.asarray(node_xy, dtype=np.float64))

@@ -11,14 +11,20 @@ Driving lane of the same direction, outside junctions.
 from __future__ import annotations
 
 import math
+import re
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 
-from codrive_cli.roads.builder import LANE_CHANGE_AHEAD_M, LaneChangeRequests, LaneDraft, assemble
+from codrive_cli.roads.builder import LANE_CHANGE_AHEAD_M, LaneChangeRequests, LaneDraft, assemble, drop_cusps, resample_polyline
 from codrive_cli.roads.georef import read_georeference
 from codrive_cli.roads.network import MapError, RoadNetwork
+
+
+# carla cannot parse PROJ strings such as netconvert's and warns on stdout; roads/georef.py reads them instead.
+_GEOREFERENCE = re.compile(r"<geoReference>.*?</geoReference>", re.DOTALL)
+_CARLA_GEOREFERENCE = "<geoReference><![CDATA[+lat_0=0 +lon_0=0]]></geoReference>"
 
 
 def _key(wp) -> tuple[int, int, int]:
@@ -47,36 +53,37 @@ def read_xodr(path: Path) -> str:
     return text
 
 
-def _sample_lane(entry, lane_end, key, step: float) -> list:
-    """Waypoints from the lane start, equidistant in s, with centreline gaps <= step (lane end excluded).
+def _lane_polyline(entry, step: float):
+    """The lane's centreline from its start to its end, sampled densely in s.
 
-    s runs along the road's reference line; on a lane offset to the outside of a curve the centreline is
-    longer than the s range, so the count grows until the largest gap fits.
+    Returns (points (K, 2) [m] without repeated points (K = 1 for a zero-length lane), waypoints (K,) matching
+    them, heading [rad] of the start). Sampling at most step / 2 apart (and at most 0.5 m) in s keeps the polyline within millimetres of
+    the curve; nodes are then placed by arc length along it (builder.resample_polyline), so lanes offset to the
+    outside of a curve, whose centreline is longer than their s range, get no gaps and no piles of nodes; folds
+    of a lane offset inside a too tight curve are cut (builder.drop_cusps).
     """
-    length = abs(lane_end.s - entry.s)
-    count = max(1, math.ceil(length / step - 1e-9))
-    for _ in range(4):
-        waypoints = [entry]
-        for k in range(1, count):
-            ahead = [w for w in entry.next(k * length / count) if _key(w) == key]
-            if ahead:
-                waypoints.append(ahead[0])
-        xy = np.array([_xy(w) for w in waypoints + [lane_end]])
-        largest_gap = np.hypot(*np.diff(xy, axis=0).T).max()
-        if largest_gap <= step:
-            break
-        count = math.ceil(count * largest_gap / (0.98 * step))
-    return waypoints
+    waypoints = [entry] + list(entry.next_until_lane_end(min(0.5, 0.5 * step)))
+    points = np.array([_xy(w) for w in waypoints])
+    keep = np.ones(len(points), dtype=bool)
+    keep[1:] = np.hypot(*np.diff(points, axis=0).T) > 1e-6
+    points, waypoints = points[keep], [w for w, k in zip(waypoints, keep) if k]
+    if len(points) > 2:
+        clean = drop_cusps(points)
+        if len(clean) < len(points):
+            index = {p: i for i, p in enumerate(map(tuple, points))}
+            waypoints = [waypoints[index[p]] for p in map(tuple, clean)]
+            points = clean
+    return points, waypoints, -math.radians(entry.transform.rotation.yaw)
 
 
-def build_opendrive(path: str | Path, step: float = 1.0) -> RoadNetwork:
-    """Lane graph of an OpenDRIVE file with nodes at most `step` [m] apart."""
+def build_opendrive(path: str | Path, step: float = 1.0, name: str | None = None) -> RoadNetwork:
+    """Lane graph of an OpenDRIVE file with nodes at most `step` [m] apart; name defaults to the file's stem."""
     import carla  # heavy import, only needed for .xodr maps
 
     path = Path(path).expanduser()
     text = read_xodr(path)
     try:
-        cmap = carla.Map(path.stem, text)
+        cmap = carla.Map(path.stem, _GEOREFERENCE.sub(_CARLA_GEOREFERENCE, text, count=1))
         topology = cmap.get_topology()
     except RuntimeError as exc:
         raise MapError(f"carla could not parse {path}: {exc}") from exc
@@ -99,14 +106,19 @@ def build_opendrive(path: str | Path, step: float = 1.0) -> RoadNetwork:
     node_waypoints: list[list] = []
     for key in keys:
         entry = starts[key]
-        lane_end = entry.next_until_lane_end(step)[-1]
-        waypoints = _sample_lane(entry, lane_end, key, step)
-        node_waypoints.append(waypoints)
+        points, waypoints, start_heading = _lane_polyline(entry, step)
+        if len(points) == 1:
+            node_xy, node_heading, end_xy, node_wp = points, np.array([start_heading]), points[0].copy(), [0]
+        else:
+            node_xy, node_heading, end_xy = resample_polyline(points, step)
+            arc = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))))
+            node_wp = np.clip(np.searchsorted(arc, arc[-1] * np.arange(len(node_xy)) / len(node_xy)), 0, len(arc) - 1)
+        node_waypoints.append([waypoints[i] for i in node_wp])
         drafts.append(
             LaneDraft(
-                node_xy=np.array([_xy(w) for w in waypoints]),
-                node_heading=-np.radians([w.transform.rotation.yaw for w in waypoints]),
-                end_xy=np.array(_xy(lane_end)),
+                node_xy=node_xy,
+                node_heading=node_heading,
+                end_xy=end_xy,
                 width=float(np.mean([w.lane_width for w in waypoints])),
                 in_junction=bool(entry.is_junction),
                 key=key,
@@ -131,6 +143,6 @@ def build_opendrive(path: str | Path, step: float = 1.0) -> RoadNetwork:
                     target_lane = lane_index.get(_key(target))
                     if target_lane is not None and not target.is_junction:
                         changes.add(lane_i, node_i, target_lane, _xy(target))
-    network = assemble(path.stem, drafts, changes, step)
+    network = assemble(name or path.stem, drafts, changes, step)
     network.georef = read_georeference(path)
     return network

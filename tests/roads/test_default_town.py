@@ -91,18 +91,17 @@ def test_build_is_deterministic(default_town):
     assert (again.graph != default_town.graph).nnz == 0
 
 
-def test_grid_2x2_has_separate_clockwise_and_anticlockwise_loops():
+def test_grid_2x2_keeps_one_of_its_two_loops_and_reports_the_other_as_pruned():
+    # Without U-turns the clockwise and anticlockwise loops of a 2 x 2 grid cannot reach each other.
     net = load_network("builtin:grid-2x2")
-    count, labels = connected_components(net.graph, directed=True, connection="strong")
-    sizes = np.sort(np.bincount(labels))[::-1]
-    assert sizes[1] > 0.4 * len(net.node_xy)  # two big components, no U-turn joins them
-    # Eastbound along the bottom road (anticlockwise) cannot reach westbound on it (clockwise).
-    east = net.route((75.0, -1.75), (80.0, 1.75), start_heading=0.0)
-    assert east is None
-    behind = net.route((75.0, -1.75), (20.0, -1.75), start_heading=0.0)
-    assert behind.length > 4 * 100  # once round the block
-    ahead = net.route((75.0, -1.75), (152.0, 60.0), start_heading=0.0)  # left turn, then north
-    assert ahead.length == pytest.approx(75 + 60, abs=3)
+    assert connected_components(net.graph, directed=True, connection="strong")[0] == 1
+    assert net.pruned.lanes == len(net.lanes)  # the loops differ only in their turns (right vs left)
+    assert 0.8 < net.pruned.lane_m / net.total_lane_length_m < 1.25
+    assert 0.8 < net.pruned.nodes / len(net.node_xy) < 1.25
+    # Every kept node reaches the node just behind it only once round the block.
+    start = int(net.spawn_nodes()[5])
+    assert net.node_lane[start - 1] == net.node_lane[start]
+    assert net.path_length(net.shortest_path(start, start - 1)) > 4 * (150 - 24)
 
 
 def test_grid_family_scales():

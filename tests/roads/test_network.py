@@ -18,7 +18,7 @@ def _lane(p0, p1, successors=(), key=(0, 0, -1), in_junction=False):
 def dead_end():
     """Lane 0 (x 0 -> 20, y 0) flows into lane 1 (x 20 -> 40), which ends: a one-way dead end."""
     drafts = [_lane((0, 0), (20, 0), [1], key=(1, 0, -1)), _lane((20, 0), (40, 0), key=(2, 0, -1))]
-    return assemble("dead-end", drafts, LaneChangeRequests(), 1.0)
+    return assemble("dead-end", drafts, LaneChangeRequests(), 1.0, prune=False)
 
 
 @pytest.fixture(scope="module")
@@ -29,7 +29,7 @@ def two_lanes():
     for n, xy in enumerate(drafts[0].node_xy[:30]):
         changes.add(0, n, 1, xy + [10.0, -3.5])
         changes.add(1, n, 0, xy + [10.0, 0.0])
-    return assemble("two-lanes", drafts, changes, 1.0)
+    return assemble("two-lanes", drafts, changes, 1.0, prune=False)
 
 
 def test_nodes_are_equidistant_and_lanes_end_where_successors_start(dead_end):
@@ -60,7 +60,7 @@ def test_spawn_nodes_exclude_the_dead_end_and_junctions(dead_end, two_lanes):
         _lane((20, 20), (0, 20), [3]),
         _lane((0, 20), (0, 0), [0], in_junction=True),
     ]
-    ring = assemble("ring", drafts, LaneChangeRequests(), 1.0)
+    ring = assemble("ring", drafts, LaneChangeRequests(), 1.0, prune=False)
     spawn = ring.spawn_nodes()
     assert len(spawn) == 40 and not ring.node_in_junction[spawn].any()
 
@@ -82,7 +82,7 @@ def test_lane_change_edges_are_snapped_ten_metres_ahead(two_lanes):
 def test_nearest_node_respects_heading():
     # Eastbound lane at y = 0, westbound lane at y = 3.5.
     drafts = [_lane((0, 0), (40, 0)), _lane((40, 3.5), (0, 3.5), key=(0, 0, 1))]
-    net = assemble("two-way", drafts, LaneChangeRequests(), 1.0)
+    net = assemble("two-way", drafts, LaneChangeRequests(), 1.0, prune=False)
     west = net.nearest_node((10.2, 0.5), heading=math.pi)
     east = net.nearest_node((10.2, 3.0), heading=0.1)
     assert net.node_lane[west] == 1 and net.node_xy[west] == pytest.approx([10.0, 3.5])
@@ -94,7 +94,7 @@ def test_nearest_node_respects_heading():
 
 
 def test_route_from_a_single_node_keeps_the_lane_heading():
-    net = assemble("one", [_lane((0, 0), (0, 10))], LaneChangeRequests(), 1.0)
+    net = assemble("one", [_lane((0, 0), (0, 10))], LaneChangeRequests(), 1.0, prune=False)
     route = net.route((0.0, 3.1), (0.1, 2.9))
     assert route.xy.shape == (1, 2) and route.heading == pytest.approx([math.pi / 2])
     assert route.nodes.tolist() == [3]
