@@ -79,7 +79,7 @@ class VehicleParams(Frozen):
     accel_min: float = Field(-5.0, lt=0, description="[m/s^2]")
     accel_max: float = Field(3.0, gt=0, description="[m/s^2]")
     v_ref: float = Field(10.0, gt=0, description="cruise speed [m/s]")
-    v_min: float = Field(0.0, description="speed floor [m/s]; 0 = no reversing, < 0 allows reversing to -v_min")
+    v_min: float = Field(0.0, le=0, description="speed floor [m/s]: 0 = no reversing; < 0 allows reversing down to it")
     decel_comfort: float = Field(2.0, gt=0, description="deceleration used to shape stops in references [m/s^2]")
     lateral_accel_max: float = Field(3.0, gt=0, description="caps reference speed in curves [m/s^2]")
 

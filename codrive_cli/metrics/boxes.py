@@ -11,6 +11,7 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit
+from scipy.spatial import cKDTree
 
 
 class PairGeometry(NamedTuple):
@@ -102,6 +103,48 @@ def _pair_geometry(states, length, width, offset):
     return min_gap, min_center, overlaps
 
 
-def pair_geometry(states: np.ndarray, length: float, width: float, offset: float) -> PairGeometry:
-    """Pairwise geometry of a fleet. states: (N, 4) [x m, y m, theta rad, v m/s]."""
+@njit(cache=True)
+def _listed_pair_geometry(states, pairs, length, width, offset):
+    """Gap and overlap of the listed (i, j) pairs only. pairs: (K, 2) int64."""
+    n = states.shape[0]
+    corners = np.empty((n, 4, 2))
+    for i in range(n):
+        _corners(states[i, 0], states[i, 1], states[i, 2], length, width, offset, corners[i])
+    min_gap = np.inf
+    hits = []
+    for k in range(pairs.shape[0]):
+        i, j = pairs[k, 0], pairs[k, 1]
+        gap = box_gap(corners[i], corners[j])
+        min_gap = min(min_gap, gap)
+        if gap == 0.0:
+            hits.append((min(i, j), max(i, j)))
+    overlaps = np.empty((len(hits), 2), np.int64)
+    for k in range(len(hits)):
+        overlaps[k, 0], overlaps[k, 1] = hits[k]
+    return min_gap, overlaps
+
+
+def pair_geometry_dense(states: np.ndarray, length: float, width: float, offset: float) -> PairGeometry:
+    """Pairwise geometry by checking all N (N - 1) / 2 pairs (the reference for `pair_geometry`)."""
     return PairGeometry(*_pair_geometry(np.ascontiguousarray(states, dtype=np.float64), length, width, offset))
+
+
+def pair_geometry(states: np.ndarray, length: float, width: float, offset: float) -> PairGeometry:
+    """Pairwise geometry of a fleet. states: (N, 4) [x m, y m, theta rad, v m/s].
+
+    Linear in N: box centres come from a k-d tree; only pairs whose centres lie within (nearest centre distance +
+    box diagonal) can hold the smallest gap or overlap, so only those are tested exactly.
+    """
+    states = np.ascontiguousarray(states, dtype=np.float64)
+    n = states.shape[0]
+    if n < 2:
+        return PairGeometry(np.inf, np.inf, np.empty((0, 2), np.int64))
+    centres = states[:, :2] + offset * np.column_stack((np.cos(states[:, 2]), np.sin(states[:, 2])))
+    tree = cKDTree(centres)
+    nearest, _ = tree.query(centres, k=2)
+    min_center = float(nearest[:, 1].min())
+    reach = math.hypot(length, width)   # centres further apart than this cannot touch
+    pairs = tree.query_pairs(min_center + reach + 1e-9, output_type="ndarray").astype(np.int64)
+    min_gap, overlaps = _listed_pair_geometry(states, pairs.reshape(-1, 2), length, width, offset)
+    order = np.lexsort((overlaps[:, 1], overlaps[:, 0])) if len(overlaps) else np.zeros(0, np.int64)
+    return PairGeometry(float(min_gap), min_center, overlaps[order])

@@ -91,3 +91,17 @@ def distance_penalty_slots(t: np.ndarray, min_center_distance: np.ndarray, slot_
 
 def request_summary(req: pd.DataFrame) -> dict[str, float]:
     return {name: fn(req) for name, fn in REQUEST_METRICS.items()}
+
+
+# Summary fields measured in wall time: they differ between identical runs, every other field must not.
+TIMING_FIELDS = frozenset({"wall_time_s", "realtime_factor", "dispatch_time_ms_mean", "plan_time_ms_median",
+                           "plan_time_ms_p95"})
+
+
+def is_timing_field(name: str) -> bool:
+    return name in TIMING_FIELDS or name.startswith("wall_") or name.endswith("_compute_ms")
+
+
+def without_timing(summary: dict) -> dict:
+    """The summary's reproducible part: what the same scenario, seed and inputs must reproduce exactly."""
+    return {k: v for k, v in summary.items() if not is_timing_field(k)}

@@ -30,6 +30,7 @@ import itertools
 import json
 import math
 import mimetypes
+import time
 import weakref
 from collections import defaultdict
 from pathlib import Path
@@ -118,13 +119,16 @@ class _FleetSteps:
         self.states = np.empty((capacity, len(self.ids), 4))  # [x m, y m, theta rad, v m/s]
         self.status = np.empty((capacity, len(self.ids)), dtype=np.int64)
         self.scalars: list[dict[str, float]] = []             # StepFrame.scalars
+        self.step_index: list[int] = []                       # global log_step index of each buffered step
+        self.last_status: np.ndarray | None = None            # (N,) status at the last sent step
 
     def holds(self, ids: np.ndarray) -> bool:
         return ids is self.source or np.array_equal(ids, self.ids)
 
-    def add(self, frame: StepFrame) -> bool:
+    def add(self, frame: StepFrame, step: int) -> bool:
         """Copy one step in (the episode updates its arrays in place); True when the buffer is full."""
         k = len(self.times)
+        self.step_index.append(step)
         self.states[k] = frame.states
         self.status[k] = frame.status
         self.times.append(frame.t)
@@ -189,8 +193,10 @@ def _vehicle_shape(half_size: tuple[float, float, float]) -> list[rr.ComponentCo
 class RerunRecorder:
     """codrive_cli.recording.base.Recorder writing a rerun .rrd file."""
 
-    def __init__(self, flush_rows: int = 100_000):
-        self.flush_rows = flush_rows   # buffered vehicle-steps before a send (40 B each: 4 MB)
+    def __init__(self, flush_rows: int = 100_000, flush_wall_s: float = 2.0):
+        self.flush_rows = flush_rows     # buffered vehicle-steps before a send (40 B each: 4 MB)
+        self.flush_wall_s = flush_wall_s  # and at least this often [wall s], so a killed run loses only the last
+                                          # seconds: the file sink writes what is sent as it goes
         self.path: Path | None = None
         self._scenario = None
         self._stream: rr.RecordingStream | None = None
@@ -207,7 +213,8 @@ class RerunRecorder:
             (0.5 * scenario.vehicle.length, 0.5 * scenario.vehicle.width, 0.5 * VEHICLE_HEIGHT_M))
         self._n_steps = 0                                  # log_step calls so far
         self._steps: _FleetSteps | None = None
-        self._last_status: tuple[np.ndarray, np.ndarray] | None = None   # (ids, status) of the last sent step
+        self._buffers: dict[bytes, _FleetSteps] = {}       # one per vehicle set logged (all, full-rate subset)
+        self._last_flush = time.monotonic()
         self._static_vehicles: set[int] = set()
         self._request_key: bytes | None = None
         self._requests: list[tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
@@ -221,20 +228,28 @@ class RerunRecorder:
     def log_step(self, frame: StepFrame) -> None:
         steps = self._steps
         if steps is None or not steps.holds(frame.vehicle_ids):
-            self._send_steps()   # the fleet changed: its columns end here
-            capacity = max(1, math.ceil(self.flush_rows / max(1, len(frame.vehicle_ids))))
-            steps = self._steps = _FleetSteps(frame.vehicle_ids, self._n_steps, capacity)
+            key = np.asarray(frame.vehicle_ids, dtype=np.int64).tobytes()
+            steps = self._buffers.get(key)
+            if steps is None:
+                if len(self._buffers) >= 2:   # the fleet changed: the old sets' columns end here
+                    self._send_steps()
+                    self._buffers.clear()
+                capacity = max(1, math.ceil(self.flush_rows / max(1, len(frame.vehicle_ids))))
+                steps = self._buffers[key] = _FleetSteps(frame.vehicle_ids, self._n_steps, capacity)
+            self._steps = steps
+        full = steps.add(frame, self._n_steps)
         self._n_steps += 1
-        full = steps.add(frame)
-        key = np.asarray(frame.request_state).tobytes()
+        key = np.asarray(frame.request_state).tobytes() + np.asarray(frame.request_ids).tobytes()
         if key != self._request_key:
             self._request_key = key
             self._requests.append((frame.t, np.array(frame.request_ids, dtype=np.int64),
                                    np.array(frame.request_origin, dtype=np.float64).reshape(-1, 2),
                                    np.array(frame.request_destination, dtype=np.float64).reshape(-1, 2),
                                    np.array(frame.request_state, dtype=np.int64)))
-        if full:
+        if full or (self._n_steps % 16 == 0 and time.monotonic() - self._last_flush > self.flush_wall_s):
             self._flush()
+            self._open().flush(timeout_sec=30.0)
+            self._last_flush = time.monotonic()
 
     def log_route(self, t: float, vehicle_id: int, route_xy: np.ndarray, purpose: str) -> None:
         vid = int(vehicle_id)
@@ -327,10 +342,13 @@ class RerunRecorder:
             self._events = []
 
     def _send_steps(self) -> None:
+        for steps in self._buffers.values():
+            self._send_fleet_steps(steps)
+
+    def _send_fleet_steps(self, steps: "_FleetSteps") -> None:
         """Each vehicle's pose and status colour as columns of one entity (its box and arrow once, static), then
         the step scalars."""
-        steps = self._steps
-        if steps is None or not steps.times:
+        if not steps.times:
             return
         ids, n = steps.ids, len(steps.times)
         for vid in ids.tolist():
@@ -352,19 +370,19 @@ class RerunRecorder:
         self._clear_routes_of_freed(steps, status)
         self._send_step_scalars(steps.times, steps.scalars)
         steps.first_step += n
-        steps.times, steps.scalars = [], []
+        steps.times, steps.scalars, steps.step_index = [], [], []
 
     def _clear_routes_of_freed(self, steps: _FleetSteps, status: np.ndarray) -> None:
         """An empty route row where a routed vehicle becomes free. status: (N, T) of the buffered steps."""
         before = status[:, :-1]
-        if self._last_status is not None and np.array_equal(self._last_status[0], steps.ids):
-            before = np.concatenate([self._last_status[1][:, None], before], axis=1)
-        self._last_status = (steps.ids, status[:, -1].copy())
+        if steps.last_status is not None:
+            before = np.concatenate([steps.last_status[:, None], before], axis=1)
+        steps.last_status = status[:, -1].copy()
         skipped = status.shape[1] - before.shape[1]   # the first step has nothing to compare with
         freed = (status[:, skipped:] == FREE) & (before != FREE)
         for i, k in zip(*np.nonzero(freed)):
             vid, k = int(steps.ids[i]), skipped + int(k)
-            step = steps.first_step + k
+            step = steps.step_index[k]
             if self._first_route.get(vid, step + 1) <= step:
                 self._routes[vid].append(_Route(float(steps.times[k]), 2 * step, None, 0))
 

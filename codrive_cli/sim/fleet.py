@@ -6,17 +6,22 @@ import math
 
 import numpy as np
 
-from codrive_cli.dispatch.base import FREE, SCRIPTED
+from codrive_cli.dispatch.base import FREE, SCRIPTED, TO_DROPOFF, TO_PICKUP
 from codrive_cli.roads.routing import Route, make_route
 from codrive_cli.sim.reference import hold_reference, sample_reference, speed_caps
+
+
+PICKUP, DROPOFF = 0, 1   # kinds of schedule stop
 
 
 class Fleet:
     """Columnar state of N vehicles; vehicle ids are 0..N-1.
 
     states: (N, 4) [x m, y m, theta rad, v m/s]; status: (N,) int (FREE / TO_PICKUP / TO_DROPOFF / SCRIPTED);
-    request: (N,) id of the request being served, -1 if none; idle_since: (N,) [s];
+    request: (N,) id of the request of the next stop, -1 if none; idle_since: (N,) [s];
     odometer / empty_odometer: (N,) distance driven, in total and without a passenger [m].
+    stops: per vehicle, its schedule: (request id, PICKUP | DROPOFF) in visiting order; onboard: per vehicle,
+    the request ids riding. A vehicle's route always leads to its first stop.
     """
 
     def __init__(self, states: np.ndarray, status: np.ndarray, vehicle, speeds: np.ndarray | None = None,
@@ -29,6 +34,9 @@ class Fleet:
         self.idle_since = np.zeros(n)
         self.odometer = np.zeros(n)
         self.empty_odometer = np.zeros(n)
+        self.stops: list[list[tuple[int, int]]] = [[] for _ in range(n)]
+        self.onboard: list[list[int]] = [[] for _ in range(n)]
+        self.target_xy = np.full((n, 2), np.nan)   # the first stop's point [m], NaN without one
         self.routes: list[Route | None] = [None] * n
         self.progress = np.zeros(n, np.int64)
         self.caps: list[np.ndarray | None] = [None] * n
@@ -38,6 +46,21 @@ class Fleet:
 
     def __len__(self) -> int:
         return len(self.ids)
+
+    def occupied(self) -> np.ndarray:
+        """(N,) bool: a passenger is on board."""
+        return np.fromiter((bool(o) for o in self.onboard), bool, len(self))
+
+    def refresh_status(self, vid: int) -> None:
+        """Status and `request` from the schedule: free, or heading to the first stop's pickup / drop-off."""
+        if self.status[vid] == SCRIPTED:
+            return
+        stops = self.stops[vid]
+        if not stops:
+            self.status[vid], self.request[vid] = FREE, -1
+        else:
+            rid, kind = stops[0]
+            self.status[vid], self.request[vid] = (TO_PICKUP if kind == PICKUP else TO_DROPOFF), rid
 
     def set_route(self, vid: int, route: Route | None) -> None:
         self.routes[vid] = route
@@ -62,17 +85,32 @@ class Fleet:
         return refs
 
 
+class FleetSizeError(ValueError):
+    """The fleet does not fit the map's stopping places (a scenario error: exit 2 before any work)."""
+
+
 def spawn_fleet(places, size: int, vehicle, rng: np.random.Generator, min_spacing: float) -> Fleet:
-    """Free vehicles at rest at distinct stopping places (sim.requests.StoppingPlaces) >= min_spacing [m] apart."""
+    """Free vehicles at rest at distinct stopping places (sim.requests.StoppingPlaces) >= min_spacing [m] apart.
+
+    Places are tried in a seeded random order and kept when no kept place lies within min_spacing (a hash grid of
+    min_spacing cells makes this linear). Raises FleetSizeError naming the map's capacity when fewer fit.
+    """
+    cell = max(float(min_spacing), 1e-6)
+    grid: dict[tuple[int, int], list[int]] = {}
     chosen: list[int] = []
     for k in rng.permutation(len(places.nodes)):
-        if all(math.dist(places.xy[k], places.xy[c]) >= min_spacing for c in chosen):
+        x, y = places.xy[k]
+        cx, cy = int(math.floor(x / cell)), int(math.floor(y / cell))
+        near = (c for dx in (-1, 0, 1) for dy in (-1, 0, 1) for c in grid.get((cx + dx, cy + dy), ()))
+        if all(math.dist(places.xy[k], places.xy[c]) >= min_spacing for c in near):
             chosen.append(int(k))
+            grid.setdefault((cx, cy), []).append(int(k))
             if len(chosen) == size:
                 break
     if len(chosen) < size:
-        raise ValueError(f"the map has room for only {len(chosen)} vehicles {min_spacing:.1f} m apart, "
-                         f"fleet.size={size}")
+        raise FleetSizeError(f"fleet.size={size} does not fit map {places.network.name!r}: it has room for "
+                             f"{len(chosen)} vehicles {min_spacing:.1f} m apart at its stopping places "
+                             f"({len(places.nodes)} candidate places)")
     heading = places.network.node_heading[places.nodes[chosen]]
     states = np.column_stack([places.xy[chosen], heading, np.zeros(size)])
     return Fleet(states, np.full(size, FREE), vehicle)

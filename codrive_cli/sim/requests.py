@@ -119,6 +119,7 @@ class RequestTable:
         self.specs = specs
         n = len(specs)
         self.t_spawn = np.array([s.t_spawn for s in specs], float)
+        self.party_size = np.array([getattr(s, "party_size", 1) for s in specs], np.int64)
         self.origin = np.array([s.origin for s in specs], float).reshape(n, 2)
         self.destination = np.array([s.destination for s in specs], float).reshape(n, 2)
         self.state = np.where([s.reachable for s in specs], WAITING, UNREACHABLE).astype(np.int8)
@@ -144,6 +145,9 @@ class RequestTable:
     def assign(self, rid: int, vehicle: int, t: float) -> None:
         self.state[rid], self.vehicle[rid], self.t_assign[rid] = ASSIGNED, vehicle, t
 
+    def unassign(self, rid: int) -> None:
+        self.state[rid], self.vehicle[rid], self.t_assign[rid] = WAITING, -1, np.nan
+
     def pick(self, rid: int, t: float) -> None:
         self.state[rid], self.t_pickup[rid] = ONBOARD, t
 
@@ -164,6 +168,6 @@ class RequestTable:
             "request_id": np.arange(n), "t_spawn": self.t_spawn[:n],
             "origin_x": self.origin[:n, 0], "origin_y": self.origin[:n, 1],
             "destination_x": self.destination[:n, 0], "destination_y": self.destination[:n, 1],
-            "state": names[self.state[:n]], "vehicle": self.vehicle[:n],
+            "party_size": self.party_size[:n], "state": names[self.state[:n]], "vehicle": self.vehicle[:n],
             "t_assign": self.t_assign[:n], "t_pickup": self.t_pickup[:n], "t_arrival": self.t_arrival[:n],
         })

@@ -8,10 +8,10 @@ import pytest
 
 from codrive_cli.config import validate
 from codrive_cli.dispatch.rules import POLICIES
+from codrive_cli.metrics.episode import without_timing
 from codrive_cli.sim.episode import run_episode
 from support import tiny_scenario
 
-TIMING_KEYS = {"wall_time_s", "realtime_factor", "dispatch_time_ms_mean", "plan_time_ms_median", "plan_time_ms_p95"}
 
 
 def run(tmp_path, **sections):
@@ -37,7 +37,7 @@ def test_episode_writes_results_and_serves_requests(tmp_path):
 def test_same_scenario_and_seed_give_identical_metrics(tmp_path):
     a = run(tmp_path / "a").summary
     b = run(tmp_path / "b").summary
-    strip = lambda s: {k: v for k, v in s.items() if k not in TIMING_KEYS}  # noqa: E731
+    strip = without_timing
     assert strip(a) == strip(b)
     c = run(tmp_path / "c", seed=2).summary
     assert strip(c) != strip(a)

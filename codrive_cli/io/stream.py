@@ -1,0 +1,113 @@
+"""Streamed episode tables: readable at every moment, bounded in memory, one file when the episode ends.
+
+While an episode runs, a table is written as numbered parquet parts in `<name>.parquet.parts/`, each one
+complete and atomically renamed into place, so a run killed at any moment (even SIGKILL) leaves readable rows up
+to the last part. `close()` folds the parts into `<name>.parquet`, one row group per part, read one at a time
+(memory stays bounded), then removes them. `read_table` reads either form. JSON lines are appended and flushed
+line by line, so every complete line of a killed run is there.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from codrive_cli.io.atomic import atomic_path
+
+PARTS_SUFFIX = ".parts"
+
+
+class TableStream:
+    """Rows of one table, sent as column arrays and written every `rows_per_part` rows.
+
+    columns: the column names; `append(**arrays)` takes equal-length 1-D arrays (or scalars for one row).
+    """
+
+    def __init__(self, path: Path, columns: list[str], rows_per_part: int = 200_000):
+        self.path, self.columns, self.rows_per_part = Path(path), list(columns), int(rows_per_part)
+        self.parts_dir = self.path.with_name(self.path.name + PARTS_SUFFIX)
+        shutil.rmtree(self.parts_dir, ignore_errors=True)
+        self.path.unlink(missing_ok=True)
+        self.parts_dir.mkdir(parents=True)
+        self._chunks: dict[str, list[np.ndarray]] = {c: [] for c in self.columns}
+        self._buffered = 0
+        self._parts = 0
+        self.rows = 0
+
+    def append(self, **arrays: Any) -> None:
+        if set(arrays) != set(self.columns):
+            raise ValueError(f"expected columns {self.columns}, got {sorted(arrays)}")
+        length = None
+        for name in self.columns:
+            a = np.atleast_1d(np.asarray(arrays[name]))
+            length = len(a) if length is None else length
+            if len(a) != length:
+                raise ValueError(f"column {name} has {len(a)} rows, expected {length}")
+            self._chunks[name].append(a)
+        self._buffered += length or 0
+        self.rows += length or 0
+        if self._buffered >= self.rows_per_part:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the buffered rows as the next complete part."""
+        if not self._buffered:
+            return
+        table = pa.table({c: np.concatenate(self._chunks[c]) for c in self.columns})
+        with atomic_path(self.parts_dir / f"part-{self._parts:06d}.parquet") as tmp:
+            pq.write_table(table, tmp)
+        self._parts += 1
+        self._chunks = {c: [] for c in self.columns}
+        self._buffered = 0
+
+    def close(self) -> Path:
+        """Fold the parts into `path` (one row group each) and remove them."""
+        self.flush()
+        parts = sorted(self.parts_dir.glob("part-*.parquet"))
+        with atomic_path(self.path) as tmp:
+            if parts:
+                schema = pq.read_schema(parts[0])
+                with pq.ParquetWriter(tmp, schema) as writer:
+                    for part in parts:
+                        writer.write_table(pq.read_table(part))
+            else:
+                pq.write_table(pa.table({c: pa.array([], type=pa.float64()) for c in self.columns}), tmp)
+        shutil.rmtree(self.parts_dir, ignore_errors=True)
+        return self.path
+
+
+def read_table(path: Path) -> pd.DataFrame:
+    """A streamed table: the finished file, or the parts a killed run left behind (possibly none)."""
+    path = Path(path)
+    if path.is_file():
+        return pd.read_parquet(path)
+    parts = sorted(path.with_name(path.name + PARTS_SUFFIX).glob("part-*.parquet"))
+    if not parts:
+        raise FileNotFoundError(f"neither {path} nor any of its parts exist")
+    return pd.concat([pd.read_parquet(p) for p in parts], ignore_index=True)
+
+
+class JsonLines:
+    """An append-only JSON-lines file, flushed after every line; counts lines per `kind` key if present."""
+
+    def __init__(self, path: Path):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = open(self.path, "w", encoding="utf-8")
+        self.count = 0
+
+    def write(self, record: dict) -> None:
+        self._file.write(json.dumps(record, default=str) + "\n")
+        self._file.flush()
+        self.count += 1
+
+    def close(self) -> None:
+        if not self._file.closed:
+            self._file.close()

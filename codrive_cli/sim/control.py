@@ -1,0 +1,60 @@
+"""Plan stage: every T_e the planner re-plans the whole fleet; between re-plans each vehicle applies the plan's
+control with its feedback gains, u = u_plan[j] + K[j] (z - z_plan[j]), clipped to the input box."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from codrive_cli.planning.base import PlanningProblem
+from codrive_cli.planning.episode_planner import episode_planner
+from codrive_cli.sim.world import World
+
+
+def _wrap(angle: np.ndarray) -> np.ndarray:
+    return (angle + np.pi) % (2 * np.pi) - np.pi
+
+
+class PlanStage:
+    def __init__(self, world: World, journal, recorder, run_dir):
+        self.world, self.journal, self.recorder = world, journal, recorder
+        self._grouping_records: list[tuple[float, dict]] = []
+        self.planner = episode_planner(world.scenario, run_dir, world.network,
+                                       lambda t, rec: self._grouping_records.append((t, rec)))
+        self.plan = None
+        self.plan_step = 0
+        self.times_ms: list[float] = []
+        self.safety_fallbacks = 0
+
+    def replan(self, t: float, k: int) -> None:
+        w = self.world
+        refs = w.fleet.references(t, w.scenario.timing.horizon_steps, w.dt)
+        problem = PlanningProblem(states=w.fleet.states.copy(), references=refs, vehicle_ids=w.fleet.ids.copy(),
+                                  dt=w.dt, t=t)
+        start = time.perf_counter()
+        self.plan = self.planner.plan(problem)
+        self.times_ms.append(1e3 * (time.perf_counter() - start))
+        self.plan_step = k
+        for rt, rec in self._grouping_records:
+            self.journal.dialogue(rt, "grouping", rec)
+        self._grouping_records.clear()
+        fallbacks = self.plan.stats.get("safety_fallbacks") or []
+        if len(fallbacks):
+            self.safety_fallbacks += len(fallbacks)
+            reason = self.plan.stats.get("safety_fallback_reason", "collision rows violated beyond tolerance")
+            self.journal.event(t, f"safety fallback (braking plan) for vehicles {sorted(map(int, fallbacks))}: "
+                                  f"{reason}", kind="safety_fallback")
+        self.recorder.log_plan(t, problem.vehicle_ids, self.plan.states, self.plan.groups, self.plan.stats)
+
+    def controls(self, k: int) -> np.ndarray:
+        """(N, 2) [delta rad, a m/s^2] for step k."""
+        plan = self.plan
+        j = min(k - self.plan_step, plan.controls.shape[1] - 1)
+        error = self.world.fleet.states - plan.states[:, j]
+        error[:, 2] = _wrap(error[:, 2])
+        u = plan.controls[:, j] + np.einsum("nij,nj->ni", plan.gains[:, j], error)
+        v = self.world.scenario.vehicle
+        u[:, 0] = np.clip(u[:, 0], -v.steer_max, v.steer_max)
+        u[:, 1] = np.clip(u[:, 1], v.accel_min, v.accel_max)
+        return u

@@ -1,0 +1,142 @@
+"""Record stage: per-step metrics, executed trajectories, collision events and the rerun frame, streamed.
+
+Memory stays flat over an episode: the step and trajectory tables go to disk in parts (io.stream), collisions
+and the distance penalty are tracked as running values. Density options (output.recording, output.trajectories)
+thin what a long, large run writes: a recording period, a set of vehicles kept at full rate.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from codrive_cli.dispatch.base import FREE, TO_DROPOFF, TO_PICKUP
+from codrive_cli.io.stream import TableStream
+from codrive_cli.metrics.boxes import pair_geometry
+from codrive_cli.recording import StepFrame
+from codrive_cli.recording.base import ARRIVED, UNREACHABLE
+from codrive_cli.sim.world import World
+
+STEP_COLUMNS = ["t", "spawned", "waiting", "assigned", "onboard", "arrived", "picked", "n_free", "n_busy",
+                "response_rate", "completion_rate", "min_gap", "min_center_distance", "mean_wait_s", "mean_speed",
+                "min_speed", "collisions", "plan_time_ms"]
+TRAJECTORY_COLUMNS = ["t", "vehicle", "x", "y", "theta", "v", "delta", "a"]
+
+
+def _every(period_s: float | None, dt: float) -> int:
+    return 1 if period_s is None else max(1, int(round(period_s / dt)))
+
+
+def _selection(spec, n: int) -> np.ndarray:
+    """Vehicle ids a density option names: None -> none, an int -> the first n, a list -> those ids."""
+    if spec is None:
+        return np.zeros(0, np.int64)
+    if isinstance(spec, int):
+        return np.arange(min(spec, n))
+    return np.array(sorted(v for v in spec if 0 <= v < n), np.int64)
+
+
+class StepLog:
+    def __init__(self, world: World, run_dir, recorder, journal):
+        self.world, self.recorder, self.journal = world, recorder, journal
+        sc = world.scenario
+        out, dt, n = sc.output, world.dt, len(world.fleet)
+        self.steps = TableStream(run_dir / "steps.parquet", STEP_COLUMNS, rows_per_part=2_000)
+        self.trajectories = TableStream(run_dir / "trajectories.parquet", TRAJECTORY_COLUMNS,
+                                        rows_per_part=max(20_000, 50 * n))
+        self.traj_every = _every(out.trajectories.period_s, dt)
+        self.traj_full = _selection(out.trajectories.full_rate_vehicles, n)
+        self.rec_every = _every(out.recording.period_s, dt)
+        self.rec_full = _selection(out.recording.full_rate_vehicles, n)
+        self.box_offset = 0.5 * sc.vehicle.wheelbase
+        self.overlapping: set[tuple[int, int]] = set()
+        self.collisions = 0
+        self.min_gap = math.inf
+        self.slot_min: dict[int, float] = {}      # distance-penalty slot -> smallest centre distance [m]
+        self.min_speed = math.inf                 # slowest executed speed over the episode [m/s]
+        self.reversing_samples = 0                # vehicle-steps slower than -0.1 m/s
+
+    def trajectory(self, k: int, previous: np.ndarray, controls: np.ndarray) -> None:
+        """The state at t = k dT and the control held over [t, t + dT)."""
+        if k % self.traj_every == 0:
+            rows = self.world.fleet.ids
+        elif self.traj_full.size:
+            rows = self.traj_full
+        else:
+            return
+        t = np.full(len(rows), k * self.world.dt)
+        s, u = previous[rows], controls[rows]
+        self.trajectories.append(t=t, vehicle=rows, x=s[:, 0], y=s[:, 1], theta=s[:, 2], v=s[:, 3],
+                                 delta=u[:, 0], a=u[:, 1])
+
+    def __call__(self, t: float, k: int, plan_ms: float) -> None:
+        w, sc = self.world, self.world.scenario
+        fleet, req = w.fleet, w.requests
+        geo = pair_geometry(fleet.states, sc.vehicle.length, sc.vehicle.width, self.box_offset)
+        now = {(int(i), int(j)) for i, j in geo.overlaps}
+        for pair in sorted(now - self.overlapping):
+            self.collisions += 1
+            self.journal.event(t, f"collision between vehicles {pair[0]} and {pair[1]}", kind="collision")
+        self.overlapping = now
+        self.min_gap = min(self.min_gap, geo.min_gap)
+        slot = int(math.floor((t - w.dt) / sc.metrics.slot_s + 1e-9))
+        self.slot_min[slot] = min(self.slot_min.get(slot, math.inf), geo.min_center_distance)
+        speeds = fleet.states[:, 3]
+        self.min_speed = min(self.min_speed, float(speeds.min()))
+        self.reversing_samples += int((speeds < -0.1).sum())
+        c = req.counts()
+        status = fleet.status
+        spawned = c["spawned"]
+        waiting = req.waiting_ids()
+        self.steps.append(
+            t=t, spawned=spawned, waiting=c["waiting"], assigned=c["assigned"], onboard=c["onboard"],
+            arrived=c["arrived"], picked=c["picked"], n_free=int((status == FREE).sum()),
+            n_busy=int(((status == TO_PICKUP) | (status == TO_DROPOFF)).sum()),
+            response_rate=c["picked"] / spawned if spawned else 0.0,
+            completion_rate=c["arrived"] / spawned if spawned else 0.0,
+            min_gap=geo.min_gap, min_center_distance=geo.min_center_distance,
+            mean_wait_s=float(np.mean(t - req.t_spawn[waiting])) if waiting.size else 0.0,
+            mean_speed=float(speeds.mean()), min_speed=float(speeds.min()), collisions=float(self.collisions),
+            plan_time_ms=plan_ms)
+        self._record(t, k, geo, plan_ms, c)
+
+    def _record(self, t: float, k: int, geo, plan_ms: float, c: dict) -> None:
+        """The rerun frame: every vehicle each recording period, the full-rate set in between."""
+        if k % self.rec_every == 0:
+            ids, everyone = self.world.fleet.ids, True
+        elif self.rec_full.size:
+            ids, everyone = self.rec_full, False
+        else:
+            return
+        fleet, req = self.world.fleet, self.world.requests
+        n = req.n_spawned
+        active = np.flatnonzero((req.state[:n] != ARRIVED) & (req.state[:n] != UNREACHABLE))
+        spawned = c["spawned"]
+        waiting = req.waiting_ids()
+        scalars = {"response_rate": c["picked"] / spawned if spawned else 0.0,
+                   "completion_rate": c["arrived"] / spawned if spawned else 0.0,
+                   "min_gap": geo.min_gap, "min_center_distance": geo.min_center_distance,
+                   "mean_wait_s": float(np.mean(t - req.t_spawn[waiting])) if waiting.size else 0.0,
+                   "mean_speed": float(fleet.states[:, 3].mean()), "collisions": float(self.collisions),
+                   "plan_time_ms": plan_ms} if everyone else {}   # scalars once per recorded time
+        self.recorder.log_step(StepFrame(t, ids, fleet.states[ids] if not everyone else fleet.states,
+                                         fleet.status[ids], active, req.origin[active], req.destination[active],
+                                         req.state[active], scalars))
+
+    def slots(self):
+        """The distance penalty per slot, from the running minima."""
+        import pandas as pd
+
+        sc = self.world.scenario
+        rows = []
+        for k in sorted(self.slot_min):
+            d = self.slot_min[k]
+            d_norm = float(np.clip(d / sc.metrics.d_max, 1e-12, 1.0))
+            rows.append({"slot": k, "t_start": k * sc.metrics.slot_s, "t_end": (k + 1) * sc.metrics.slot_s,
+                         "d_min": d, "DP": float(np.exp(-d_norm))})
+        return pd.DataFrame(rows, columns=["slot", "t_start", "t_end", "d_min", "DP"])
+
+    def close(self) -> None:
+        self.steps.close()
+        self.trajectories.close()

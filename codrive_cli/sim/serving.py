@@ -1,0 +1,40 @@
+"""Serve stage: a vehicle within the pickup radius of its first stop serves it (pickup or drop-off), then every
+following stop at the same place, then drives on to the next one.
+
+Only vehicles already within the radius reach Python: the distance test is one vectorised pass over the fleet.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from codrive_cli.sim.fleet import PICKUP
+from codrive_cli.sim.world import World
+
+
+class ServeStage:
+    def __init__(self, world: World, router, on_pickup=None):
+        self.world, self.router, self.on_pickup = world, router, on_pickup
+
+    def __call__(self, t: float) -> None:
+        fleet, req = self.world.fleet, self.world.requests
+        radius = self.world.scenario.requests.pickup_radius
+        gap = np.hypot(*(fleet.states[:, :2] - fleet.target_xy).T)
+        picked_any = False
+        for vid in np.flatnonzero(gap <= radius):   # NaN (no stop) compares False
+            xy = fleet.states[vid, :2]
+            stops = fleet.stops[vid]
+            while stops and math.dist(xy, self.router.stop_xy(*stops[0])) <= radius:
+                rid, kind = stops.pop(0)
+                if kind == PICKUP:
+                    req.pick(rid, t)
+                    fleet.onboard[vid].append(rid)
+                    picked_any = True
+                else:
+                    req.arrive(rid, t)
+                    fleet.onboard[vid].remove(rid)
+            self.router.next_stop(t, int(vid))
+        if picked_any and self.on_pickup is not None:
+            self.on_pickup(t)

@@ -1,0 +1,67 @@
+"""The typed world state an episode's stages read and update: map, stopping places, fleet, requests, clock."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from codrive_cli.config import Scenario
+from codrive_cli.roads import load_network
+from codrive_cli.sim.fleet import Fleet, scripted_fleet, spawn_fleet
+from codrive_cli.sim.requests import RequestTable, StoppingPlaces
+
+
+@dataclass
+class World:
+    scenario: Scenario
+    network: object              # codrive_cli.roads.RoadNetwork (immutable)
+    places: StoppingPlaces       # where vehicles stop and passengers wait
+    fleet: Fleet
+    requests: RequestTable
+    dt: float                    # [s]
+    k: int = 0                   # current step; t = k dt
+    startup_events: list[tuple[float, str]] = field(default_factory=list)   # from building (skipped rows, ...)
+    schedule_skipped: dict[str, int] = field(default_factory=dict)         # request rows skipped, by reason
+
+    @property
+    def t(self) -> float:
+        return self.k * self.dt
+
+
+def build_world(scenario: Scenario) -> World:
+    """Load the map, place the fleet and draw the request schedule, all seeded from scenario.seed."""
+    network = load_network(scenario.map, interp_step_m=scenario.route_step_m)
+    rng_fleet, rng_requests = (np.random.default_rng(s) for s in np.random.SeedSequence(scenario.seed).spawn(2))
+    places = StoppingPlaces.for_fleet(network, scenario.fleet, scenario.vehicle)
+    if scenario.fleet.scripted is not None:
+        fleet = scripted_fleet(scenario.fleet.scripted, scenario.vehicle, scenario.route_step_m)
+    else:
+        fleet = spawn_fleet(places, scenario.fleet.size, scenario.vehicle, rng_fleet, 2.0 * scenario.vehicle.length)
+    schedule = _request_schedule(scenario, places, network, rng_requests)
+    world = World(scenario, network, places, fleet, RequestTable(schedule.specs), scenario.timing.dt,
+                  schedule_skipped=dict(schedule.skipped))
+    world.startup_events = [(float(e.get("t", 0.0)), str(e["event"])) for e in schedule.events]
+    pruned = getattr(network, "pruned", None)
+    if pruned:
+        world.startup_events.insert(0, (0.0, f"map: {pruned}"))
+    return world
+
+
+def _request_schedule(scenario: Scenario, places, network, rng):
+    try:
+        from codrive_cli.demand import build_schedule
+    except ImportError:   # TEMPORARY until the demand package lands
+        from types import SimpleNamespace
+
+        from codrive_cli.sim.requests import csv_schedule, paper_schedule
+
+        req = scenario.requests
+        if req.model == "paper":
+            specs = paper_schedule(req, scenario.timing, scenario.fleet.size, places, network, rng)
+        elif req.model == "csv":
+            specs = csv_schedule(req.csv, places)
+        else:
+            specs = []
+        return SimpleNamespace(specs=specs, skipped={}, events=[])
+    return build_schedule(scenario.requests, scenario.timing, scenario.fleet.size, places, network, rng)
