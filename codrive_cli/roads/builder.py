@@ -112,6 +112,7 @@ def assemble(
 
     prune: keep only the largest strongly connected component (maps); False keeps every node (hand-made graphs).
     """
+    drafts, changes = _bypass_short_lanes(drafts, changes, 0.5 * step)
     counts = np.array([len(d.node_xy) for d in drafts], dtype=np.int64)
     first = np.concatenate(([0], np.cumsum(counts)[:-1]))
     node_xy = np.vstack([d.node_xy for d in drafts])
@@ -178,6 +179,38 @@ def assemble(
     for lane in lanes:
         lane.centerline.flags.writeable = False
     return RoadNetwork(name, lanes, node_xy, node_heading, node_lane, graph, step, pruned=pruned)
+
+
+def _lane_length(draft: LaneDraft) -> float:
+    return float(np.hypot(*np.diff(np.vstack((draft.node_xy, draft.end_xy)), axis=0).T).sum())
+
+
+def _bypass_short_lanes(drafts: list[LaneDraft], changes: LaneChangeRequests, min_length: float):
+    """Drop lanes shorter than min_length [m] (netconvert writes centimetre stubs): their predecessors link
+    straight to their successors, so no node sits closer than min_length to the next lane's first node."""
+    short = {i for i, d in enumerate(drafts) if d.successors and _lane_length(d) < min_length}
+    if not short:
+        return drafts, changes
+
+    def onward(lane: int, seen: frozenset) -> set[int]:
+        if lane not in short:
+            return {lane}
+        if lane in seen:  # a loop of stubs leads nowhere new
+            return set()
+        return set().union(*(onward(s, seen | {lane}) for s in drafts[lane].successors))
+
+    kept = [i for i in range(len(drafts)) if i not in short]
+    new_index = {old: new for new, old in enumerate(kept)}
+    out = []
+    for i in kept:
+        d = drafts[i]
+        successors = sorted({new_index[t] for s in d.successors for t in onward(s, frozenset())})
+        out.append(LaneDraft(d.node_xy, d.node_heading, d.end_xy, d.width, d.in_junction, d.key, successors))
+    moved = LaneChangeRequests()
+    for lane, node, target, xy in zip(changes.from_lane, changes.from_node, changes.to_lane, changes.target_xy):
+        if lane in new_index and target in new_index:
+            moved.add(new_index[lane], node, new_index[target], xy)
+    return out, moved
 
 
 def _largest_component(graph: sp.csr_matrix, node_lane: np.ndarray, drafts: list[LaneDraft]):
