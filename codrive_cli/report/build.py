@@ -8,7 +8,7 @@ from pathlib import Path
 from codrive_cli.io.atomic import write_text
 from codrive_cli.report.collect import load_results
 from codrive_cli.report.plots import fewshot_table, plot_distance_penalty, plot_fewshot, plot_rates
-from codrive_cli.report.table import resolve_metrics, table2, to_csv, to_latex, to_markdown
+from codrive_cli.report.table import method_name, method_order, resolve_metrics, table2, to_csv, to_latex, to_markdown
 
 
 class ReportError(ValueError):
@@ -25,6 +25,14 @@ class Report:
     plots: list[Path] = field(default_factory=list)
     n_runs: int = 0
     n_failed: int = 0
+
+
+def distance_note(runs) -> str:
+    """One line naming the distance matrix of every method (a comparison across matrices is flagged)."""
+    per_method = runs.groupby("method")["distance"].agg(lambda d: ", ".join(sorted(set(map(str, d)))))
+    listed = "; ".join(f"{method_name(m)}: {per_method[m]}" for m in method_order(per_method.index))
+    mixed = "" if runs["distance"].nunique() == 1 else " The methods do not all use the same distance matrix."
+    return f"Distance matrix per method: {listed}.{mixed}"
 
 
 def make_report(results_dir: Path, out: Path | None = None, metrics=None) -> Report:
@@ -53,7 +61,7 @@ def make_report(results_dir: Path, out: Path | None = None, metrics=None) -> Rep
     if results.failed:
         lines += ["", f"{len(results.failed)} failed runs (not in the table):"]
         lines += [f"- `{Path(f['run_dir']).name}`: {f.get('error', 'failed')}" for f in results.failed]
-    lines += ["", "## Table II", "", to_markdown(table, chosen),
+    lines += ["", "## Table II", "", to_markdown(table, chosen), distance_note(runs), "",
               "Mean ± sample standard deviation over seeds (the number of seeds per cell is in table2.csv); the best "
               "method per row in bold (higher RR, CR and min gap; lower times, distance penalty and collisions). "
               "Also as [LaTeX](table2.tex) and [CSV](table2.csv)."]

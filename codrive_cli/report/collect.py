@@ -7,6 +7,8 @@ Labels:
              grouping where those vary; plus "key=value" for every other sweep grid key that varies within a
              setting (e.g. "codrivevlm memory.k=3" in the few-shot ablation)
     seed     the scenario seed
+    distance the distance matrix the run's dispatcher used: summary's "distance", else the scenario's
+             dispatcher.distance, else the policy's default (optimal: road; the others: euclidean)
 """
 
 from __future__ import annotations
@@ -51,6 +53,20 @@ def _sweep_entries(folder: Path, cache: dict) -> dict:
     return cache[folder]
 
 
+def default_distance(dispatcher: str | None) -> str:
+    """The distance matrix a policy uses when the scenario names none (its class attribute `default_distance`)."""
+    import codrive_cli.dispatch.rules as rules
+
+    for value in vars(rules).values():
+        if getattr(value, "name", None) == dispatcher and isinstance(getattr(value, "default_distance", None), str):
+            return value.default_distance
+    if dispatcher == "vlm":
+        from codrive_cli.vlm.dispatcher import VLMDispatcher
+
+        return VLMDispatcher.default_distance
+    return "unknown"
+
+
 def load_results(root: Path, exclude: Path | None = None) -> Results:
     root = Path(root).resolve()
     rows, failed, sweeps, grid_keys = [], [], {}, []
@@ -78,6 +94,8 @@ def load_results(root: Path, exclude: Path | None = None) -> Results:
         row.update(entry.get("params") or {})
         grid_keys += [k for k in entry.get("params") or {} if k not in grid_keys]
         row["sweep_method"] = entry.get("method")
+        row["distance"] = summary.get("distance") or row.get("dispatcher.distance") or \
+            default_distance(row.get("dispatcher.name") or summary.get("dispatcher"))
         row["run_dir"] = str(run_dir)
         rows.append(row)
     runs = pd.DataFrame(rows)

@@ -6,11 +6,16 @@
     grid: {planner.name: [independent, admm]}             # any dotted scenario field -> values
     seeds: 3                                              # 0, 1, 2; or a list [0, 7, 9]
     set: {output.record: false}                           # applied to every run
+    distance: euclidean                                   # the distance matrix of every method (the default)
     out: results/paper_table2                             # relative to the working directory
 
 Expansion is the product base x methods x grid x seeds. Each point becomes a validated Scenario (through
 codrive_cli.config.loader.load_scenario) and is named by run_id(scenario), a hash of the resolved scenario,
 so a rerun finds its finished runs again and identical points collapse into an error instead of a duplicate.
+
+Fair comparisons: every method of a sweep sees the same distance matrix, `distance` (the paper's Euclidean unless
+the sweep says otherwise), instead of each policy's own default (optimal's is road distance). A sweep that sets
+`dispatcher.distance` itself (in the base file, `set`, a method or the grid) keeps what it sets.
 """
 
 from __future__ import annotations
@@ -24,8 +29,8 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from codrive_cli.config.loader import ScenarioError, load_scenario, parse_override, run_id
-from codrive_cli.config.schema import Scenario
+from codrive_cli.config.loader import ScenarioError, load_raw, load_scenario, parse_override, run_id
+from codrive_cli.config.schema import DistanceKind, Scenario
 
 # Methods known by name beyond the dispatcher names (`methods: [codrivevlm]` or `--methods codrivevlm`).
 METHOD_PRESETS: dict[str, dict[str, Any]] = {
@@ -57,6 +62,8 @@ class SweepSpec(BaseModel):
     grid: dict[str, tuple[Any, ...]] = Field(default_factory=dict)
     seeds: tuple[int, ...] = (0,)
     set: dict[str, Any] = Field(default_factory=dict)
+    distance: DistanceKind = Field("euclidean", description="the distance matrix every method uses, unless the "
+                                   "sweep sets dispatcher.distance itself")
     out: Path = Path("results/sweep")
 
     @field_validator("base", mode="before")
@@ -171,17 +178,29 @@ def restrict(spec: SweepSpec, *, methods: str | None = None, seeds: str | None =
     return SweepSpec.model_validate({**spec.model_dump(), **update})
 
 
+DISTANCE_KEY = "dispatcher.distance"
+
+
+def _sets_distance(base: Path) -> bool:
+    try:
+        dispatcher = load_raw(base).get("dispatcher")
+    except ScenarioError:
+        return False   # expand reports the broken file
+    return isinstance(dispatcher, dict) and dispatcher.get("distance") is not None
+
+
 def expand(spec: SweepSpec) -> list[PlannedRun]:
     """Every grid point as a validated scenario; raises SweepError listing every invalid or duplicate point."""
     methods = spec.methods or (None,)
     keys = list(spec.grid)
     runs, problems, seen = [], [], {}
     for base in spec.base:
+        pinned = {} if _sets_distance(base) else {DISTANCE_KEY: spec.distance}
         for method in methods:
             for values in itertools.product(*(spec.grid[k] for k in keys)):
                 params = dict(zip(keys, values))
                 for seed in spec.seeds:
-                    extra = {**spec.set, **(method.set if method else {}), **params, "seed": seed}
+                    extra = {**pinned, **spec.set, **(method.set if method else {}), **params, "seed": seed}
                     where = f"{base} method={method.label if method else '-'} {params} seed={seed}"
                     try:
                         scenario = load_scenario(base, extra=extra)

@@ -134,3 +134,13 @@ def test_cli_prints_the_table_and_fails_cleanly_on_an_empty_folder(results, tmp_
     assert empty.exit_code == 2 and "no finished runs" in empty.output
     unknown = CliRunner().invoke(app, [str(results), "--metrics", "XX"])
     assert unknown.exit_code == 2 and "unknown metric" in unknown.output
+
+
+def test_the_report_states_each_methods_distance_matrix(results):
+    text = make_report(results).markdown.read_text()
+    assert "Distance matrix per method: Distance First: euclidean; FCFS: euclidean." in text
+    assert "do not all use the same distance" not in text
+    write_run(results, "a-optimal-0", method="optimal", seed=0, fleet=2, total=4, rr=1.0, cr=0.5, t_atr=5.0,
+              t_atc=9.0, collisions=0)   # optimal's default is road distance
+    text = make_report(results).markdown.read_text()
+    assert "Optimal: road." in text and "The methods do not all use the same distance matrix." in text

@@ -103,3 +103,23 @@ def test_shipped_paper_sweeps_expand(name, settings, methods):
     else:
         assert sorted(r.scenario.memory.k for r in runs) == [0, 1, 2, 3, 4, 5]
         assert all(r.scenario.dispatcher.name == "vlm" and not r.scenario.memory.reflection for r in runs)
+
+
+def test_every_method_sees_one_distance_matrix_unless_the_sweep_varies_it(sweep_file, tmp_path, write_scenario):
+    methods = ["distance_first", "optimal"]
+    pinned = expand(load_sweep(sweep_file(methods=methods)))
+    assert {r.method: r.scenario.dispatcher.distance for r in pinned} == {"distance_first": "euclidean",
+                                                                         "optimal": "euclidean"}
+    road = expand(load_sweep(sweep_file(methods=methods, distance="road")))
+    assert {r.scenario.dispatcher.distance for r in road} == {"road"}
+    varied = expand(load_sweep(sweep_file(methods=["optimal"], grid={"dispatcher.distance": ["euclidean", "road"]})))
+    assert sorted(r.scenario.dispatcher.distance for r in varied) == ["euclidean", "road"]
+    write_scenario(tiny_scenario(dispatcher={"name": "fcfs", "distance": "manhattan"}), "tiny.yaml")
+    from_file = expand(load_sweep(sweep_file(methods=methods)))
+    assert {r.scenario.dispatcher.distance for r in from_file} == {"manhattan"}   # the base file's choice stands
+
+
+def test_paper_table2_compares_optimal_on_the_papers_euclidean_distance():
+    runs = expand(restrict(load_sweep(REPO / "scenarios" / "sweeps" / "paper_table2.yaml"), seeds="1"))
+    assert {r.method for r in runs} >= {"distance_first", "optimal"}
+    assert {r.scenario.dispatcher.distance for r in runs} == {"euclidean"}
