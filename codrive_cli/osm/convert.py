@@ -5,7 +5,8 @@
 osmium turns .pbf (or compressed) input into the plain .osm netconvert reads, and cuts a bounding box as
 complete ways (every way with a node inside the box, with all its nodes, and the relations using them, such as
 turn restrictions). netconvert's defaults here suit taxis: passenger roads only, junction clusters joined into
-one junction, no U-turn connections, traffic lights that only guard a simple crossing dropped, roundabouts and
+one junction, no U-turn connections except at dead ends (where a vehicle must turn: without them every street
+leaving the extract would trap vehicles and be pruned as unroutable), traffic lights that only guard a simple crossing dropped, roundabouts and
 ramps guessed, UTM projection. The .xodr header keeps the projection and offset (roads/georef.py reads them).
 """
 
@@ -25,11 +26,11 @@ from pathlib import Path
 from codrive_cli.osm.source import OsmImportError, OsmSource
 
 # Bump when the same source and options give a different .xodr (invalidates cached imports).
-IMPORT_VERSION = 1
+IMPORT_VERSION = 2
 NETCONVERT_TIMEOUT_S = 900
 TAXI_ARGS = (
     "--geometry.remove", "--roundabouts.guess", "--ramps.guess", "--junctions.join",
-    "--tls.discard-simple", "--no-turnarounds", "true", "--proj.utm",
+    "--tls.discard-simple", "--no-turnarounds.except-deadend", "true", "--proj.utm",
 )
 
 
@@ -122,14 +123,17 @@ def import_map(source: OsmSource, out: Path, options: ImportOptions = ImportOpti
                                  timeout=NETCONVERT_TIMEOUT_S)
         except subprocess.TimeoutExpired as exc:
             raise OsmImportError(f"netconvert took more than {NETCONVERT_TIMEOUT_S} s on {source.spec}") from exc
+        no_roads = f"{source.spec} has no roads for vehicle class {options.vclass!r}" + (
+            f" inside bbox {source.bbox.text()}" if source.bbox else "")
+        if "No edges loaded" in run.stderr:
+            raise OsmImportError(no_roads)
         if run.returncode != 0 or not draft.is_file():
             errors = [line for line in run.stderr.splitlines() if line.startswith("Error")] or run.stderr.splitlines()
             reason = "; ".join(errors[-3:]) or f"exit code {run.returncode}"
             raise OsmImportError(f"netconvert could not convert {source.spec}: {reason}")
         roads = _count_roads(draft)
         if roads == 0:
-            raise OsmImportError(f"{source.spec} has no roads for vehicle class {options.vclass!r}"
-                                 + (f" inside bbox {source.bbox.text()}" if source.bbox else ""))
+            raise OsmImportError(no_roads)
         partial = out.parent / f".{out.name}.{os.getpid()}.partial"  # same folder: the rename is atomic
         shutil.move(str(draft), str(partial))
         os.replace(partial, out)
