@@ -77,7 +77,7 @@ def run(
     from codrive_cli.roads import MapError
     from codrive_cli.sim.episode import run_episode
     from codrive_cli.sim.fleet import FleetSizeError
-    from codrive_cli.sim.requests import RequestFileError
+    from codrive_cli.demand import RequestFileError
 
     try:
         sc = load_scenario(scenario, set_)

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
-from codrive_cli.sim.requests import RequestFileError
+
+
+class RequestFileError(ValueError):
+    """Requests that cannot be built: an unreadable table, or a generator that cannot place a request."""
 
 
 class TripTableError(RequestFileError):

@@ -14,17 +14,20 @@ from codrive_cli.dispatch.registry import register
 
 
 def _greedy_global(distance: np.ndarray, rows_allowed: np.ndarray, cols_allowed: np.ndarray) -> list[tuple[int, int]]:
-    """Repeatedly take the closest remaining (row, col) pair: Distance First on matrix indices."""
-    d = np.where(rows_allowed[:, None] & cols_allowed[None, :], distance, np.inf)
+    """Repeatedly take the closest remaining (row, col) pair: Distance First on matrix indices.
+
+    One sort of the finite candidate pairs by (distance, row, col), then a single pass: the same pairs as
+    repeated global argmins (which break ties by lower flat index), in O(P log P) for P candidates.
+    """
+    rows, cols = np.nonzero(np.isfinite(distance) & rows_allowed[:, None] & cols_allowed[None, :])
+    order = np.lexsort((cols, rows, distance[rows, cols]))
+    taken_rows, taken_cols = np.zeros(distance.shape[0], bool), np.zeros(distance.shape[1], bool)
     pairs = []
-    while True:
-        flat = int(np.argmin(d))
-        i, j = divmod(flat, d.shape[1]) if d.size else (0, 0)
-        if not d.size or not np.isfinite(d[i, j]):
-            return pairs
-        pairs.append((i, j))
-        d[i, :] = np.inf
-        d[:, j] = np.inf
+    for i, j in zip(rows[order].tolist(), cols[order].tolist()):
+        if not (taken_rows[i] or taken_cols[j]):
+            taken_rows[i] = taken_cols[j] = True
+            pairs.append((i, j))
+    return pairs
 
 
 def _ordered_nearest(distance: np.ndarray, order: np.ndarray, by_row: bool,

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import time
 from pathlib import Path
 from typing import Any
 
@@ -25,13 +26,16 @@ PARTS_SUFFIX = ".parts"
 
 
 class TableStream:
-    """Rows of one table, sent as column arrays and written every `rows_per_part` rows.
+    """Rows of one table, sent as column arrays and written every `rows_per_part` rows or `part_wall_s` seconds
+    of wall time, whichever comes first (so a slow, large run loses at most the last few seconds when killed).
 
     columns: the column names; `append(**arrays)` takes equal-length 1-D arrays (or scalars for one row).
     """
 
-    def __init__(self, path: Path, columns: list[str], rows_per_part: int = 200_000):
+    def __init__(self, path: Path, columns: list[str], rows_per_part: int = 200_000, part_wall_s: float = 5.0):
         self.path, self.columns, self.rows_per_part = Path(path), list(columns), int(rows_per_part)
+        self.part_wall_s = float(part_wall_s)
+        self._last_part = time.monotonic()
         self.parts_dir = self.path.with_name(self.path.name + PARTS_SUFFIX)
         shutil.rmtree(self.parts_dir, ignore_errors=True)
         self.path.unlink(missing_ok=True)
@@ -53,7 +57,7 @@ class TableStream:
             self._chunks[name].append(a)
         self._buffered += length or 0
         self.rows += length or 0
-        if self._buffered >= self.rows_per_part:
+        if self._buffered >= self.rows_per_part or time.monotonic() - self._last_part > self.part_wall_s:
             self.flush()
 
     def flush(self) -> None:
@@ -64,6 +68,7 @@ class TableStream:
         with atomic_path(self.parts_dir / f"part-{self._parts:06d}.parquet") as tmp:
             pq.write_table(table, tmp)
         self._parts += 1
+        self._last_part = time.monotonic()
         self._chunks = {c: [] for c in self.columns}
         self._buffered = 0
 

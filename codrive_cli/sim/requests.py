@@ -1,4 +1,6 @@
-"""Passenger requests: the spawn schedule (paper phases or CSV replay) and the lifecycle table.
+"""Passenger requests in an episode: where they stop (StoppingPlaces) and their lifecycle table.
+
+The spawn schedule itself comes from codrive_cli.demand (paper generator, CSV, trip tables, generated demand).
 
 Lifecycle (paper): spawned -> assigned (vehicle id, t_assign) -> picked (t_pickup) -> arrived (t_arrival).
 A request whose destination cannot be reached by road from its origin is marked unreachable at spawn, reported,
@@ -13,74 +15,6 @@ import numpy as np
 import pandas as pd
 
 from codrive_cli.recording.base import ARRIVED, ASSIGNED, ONBOARD, UNREACHABLE, WAITING
-
-
-class RequestFileError(ValueError):
-    pass
-
-
-@dataclass(frozen=True)
-class RequestSpec:
-    t_spawn: float           # [s]
-    origin: tuple            # (x, y) [m], snapped to a driving-lane waypoint
-    destination: tuple       # (x, y) [m]
-    reachable: bool = True
-
-
-def _sample_near(rng, candidates_xy: np.ndarray, centre: np.ndarray, low: float, high: float) -> int | None:
-    d = np.hypot(*(candidates_xy - centre).T)
-    pool = np.flatnonzero((d >= low) & (d <= high))
-    return int(rng.choice(pool)) if pool.size else None
-
-
-def paper_schedule(cfg, timing, fleet_size: int, places, network, rng: np.random.Generator,
-                   max_tries: int = 200) -> list[RequestSpec]:
-    """The authors' generator: (fleet + 1) requests at t = 0, then randint(lo, hi) every T_s until `total`.
-
-    Origins lie origin_distance [m] from a seed point, destinations destination_distance [m] (Euclidean) from their
-    origin and reachable by road; both at the `places` where vehicles stop (kerb spots or lane nodes).
-    """
-    nodes, xy = places.nodes, places.xy
-    seed_point = np.asarray(cfg.seed_point) if cfg.seed_point is not None else xy[rng.integers(len(xy))]
-    initial = cfg.initial if cfg.initial is not None else fleet_size + 1
-    times, t, count = [], 0.0, min(initial, cfg.total)
-    while len(times) < cfg.total and t < timing.duration_s:
-        times += [t] * min(count, cfg.total - len(times))
-        t += timing.request_period_s
-        count = int(rng.integers(cfg.per_period[0], cfg.per_period[1] + 1))
-    specs = []
-    for t_spawn in times:
-        for _ in range(max_tries):
-            o = _sample_near(rng, xy, seed_point, *cfg.origin_distance)
-            if o is None:
-                raise RequestFileError(f"no stopping place lies {cfg.origin_distance} m from the seed point "
-                                       f"{seed_point.tolist()}: widen requests.origin_distance")
-            d = _sample_near(rng, xy, xy[o], *cfg.destination_distance)
-            if d is not None and d != o and network.shortest_path(int(nodes[o]), int(nodes[d])) is not None:
-                specs.append(RequestSpec(float(t_spawn), tuple(xy[o]), tuple(xy[d])))
-                break
-        else:
-            raise RequestFileError(f"could not place a reachable request after {max_tries} tries: "
-                                   "check requests.destination_distance")
-    return specs
-
-
-def csv_schedule(path, places) -> list[RequestSpec]:
-    """Replay a trip table with columns t, ox, oy, dx, dy [s, m]; points snap to the nearest stopping place."""
-    try:
-        table = pd.read_csv(path)
-    except Exception as exc:  # noqa: BLE001 - any parse failure is a bad input file
-        raise RequestFileError(f"cannot read request CSV {path}: {exc}") from None
-    missing = {"t", "ox", "oy", "dx", "dy"} - set(table.columns)
-    if missing:
-        raise RequestFileError(f"request CSV {path} lacks columns {sorted(missing)}")
-    table = table.sort_values("t", kind="stable")
-    specs = []
-    for row in table.itertuples(index=False):
-        (o, o_xy), (d, d_xy) = places.snap((row.ox, row.oy)), places.snap((row.dx, row.dy))
-        reachable = places.network.shortest_path(o, d) is not None
-        specs.append(RequestSpec(float(row.t), tuple(o_xy), tuple(d_xy), reachable))
-    return specs
 
 
 @dataclass(frozen=True)
@@ -115,7 +49,7 @@ class StoppingPlaces:
 class RequestTable:
     """Columnar state of the requests spawned so far; ids are spawn order."""
 
-    def __init__(self, specs: list[RequestSpec]):
+    def __init__(self, specs: list):   # demand.RequestSpec, sorted by t_spawn
         self.specs = specs
         n = len(specs)
         self.t_spawn = np.array([s.t_spawn for s in specs], float)

@@ -49,19 +49,6 @@ def build_world(scenario: Scenario) -> World:
 
 
 def _request_schedule(scenario: Scenario, places, network, rng):
-    try:
-        from codrive_cli.demand import build_schedule
-    except ImportError:   # TEMPORARY until the demand package lands
-        from types import SimpleNamespace
+    from codrive_cli.demand import build_schedule
 
-        from codrive_cli.sim.requests import csv_schedule, paper_schedule
-
-        req = scenario.requests
-        if req.model == "paper":
-            specs = paper_schedule(req, scenario.timing, scenario.fleet.size, places, network, rng)
-        elif req.model == "csv":
-            specs = csv_schedule(req.csv, places)
-        else:
-            specs = []
-        return SimpleNamespace(specs=specs, skipped={}, events=[])
     return build_schedule(scenario.requests, scenario.timing, scenario.fleet.size, places, network, rng)
