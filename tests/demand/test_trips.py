@@ -207,3 +207,29 @@ def test_schemas_are_detected(tmp_path, names, kind, label):
     layout = detect(tmp_path / "x.csv", names, {})
     assert (layout.kind, layout.label) == (kind, label)
     assert set(layout.columns.values()) <= set(names)
+
+
+def test_tlc_yellow_on_the_helsinki_import_spawns_at_the_kerb_of_known_lanes(tmp_path, helsinki, timing):
+    from codrive_cli.config.schema import Fleet, VehicleParams
+    from codrive_cli.sim.requests import StoppingPlaces
+
+    places = StoppingPlaces.for_fleet(helsinki, Fleet(wait_at="kerb"), VehicleParams())
+    rng = np.random.default_rng(0)
+    picks = rng.choice(len(places.nodes), 6, replace=False)
+    points = [beside(helsinki, places, int(i), side_m=0.5) for i in picks]   # on each place's lane
+    pickups = ["2015-01-15 08:00:00", "2015-01-15 08:00:10", "2015-01-15 08:04:30"]
+    rows = [tlc_row(helsinki, t, "2015-01-15 08:30:00", points[2 * k], points[2 * k + 1], k + 1)
+            for k, t in enumerate(pickups)]
+    path = tmp_path / "yellow.parquet"
+    frame = pd.DataFrame(rows)
+    frame["tpep_pickup_datetime"] = pd.to_datetime(frame["tpep_pickup_datetime"])
+    frame.to_parquet(path)
+
+    result = schedule(path, places, helsinki, timing, snap_radius_m=10.0)
+
+    assert [s.t_spawn for s in result.specs] == [0.0, 10.0, 270.0]
+    assert [s.origin for s in result.specs] == [tuple(places.xy[i]) for i in picks[0::2]]
+    assert [s.destination for s in result.specs] == [tuple(places.xy[i]) for i in picks[1::2]]
+    assert [s.party_size for s in result.specs] == [1, 2, 3] and result.skipped == {}
+    lon, lat = helsinki.georef.xy_to_lonlat(*places.xy[picks[0]])
+    assert 24.9 < lon < 25.0 and 60.15 < lat < 60.18   # central Helsinki
