@@ -1,7 +1,7 @@
 """Alonso-Mora et al. (PNAS 2017) batch assignment: RV graph, RR shareability, feasible trips, assignment ILP.
 
-1. RV: for every vehicle open to new riders and every new rider it can reach in time, the cheapest feasible
-   insertion into the vehicle's current schedule. Each rider keeps its `max_vehicles_per_rider` cheapest
+1. RV: for every new rider, the `max_pickup_candidates` open vehicles that can reach its origin first (and in
+   time): the cheapest feasible insertion into the vehicle's current schedule. Each rider keeps its `max_vehicles_per_rider` cheapest
    vehicles, each vehicle its `max_candidates` cheapest riders.
 2. RR: two new riders are shareable when an empty vehicle at either origin, at the batch time, could serve both.
 3. Trips per vehicle, grown clique by clique: a trip of k riders is tried only when its riders are pairwise
@@ -34,7 +34,8 @@ class RtvParams:
     max_trip_size: int = 4
     max_candidates: int = 8            # new riders considered per vehicle
     max_vehicles_per_rider: int = 20   # vehicles considered per new rider
-    max_trips_per_vehicle: int = 64    # per-vehicle budget of feasible trips
+    max_pickup_candidates: int = 60    # per new rider, insertions tried only in the vehicles that reach it first
+    max_trips_per_vehicle: int = 32    # per-vehicle budget of feasible trips
     unassigned_penalty_s: float = 1e4  # ILP cost of leaving a new rider unassigned [s]
     ilp_time_limit_s: float = 30.0     # HiGHS limit; past it the best incumbent (or a greedy pick) is used
 
@@ -245,9 +246,16 @@ def assign_rtv(schedules: FleetSchedules, riders: Riders, new: np.ndarray, time_
     stats = {"vehicles": V, "new": M}
 
     # 1. RV edges
-    reach = t_ready[:, None] + T[np.ix_(loc, riders.origin[new])] <= riders.latest_pickup[new][None, :] + 1e-9
-    reach &= is_open[:, None]
-    pv, pm = np.nonzero(reach)
+    arrival = t_ready[:, None] + T[np.ix_(loc, riders.origin[new])]
+    arrival[~is_open] = np.inf
+    arrival[arrival > riders.latest_pickup[new][None, :] + 1e-9] = np.inf
+    k = int(params.max_pickup_candidates)
+    if k < V:  # the k earliest arrivals per rider (column)
+        first = np.argpartition(arrival, k - 1, axis=0)[:k]
+        keep_first = np.zeros_like(arrival, dtype=bool)
+        keep_first[first, np.arange(M)[None, :]] = True
+        arrival[~keep_first] = np.inf
+    pv, pm = np.nonzero(np.isfinite(arrival))
     cost = _rv_costs(pv, new[pm], schedules.stops, length, loc, t_ready, load, base, cap, dwell, T, rider)
     ok = np.isfinite(cost)
     pv, pm, cost = pv[ok], pm[ok], cost[ok]

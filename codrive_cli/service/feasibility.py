@@ -28,18 +28,11 @@ def rider_arrays(riders: Riders) -> tuple:
 
 
 @njit(cache=True)
-def evaluate_codes(codes, n, start, t0, load0, capacity, dwell, T, rider, out_times):
-    """Check the first n stops of codes from location start at time t0 [s] with load0 seats taken.
-
-    rider: the rider-array tuple; out_times: (>= n,) float64 filled with the arrival time at each stop [s].
-    Returns (violation code, delay [s], duration [s]).
-    """
+def _walk(codes, k0, n, t, loc, load, delay, capacity, dwell, T, rider, out_times):
+    """Drive stops k0..n-1 of codes from state (t [s] after dwelling, loc, load, delay [s]); out_times[:k0] must
+    hold the earlier stops' arrival times. Returns (violation code, delay [s], time after the last stop [s])."""
     origin, destination, t_request, party, picked_at, direct, latest_pickup, max_ride = rider
-    t = t0
-    loc = start
-    load = load0
-    delay = 0.0
-    for k in range(n):
+    for k in range(k0, n):
         code = codes[k]
         r = code // 2
         pickup = code % 2 == 0
@@ -58,7 +51,6 @@ def evaluate_codes(codes, n, start, t0, load0, capacity, dwell, T, rider, out_ti
         else:
             t_pick = picked_at[r]
             if not np.isfinite(t_pick):
-                t_pick = np.nan
                 for q in range(k):
                     if codes[q] == 2 * r:
                         t_pick = out_times[q]
@@ -70,7 +62,18 @@ def evaluate_codes(codes, n, start, t0, load0, capacity, dwell, T, rider, out_ti
             delay += t - t_request[r] - direct[r]
         t += dwell
         loc = nxt
-    return 0, delay, t - t0
+    return 0, delay, t
+
+
+@njit(cache=True)
+def evaluate_codes(codes, n, start, t0, load0, capacity, dwell, T, rider, out_times):
+    """Check the first n stops of codes from location start at time t0 [s] with load0 seats taken.
+
+    rider: the rider-array tuple; out_times: (>= n,) float64 filled with the arrival time at each stop [s].
+    Returns (violation code, delay [s], duration [s]).
+    """
+    status, delay, t_end = _walk(codes, 0, n, t0, start, load0, 0.0, capacity, dwell, T, rider, out_times)
+    return status, delay, t_end - t0
 
 
 @njit(cache=True)
@@ -79,19 +82,40 @@ def best_insertion_codes(codes, n, r, start, t0, load0, capacity, dwell, T, ride
 
     buf: (>= n + 2,) int64 scratch that holds the best new schedule on return; times: (>= n + 2,) float64 scratch.
     Returns (delay of the new schedule [s] or inf if none is feasible, pickup position, drop-off position);
-    ties go to the earliest positions.
+    ties go to the earliest positions. The base schedule's state after each stop is computed once, so a trial
+    is driven only from its pickup on.
     """
+    origin, destination, party = rider[0], rider[1], rider[3]
     best = np.inf
     best_i = -1
     best_j = -1
+    # state after the first k base stops: time (after dwell), location, load, delay
+    st_t = np.empty(n + 1)
+    st_loc = np.empty(n + 1, np.int64)
+    st_load = np.empty(n + 1, np.int64)
+    st_delay = np.empty(n + 1)
+    base_times = np.empty(n + 1)
+    st_t[0], st_loc[0], st_load[0], st_delay[0] = t0, start, load0, 0.0
+    for k in range(n):  # adding stops only delays the others: an infeasible schedule stays infeasible
+        status, d, t_end = _walk(codes, k, k + 1, st_t[k], st_loc[k], st_load[k], st_delay[k], capacity, dwell,
+                                 T, rider, base_times)
+        if status != 0:
+            return best, best_i, best_j
+        c = codes[k]
+        st_t[k + 1], st_delay[k + 1] = t_end, d
+        st_loc[k + 1] = origin[c // 2] if c % 2 == 0 else destination[c // 2]
+        st_load[k + 1] = st_load[k] + (party[c // 2] if c % 2 == 0 else -party[c // 2])
+    latest_pickup = rider[6]
     trial = np.empty(n + 2, np.int64)
     for i in range(n + 1):
+        if st_t[i] + T[st_loc[i], origin[r]] > latest_pickup[r] + _EPS:
+            continue  # the pickup after stop i-1 comes too late, whatever follows
+        for k in range(i):
+            trial[k] = codes[k]
+            times[k] = base_times[k]
         for j in range(i, n + 1):
             # new order: codes[:i], P, codes[i:j], D, codes[j:n]
-            m = 0
-            for k in range(i):
-                trial[m] = codes[k]
-                m += 1
+            m = i
             trial[m] = 2 * r
             m += 1
             for k in range(i, j):
@@ -102,7 +126,8 @@ def best_insertion_codes(codes, n, r, start, t0, load0, capacity, dwell, T, ride
             for k in range(j, n):
                 trial[m] = codes[k]
                 m += 1
-            status, delay, _ = evaluate_codes(trial, n + 2, start, t0, load0, capacity, dwell, T, rider, times)
+            status, delay, _ = _walk(trial, i, n + 2, st_t[i], st_loc[i], st_load[i], st_delay[i], capacity, dwell,
+                                     T, rider, times)
             if status == 0 and delay < best - _EPS:
                 best, best_i, best_j = delay, i, j
                 for k in range(n + 2):

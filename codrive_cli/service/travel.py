@@ -7,8 +7,9 @@ graph about 7x smaller. A road distance from node u to node v is then
     d(u, v) = down_m[u] + H[down_hub[u], up_hub[v]] + up_m[v]
 
 (down_hub: the first hub reached from u, up_hub: the last hub passed before v, H: hub-to-hub shortest paths),
-or simply up_m[v] - up_m[u] when v lies ahead of u on the same chain. H comes from bounded multi-source
-Dijkstra searches (scipy, `limit`) from the distinct source hubs of a query, in chunks so memory stays small.
+or simply up_m[v] - up_m[u] when v lies ahead of u on the same chain. H comes from bounded Dijkstra searches
+on the hub graph, one per distinct source hub, in parallel (numba prange); each fills its sources' rows directly,
+so no (sources, hubs) block is ever held.
 
 `TravelTable` is the per-cycle cache: all pairwise distances among the points a dispatch batch touches, computed
 once, then looked up by local index.
@@ -20,10 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import dijkstra
-
-# Source hubs per scipy Dijkstra call: bounds the dense (chunk, hubs) block held at once.
-_CHUNK = 256
+from numba import njit, prange
 
 
 @dataclass(frozen=True)
@@ -124,6 +122,81 @@ def contract_chains(graph: sp.csr_matrix) -> ChainContraction:
     return ChainContraction(is_hub, hub_index, down_hub, down_m, up_hub, up_m, chain, hub_graph)
 
 
+@njit(cache=True)
+def _bounded_dijkstra(indptr, indices, weights, source, limit):
+    """(H,) shortest distances [m] from source on a CSR graph, np.inf beyond limit [m] or unreachable.
+
+    Binary heap on arrays with lazy deletion (a node may sit in the heap more than once; stale entries are
+    skipped), about twice as fast as heapq on tuples.
+    """
+    n = indptr.shape[0] - 1
+    dist = np.full(n, np.inf)
+    done = np.zeros(n, np.bool_)
+    cap = max(16, 2 * n)
+    key = np.empty(cap)
+    val = np.empty(cap, np.int64)
+    size = 1
+    key[0], val[0] = 0.0, source
+    dist[source] = 0.0
+    while size > 0:
+        d, u = key[0], val[0]
+        size -= 1
+        if size > 0:  # move the last entry to the root and sift it down
+            k, kk, kv = 0, key[size], val[size]
+            while True:
+                c = 2 * k + 1
+                if c >= size:
+                    break
+                if c + 1 < size and key[c + 1] < key[c]:
+                    c += 1
+                if key[c] >= kk:
+                    break
+                key[k], val[k] = key[c], val[c]
+                k = c
+            key[k], val[k] = kk, kv
+        if done[u]:
+            continue
+        done[u] = True
+        for e in range(indptr[u], indptr[u + 1]):
+            v = indices[e]
+            nd = d + weights[e]
+            if nd < dist[v] and nd <= limit:
+                dist[v] = nd
+                if size == cap:  # grow (rare: lazy entries beyond 2n)
+                    key = np.concatenate((key, np.empty(cap)))
+                    val = np.concatenate((val, np.empty(cap, np.int64)))
+                    cap *= 2
+                k = size
+                size += 1
+                while k > 0:  # sift up
+                    p = (k - 1) // 2
+                    if key[p] <= nd:
+                        break
+                    key[k], val[k] = key[p], val[p]
+                    k = p
+                key[k], val[k] = nd, v
+    return dist
+
+
+@njit(cache=True, parallel=True)
+def _many_to_many(indptr, indices, weights, hubs, group_ptr, group_src, src_node, src_tail, src_chain, src_pos,
+                  dst_node, dst_hub, dst_head, dst_chain, dst_pos, limit, out):
+    """Fill out (S, D) [m]: one search per distinct source hub hubs[g], written to its sources' rows
+    group_src[group_ptr[g]:group_ptr[g + 1]]."""
+    D = dst_node.shape[0]
+    for g in prange(hubs.shape[0]):
+        dist = _bounded_dijkstra(indptr, indices, weights, hubs[g], limit)
+        for k in range(group_ptr[g], group_ptr[g + 1]):
+            s = group_src[k]
+            for d in range(D):
+                value = src_tail[s] + dist[dst_hub[d]] + dst_head[d]
+                if src_chain[s] >= 0 and src_chain[s] == dst_chain[d] and dst_pos[d] >= src_pos[s]:
+                    value = min(value, dst_pos[d] - src_pos[s])  # straight along the shared chain
+                if src_node[s] == dst_node[d]:
+                    value = 0.0
+                out[s, d] = value if value <= limit else np.inf
+
+
 class RoadTravel:
     """Road distances [m] and times [s] at `speed_mps` on one RoadNetwork (contracted once, at construction).
 
@@ -137,6 +210,8 @@ class RoadTravel:
         self.network = network
         self.speed_mps = float(speed_mps)
         self.contraction = contract_chains(network.graph)
+        h = self.contraction.hub_graph
+        self._hub_csr = (h.indptr.astype(np.int64), h.indices.astype(np.int64), h.data.astype(np.float64))
 
     def snap(self, xy, heading=None) -> np.ndarray:
         """(N,) node indices for points xy (N, 2) [m]; with headings (N,) [rad], heading-compatible nodes."""
@@ -150,22 +225,14 @@ class RoadTravel:
         out = np.full((len(src), len(dst)), np.inf)
         if not len(src) or not len(dst):
             return out
-        src_hub, src_inv = np.unique(c.hub_index[c.down_hub[src]], return_inverse=True)
-        dst_hub = c.hub_index[c.up_hub[dst]]
-        tail = c.down_m[src][:, None]
-        head = c.up_m[dst][None, :]
-        for start in range(0, len(src_hub), _CHUNK):
-            block = dijkstra(c.hub_graph, directed=True, indices=src_hub[start:start + _CHUNK], limit=limit_m)
-            rows = np.flatnonzero((src_inv >= start) & (src_inv < start + _CHUNK))
-            out[rows] = block[np.ix_(src_inv[rows] - start, dst_hub)]
-        out += tail + head
-        # v ahead of u on u's own chain: straight along it, never through the hubs.
-        same = (c.chain[src][:, None] == c.chain[dst][None, :]) & (c.chain[src][:, None] >= 0)
-        ahead = same & (c.up_m[dst][None, :] >= c.up_m[src][:, None])
-        along = c.up_m[dst][None, :] - c.up_m[src][:, None]
-        out = np.where(ahead, np.minimum(out, along), out)
-        out[src[:, None] == dst[None, :]] = 0.0
-        out[out > limit_m] = np.inf
+        hub_of_src = c.hub_index[c.down_hub[src]]
+        order = np.argsort(hub_of_src, kind="stable")
+        hubs, first = np.unique(hub_of_src[order], return_index=True)
+        group_ptr = np.r_[first, len(src)].astype(np.int64)
+        g = self._hub_csr
+        _many_to_many(g[0], g[1], g[2], hubs.astype(np.int64), group_ptr, order.astype(np.int64),
+                      src, c.down_m[src], c.chain[src], c.up_m[src],
+                      dst, c.hub_index[c.up_hub[dst]], c.up_m[dst], c.chain[dst], c.up_m[dst], float(limit_m), out)
         return out
 
     def node_times(self, src: np.ndarray, dst: np.ndarray, limit_s: float = np.inf) -> np.ndarray:
