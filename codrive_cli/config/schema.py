@@ -14,6 +14,7 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validat
 
 from codrive_cli.config.density import RecordingDensity, TrajectoryDensity
 from codrive_cli.config.demand import GeneratedDemand, TripTable
+from codrive_cli.config.service import Rebalancing, Service
 
 PositiveFloat = float
 
@@ -99,6 +100,7 @@ class Fleet(Frozen):
         "lane", description="where vehicles stop for pickups, drop-offs and while idle: on the lane centre, as in "
                             "the authors' code (idle vehicles are obstacles), or beside the road, clear of traffic")
     kerb_clearance_m: float = Field(0.4, ge=0, description="gap between a stopped vehicle's side and the lane edge [m]")
+    capacity: int = Field(1, ge=1, le=20, description="seats per vehicle (pooled dispatchers); 1 as in the paper")
     scripted: tuple[ScriptedVehicle, ...] | None = None
 
     @model_validator(mode="after")
@@ -273,6 +275,8 @@ class Scenario(Frozen):
     memory: Memory = Memory()
     metrics: Metrics = Metrics()
     output: Output = Output()
+    service: Service = Service()
+    rebalancing: Rebalancing = Rebalancing()
     interp_step_m: float | None = Field(None, gt=0, description="route sampling [m]; default v_ref * dt")
 
     @field_validator("map")
