@@ -87,6 +87,20 @@ class TripTable(_Frozen):
                 raise ValueError("start and end must both be seconds or both be datetimes")
         return self
 
+    @model_validator(mode="after")
+    def _usable_columns(self) -> "TripTable":
+        """Reads only the header, so an unusable table fails at load, before any work."""
+        from codrive_cli.demand.columns import detect, header
+        from codrive_cli.demand.errors import TripTableError
+
+        try:
+            layout = detect(self.path, header(self.path), self.columns)
+        except TripTableError as exc:
+            raise ValueError(exc.reason) from None
+        if layout.kind == "zones" and self.zones is None:
+            raise ValueError("a zone-based table (PULocationID/DOLocationID) needs zones: a zone-centroid table")
+        return self
+
 
 # Relative trips per hour of a weekday, hours 0..23 (a typical two-peak urban taxi curve, morning and evening).
 WEEKDAY_PROFILE = (0.45, 0.30, 0.22, 0.18, 0.20, 0.35, 0.70, 1.15, 1.40, 1.20, 1.05, 1.05,

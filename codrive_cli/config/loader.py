@@ -63,6 +63,11 @@ def _resolve_relative(data: dict, base: Path) -> None:
     requests = data.get("requests")
     if isinstance(requests, dict) and isinstance(requests.get("csv"), str):
         requests["csv"] = fix(requests["csv"])
+    trips = requests.get("trips") if isinstance(requests, dict) else None
+    if isinstance(trips, str):   # a trip table path, or {path, zones, ...}
+        requests["trips"] = fix(trips)
+    elif isinstance(trips, dict):
+        trips.update({key: fix(trips[key]) for key in ("path", "zones") if isinstance(trips.get(key), str)})
 
 
 def _dotted(loc: Iterable) -> str:

@@ -128,8 +128,10 @@ def test_zone_table_in_parquet_uses_the_centroids(tmp_path, geo_town, lane_place
     assert [s.origin for s in result.specs] == [tuple(lane_places.xy[a]), tuple(lane_places.xy[c])]
     assert [s.party_size for s in result.specs] == [1, 3]
     assert result.skipped == {"unknown_zone": 1}
-    with pytest.raises(TripTableError, match="zone-centroid"):
-        schedule(path, lane_places, geo_town, timing)
+    with pytest.raises(ValueError, match="zone-centroid"):   # at scenario load
+        TripTable(path=path)
+    with pytest.raises(TripTableError, match="zone-centroid"):   # and if it gets past
+        trips_schedule(TripTable.model_construct(path=path), timing, lane_places, geo_town, np.random.default_rng(0))
 
 
 def test_geographic_table_on_a_map_without_georeference_is_an_error(tmp_path, lane_places, timing):
@@ -153,13 +155,15 @@ def test_geographic_table_on_a_map_without_georeference_is_an_error(tmp_path, la
 def test_unreadable_tables_name_the_file_and_reason(tmp_path, geo_town, lane_places, timing, content, reason):
     path = tmp_path / "bad.csv"
     path.write_bytes(content)
-    with pytest.raises(TripTableError, match=reason) as info:
-        schedule(path, lane_places, geo_town, timing)
+    with pytest.raises(ValueError, match=reason):   # at scenario load, from the header alone
+        TripTable(path=path)
+    with pytest.raises(TripTableError, match=reason) as info:   # and if the file changes after loading
+        trips_schedule(TripTable.model_construct(path=path), timing, lane_places, geo_town, np.random.default_rng(0))
     assert "bad.csv" in str(info.value)
     pq = tmp_path / "bad.parquet"
     pq.write_bytes(b"not parquet")
-    with pytest.raises(TripTableError, match="cannot read"):
-        schedule(pq, lane_places, geo_town, timing)
+    with pytest.raises(ValueError, match="cannot read"):
+        TripTable(path=pq)
 
 
 def test_short_rows_nan_and_bad_numbers_are_counted_not_fatal(tmp_path, geo_town, lane_places, timing, known):
