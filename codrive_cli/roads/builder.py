@@ -65,6 +65,13 @@ class LaneChangeRequests:
         self.to_lane.append(to_lane)
         self.target_xy.append((float(target_xy[0]), float(target_xy[1])))
 
+    def extend(self, from_lane: int, from_node: np.ndarray, to_lane: int, target_xy: np.ndarray) -> None:
+        """Many requests from one lane to one target lane: from_node (K,) int, target_xy (K, 2) [m]."""
+        self.from_lane.extend([int(from_lane)] * len(from_node))
+        self.from_node.extend(np.asarray(from_node, dtype=np.int64).tolist())
+        self.to_lane.extend([int(to_lane)] * len(from_node))
+        self.target_xy.extend(map(tuple, np.asarray(target_xy, dtype=np.float64).reshape(-1, 2).tolist()))
+
 
 def drop_cusps(points: np.ndarray) -> np.ndarray:
     """The polyline without the points where it turns back on itself (consecutive segments more than 90 deg apart).
@@ -207,9 +214,15 @@ def _bypass_short_lanes(drafts: list[LaneDraft], changes: LaneChangeRequests, mi
         successors = sorted({new_index[t] for s in d.successors for t in onward(s, frozenset())})
         out.append(LaneDraft(d.node_xy, d.node_heading, d.end_xy, d.width, d.in_junction, d.key, successors))
     moved = LaneChangeRequests()
-    for lane, node, target, xy in zip(changes.from_lane, changes.from_node, changes.to_lane, changes.target_xy):
-        if lane in new_index and target in new_index:
-            moved.add(new_index[lane], node, new_index[target], xy)
+    if changes.from_lane:
+        remap = np.full(len(drafts), -1, dtype=np.int64)
+        remap[kept] = np.arange(len(kept))
+        lane, target = remap[np.array(changes.from_lane)], remap[np.array(changes.to_lane)]
+        ok = (lane >= 0) & (target >= 0)
+        moved.from_lane = lane[ok].tolist()
+        moved.from_node = np.array(changes.from_node)[ok].tolist()
+        moved.to_lane = target[ok].tolist()
+        moved.target_xy = [xy for xy, k in zip(changes.target_xy, ok) if k]
     return out, moved
 
 

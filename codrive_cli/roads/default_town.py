@@ -1,8 +1,8 @@
 """A generated grid town: signal-free junctions, two-way roads, right-hand traffic.
 
 Junction (row i, col j) sits at (x, y) = (j * spacing, i * spacing) in a right-handed frame [m].
-The middle row and the middle column are arterials with 2 lanes per direction, all other roads have
-1 lane per direction, lanes 3.5 m wide. Each junction is a square box of half-size 12 m; inside it,
+The middle row and the middle column are arterials with 2 lanes per direction (other rows and columns on
+request, see roads/city_district.py), all other roads have 1 lane per direction, lanes 3.5 m wide. Each junction is a square box of half-size 12 m; inside it,
 cubic Bezier connectors link every incoming lane end to the outgoing lanes: straight (lane k to lane k),
 right turn (outermost to outermost) and left turn (innermost to innermost), no U-turns; where a
 lane would have no way on (a corner offering one turn only) it gets that turn from its own lane. Lane changes
@@ -50,11 +50,19 @@ def build_grid_town(
     spacing_m: float = 150.0,
     step: float = 1.0,
     name: str | None = None,
+    arterial_rows: tuple[int, ...] | None = None,
+    arterial_cols: tuple[int, ...] | None = None,
+    arterial_lanes: int = 2,
 ) -> RoadNetwork:
-    """Lane graph of a rows x cols grid town (rows, cols >= 2) with nodes at most `step` [m] apart."""
+    """Lane graph of a rows x cols grid town (rows, cols >= 2) with nodes at most `step` [m] apart.
+
+    arterial_rows / arterial_cols: junction rows / columns whose roads have arterial_lanes lanes per direction
+    (default: the middle row and the middle column); every other road has one lane per direction.
+    """
     if rows < 2 or cols < 2:
         raise ValueError(f"a grid town needs at least 2 x 2 junctions, got {rows} x {cols}")
-    arterial_row, arterial_col = rows // 2, cols // 2
+    arterial_rows = set((rows // 2,) if arterial_rows is None else arterial_rows)
+    arterial_cols = set((cols // 2,) if arterial_cols is None else arterial_cols)
     half = JUNCTION_HALF_SIZE_M
 
     def centre(i: int, j: int) -> np.ndarray:
@@ -62,7 +70,8 @@ def build_grid_town(
 
     def lanes_per_direction(a: tuple[int, int], b: tuple[int, int]) -> int:
         horizontal = a[0] == b[0]
-        return 2 if (horizontal and a[0] == arterial_row) or (not horizontal and a[1] == arterial_col) else 1
+        arterial = (horizontal and a[0] in arterial_rows) or (not horizontal and a[1] in arterial_cols)
+        return arterial_lanes if arterial else 1
 
     drafts: list[LaneDraft] = []
     changes = LaneChangeRequests()
@@ -91,11 +100,10 @@ def build_grid_town(
                         for other in (k - 1, k + 1):
                             if 0 <= other < len(lanes):
                                 target = drafts[lanes[other]]
-                                for n, xy_n in enumerate(drafts[lane].node_xy):
-                                    along = np.dot(target.end_xy - xy_n, d)
-                                    if along > LANE_CHANGE_AHEAD_M:
-                                        goal = xy_n + (other - k) * LANE_WIDTH_M * _right_normal(d)
-                                        changes.add(lane, n, lanes[other], goal + LANE_CHANGE_AHEAD_M * d)
+                                node_xy = drafts[lane].node_xy
+                                n = np.flatnonzero((target.end_xy - node_xy) @ d > LANE_CHANGE_AHEAD_M)
+                                goal = node_xy[n] + (other - k) * LANE_WIDTH_M * _right_normal(d)
+                                changes.extend(lane, n, lanes[other], goal + LANE_CHANGE_AHEAD_M * d)
 
     # Junction connectors, each a one-lane road inside the junction.
     for i in range(rows):

@@ -13,6 +13,7 @@ import logging
 import re
 from pathlib import Path
 
+from codrive_cli.roads.city_district import build_city_district
 from codrive_cli.roads.default_town import build_grid_town
 from codrive_cli.roads.network import MapError, RoadNetwork
 from codrive_cli.roads.opendrive import build_opendrive
@@ -26,12 +27,14 @@ _MAX_GRID = 20
 
 def builtin_names() -> list[str]:
     """Documented builtin map specs."""
-    return [f"{BUILTIN_PREFIX}default", f"{BUILTIN_PREFIX}grid-RxC (R, C in 2..{_MAX_GRID})"]
+    return [f"{BUILTIN_PREFIX}default", f"{BUILTIN_PREFIX}city", f"{BUILTIN_PREFIX}grid-RxC (R, C in 2..{_MAX_GRID})"]
 
 
 def _build_builtin(name: str, step: float) -> RoadNetwork:
     if name == "default":
         return build_grid_town(4, 4, step=step, name=f"{BUILTIN_PREFIX}default")
+    if name == "city":
+        return build_city_district(step=step)
     grid = _GRID.fullmatch(name)
     if grid:
         rows, cols = int(grid[1]), int(grid[2])

@@ -214,14 +214,24 @@ class RoadNetwork:
         count = np.zeros(len(nodes), dtype=np.int64)
         active = np.ones(len(nodes), dtype=bool)
         right = np.column_stack((self._heading_sin[nodes], -self._heading_cos[nodes]))
+        width = self.node_width[nodes]
+        radius = _NEIGHBOUR_TOLERANCE * width
+        cos_tol = math.cos(HEADING_TOLERANCE_RAD)
+        count_all = len(self.node_xy)
         for k in range(1, max_lanes + 1):
-            probe = self.node_xy[nodes] + right * (k * self.node_width[nodes])[:, None]
-            hits = self._kdtree.query_ball_point(probe, _NEIGHBOUR_TOLERANCE * self.node_width[nodes])
-            for i in np.flatnonzero(active):
-                near = np.asarray(hits[i], dtype=np.int64)
-                same = near.size and self._compatible(near, float(self.node_heading[nodes[i]])).any()
-                count[i] += bool(same)
-                active[i] = bool(same)
+            live = np.flatnonzero(active)
+            probe = self.node_xy[nodes[live]] + right[live] * (k * width[live])[:, None]
+            # The few nearest nodes around each probe stand for the ball (lanes are metres apart).
+            dist, idx = self._kdtree.query(probe, k=min(8, count_all), distance_upper_bound=float(radius.max()))
+            dist, idx = dist.reshape(len(live), -1), idx.reshape(len(live), -1)
+            near = (idx < count_all) & (dist <= radius[live, None])
+            idx = np.where(near, idx, 0)
+            own = nodes[live]
+            cos_diff = (self._heading_cos[idx] * self._heading_cos[own][:, None]
+                        + self._heading_sin[idx] * self._heading_sin[own][:, None])
+            same = (near & (cos_diff >= cos_tol)).any(axis=1)
+            count[live] += same
+            active[live] = same
             if not active.any():
                 break
         return count

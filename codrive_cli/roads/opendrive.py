@@ -5,7 +5,7 @@ pairs of driving lanes. CARLA's frame is left-handed (y_carla = -y_xodr); we con
 right-handed frame (x, y as in the .xodr; heading = -yaw_carla), so every view draws right-hand traffic on the
 right and coordinates match other OpenDRIVE tools. Negate y to get CARLA coordinates.
 Lane changes follow the waypoint's `lane_change` flag (from the lane markings) and only go to a
-Driving lane of the same direction, outside junctions.
+Driving lane of the same direction, outside junctions, ending LANE_CHANGE_AHEAD_M ahead on it.
 """
 
 from __future__ import annotations
@@ -76,6 +76,41 @@ def _lane_polyline(entry, step: float):
     return points, waypoints, -math.radians(entry.transform.rotation.yaw)
 
 
+def _lane_changes(carla, drafts: list[LaneDraft], node_waypoints: list[list], lane_index: dict) -> LaneChangeRequests:
+    """Lane-change requests from every node whose road marking allows it, to the same-direction neighbour lane.
+
+    The neighbour lane is fixed within a lane section (asked once, at the lane's middle); the target is the node
+    of that lane LANE_CHANGE_AHEAD_M ahead of the level one (lanes of one section share their s range, so node k of
+    n is level with node k * m / n of m). Changes that would end beyond the neighbour's end are left out.
+    """
+    driving = carla.LaneType.Driving
+    allowed = {"left": (carla.LaneChange.Left, carla.LaneChange.Both),
+               "right": (carla.LaneChange.Right, carla.LaneChange.Both)}
+    changes = LaneChangeRequests()
+    for lane_i, (draft, waypoints) in enumerate(zip(drafts, node_waypoints)):
+        if draft.in_junction:
+            continue
+        middle = waypoints[len(waypoints) // 2]
+        for side, neighbour in (("left", middle.get_left_lane()), ("right", middle.get_right_lane())):
+            if neighbour is None or neighbour.lane_type != driving or neighbour.lane_id * middle.lane_id <= 0:
+                continue
+            target_lane = lane_index.get(_key(neighbour))
+            if target_lane is None or drafts[target_lane].in_junction:
+                continue
+            nodes = np.flatnonzero([w.lane_change in allowed[side] for w in waypoints])
+            target = drafts[target_lane]
+            count = len(target.node_xy)
+            spacing = _lane_length(target) / count
+            level = np.rint(nodes * count / len(waypoints) + LANE_CHANGE_AHEAD_M / max(spacing, 1e-9)).astype(np.int64)
+            ok = level < count
+            changes.extend(lane_i, nodes[ok], target_lane, target.node_xy[level[ok]])
+    return changes
+
+
+def _lane_length(draft: LaneDraft) -> float:
+    return float(np.hypot(*np.diff(np.vstack((draft.node_xy, draft.end_xy)), axis=0).T).sum())
+
+
 def build_opendrive(path: str | Path, step: float = 1.0, name: str | None = None) -> RoadNetwork:
     """Lane graph of an OpenDRIVE file with nodes at most `step` [m] apart; name defaults to the file's stem."""
     import carla  # heavy import, only needed for .xodr maps
@@ -126,23 +161,7 @@ def build_opendrive(path: str | Path, step: float = 1.0, name: str | None = None
             )
         )
 
-    changes = LaneChangeRequests()
-    allow_left = (carla.LaneChange.Left, carla.LaneChange.Both)
-    allow_right = (carla.LaneChange.Right, carla.LaneChange.Both)
-    for lane_i, (draft, waypoints) in enumerate(zip(drafts, node_waypoints)):
-        if draft.in_junction:
-            continue
-        for node_i, wp in enumerate(waypoints):
-            for allowed, neighbour_of in ((allow_left, wp.get_left_lane), (allow_right, wp.get_right_lane)):
-                if wp.lane_change not in allowed:
-                    continue
-                neighbour = neighbour_of()
-                if neighbour is None or neighbour.lane_type != driving or neighbour.lane_id * wp.lane_id <= 0:
-                    continue
-                for target in neighbour.next(LANE_CHANGE_AHEAD_M)[:1]:
-                    target_lane = lane_index.get(_key(target))
-                    if target_lane is not None and not target.is_junction:
-                        changes.add(lane_i, node_i, target_lane, _xy(target))
+    changes = _lane_changes(carla, drafts, node_waypoints, lane_index)
     network = assemble(name or path.stem, drafts, changes, step)
     network.georef = read_georeference(path)
     return network

@@ -7,10 +7,10 @@ from codrive_cli.roads import load_network
 from codrive_cli.roads.checks import COINCIDENT_M, check_nodes
 
 
-@pytest.fixture(params=["town10", "town01", "default_town", "grid", "helsinki"])
+@pytest.fixture(params=["town10", "town01", "default_town", "grid", "city", "helsinki"])
 def net(request):
-    if request.param == "grid":
-        return load_network("builtin:grid-3x5")
+    if request.param in ("grid", "city"):
+        return load_network("builtin:grid-3x5" if request.param == "grid" else "builtin:city")
     return request.getfixturevalue(request.param)
 
 
