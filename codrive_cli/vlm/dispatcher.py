@@ -22,7 +22,7 @@ from codrive_cli.dispatch.registry import make_dispatcher
 from codrive_cli.render.bev import dispatch_view, encode_png
 from codrive_cli.vlm import prompts
 from codrive_cli.vlm.answer import AnswerError, parse_pairs
-from codrive_cli.vlm.client import ModelCallError, VLMClient
+from codrive_cli.vlm.client import BudgetExceeded, ModelCallError, VLMClient
 from codrive_cli.vlm.records import ImageLog, add_completion, new_record
 
 
@@ -39,20 +39,21 @@ def unreachable_reason(ctx: DispatchContext, pairs) -> str | None:
 class Situation:
     """What the model is shown for one decision."""
 
-    png: bytes                               # the BEV
+    png: bytes | None                        # the BEV (None when not rendered: vlm.image false, no memory)
     human: str                               # the human message
     hint: list[list[int]] | None             # the Distance-First answer quoted in it, if any
 
 
-def situation(ctx: DispatchContext, cfg, templates: prompts.Templates, box_offset: float) -> Situation:
+def situation(ctx: DispatchContext, cfg, templates: prompts.Templates, box_offset: float,
+              render: bool = True) -> Situation:
     """BEV + human message of a dispatch context (cfg: scenario.vlm). Also used to seed the memory."""
-    image, _ = dispatch_view(ctx.world, cfg.image_px, cfg.px_per_m, box_offset)
+    png = encode_png(dispatch_view(ctx.world, cfg.image_px, cfg.px_per_m, box_offset)[0]) if render else None
     hint = None
     if cfg.hint:
         from codrive_cli.dispatch.rules import DistanceFirst
 
         hint = [list(p) for p in DistanceFirst().decide(ctx).pairs]
-    return Situation(encode_png(image), prompts.dispatch_human(templates, ctx, hint), hint)
+    return Situation(png, prompts.dispatch_human(templates, ctx, hint), hint)
 
 
 class VLMDispatcher:
@@ -63,10 +64,11 @@ class VLMDispatcher:
         self.cfg = scenario.vlm
         self.box_offset = 0.5 * scenario.vehicle.wheelbase
         self.templates = prompts.Templates(self.cfg.templates_dir)
-        self.client = client or VLMClient(self.cfg)
+        self.client = client or VLMClient(self.cfg, run_dir, "dispatch")
         self.fallback = make_dispatcher(self.cfg.fallback, scenario, run_dir)
         self.images = ImageLog(run_dir, scenario.output.save_images)
-        self.few_shot_images = scenario.memory.few_shot_images
+        self.send_image = self.cfg.image   # false: the w/o-BEV ablation, no image in any message
+        self.few_shot_images = scenario.memory.few_shot_images and self.send_image
         self.calls = self.fallbacks = 0
         self.bank = self.reflector = None
         if scenario.memory.enabled:
@@ -78,19 +80,23 @@ class VLMDispatcher:
 
     # --- the decision ---------------------------------------------------------------------------------------
     def decide(self, ctx: DispatchContext) -> Decision:
-        now = situation(ctx, self.cfg, self.templates, self.box_offset)
+        # the memory embeds the BEV even when the model is not shown it
+        now = situation(ctx, self.cfg, self.templates, self.box_offset, self.send_image or self.bank is not None)
         query = self.bank.embed(now.png, now.human) if self.bank is not None else None
         shots = self.bank.search(query) if self.bank is not None else []
-        system = prompts.dispatch_system(self.templates, ctx.max_wait_s, len(shots))
+        system = prompts.dispatch_system(self.templates, ctx.max_wait_s, len(shots), self.send_image)
         messages, logged = self._messages(system, shots, now)
-        record = new_record(self.cfg.model, logged, self.images.save("dispatch", ctx.t, now.png))
+        saved = self.images.save("dispatch", ctx.t, now.png) if self.send_image else []
+        record = new_record(self.cfg.model, logged, saved)
         record["retrieved"] = [{"id": s.item.id, "kind": s.item.kind, "score": round(s.score, 4),
                                 "image_similarity": round(s.image_similarity, 4),
                                 "text_similarity": round(s.text_similarity, 4)} for s in shots]
         record["hint"] = now.hint
         self.calls += 1
         try:
-            completion = self.client.complete(messages)
+            completion = self.client.complete(messages, "dispatch")
+        except BudgetExceeded as exc:
+            return self._fall_back(ctx, record, str(exc))
         except ModelCallError as exc:
             return self._fall_back(ctx, record, f"model call failed: {exc}")
         add_completion(record, completion)
@@ -127,7 +133,7 @@ class VLMDispatcher:
             sent += [prompts.user_message(example, image), {"role": "assistant", "content": shot.item.ai}]
             logged.append({"role": "memory",
                            "content": f"[memory item {shot.item.id}]\n{example}\n---\n{shot.item.ai}"})
-        sent.append(prompts.user_message(now.human, now.png))
+        sent.append(prompts.user_message(now.human, now.png if self.send_image else None))
         logged.append({"role": "user", "content": now.human})
         return sent, logged
 
@@ -145,6 +151,10 @@ class VLMDispatcher:
         if self.reflector is None:
             return []
         return self.reflector.on_outcome(t, requests, final)
+
+    def summary_fields(self) -> dict:
+        """Fields for summary.json: the model's tokens, cost and latency, cache and replay counts, budget notes."""
+        return self.client.summary_fields()
 
     def stats(self) -> dict:
         out = {"vlm_calls": self.calls, "fallbacks": self.fallbacks}

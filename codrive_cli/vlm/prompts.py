@@ -15,8 +15,9 @@ from typing import Sequence
 
 import numpy as np
 
-TEMPLATE_NAMES = ("dispatch_system", "dispatch_human", "dispatch_hint", "memory_note", "memory_example",
-                  "grouping_system", "grouping_human", "reflection_system", "reflection_human", "annotated_answer")
+TEMPLATE_NAMES = ("dispatch_system", "dispatch_view_image", "dispatch_view_text", "dispatch_human", "dispatch_hint",
+                  "memory_note", "memory_example", "grouping_system", "grouping_view_image", "grouping_view_text",
+                  "grouping_human", "reflection_system", "reflection_human", "annotated_answer")
 
 
 class Templates:
@@ -61,9 +62,13 @@ def distance_table(row_ids: Sequence[int], col_ids: Sequence[int], distance: np.
 
 # --- dispatch ---------------------------------------------------------------------------------------------
 
-def dispatch_system(templates: Templates, max_wait_s: float, n_examples: int) -> str:
+def dispatch_system(templates: Templates, max_wait_s: float, n_examples: int, image: bool = True) -> str:
+    """The system message; `image=False` (the w/o-BEV ablation) describes a text-only situation."""
     note = templates.render("memory_note", k=n_examples) if n_examples else ""
-    return templates.render("dispatch_system", max_wait_s=f"{max_wait_s:g}", memory_note=note)
+    view = templates.render("dispatch_view_image" if image else "dispatch_view_text")
+    direction = "in the image" if image else "from their headings"
+    return templates.render("dispatch_system", max_wait_s=f"{max_wait_s:g}", memory_note=note, view=view,
+                            direction=direction)
 
 
 def dispatch_human(templates: Templates, ctx, hint_pairs: Sequence[Sequence[int]] | None) -> str:
@@ -128,8 +133,11 @@ def grouping_human(templates: Templates, problem, t: float, near_m: float) -> st
                             vehicles=vehicles, near_m=f"{near_m:.0f}", pairs=pairs)
 
 
-def grouping_system(templates: Templates, horizon_s: float, risk_distance_m: float) -> str:
-    return templates.render("grouping_system", horizon_s=f"{horizon_s:g}", risk_distance_m=f"{risk_distance_m:.0f}")
+def grouping_system(templates: Templates, horizon_s: float, risk_distance_m: float, image: bool = True,
+                    route_m: float = 50.0) -> str:
+    values = {"horizon_s": f"{horizon_s:g}", "risk_distance_m": f"{risk_distance_m:.0f}", "route_m": f"{route_m:g}"}
+    view = templates.render("grouping_view_image" if image else "grouping_view_text", **values)
+    return templates.render("grouping_system", view=view, **values)
 
 
 # --- chat messages ----------------------------------------------------------------------------------------

@@ -36,5 +36,6 @@ def add_completion(record: dict, completion) -> None:
     if len(text) > MAX_ANSWER_CHARS:
         text = text[:MAX_ANSWER_CHARS] + f"\n[... answer of {len(completion.text)} characters cut]"
     record.update(answer=text, latency_s=round(completion.latency_s, 4), cost_usd=completion.cost_usd,
-                  attempts=completion.attempts,
+                  attempts=completion.attempts, request_hash=getattr(completion, "request_hash", ""),
+                  source=getattr(completion, "source", "provider"),
                   usage={"prompt_tokens": completion.prompt_tokens, "completion_tokens": completion.completion_tokens})
