@@ -12,9 +12,11 @@ $(BIN)/python:
 
 install: $(BIN)/python  ## everything: CLIP memory, CasADi reference, Ray, tests
 	$(BIN)/pip install --quiet -e ".[all]"
+	$(BIN)/python -m codrive_cli.warmup  # compile the numba kernels now, not during the first run
 
 install-light: $(BIN)/python  ## rule-based and VLM runs without torch, casadi or ray
 	$(BIN)/pip install --quiet -e ".[test]"
+	$(BIN)/python -m codrive_cli.warmup
 
 run:
 	$(BIN)/codrive run scenarios/default.yaml

@@ -44,6 +44,9 @@ def sweep_command(
                 table.add_row(r.run_id, status[r.run_id], r.method or "-", str(r.seed), escape(str(r.params or "")))
             Console().print(table)
             return
+        from codrive_cli.warmup import ensure_compiled
+
+        ensure_compiled(console)   # once per installation, before the workers start (no bar frozen at 0)
         result = run_sweep(spec, executor=executor, jobs=jobs, address=address, progress=not quiet)
     except (SweepError, ScenarioError) as exc:
         console.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False)

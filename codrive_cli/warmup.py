@@ -1,0 +1,84 @@
+"""Compile the numerical kernels once, so that no run starts with a silent pause while numba compiles.
+
+numba caches every compiled kernel on disk (NUMBA_CACHE_DIR, chosen in codrive_cli/__init__.py and keyed by the
+package source). `make install` runs `codrive warmup`; `codrive run` and `codrive sweep` call `ensure_compiled`,
+which on a first run compiles before the episode starts, saying so, with its own progress line.
+
+Warming up runs two short episodes (the `independent` and `admm` planners, road-distance dispatch) on the
+embedded town, in a temporary folder; every kernel an ordinary run needs is compiled and cached on the way.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from pathlib import Path
+from typing import Callable
+
+MARKER = ".codrive-warm"   # written into the cache folder once warming up has finished
+PLANNERS = ("independent", "admm")
+
+
+def cache_dir() -> Path:
+    return Path(os.environ["NUMBA_CACHE_DIR"])
+
+
+def is_compiled() -> bool:
+    return (cache_dir() / MARKER).is_file()
+
+
+def _scenario(planner: str):
+    from codrive_cli.config import validate
+
+    return validate({"name": f"warmup-{planner}", "map": "builtin:default", "seed": 0, "fleet": {"size": 3},
+                     "requests": {"model": "paper", "total": 4, "origin_distance": [15, 150]},
+                     "timing": {"duration_s": 6.0}, "dispatcher": {"name": "optimal", "distance": "road"},
+                     "planner": {"name": planner}, "output": {"record": False, "save_images": False}})
+
+
+def warmup(step: Callable[[str], None] | None = None) -> float:
+    """Compile and cache the kernels of an ordinary run; returns the seconds it took."""
+    from codrive_cli.sim.episode import run_episode
+
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="codrive-warmup-") as tmp:
+        for planner in PLANNERS:
+            if step is not None:
+                step(planner)
+            run_episode(_scenario(planner), out_dir=Path(tmp), record=False)
+    cache_dir().mkdir(parents=True, exist_ok=True)
+    (cache_dir() / MARKER).write_text(f"{time.time():.0f}\n")
+    return time.perf_counter() - start
+
+
+def ensure_compiled(console=None) -> None:
+    """On the first run of this installation, compile first, with a line of its own (nothing when warm)."""
+    if is_compiled():
+        return
+    from rich.console import Console
+
+    console = console or Console(stderr=True)
+    with console.status("first run: compiling the numerical kernels (once, about a minute; "
+                        "`make install` does it ahead)") as status:
+        seconds = warmup(lambda planner: status.update(
+            f"first run: compiling the numerical kernels for the {planner} planner (once, about a minute)"))
+    console.print(f"compiled and cached in {seconds:.0f} s under {cache_dir()}")
+
+
+def warmup_command() -> None:
+    """Compile and cache the numerical kernels now (make install does this), so the first run starts at once.
+
+    Example: codrive warmup
+    """
+    from rich.console import Console
+
+    console = Console(stderr=True)
+    if is_compiled():
+        console.print(f"already compiled: {cache_dir()}")
+        return
+    ensure_compiled(console)
+
+
+if __name__ == "__main__":   # make install: python -m codrive_cli.warmup
+    warmup_command()

@@ -1,0 +1,18 @@
+"""First run: the kernels are compiled once, up front and announced, never behind a progress bar frozen at 0."""
+
+import io
+
+from rich.console import Console
+
+from codrive_cli import warmup
+
+
+def test_the_first_run_compiles_once_and_says_so(tmp_path, monkeypatch):
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "cache"))   # a fresh installation's (empty) marker place
+    assert not warmup.is_compiled()
+    first = io.StringIO()
+    warmup.ensure_compiled(Console(file=first, width=200))
+    assert "compiled and cached in" in first.getvalue() and warmup.is_compiled()
+    second = io.StringIO()
+    warmup.ensure_compiled(Console(file=second, width=200))
+    assert second.getvalue() == ""   # once only
