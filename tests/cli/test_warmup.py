@@ -8,7 +8,7 @@ from codrive_cli import warmup
 
 
 def test_the_first_run_compiles_once_and_says_so(tmp_path, monkeypatch):
-    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "cache"))   # a fresh installation's (empty) marker place
+    monkeypatch.setattr(warmup, "cache_dir", lambda: tmp_path / "cache")   # a fresh installation's marker place
     assert not warmup.is_compiled()
     first = io.StringIO()
     warmup.ensure_compiled(Console(file=first, width=200))
