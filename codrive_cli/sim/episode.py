@@ -52,7 +52,7 @@ class Episode:
                  dispatcher=None, world: World | None = None):
         self.sc, self.run_dir, self.recorder, self.progress = scenario, Path(run_dir), recorder, progress
         self.world = world or build_world(scenario)
-        self.journal = Journal(self.run_dir, recorder)
+        self.journal = Journal(self.run_dir, recorder, scenario.output.recording.bev_every)
         self.router = Router(self.world, self.journal, recorder)
         # `dispatcher` replaces the scenario's policy (e.g. the memory seeder's annotating teacher)
         policy = (dispatcher or make_dispatcher(scenario.dispatcher.name, scenario, run_dir)) \

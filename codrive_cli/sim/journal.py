@@ -13,8 +13,9 @@ from codrive_cli.io.stream import JsonLines
 
 
 class Journal:
-    def __init__(self, run_dir: Path, recorder):
+    def __init__(self, run_dir: Path, recorder, bev_every: int = 1):
         self.recorder = recorder
+        self.bev_every = bev_every   # the recording keeps the BEV images of every n-th exchange per kind
         self._events = JsonLines(run_dir / "events.jsonl")
         self._decisions = JsonLines(run_dir / "decisions.jsonl")
         self._dialogues = JsonLines(run_dir / "dialogues.jsonl")
@@ -35,6 +36,8 @@ class Journal:
         record = {"t": round(t, 6), "kind": kind, **record}
         self._dialogues.write(record)
         self.counts[f"dialogue:{kind}"] += 1
+        if record.get("images") and (self.counts[f"dialogue:{kind}"] - 1) % self.bev_every:
+            record = {**record, "images": []}
         self.recorder.log_dialogue(t, kind, record)
 
     def close(self) -> None:

@@ -1,0 +1,39 @@
+# 1,000 cooperative taxis for one hour on the builtin city district (104 lane-km, multi-lane arterials), with
+# generated demand that keeps most of the fleet busy. The city-scale target: >= 1x real time on 2 cores, 0
+# collisions, flat memory (benchmarks/bench_city.py).
+name: city-1000
+map: builtin:city
+seed: 0
+fleet:
+  size: 1000
+  wait_at: kerb                 # idle taxis and waiting passengers beside the road, clear of traffic
+requests:
+  model: generated
+  generated:
+    trips_per_hour: 9000        # flat profile: ~2.5 trips/s; a trip takes ~4-5 min door to door
+    profile: flat
+    cell_m: 250.0
+    trip_length_m: 1500.0
+    trip_length_sigma: 0.5
+    min_trip_m: 300.0
+    hotspots: 6
+    hotspot_share: 0.5
+timing:
+  duration_s: 3600.0
+  max_wait_s: 300.0
+dispatcher:
+  name: distance_first
+  radius_m: 1500.0              # candidate vehicles within 1.5 km of a request ...
+  max_candidates: 20            # ... the 20 nearest: dispatch stays linear in the fleet
+planner:
+  name: admm
+output:
+  dir: results
+  record: true
+  recording:
+    period_s: 1.0               # every vehicle once a second in the .rrd ...
+    full_rate_vehicles: 20      # ... and the first 20 at every step
+    bev_every: 10
+  trajectories:
+    period_s: 1.0
+    full_rate_vehicles: 20
