@@ -12,12 +12,12 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components, dijkstra
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from codrive_cli.roads.georef import Georeference
 from codrive_cli.roads.routing import Route, make_route
-from codrive_cli.roads.search import astar
+from codrive_cli.roads.search import astar, bounded_distances
 
 # Same-direction lanes are stacked this far apart at most when counting lanes to a node's right [lane widths].
 _NEIGHBOUR_TOLERANCE = 0.5
@@ -160,7 +160,14 @@ class RoadNetwork:
         if heading is None:
             return self._kdtree.query(xy)[1].astype(np.int64)
         heading = np.asarray(heading, dtype=np.float64).reshape(-1)
-        return np.array([self.nearest_node(p, float(h)) for p, h in zip(xy, heading)], dtype=np.int64)
+        _, idx = self._kdtree.query(xy, k=min(32, len(self.node_xy)))
+        idx = idx.reshape(len(xy), -1)
+        cos_diff = self._heading_cos[idx] * np.cos(heading)[:, None] + self._heading_sin[idx] * np.sin(heading)[:, None]
+        ok = cos_diff >= math.cos(HEADING_TOLERANCE_RAD)
+        out = np.where(np.isfinite(heading) & ok.any(axis=1), idx[np.arange(len(idx)), ok.argmax(axis=1)], idx[:, 0])
+        for i in np.flatnonzero(np.isfinite(heading) & ~ok.any(axis=1)):  # rare: widen the search one by one
+            out[i] = self.nearest_node(xy[i], float(heading[i]))
+        return out.astype(np.int64)
 
     # --- shortest paths ----------------------------------------------------------------------
 
@@ -191,11 +198,13 @@ class RoadNetwork:
             route = Route(xy=route.xy, heading=self.node_heading[nodes[:1]].copy(), s=route.s, nodes=nodes)
         return route
 
-    def road_distance_matrix(self, src_xy, src_heading, dst_xy) -> np.ndarray:
+    def road_distance_matrix(self, src_xy, src_heading, dst_xy, limit_m: float | None = None) -> np.ndarray:
         """Road-network distances [m] from S sources to D destinations, np.inf where unreachable.
 
         src_xy: (S, 2) [m]; src_heading: (S,) [rad] or None (sources snap to heading-compatible
         nodes); dst_xy: (D, 2) [m] (snap to the nearest node). Returns (S, D) float64.
+        limit_m: stop each search at this road distance [m] (np.inf beyond it): bounded searches stay cheap
+        on city maps where a full Dijkstra per source visits every node.
         """
         src_nodes = self.nearest_nodes(src_xy, src_heading)
         dst_nodes = self.nearest_nodes(dst_xy)
@@ -203,8 +212,10 @@ class RoadNetwork:
         if len(src_nodes) == 0 or len(dst_nodes) == 0:
             return out
         unique_src, inverse = np.unique(src_nodes, return_inverse=True)
-        dist = dijkstra(self.graph, directed=True, indices=unique_src)
-        return dist[np.ix_(inverse, dst_nodes)]
+        unique_dst, dst_inverse = np.unique(dst_nodes, return_inverse=True)
+        limit = np.inf if limit_m is None else float(limit_m)
+        dist = bounded_distances(*self._csr, unique_src, unique_dst, limit)
+        return dist[np.ix_(inverse, dst_inverse)]
 
     # --- kerb ---------------------------------------------------------------------------------
 

@@ -64,6 +64,55 @@ def _astar(indptr, indices, weights, node_xy, start, goal):
     return path, cost[goal]
 
 
+@njit(cache=True)
+def _bounded_distances(indptr, indices, weights, sources, target_of, n_targets, limit):
+    n = indptr.shape[0] - 1
+    out = np.full((sources.shape[0], n_targets), np.inf)
+    cost = np.full(n, np.inf)
+    touched = np.empty(n, dtype=np.int64)
+    for row in range(sources.shape[0]):
+        count = 0
+        start = np.int64(sources[row])
+        cost[start] = 0.0
+        touched[count] = start
+        count += 1
+        heap = [(0.0, start)]
+        while len(heap) > 0:
+            d, u = heapq.heappop(heap)
+            if d > cost[u]:
+                continue  # stale entry
+            col = target_of[u]
+            if col >= 0:
+                out[row, col] = d
+            for e in range(indptr[u], indptr[u + 1]):
+                v = np.int64(indices[e])
+                nd = d + weights[e]
+                if nd < cost[v] and nd <= limit:
+                    if cost[v] == np.inf:
+                        touched[count] = v
+                        count += 1
+                    cost[v] = nd
+                    heapq.heappush(heap, (nd, v))
+        for i in range(count):  # reset only what this search touched: O(visited), not O(P), per source
+            cost[touched[i]] = np.inf
+    return out
+
+
+def bounded_distances(indptr, indices, weights, sources, targets, limit_m: float = np.inf) -> np.ndarray:
+    """Road distances [m] from each source node to each target node, np.inf beyond limit_m or unreachable.
+
+    sources: (S,) int node indices; targets: (D,) int node indices (distinct). One Dijkstra per source that stops
+    at limit_m and resets only the nodes it touched, so S searches over a city cost S x (nodes within limit_m),
+    not S x P; the result is (S, D) float64, never (S, P).
+    """
+    n = len(indptr) - 1
+    targets = np.asarray(targets, dtype=np.int64)
+    target_of = np.full(n, -1, dtype=np.int64)
+    target_of[targets] = np.arange(len(targets))
+    return _bounded_distances(indptr, indices, weights, np.asarray(sources, dtype=np.int64), target_of,
+                              len(targets), float(limit_m))
+
+
 def astar(indptr, indices, weights, node_xy, start: int, goal: int) -> PathResult:
     """A* shortest path from start to goal; node_xy: (P, 2) float64 [m] for the Euclidean heuristic."""
     nodes, length = _astar(indptr, indices, weights, node_xy, np.int64(start), np.int64(goal))

@@ -105,3 +105,27 @@ def test_network_arrays_are_read_only(dead_end):
         dead_end.node_xy[0, 0] = 1.0
     with pytest.raises(ValueError):
         dead_end.lanes[0].centerline[0, 0] = 1.0
+
+
+def test_vectorised_nearest_nodes_match_single_queries():
+    from codrive_cli.roads import load_network
+
+    town = load_network("builtin:default")
+    rng = np.random.default_rng(2)
+    nodes = rng.choice(town.spawn_nodes(), 200)
+    xy = town.node_xy[nodes] + rng.normal(0, 2.0, (200, 2))
+    heading = rng.uniform(-math.pi, math.pi, 200)
+    heading[::5] = np.nan
+    single = [town.nearest_node(p, float(h)) for p, h in zip(xy, heading)]
+    assert np.array_equal(town.nearest_nodes(xy, heading), single)
+
+
+def test_road_distance_limit_cuts_off_far_destinations():
+    from codrive_cli.roads import load_network
+
+    town = load_network("builtin:default")
+    src, dst = town.spawn_nodes()[:5], town.spawn_nodes()[::50]
+    full = town.road_distance_matrix(town.node_xy[src], town.node_heading[src], town.node_xy[dst])
+    bounded = town.road_distance_matrix(town.node_xy[src], town.node_heading[src], town.node_xy[dst], limit_m=250.0)
+    assert np.array_equal(bounded, np.where(full <= 250.0, full, np.inf))
+    assert np.isfinite(bounded).any() and np.isinf(bounded).any()

@@ -26,3 +26,20 @@ def test_astar_unreachable_and_trivial():
     assert missing.nodes.size == 0 and missing.length_m == np.inf
     same = astar(*graph, xy, 1, 1)
     assert same.nodes.tolist() == [1] and same.length_m == 0.0
+
+
+def test_bounded_distances_match_scipy_dijkstra_within_the_limit(default_town):
+    from scipy.sparse.csgraph import dijkstra
+
+    from codrive_cli.roads.search import bounded_distances
+
+    net = default_town
+    rng = np.random.default_rng(11)
+    sources, targets = rng.choice(len(net.node_xy), 12), rng.choice(len(net.node_xy), 30, replace=False)
+    reference = dijkstra(net.graph, indices=sources)[:, targets]
+    indptr, indices, weights = net.graph.indptr, net.graph.indices, net.graph.data
+    full = bounded_distances(indptr, indices, weights, sources, targets)
+    assert np.allclose(full, reference)
+    bounded = bounded_distances(indptr, indices, weights, sources, targets, limit_m=300.0)
+    assert np.array_equal(np.isinf(bounded), reference > 300.0)
+    assert np.allclose(bounded[reference <= 300.0], reference[reference <= 300.0])
