@@ -56,9 +56,10 @@ def specs_from_arrays(t: np.ndarray, origin_xy: np.ndarray, dest_xy: np.ndarray,
     party = np.ones(n, np.int64) if party is None else np.asarray(party, np.int64)
     reachable = np.ones(n, bool) if reachable is None else np.asarray(reachable, bool)
     order = np.argsort(t, kind="stable")
-    return [RequestSpec(float(t[i]), (float(origin_xy[i, 0]), float(origin_xy[i, 1])),
-                        (float(dest_xy[i, 0]), float(dest_xy[i, 1])), bool(reachable[i]), int(party[i]))
-            for i in order]
+    columns = (np.asarray(t, float)[order], np.asarray(origin_xy, float)[order], np.asarray(dest_xy, float)[order],
+               reachable[order], party[order])
+    return [RequestSpec(ti, tuple(o), tuple(d), ok, k)
+            for ti, o, d, ok, k in zip(*(c.tolist() for c in columns))]
 
 
 def build_schedule(requests_cfg, timing, fleet_size: int, places, network, rng: np.random.Generator) -> Schedule:

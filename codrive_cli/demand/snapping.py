@@ -17,13 +17,14 @@ from codrive_cli.demand.schedule import Skips
 
 @dataclass(frozen=True)
 class SnapIndex:
-    """A KD-tree over the lane positions of the places' nodes, and each place's component label.
+    """KD-trees over every lane node and over the places' nodes, and each place's component label.
 
-    tree: over network.node_xy[places.nodes] (n, 2) [m]; component: (n,) int, strongly connected part per place.
+    lanes: over network.node_xy (P, 2) [m]; tree: over network.node_xy[places.nodes] (n, 2) [m];
+    component: (n,) int, strongly connected part per place.
     """
 
     places: object
-    network: object
+    lanes: cKDTree
     tree: cKDTree
     component: np.ndarray
 
@@ -31,7 +32,7 @@ class SnapIndex:
     def build(cls, places, network) -> "SnapIndex":
         _, labels = connected_components(network.graph, directed=True, connection="strong")
         nodes = np.asarray(places.nodes, np.int64)
-        return cls(places, network, cKDTree(network.node_xy[nodes]), labels[nodes])
+        return cls(places, cKDTree(network.node_xy), cKDTree(network.node_xy[nodes]), labels[nodes])
 
     def snap(self, xy: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.ndarray]:
         """Nearest place to each point: xy (n, 2) [m] -> (place (n,) int, -1 where none; off_map (n,) bool).
@@ -45,12 +46,13 @@ class SnapIndex:
         finite = np.isfinite(xy).all(axis=1)
         off_map = ~finite
         if finite.any() and len(self.places.nodes):
-            pts = xy[finite]
-            lane_gap = np.hypot(*(self.network.node_xy[self.network.nearest_nodes(pts)] - pts).T)
-            gap, idx = self.tree.query(pts, distance_upper_bound=radius_m)
+            rows, pts = np.flatnonzero(finite), xy[finite]
+            lane_gap, _ = self.lanes.query(pts, distance_upper_bound=radius_m)   # bounded: far points are cheap
+            off_map[rows] = ~np.isfinite(lane_gap)
+            near = rows[~off_map[rows]]
+            gap, idx = self.tree.query(xy[near], distance_upper_bound=radius_m)
             ok = np.isfinite(gap)
-            place[np.flatnonzero(finite)[ok]] = idx[ok]
-            off_map[np.flatnonzero(finite)] = lane_gap > radius_m
+            place[near[ok]] = idx[ok]
         elif finite.any():
             off_map[:] = True
         place[off_map] = -1
