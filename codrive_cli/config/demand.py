@@ -127,10 +127,13 @@ class GeneratedDemand(_Frozen):
     profile: Literal["weekday", "flat"] | tuple[float, ...] = Field(
         "weekday", description="relative trips per hour of day: a name or 24 weights (normalised to mean 1)")
     start_hour: float = Field(8.0, ge=0, lt=24, description="clock hour at t = 0")
-    cell_m: float = Field(250.0, gt=0, description="gravity-model cell size [m]")
-    trip_length_m: float = Field(2500.0, gt=0, description="median Euclidean trip length [m]")
+    cell_m: float | None = Field(None, gt=0, description="gravity-model cell size [m]; default the map's "
+                                                         "extent / 15, within 25..500 m")
+    trip_length_m: float | None = Field(None, gt=0, description="median Euclidean trip length [m]; default "
+                                                                "0.35 x the map's extent, at most 3 km")
     trip_length_sigma: float = Field(0.6, gt=0, description="log-normal shape of trip lengths")
-    min_trip_m: float = Field(300.0, ge=0, description="shorter trips are not generated [m]")
+    min_trip_m: float | None = Field(None, ge=0, description="shorter trips are not generated [m]; default "
+                                                             "0.1 x the map's extent, at most 300 m")
     hotspots: int | tuple[Hotspot, ...] = Field(
         6, description="number of random hotspots (placed by hotspot_seed) or explicit hotspots")
     hotspot_share: float = Field(0.6, ge=0, le=1, description="share of attraction from hotspots")
@@ -159,6 +162,12 @@ class GeneratedDemand(_Frozen):
         if not value or min(value) < 0 or abs(sum(value) - 1.0) > 1e-6:
             raise ValueError("party_sizes are probabilities of sizes 1, 2, ... and sum to 1")
         return value
+
+    def fit_to(self, extent_m: float) -> "GeneratedDemand":
+        """The lengths left unset, chosen for a map whose stopping places span extent_m [m] (bbox diagonal)."""
+        fitted = {"cell_m": min(max(extent_m / 15.0, 25.0), 500.0), "trip_length_m": min(0.35 * extent_m, 3000.0),
+                  "min_trip_m": min(0.1 * extent_m, 300.0)}
+        return self.model_copy(update={k: v for k, v in fitted.items() if getattr(self, k) is None})
 
     def weights(self) -> tuple[float, ...]:
         """The 24 hourly weights, mean 1."""

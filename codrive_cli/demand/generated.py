@@ -122,6 +122,8 @@ def generated_schedule(cfg: GeneratedDemand, timing, places, network, rng: np.ra
     usable = routable_places(places, network)
     if len(usable) < 2:
         raise RequestFileError("generated demand needs at least two connected stopping places on the map")
+    extent = float(np.hypot(*np.ptp(places.xy[usable], axis=0)))
+    cfg = cfg.fit_to(extent)
     cells = make_cells(places.xy, usable, cfg.cell_m)
     attract = attraction(cfg, cells.centre, places.xy[usable])
     weights = destination_weights(cfg, cells, attract)
@@ -141,6 +143,7 @@ def generated_schedule(cfg: GeneratedDemand, timing, places, network, rng: np.ra
     party = rng.choice(len(cfg.party_sizes), n, p=np.asarray(cfg.party_sizes) / sum(cfg.party_sizes)) + 1
     length = np.hypot(*(places.xy[o] - places.xy[d]).T)
     events = [f"generated demand: {n} trips over {timing.duration_s:g} s from {cfg.start_hour:g} h, "
-              f"{len(cells.count)} cells of {cells.size_m:.0f} m, median trip {np.median(length) if n else 0:.0f} m"]
+              f"{len(cells.count)} cells of {cells.size_m:.0f} m, trip-length median {cfg.trip_length_m:.0f} m "
+              f"(drawn: {np.median(length) if n else 0:.0f} m), min {cfg.min_trip_m:.0f} m"]
     specs = specs_from_arrays(t, places.xy[o], places.xy[d], party)
     return Schedule(specs, {}, [{"t": 0.0, "event": text} for text in events])

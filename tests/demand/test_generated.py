@@ -84,3 +84,14 @@ def test_party_sizes_follow_their_probabilities(geo_town, lane_places):
 def test_bad_settings_are_rejected(bad):
     with pytest.raises(ValueError):
         GeneratedDemand(**bad)
+
+
+def test_defaults_fit_the_map(geo_town, lane_places):
+    result = generated_schedule(GeneratedDemand(), Timing(duration_s=600.0), lane_places, geo_town,
+                                np.random.default_rng(0))
+    extent = np.hypot(*np.ptp(lane_places.xy, axis=0))   # about 460 m: cells 31 m, median 160 m, min 46 m
+    fitted = GeneratedDemand().fit_to(extent)
+    assert fitted.cell_m == pytest.approx(extent / 15) and fitted.trip_length_m == pytest.approx(0.35 * extent)
+    assert GeneratedDemand(cell_m=80.0).fit_to(extent).cell_m == 80.0   # given values stay
+    lengths = np.array([np.hypot(*np.subtract(s.origin, s.destination)) for s in result.specs])
+    assert len(lengths) > 50 and lengths.min() >= fitted.min_trip_m - 2 * fitted.cell_m

@@ -237,3 +237,17 @@ def test_tlc_yellow_on_the_helsinki_import_spawns_at_the_kerb_of_known_lanes(tmp
     assert [s.party_size for s in result.specs] == [1, 2, 3] and result.skipped == {}
     lon, lat = helsinki.georef.xy_to_lonlat(*places.xy[picks[0]])
     assert 24.9 < lon < 25.0 and 60.15 < lat < 60.18   # central Helsinki
+
+
+def test_columns_can_be_named_when_detection_misses(tmp_path, geo_town, lane_places, timing, known):
+    (a, pa), (b, pb), _, _ = known
+    path = tmp_path / "odd.csv"
+    pd.DataFrame({"pickup_time": [4.0], "from_x": [pa[0]], "from_y": [pa[1]], "to_x": [pb[0]],
+                  "to_y": [pb[1]]}).to_csv(path, index=False)
+    with pytest.raises(ValueError, match="no usable columns"):
+        TripTable(path=path)
+    names = {"t": "pickup_time", "ox": "from_x", "oy": "from_y", "dx": "to_x", "dy": "to_y"}
+    result = schedule(path, lane_places, geo_town, timing, columns=names)
+    assert [(s.t_spawn, s.origin) for s in result.specs] == [(4.0, tuple(lane_places.xy[a]))]
+    with pytest.raises(ValueError, match="'nope' given for 't'"):
+        TripTable(path=path, columns={**names, "t": "nope"})
