@@ -71,7 +71,7 @@ def _bound(value, is_datetime: bool, name: str, path: Path) -> float | None:
     return float(value)
 
 
-def _zone_points(cfg: TripTable, zone_ids: dict[str, np.ndarray], network, skips: Skips, path: Path):
+def _zone_points(cfg: TripTable, zone_ids: dict[str, np.ndarray], network, path: Path):
     """Zone ids -> centroid points in the map frame [m]; unknown ids are counted."""
     if cfg.zones is None:
         raise TripTableError(path, "zone-based table (PULocationID/DOLocationID) needs requests.trips.zones: "
@@ -133,7 +133,7 @@ def _parse(cfg: TripTable, path: Path, network, skips: Skips):
         origin = np.column_stack((ends["ox"], ends["oy"]))
         dest = np.column_stack((ends["dx"], ends["dy"]))
     else:
-        origin, dest, unknown = _zone_points(cfg, ends, network, skips, path)
+        origin, dest, unknown = _zone_points(cfg, ends, network, path)
         keep &= skips.drop("unknown_zone", keep & unknown)
     return layout, n, t[keep], origin[keep], dest[keep], party[keep], is_datetime
 
