@@ -77,11 +77,15 @@ def load_results(root: Path, exclude: Path | None = None) -> Results:
         if exclude is not None and exclude in run_dir.parents:
             continue
         if marker.name == "failed.json":
-            if not (run_dir / "summary.json").is_file():
+            if not (run_dir / "summary.json").is_file():   # else listed with its summary
                 failed.append({"run_dir": str(run_dir), **(_read_json(marker) or {})})
             continue
         summary = _read_json(marker)
         if summary is None:
+            continue
+        if summary.get("status") == "failed":   # the episode raised: partial results, not in the tables
+            failed.append({"run_dir": str(run_dir), **(_read_json(run_dir / "failed.json") or {}),
+                           "error": summary.get("error") or "failed"})
             continue
         row = {k: v for k, v in summary.items() if not isinstance(v, (dict, list))}
         scenario = _read_json(run_dir / "scenario.json")

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Callable
 
 from codrive_cli.config.loader import run_id
-from codrive_cli.sweep.index import DONE, FAILED, record_failure
+from codrive_cli.sweep.index import DONE, FAILED, record_failure, run_status
 
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
 
@@ -39,7 +39,7 @@ def execute_run(scenario, out_dir: str, workdir: str | None = None) -> Outcome:
         os.chdir(workdir)
     rid = run_id(scenario)
     run_dir = Path(out_dir) / rid
-    if (run_dir / "summary.json").is_file():   # finished meanwhile (an overlapping sweep)
+    if run_status(run_dir) == DONE:   # finished meanwhile (an overlapping sweep)
         return Outcome(rid, DONE, None, 0.0)
     shutil.rmtree(run_dir, ignore_errors=True)  # what an interrupted or failed attempt left
     start = time.perf_counter()

@@ -1,7 +1,9 @@
 """What a sweep folder holds: run status on disk, failure records, and the sweep index (sweep.json, runs.csv).
 
-The truth is the run folders: `<run>/summary.json` (written last by the episode, atomically) means finished,
-`<run>/failed.json` means the last attempt raised; anything else is pending and is redone from scratch.
+The truth is the run folders: `<run>/summary.json` (written last by the episode, atomically) with a status other
+than "failed" means finished; a summary with status "failed" (the episode raised and kept its partial results) or
+`<run>/failed.json` (written here when a run raised) means the last attempt failed, and the next sweep retries
+it; anything else is pending and is redone from scratch.
 """
 
 from __future__ import annotations
@@ -20,19 +22,29 @@ DONE, FAILED, PENDING = "done", "failed", "pending"
 INDEX_JSON, INDEX_CSV = "sweep.json", "runs.csv"
 
 
+def _read(path: Path) -> dict | None:
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
 def run_status(run_dir: Path) -> str:
-    if (run_dir / "summary.json").is_file():
+    summary = _read(run_dir / "summary.json")
+    if summary is not None and summary.get("status") != FAILED:
         return DONE
-    if (run_dir / "failed.json").is_file():
+    if summary is not None or (run_dir / "failed.json").is_file():
         return FAILED
     return PENDING
 
 
 def failure_reason(run_dir: Path) -> str:
-    try:
-        return json.loads((run_dir / "failed.json").read_text())["error"]
-    except (OSError, ValueError, KeyError):
-        return "failed"
+    for name in ("failed.json", "summary.json"):
+        error = (_read(run_dir / name) or {}).get("error")
+        if error:
+            return str(error)
+    return "failed"
 
 
 def record_failure(run_dir: Path, run_id: str, scenario, exc: BaseException) -> str:

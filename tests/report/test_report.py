@@ -144,3 +144,14 @@ def test_the_report_states_each_methods_distance_matrix(results):
               t_atc=9.0, collisions=0)   # optimal's default is road distance
     text = make_report(results).markdown.read_text()
     assert "Optimal: road." in text and "The methods do not all use the same distance matrix." in text
+
+
+def test_runs_the_episode_marked_failed_are_listed_not_tabled(results):
+    write_run(results, "d-fcfs-7", method="fcfs", seed=7, fleet=2, total=4, rr=1.0, cr=1.0, t_atr=1.0, t_atc=2.0,
+              collisions=0)
+    summary = json.loads((results / "d-fcfs-7" / "summary.json").read_text())
+    (results / "d-fcfs-7" / "summary.json").write_text(json.dumps({**summary, "status": "failed",
+                                                                    "error": "RuntimeError: policy bug"}))
+    loaded = load_results(results)
+    assert 7 not in set(loaded.runs["seed"])
+    assert {Path(f["run_dir"]).name: f["error"] for f in loaded.failed}["d-fcfs-7"] == "RuntimeError: policy bug"

@@ -118,3 +118,34 @@ def test_ray_runs_the_grid(make_sweep):
         ray.shutdown()
     assert (result.total, result.done, result.failed) == (8, 8, {})
     check_complete(path)
+
+
+class FailingPolicy:
+    """A plug-in policy with a bug: the episode raises mid-run and keeps its partial results (status failed)."""
+
+    name, default_distance = "failing", "euclidean"
+
+    def decide(self, ctx):
+        raise RuntimeError("policy bug")
+
+
+def test_a_run_the_episode_marked_failed_is_reported_and_retried(make_sweep):
+    from codrive_cli.sim.episode import run_episode
+    from codrive_cli.sweep import plan
+    from codrive_cli.sweep.index import FAILED
+
+    path = make_sweep(methods=["fcfs"], seeds=[0, 1])
+    spec = load_sweep(path)
+    first, second = expand(spec)
+    with pytest.raises(RuntimeError, match="policy bug"):   # what a crash inside the episode leaves behind
+        run_episode(first.scenario, out_dir=spec.out.resolve(), dispatcher=FailingPolicy())
+    summary = json.loads((spec.out / first.run_id / "summary.json").read_text())
+    assert summary["status"] == "failed"
+    _, status = plan(spec)
+    assert status == {first.run_id: FAILED, second.run_id: "pending"}
+    result = run_sweep(spec, executor="inline", progress=False)
+    assert (result.skipped, result.done, result.failed) == (0, 2, {})   # the failed run was retried
+    assert json.loads((spec.out / first.run_id / "summary.json").read_text())["status"] != "failed"
+    assert not (spec.out / first.run_id / "error.txt").exists()
+    again = run_sweep(spec, executor="inline", progress=False)
+    assert (again.skipped, again.done) == (2, 0)
