@@ -83,18 +83,43 @@ def _prepare_osm(source: OsmSource, folder: Path) -> Path:
                 for obj in osmium.FileProcessor(str(source.path)):
                     writer.add(obj)
             return out
-        box, inside = source.bbox, 0
-        with osmium.ForwardReferenceWriter(str(out), str(source.path), overwrite=True) as writer:
-            for node in osmium.FileProcessor(str(source.path), osmium.osm.NODE):
-                loc = node.location
-                if loc.valid() and box.lon_min <= loc.lon <= box.lon_max and box.lat_min <= loc.lat <= box.lat_max:
-                    writer.add_node(node)
-                    inside += 1
+        if not _extract_complete_ways(source, out):
+            raise OsmImportError(f"no OSM nodes inside bbox {source.bbox.text()} in {source.spec}")
     except RuntimeError as exc:
         raise OsmImportError(f"osmium cannot read {source.spec}: {exc}") from exc
-    if inside == 0:
-        raise OsmImportError(f"no OSM nodes inside bbox {box.text()} in {source.spec}")
     return out
+
+
+def _extract_complete_ways(source: OsmSource, out: Path) -> bool:
+    """Write the ways with a node inside source.bbox, all their nodes, and the relations using them (turn
+    restrictions) to `out`: osmium's complete-ways strategy, in three reading passes. False if no node is inside."""
+    import osmium
+
+    box, path = source.bbox, str(source.path)
+    inside = set()
+    for node in osmium.FileProcessor(path, osmium.osm.NODE):
+        loc = node.location
+        if loc.valid() and box.lon_min <= loc.lon <= box.lon_max and box.lat_min <= loc.lat <= box.lat_max:
+            inside.add(node.id)
+    if not inside:
+        return False
+    ways, nodes = set(), set(inside)
+    for way in osmium.FileProcessor(path, osmium.osm.WAY):
+        refs = [n.ref for n in way.nodes]
+        if not inside.isdisjoint(refs):
+            ways.add(way.id)
+            nodes.update(refs)
+    with osmium.SimpleWriter(str(out), overwrite=True) as writer:
+        for obj in osmium.FileProcessor(path):
+            if obj.is_node():
+                keep = obj.id in nodes
+            elif obj.is_way():
+                keep = obj.id in ways
+            else:
+                keep = any((m.type == "w" and m.ref in ways) or (m.type == "n" and m.ref in inside) for m in obj.members)
+            if keep:
+                writer.add(obj)
+    return True
 
 
 def netconvert_command(osm: Path, out: Path, options: ImportOptions) -> list[str]:
