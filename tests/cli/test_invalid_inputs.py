@@ -61,7 +61,6 @@ def test_the_default_planner_is_the_papers_admm(write_scenario):
     ("0,10,10,50,50\n5,20,20\n", "row 3"),              # a short row: dx, dy missing
     ("0,10,10,50,50\n5,20,nan,40,40\n", "row 3"),       # a NaN coordinate
 ], ids=["short-row", "nan"])
-@pytest.mark.xfail(reason="waits for H-DEMAND's request CSV checks (issue 13 item 5)", strict=False)
 def test_bad_request_csv_rows_are_named(tmp_path, write_scenario, rows, reason):
     csv = tmp_path / "requests.csv"
     csv.write_text("t,ox,oy,dx,dy\n" + rows)
@@ -70,7 +69,6 @@ def test_bad_request_csv_rows_are_named(tmp_path, write_scenario, rows, reason):
     assert_rejected(result, "requests.csv", reason, out)
 
 
-@pytest.mark.xfail(reason="waits for H-ROADS's room check, wired by the lead (issue 13 item 5)", strict=False)
 def test_a_fleet_larger_than_the_maps_room_is_named(tmp_path, write_scenario):
     out = tmp_path / "out"
     result = run_cli(write_scenario(tiny_scenario()), out, "fleet.size=3000")
