@@ -26,6 +26,9 @@ def sweep_command(
     out: Optional[Path] = typer.Option(None, "--out", help="results folder (default: the sweep's out)"),
     dry_run: bool = typer.Option(False, "--dry-run", help="list the runs and their status; run nothing"),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar"),
+    max_cost_usd: Optional[float] = typer.Option(None, "--max-cost-usd", min=0.0, help="provider spend of the whole "
+                                                 "sweep [USD] (ledger in OUT/cost_ledger.txt); past it, VLM calls "
+                                                 "fall back with the reason recorded"),
 ) -> None:
     """Run every scenario of a sweep; finished runs are skipped, so rerunning resumes an interrupted sweep.
 
@@ -47,6 +50,12 @@ def sweep_command(
         from codrive_cli.warmup import ensure_compiled
 
         ensure_compiled(console)   # once per installation, before the workers start (no bar frozen at 0)
+        if max_cost_usd is not None:  # the runs (this process's children) inherit the budget
+            import os
+
+            from codrive_cli.vlm.exchanges import sweep_budget_env
+
+            os.environ.update(sweep_budget_env(spec.out, max_cost_usd))
         result = run_sweep(spec, executor=executor, jobs=jobs, address=address, progress=not quiet)
     except (SweepError, ScenarioError) as exc:
         console.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False)
