@@ -81,7 +81,8 @@ def _lane_changes(carla, drafts: list[LaneDraft], node_waypoints: list[list], la
 
     The neighbour lane is fixed within a lane section (asked once, at the lane's middle); the target is the node
     of that lane LANE_CHANGE_AHEAD_M ahead of the level one (lanes of one section share their s range, so node k of
-    n is level with node k * m / n of m). Changes that would end beyond the neighbour's end are left out.
+    n is level with node k * m / n of m). A change that would end beyond the neighbour's end ends on its successor
+when it has exactly one outside junctions (as carla's `waypoint.next` would), else it is left out.
     """
     driving = carla.LaneType.Driving
     allowed = {"left": (carla.LaneChange.Left, carla.LaneChange.Both),
@@ -104,6 +105,12 @@ def _lane_changes(carla, drafts: list[LaneDraft], node_waypoints: list[list], la
             level = np.rint(nodes * count / len(waypoints) + LANE_CHANGE_AHEAD_M / max(spacing, 1e-9)).astype(np.int64)
             ok = level < count
             changes.extend(lane_i, nodes[ok], target_lane, target.node_xy[level[ok]])
+            onward = [k for k in target.successors if not drafts[k].in_junction]
+            if len(onward) == 1 and not ok.all():  # the change ends on the neighbour's successor lane
+                after = drafts[onward[0]]
+                beyond = level[~ok] - count
+                fits = beyond < len(after.node_xy)
+                changes.extend(lane_i, nodes[~ok][fits], onward[0], after.node_xy[beyond[fits]])
     return changes
 
 
