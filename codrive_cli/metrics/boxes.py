@@ -129,22 +129,75 @@ def pair_geometry_dense(states: np.ndarray, length: float, width: float, offset:
     return PairGeometry(*_pair_geometry(np.ascontiguousarray(states, dtype=np.float64), length, width, offset))
 
 
+@njit(cache=True)
+def _grid_pair_geometry(states, length, width, offset, cell):
+    """Pairwise geometry from a uniform grid of `cell` [m] over the box centres: every pair whose centres lie
+    closer than `cell` is examined (3 x 3 neighbouring cells). Exact whenever the nearest centres are closer than
+    cell - reach; returns found=False otherwise (the caller falls back to a k-d tree)."""
+    n = states.shape[0]
+    corners = np.empty((n, 4, 2))
+    cx, cy = np.empty(n), np.empty(n)
+    for i in range(n):
+        _corners(states[i, 0], states[i, 1], states[i, 2], length, width, offset, corners[i])
+        cx[i] = 0.5 * (corners[i, 0, 0] + corners[i, 2, 0])
+        cy[i] = 0.5 * (corners[i, 0, 1] + corners[i, 2, 1])
+    x0, y0 = cx.min(), cy.min()
+    rows = int((cy.max() - y0) / cell) + 3
+    key = np.empty(n, np.int64)
+    for i in range(n):
+        key[i] = (int((cx[i] - x0) / cell) + 1) * rows + int((cy[i] - y0) / cell) + 1
+    order = np.argsort(key)
+    sorted_key = key[order]
+    reach = math.sqrt(length * length + width * width)
+    min_gap, min_center = np.inf, np.inf
+    hits = []
+    for a in range(n):
+        i = order[a]
+        for dxc in (-1, 0, 1):
+            for dyc in (-1, 0, 1):
+                k = key[i] + dxc * rows + dyc
+                b = np.searchsorted(sorted_key, k)
+                while b < n and sorted_key[b] == k:
+                    j = order[b]
+                    b += 1
+                    if j <= i:
+                        continue
+                    dc = math.hypot(cx[i] - cx[j], cy[i] - cy[j])
+                    if dc >= cell:
+                        continue
+                    min_center = min(min_center, dc)
+                    if dc - reach >= min_gap:
+                        continue
+                    gap = box_gap(corners[i], corners[j])
+                    min_gap = min(min_gap, gap)
+                    if gap == 0.0:
+                        hits.append((min(i, j), max(i, j)))
+    overlaps = np.empty((len(hits), 2), np.int64)
+    for k in range(len(hits)):
+        overlaps[k, 0], overlaps[k, 1] = hits[k]
+    found = min_center + reach < cell
+    return found, min_gap, min_center, overlaps
+
+
 def pair_geometry(states: np.ndarray, length: float, width: float, offset: float) -> PairGeometry:
     """Pairwise geometry of a fleet. states: (N, 4) [x m, y m, theta rad, v m/s].
 
-    Linear in N: box centres come from a k-d tree; only pairs whose centres lie within (nearest centre distance +
-    box diagonal) can hold the smallest gap or overlap, so only those are tested exactly.
+    Linear in N. Only pairs whose centres lie within (nearest centre distance + box diagonal) can hold the
+    smallest gap or an overlap, so only those are tested exactly: from a grid of four box diagonals in the usual,
+    dense case, else from a k-d tree.
     """
     states = np.ascontiguousarray(states, dtype=np.float64)
     n = states.shape[0]
     if n < 2:
         return PairGeometry(np.inf, np.inf, np.empty((0, 2), np.int64))
-    centres = states[:, :2] + offset * np.column_stack((np.cos(states[:, 2]), np.sin(states[:, 2])))
-    tree = cKDTree(centres)
-    nearest, _ = tree.query(centres, k=2)
-    min_center = float(nearest[:, 1].min())
-    reach = math.hypot(length, width)   # centres further apart than this cannot touch
-    pairs = tree.query_pairs(min_center + reach + 1e-9, output_type="ndarray").astype(np.int64)
-    min_gap, overlaps = _listed_pair_geometry(states, pairs.reshape(-1, 2), length, width, offset)
+    reach = math.hypot(length, width)
+    found, min_gap, min_center, overlaps = _grid_pair_geometry(states, length, width, offset, 4.0 * reach)
+    if not found:
+        centres = states[:, :2] + offset * np.column_stack((np.cos(states[:, 2]), np.sin(states[:, 2])))
+        tree = cKDTree(centres)
+        nearest, _ = tree.query(centres, k=2)
+        min_center = float(nearest[:, 1].min())
+        pairs = tree.query_pairs(min_center + reach + 1e-9, output_type="ndarray").astype(np.int64)
+        min_gap, overlaps = _listed_pair_geometry(states, pairs.reshape(-1, 2), length, width, offset)
     order = np.lexsort((overlaps[:, 1], overlaps[:, 0])) if len(overlaps) else np.zeros(0, np.int64)
-    return PairGeometry(float(min_gap), min_center, overlaps[order])
+    return PairGeometry(float(min_gap), float(min_center), overlaps[order])

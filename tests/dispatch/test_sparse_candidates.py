@@ -75,11 +75,11 @@ def test_road_distances_from_bounded_searches_equal_full_dijkstra():
     np.testing.assert_allclose(short[full <= 300.0], full[full <= 300.0], atol=1e-6)
 
 
-@pytest.mark.parametrize("seed", range(10))
-def test_linear_pair_geometry_equals_all_pairs(seed):
+@pytest.mark.parametrize("seed, spread_m", [(s, 60.0) for s in range(8)] + [(s, 3000.0) for s in range(4)])
+def test_linear_pair_geometry_equals_all_pairs(seed, spread_m):
     rng = np.random.default_rng(seed)
-    n = int(rng.integers(2, 60))
-    states = np.column_stack([rng.uniform(0, 60, (n, 2)), rng.uniform(-np.pi, np.pi, n), np.zeros(n)])
+    n = int(rng.integers(2, 60))   # dense: the grid path; spread out: the k-d tree path
+    states = np.column_stack([rng.uniform(0, spread_m, (n, 2)), rng.uniform(-np.pi, np.pi, n), np.zeros(n)])
     fast, slow = pair_geometry(states, 4.7, 1.8, 1.4), pair_geometry_dense(states, 4.7, 1.8, 1.4)
     assert fast.min_gap == pytest.approx(slow.min_gap)
     assert fast.min_center_distance == pytest.approx(slow.min_center_distance)
