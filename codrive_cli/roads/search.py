@@ -77,13 +77,17 @@ def _bounded_distances(indptr, indices, weights, sources, target_of, n_targets, 
         touched[count] = start
         count += 1
         heap = [(0.0, start)]
+        remaining = n_targets
         while len(heap) > 0:
             d, u = heapq.heappop(heap)
             if d > cost[u]:
                 continue  # stale entry
             col = target_of[u]
-            if col >= 0:
+            if col >= 0 and out[row, col] == np.inf:
                 out[row, col] = d
+                remaining -= 1
+                if remaining == 0:
+                    break  # every target settled: the rest of the graph cannot change the answer
             for e in range(indptr[u], indptr[u + 1]):
                 v = np.int64(indices[e])
                 nd = d + weights[e]
@@ -102,7 +106,7 @@ def bounded_distances(indptr, indices, weights, sources, targets, limit_m: float
     """Road distances [m] from each source node to each target node, np.inf beyond limit_m or unreachable.
 
     sources: (S,) int node indices; targets: (D,) int node indices (distinct). One Dijkstra per source that stops
-    at limit_m and resets only the nodes it touched, so S searches over a city cost S x (nodes within limit_m),
+    at limit_m or once every target is settled, and resets only the nodes it touched, so S searches over a city cost S x (nodes within limit_m),
     not S x P; the result is (S, D) float64, never (S, P).
     """
     n = len(indptr) - 1
