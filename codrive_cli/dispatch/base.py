@@ -52,6 +52,7 @@ class Decision:
     policy: str                           # which policy produced the pairs
     fallback_reason: str | None = None    # why a model's answer was replaced, if it was
     record: dict[str, Any] = field(default_factory=dict)  # dialogue, tokens, latency... (no secrets)
+    schedules: dict[int, list[tuple[int, int]]] | None = None  # pooled: vehicle id -> full new stop list
 
 
 class Dispatcher(Protocol):

@@ -7,7 +7,8 @@ from pathlib import Path
 from typing import Callable
 
 _FACTORIES: dict[str, Callable] = {}
-_LAZY = {"vlm": "codrive_cli.vlm.dispatcher:make_vlm_dispatcher"}
+_LAZY = {"vlm": "codrive_cli.vlm.dispatcher:make_vlm_dispatcher",
+         "insertion": "codrive_cli.pooling.dispatchers:make_insertion", "rtv": "codrive_cli.pooling.dispatchers:make_rtv"}
 
 
 def register(name: str):

@@ -100,6 +100,8 @@ class DispatchStage:
                                max_wait_s=sc.timing.max_wait_s, world=world)
 
     def __call__(self, t: float) -> None:
+        if getattr(self.dispatcher, "pooled", False):
+            return self._pooled(t)
         ctx = self.context(t)
         if ctx is None:
             return
@@ -125,3 +127,32 @@ class DispatchStage:
                                "n_free": int(len(ctx.free_ids)), "n_waiting": int(len(ctx.request_ids))})
         if decision.record:
             self.journal.dialogue(t, "dispatch", {**decision.record, "applied": applied})
+
+    def _pooled(self, t: float) -> None:
+        """Pooled policies (insertion, rtv) plan whole schedules whenever a request waits; each changed schedule
+        is checked (service.validate) and installed by the router."""
+        from codrive_cli.service.validate import invalid_schedules_reason
+
+        w = self.world
+        if not w.requests.waiting_ids().size:
+            return
+        start = time.perf_counter()
+        decision = self.dispatcher.decide_pooled(w, t)
+        elapsed_ms = 1e3 * (time.perf_counter() - start)
+        self.times_ms.append(elapsed_ms)
+        schedules = decision.schedules or {}
+        reason = invalid_schedules_reason(w.fleet, w.requests, schedules)
+        if reason is not None:
+            self.journal.event(t, f"dispatcher {decision.policy} returned invalid schedules ({reason}); "
+                                  "nothing changed", kind="fallback")
+            schedules = {}
+        applied = []
+        for vid, stops in schedules.items():
+            before = {rid for rid, kind in w.fleet.stops[vid] if kind == PICKUP}
+            if self.router.assign(t, int(vid), stops):
+                applied += [[int(vid), int(rid)] for rid, kind in stops if kind == PICKUP and rid not in before]
+        stats = getattr(self.dispatcher, "last_stats", {})
+        self.journal.decision({"t": round(t, 6), "policy": decision.policy, "pairs": applied,
+                               "fallback_reason": reason, "compute_ms": elapsed_ms,
+                               "n_waiting": int(w.requests.waiting_ids().size),
+                               "stats": {k: v for k, v in stats.items() if k != "seconds"}})

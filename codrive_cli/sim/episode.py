@@ -32,6 +32,7 @@ from codrive_cli.sim.bicycle import step_fleet
 from codrive_cli.sim.control import PlanStage
 from codrive_cli.sim.dispatching import DispatchStage
 from codrive_cli.sim.journal import Journal
+from codrive_cli.sim.rebalancing_stage import PoolingStage
 from codrive_cli.sim.outputs import StepLog
 from codrive_cli.sim.router import Router
 from codrive_cli.sim.serving import ServeStage
@@ -61,6 +62,7 @@ class Episode:
         self.planning = PlanStage(self.world, self.journal, recorder, run_dir)
         self.serve = ServeStage(self.world, self.router, on_pickup=self._report_outcomes)
         self.log = StepLog(self.world, self.run_dir, recorder, self.journal)
+        self.pooling = PoolingStage(self.world, self.router, self.journal, recorder)   # occupancy, rebalancing
         self.stage_s = dict.fromkeys(STAGES, 0.0)   # wall time per stage [s]
         self.wall_time_s = 0.0
 
@@ -122,6 +124,7 @@ class Episode:
             t_next = (k + 1) * dt
             routed = router.time_s
             self.serve(t_next)
+            self.pooling(t_next)
             t4 = clock()
             stage_s["routing"] += router.time_s - routed
             plan_ms = self.planning.times_ms[-1] if k == self.planning.plan_step else float("nan")
@@ -173,6 +176,7 @@ class Episode:
         sim_s = n_steps * w.dt
         return {
             **request_summary(full),
+            **self.pooling.metrics(dispatch_ms),
             "collisions": self.log.collisions,
             "min_gap": self.log.min_gap if math.isfinite(self.log.min_gap) else None,
             "min_speed": self.log.min_speed, "reversing_samples": self.log.reversing_samples,

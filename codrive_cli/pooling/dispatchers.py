@@ -1,0 +1,88 @@
+"""The pooled dispatch policies `insertion` and `rtv`: whole schedules per vehicle instead of (vehicle, request) pairs.
+
+A pooled policy has `pooled = True` and `decide_pooled(world, t) -> Decision` with `Decision.schedules`; the
+dispatch stage calls it every dispatch_period_s while a request waits (no free vehicle needed), and installs each
+changed schedule through the router. Requests that waited past service.max_wait_s are no longer offered.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from codrive_cli.dispatch.base import Decision
+from codrive_cli.pooling.insertion import insert_riders
+from codrive_cli.pooling.rtv import RtvParams, assign_rtv
+from codrive_cli.service.batch import build_batch, changed_schedules, constraints_for
+
+
+class PooledDispatcher:
+    pooled = True
+    default_distance = "road"
+    name = "pooled"
+
+    def __init__(self, scenario):
+        self.constraints = constraints_for(scenario)
+        self.speed_mps = float(scenario.service.speed_mps or scenario.vehicle.v_ref)
+        self._travel = None
+        self.last_stats: dict = {}
+
+    def travel(self, network):
+        if self._travel is None or self._travel.network is not network:
+            from codrive_cli.sim.dispatching import _road_travel  # one oracle per network and speed, shared
+
+            self._travel = _road_travel(network, self.speed_mps)
+        return self._travel
+
+    def decide(self, ctx):
+        raise TypeError(f"{self.name} plans whole schedules: the dispatch stage calls decide_pooled(world, t)")
+
+    def decide_pooled(self, world, t: float) -> Decision:
+        batch = build_batch(world, self.travel(world.network), self.constraints, t)
+        if not len(batch.new):
+            self.last_stats = {"new": 0}
+            return Decision(pairs=(), policy=self.name, schedules={})
+        vehicle, schedules, stats = self.assign(batch)
+        self.last_stats = stats
+        pairs = tuple((int(batch.vehicle_ids[v]), int(batch.request_ids[r]))
+                      for r, v in zip(batch.new, vehicle) if v >= 0)
+        return Decision(pairs=pairs, policy=self.name, schedules=changed_schedules(batch, schedules))
+
+    def assign(self, batch):  # -> (vehicle index per new rider, schedules, stats)
+        raise NotImplementedError
+
+
+class InsertionDispatcher(PooledDispatcher):
+    """Cheapest feasible insertion of each waiting request, oldest first (pooling.insertion)."""
+
+    name = "insertion"
+
+    def assign(self, batch):
+        order = np.argsort(batch.riders.t_request[batch.new], kind="stable")
+        new = batch.new[order]
+        result = insert_riders(batch.schedules, batch.riders, new, batch.time_s, self.constraints, batch.open_to_new)
+        vehicle = np.full(len(batch.new), -1, np.int64)
+        vehicle[order] = result.vehicle
+        return vehicle, result.schedules, {"new": int(len(new)), "assigned": int((vehicle >= 0).sum())}
+
+
+class RtvDispatcher(PooledDispatcher):
+    """Alonso-Mora RTV + ILP over the batch (pooling.rtv), settings from service.rtv."""
+
+    name = "rtv"
+
+    def __init__(self, scenario):
+        super().__init__(scenario)
+        self.params = RtvParams(**scenario.service.rtv.model_dump())
+
+    def assign(self, batch):
+        result = assign_rtv(batch.schedules, batch.riders, batch.new, batch.time_s, self.constraints, batch.t,
+                            self.params, batch.open_to_new)
+        return result.vehicle, result.schedules, result.stats
+
+
+def make_insertion(scenario, run_dir):
+    return InsertionDispatcher(scenario)
+
+
+def make_rtv(scenario, run_dir):
+    return RtvDispatcher(scenario)

@@ -1,0 +1,83 @@
+"""One pooled dispatch batch from the episode's world: riders, current schedules, travel times; and back.
+
+`build_batch` snapshots the world at time t: every non-scripted vehicle (snapped to a heading-compatible lane
+node, ready now, seats taken by its riders on board), every rider on a schedule or waiting, and the travel-time
+table among all their locations (service.travel). `changed_schedules` turns the pooled result back into the fleet's stop lists.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from codrive_cli.dispatch.base import FREE, SCRIPTED
+from codrive_cli.service.model import FleetSchedules, Riders, ServiceConstraints
+
+
+@dataclass(frozen=True)
+class Batch:
+    """vehicle_ids: (V,) fleet ids; request_ids: (R,) request id of each rider; new: (M,) rider indices of the
+    waiting requests; riders, schedules: the service model; time_s: (K, K) [s]; open_to_new: (V,) bool."""
+
+    t: float
+    vehicle_ids: np.ndarray
+    request_ids: np.ndarray
+    new: np.ndarray
+    riders: Riders
+    schedules: FleetSchedules
+    time_s: np.ndarray
+    open_to_new: np.ndarray
+
+
+def constraints_for(scenario) -> ServiceConstraints:
+    s = scenario.service
+    return ServiceConstraints(capacity=scenario.fleet.capacity, max_wait_s=s.max_wait_s,
+                              max_detour_ratio=s.max_detour_ratio, max_delay_s=s.max_delay_s, dwell_s=s.dwell_s)
+
+
+def build_batch(world, travel, constraints: ServiceConstraints, t: float) -> Batch:
+    """Snapshot of `world` (sim.world.World) at time t [s] for the pooled algorithms."""
+    fleet, req, net = world.fleet, world.requests, world.network
+    vids = np.flatnonzero(fleet.status != SCRIPTED)
+    on_schedule = sorted({rid for v in vids for rid, _ in fleet.stops[v]} | {r for v in vids for r in fleet.onboard[v]})
+    waiting = [int(r) for r in req.waiting_ids() if t - req.t_spawn[r] <= constraints.max_wait_s]
+    request_ids = np.array(on_schedule + [r for r in waiting if r not in set(on_schedule)], np.int64)
+    local = {int(r): i for i, r in enumerate(request_ids)}
+    veh_nodes = net.nearest_nodes(fleet.states[vids, :2], fleet.states[vids, 2])
+    o_nodes = net.nearest_nodes(req.origin[request_ids]) if len(request_ids) else np.zeros(0, np.int64)
+    d_nodes = net.nearest_nodes(req.destination[request_ids]) if len(request_ids) else np.zeros(0, np.int64)
+    V, R = len(vids), len(request_ids)
+    table = travel.table(np.concatenate([veh_nodes, o_nodes, d_nodes]))
+    loc = table.index_of_input
+    T = table.time_s
+    picked = req.t_pickup[request_ids] if R else np.zeros(0)
+    picked = np.where(np.isin(request_ids, [r for v in vids for r in fleet.onboard[v]]), picked, np.nan)
+    riders = Riders.build(loc[V:V + R], loc[V + R:], req.t_spawn[request_ids], T, constraints,
+                          party=req.party_size[request_ids], picked_at=picked)
+    width = max([0] + [len(fleet.stops[v]) for v in vids])
+    stops = np.full((V, width + 2), -1, np.int64)
+    length = np.zeros(V, np.int64)
+    load = np.zeros(V, np.int64)
+    for i, v in enumerate(vids):
+        codes = [2 * local[rid] + kind for rid, kind in fleet.stops[v]]
+        stops[i, :len(codes)] = codes
+        length[i] = len(codes)
+        load[i] = int(sum(req.party_size[r] for r in fleet.onboard[v]))
+    schedules = FleetSchedules(stops, length, loc[:V].astype(np.int64), np.full(V, float(t)), load)
+    # capacity 1: one rider at a time, as in the paper (only free vehicles take new riders)
+    open_to_new = np.ones(V, bool) if constraints.capacity > 1 else fleet.status[vids] == FREE
+    new = np.array([local[r] for r in waiting], np.int64)
+    return Batch(float(t), vids, request_ids, new, riders, schedules, T, open_to_new)
+
+
+def changed_schedules(batch: Batch, result_schedules: FleetSchedules) -> dict[int, list[tuple[int, int]]]:
+    """{fleet vehicle id: new stop list [(request id, PICKUP | DROPOFF), ...]} for vehicles whose schedule changed."""
+    out = {}
+    old = batch.schedules
+    for i, vid in enumerate(batch.vehicle_ids):
+        n = int(result_schedules.length[i])
+        if n == old.length[i] and np.array_equal(result_schedules.stops[i, :n], old.stops[i, :n]):
+            continue
+        out[int(vid)] = [(int(batch.request_ids[c // 2]), int(c % 2)) for c in result_schedules.stops[i, :n]]
+    return out

@@ -1,0 +1,108 @@
+"""Checks on pooled answers before they touch the fleet.
+
+`invalid_schedules_reason`: structural checks of new stop lists (any pooled policy): known vehicles, riders on
+board keep their drop-off, pickups only of waiting requests or the vehicle's own, each stop once, pickup first.
+
+`validate_pooled_answer`: a VLM's pooled answer `[[vehicle, request, request, ...], ...]` turned into schedules:
+each vehicle's requests are inserted, in the given order, at their cheapest feasible place in its current
+schedule; any request that cannot be inserted without breaking capacity, max wait or detour for someone on that
+schedule rejects the whole answer, with the reason (the caller falls back as for any invalid answer).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from codrive_cli.dispatch.base import FREE, SCRIPTED
+from codrive_cli.recording.base import ASSIGNED, WAITING
+from codrive_cli.service.batch import build_batch
+from codrive_cli.service.feasibility import best_insertion, evaluate_schedule
+from codrive_cli.service.model import DROPOFF, PICKUP, VehicleState, ServiceConstraints
+
+
+def invalid_schedules_reason(fleet, requests, schedules: dict) -> str | None:
+    """Why the new stop lists {vehicle id: [(request id, kind), ...]} cannot be installed, or None."""
+    seen: dict[int, int] = {}
+    for vid, stops in schedules.items():
+        if not (0 <= int(vid) < len(fleet)) or fleet.status[vid] == SCRIPTED:
+            return f"vehicle {vid} is unknown or scripted"
+        onboard = set(fleet.onboard[vid])
+        picked_here: set[int] = set()
+        dropped: set[int] = set()
+        for rid, kind in stops:
+            if not 0 <= rid < requests.n_spawned:
+                return f"request {rid} is unknown"
+            if kind == PICKUP:
+                own = requests.state[rid] == ASSIGNED and requests.vehicle[rid] == vid
+                if rid in picked_here or rid in onboard or not (requests.state[rid] == WAITING or own):
+                    return f"vehicle {vid} cannot pick up request {rid}"
+                picked_here.add(rid)
+            elif kind == DROPOFF:
+                if rid in dropped or not (rid in onboard or rid in picked_here):
+                    return f"vehicle {vid}: drop-off of request {rid} without its pickup"
+                dropped.add(rid)
+            else:
+                return f"stop kind {kind!r} is neither pickup nor drop-off"
+            if seen.setdefault(rid, vid) != vid:
+                return f"request {rid} is on two schedules"
+        missing = (onboard | picked_here) - dropped
+        if missing:
+            return f"vehicle {vid} would not drop off request(s) {sorted(missing)}"
+    return None
+
+
+def _insertion_violations(codes, rider, vehicle, riders, time_s, constraints) -> list[str]:
+    """Every violated constraint over all placements of rider's pickup and drop-off in codes."""
+    found = []
+    n = len(codes)
+    for i in range(n + 1):
+        for j in range(i, n + 1):
+            trial = np.r_[codes[:i], 2 * rider, codes[i:j], 2 * rider + 1, codes[j:]].astype(np.int64)
+            v = evaluate_schedule(trial, vehicle, riders, time_s, constraints).violation
+            if v and v not in found:
+                found.append(v)
+    return found
+
+
+def validate_pooled_answer(world, answer, travel, constraints: ServiceConstraints, t: float):
+    """(schedules {vehicle id: stops} or None, reason or None) for a pooled answer [[vehicle, request, ...], ...].
+
+    world: sim.world.World; travel: service.travel.RoadTravel; constraints: the scenario's service limits.
+    """
+    fleet, req = world.fleet, world.requests
+    wanted: dict[int, list[int]] = {}
+    seen: set[int] = set()
+    for entry in answer:
+        if not isinstance(entry, (list, tuple)) or len(entry) < 2:
+            return None, f"entry {entry!r} is not [vehicle_id, request_id, ...]"
+        vid, rids = int(entry[0]), [int(r) for r in entry[1:]]
+        if not (0 <= vid < len(fleet)) or fleet.status[vid] == SCRIPTED or vid in wanted:
+            return None, f"vehicle {vid} is unknown, scripted or listed twice"
+        if constraints.capacity == 1 and fleet.status[vid] != FREE:
+            return None, f"vehicle {vid} is busy (capacity 1)"
+        for r in rids:
+            if not (0 <= r < req.n_spawned) or req.state[r] != WAITING or r in seen:
+                return None, f"request {r} is unknown, not waiting or listed twice"
+            seen.add(r)
+        wanted[vid] = rids
+    if not wanted:
+        return {}, None
+    batch = build_batch(world, travel, constraints, t)
+    local = {int(r): i for i, r in enumerate(batch.request_ids)}
+    row = {int(v): i for i, v in enumerate(batch.vehicle_ids)}
+    out = {}
+    for vid, rids in wanted.items():
+        i = row[vid]
+        s = batch.schedules
+        codes = s.stops[i, :s.length[i]].copy()
+        vehicle = VehicleState(int(s.location[i]), float(s.t_ready[i]), int(s.load[i]))
+        for r in rids:
+            if r not in local:  # waited past max_wait_s: build_batch no longer offers it
+                return None, f"request {r} has waited longer than max_wait_s={constraints.max_wait_s:g} s"
+            new, _ = best_insertion(codes, local[r], vehicle, batch.riders, batch.time_s, constraints)
+            if new is None:
+                why = _insertion_violations(codes, local[r], vehicle, batch.riders, batch.time_s, constraints)
+                return None, f"vehicle {vid} cannot take request {r}: {', '.join(why) or 'infeasible'}"
+            codes = new
+        out[vid] = [(int(batch.request_ids[c // 2]), int(c % 2)) for c in codes]
+    return out, None

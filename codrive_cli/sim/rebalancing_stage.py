@@ -1,0 +1,105 @@
+"""Pooling stage, run every step: time-weighted occupancy (sampled every second), and idle rebalancing every
+rebalancing.period_s.
+
+Rebalancing (rebalancing.name = lp): free vehicles without stops are supply at their cell (or at the cell they
+are already heading to); predicted demand per cell is its arrival rate over the last window_s times horizon_s;
+the moves (pooling.rebalancing, HiGHS transport LP) route each chosen vehicle to the stopping place nearest its
+target cell's centre. A rebalancing vehicle stays free: any dispatch takes it over. Its kilometres are empty
+kilometres (nobody on board).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from codrive_cli.dispatch.base import FREE
+from codrive_cli.pooling.rebalancing import CellGrid, arrival_rates, plan_rebalancing
+from codrive_cli.service.metrics import OccupancyMeter, pooling_metrics
+
+
+class PoolingStage:
+    def __init__(self, world, router, journal, recorder):
+        self.world, self.router, self.journal, self.recorder = world, router, journal, recorder
+        sc = world.scenario
+        self.cfg = sc.rebalancing
+        self.meter = OccupancyMeter(sc.fleet.capacity)
+        self.grid = CellGrid.covering(world.network.bounds, self.cfg.cell_m)
+        self.next_t = self.cfg.period_s
+        self.heading_to: dict[int, np.ndarray] = {}   # vehicle -> rebalancing target point [m]
+        self.moves = 0
+        self.start_odometer: dict[int, float] = {}
+        self.rebalancing_m = 0.0
+        self.sample_every = max(1, int(round(1.0 / world.dt)))   # occupancy: one sample per second of driving
+
+    def __call__(self, t: float) -> None:
+        w = self.world
+        fleet, req = w.fleet, w.requests
+        if w.k % self.sample_every == 0:
+            seats = [int(req.party_size[o].sum()) if o else 0 for o in fleet.onboard]
+            self.meter.update(seats, self.sample_every * w.dt)
+        for vid in list(self.heading_to):
+            if fleet.stops[vid] or fleet.status[vid] != FREE:  # taken over by dispatch
+                self._end_move(vid)
+        if self.cfg.name == "lp" and t >= self.next_t - 1e-9:
+            self.next_t += self.cfg.period_s
+            self.rebalance(t)
+
+    def _end_move(self, vid: int) -> None:
+        self.heading_to.pop(vid, None)
+        self.rebalancing_m += self.world.fleet.odometer[vid] - self.start_odometer.pop(vid, 0.0)
+
+    def rebalance(self, t: float) -> None:
+        w, cfg = self.world, self.cfg
+        fleet, req = w.fleet, w.requests
+        idle = np.flatnonzero((fleet.status == FREE) & np.array([not s for s in fleet.stops]))
+        if not idle.size:
+            return
+        where = np.array([self.heading_to.get(int(v), fleet.states[v, :2]) for v in idle]).reshape(-1, 2)
+        n = req.n_spawned
+        rates = arrival_rates(self.grid, req.origin[:n], req.t_spawn[:n], t, cfg.window_s)
+        plan = plan_rebalancing(self.grid, where, rates * cfg.horizon_s, speed_mps=w.scenario.vehicle.v_ref)
+        centres = self.grid.centres()
+        for m, cell in plan.moves:
+            vid = int(idle[m])
+            _, target = w.places.snap(centres[cell])
+            route = self.router.route(vid, target)
+            if route is None:
+                continue
+            if vid in self.heading_to:
+                self._end_move(vid)
+            fleet.set_route(vid, route)
+            self.heading_to[vid] = np.asarray(target, float)
+            self.start_odometer[vid] = float(fleet.odometer[vid])
+            self.moves += 1
+            self.recorder.log_route(t, vid, route.xy, "rebalance")
+        if len(plan.moves):
+            self.journal.event(t, f"rebalancing: {len(plan.moves)} idle vehicles sent toward demand", kind="rebalance")
+
+    def metrics(self, dispatch_ms) -> dict:
+        """Pooled-service metrics for summary.json (service.metrics.pooling_metrics)."""
+        w = self.world
+        for vid in list(self.heading_to):
+            self._end_move(vid)
+        fleet, req, sc = w.fleet, w.requests, w.scenario
+        frame = req.frame()
+        return pooling_metrics(frame, direct_ride_s(w, frame), self.meter.seconds, float(fleet.odometer.sum()) / 1e3,
+                               float(fleet.empty_odometer.sum()) / 1e3, dispatch_ms, sc.service.max_wait_s,
+                               self.rebalancing_m / 1e3, self.moves)
+
+
+def direct_ride_s(world, frame) -> np.ndarray:
+    """(n,) direct road ride time [s] at vehicle.v_ref of each completed request in the table, NaN otherwise."""
+    from codrive_cli.sim.dispatching import _road_travel
+
+    out = np.full(len(frame), np.nan)
+    done = np.flatnonzero(frame["t_arrival"].notna().to_numpy())
+    if not done.size:
+        return out
+    travel = _road_travel(world.network, float(world.scenario.vehicle.v_ref))
+    net = world.network
+    o = net.nearest_nodes(frame[["origin_x", "origin_y"]].to_numpy(float)[done])
+    d = net.nearest_nodes(frame[["destination_x", "destination_y"]].to_numpy(float)[done])
+    for k in range(0, len(done), 256):
+        block = travel.node_times(o[k:k + 256], d[k:k + 256])
+        out[done[k:k + 256]] = np.diag(block)
+    return out
