@@ -123,8 +123,11 @@ def contract_chains(graph: sp.csr_matrix) -> ChainContraction:
 
 
 @njit(cache=True)
-def _bounded_dijkstra(indptr, indices, weights, source, limit):
+def _bounded_dijkstra(indptr, indices, weights, source, limit, is_target, n_targets):
     """(H,) shortest distances [m] from source on a CSR graph, np.inf beyond limit [m] or unreachable.
+
+    The search stops once all n_targets nodes flagged in is_target (H,) bool are settled (other entries are then
+    upper bounds, not needed by the caller).
 
     Binary heap on arrays with lazy deletion (a node may sit in the heap more than once; stale entries are
     skipped), about twice as fast as heapq on tuples.
@@ -157,6 +160,10 @@ def _bounded_dijkstra(indptr, indices, weights, source, limit):
         if done[u]:
             continue
         done[u] = True
+        if is_target[u]:
+            n_targets -= 1
+            if n_targets == 0:
+                break
         for e in range(indptr[u], indptr[u + 1]):
             v = indices[e]
             nd = d + weights[e]
@@ -184,8 +191,11 @@ def _many_to_many(indptr, indices, weights, hubs, group_ptr, group_src, src_node
     """Fill out (S, D) [m]: one search per distinct source hub hubs[g], written to its sources' rows
     group_src[group_ptr[g]:group_ptr[g + 1]]."""
     D = dst_node.shape[0]
+    is_target = np.zeros(indptr.shape[0] - 1, np.bool_)
+    is_target[dst_hub] = True
+    n_targets = int(is_target.sum())
     for g in prange(hubs.shape[0]):
-        dist = _bounded_dijkstra(indptr, indices, weights, hubs[g], limit)
+        dist = _bounded_dijkstra(indptr, indices, weights, hubs[g], limit, is_target, n_targets)
         for k in range(group_ptr[g], group_ptr[g + 1]):
             s = group_src[k]
             for d in range(D):
