@@ -17,7 +17,7 @@ from scipy.spatial import cKDTree
 
 from codrive_cli.roads.georef import Georeference
 from codrive_cli.roads.routing import Route, make_route
-from codrive_cli.roads.search import astar, bounded_distances
+from codrive_cli.roads.search import Landmarks, astar, bounded_distances, build_landmarks
 
 # Same-direction lanes are stacked this far apart at most when counting lanes to a node's right [lane widths].
 _NEIGHBOUR_TOLERANCE = 0.5
@@ -119,6 +119,7 @@ class RoadNetwork:
         self._heading_cos = np.cos(self.node_heading)
         self._heading_sin = np.sin(self.node_heading)
         self._spawn_nodes: np.ndarray | None = None
+        self._landmarks: Landmarks | None = None
         self._kerb_nodes: np.ndarray | None = None
         self.node_width = _frozen(np.array([lane.width for lane in self.lanes])[self.node_lane])
 
@@ -172,8 +173,10 @@ class RoadNetwork:
     # --- shortest paths ----------------------------------------------------------------------
 
     def shortest_path(self, start: int, goal: int) -> np.ndarray | None:
-        """A* (Euclidean heuristic) node indices from start to goal, or None if goal is unreachable."""
-        result = astar(*self._csr, self.node_xy, int(start), int(goal))
+        """A* (Euclidean and landmark bounds) node indices from start to goal, or None if goal is unreachable."""
+        if self._landmarks is None:  # built on the first query: maps that never route pay nothing
+            self._landmarks = build_landmarks(self.graph, self.node_xy)
+        result = astar(*self._csr, self.node_xy, int(start), int(goal), self._landmarks)
         return result.nodes if result.nodes.size else None
 
     def path_length(self, nodes: np.ndarray) -> float:

@@ -3,6 +3,10 @@
 Graph in CSR form: indptr (P+1,) int32, indices (E,) int32, weights (E,) float64 [m].
 Every edge weight is at least the Euclidean distance between its end nodes, so the Euclidean
 heuristic is admissible and consistent and A* returns exact shortest paths.
+
+ALT (A*, landmarks, triangle inequality; Goldberg & Harrelson 2005): with road distances from and to a few
+landmarks L, d(v, t) >= d(L, t) - d(L, v) and d(v, t) >= d(v, L) - d(t, L). The largest of these bounds and the
+Euclidean one is still consistent, and on city maps it cuts the nodes A* expands about 3x.
 """
 
 from __future__ import annotations
@@ -21,14 +25,52 @@ class PathResult(NamedTuple):
     length_m: float
 
 
+class Landmarks(NamedTuple):
+    """from_l: (L, P) float64 road distance [m] from each landmark to every node; to_l: (L, P) from every node to it."""
+
+    nodes: np.ndarray
+    from_l: np.ndarray
+    to_l: np.ndarray
+
+
+NO_LANDMARKS = Landmarks(np.zeros(0, np.int64), np.zeros((0, 0)), np.zeros((0, 0)))
+
+
+def build_landmarks(graph, node_xy: np.ndarray, count: int = 8) -> Landmarks:
+    """`count` landmarks spread by farthest-point selection over node_xy (P, 2) [m], their distance tables.
+
+    graph: (P, P) scipy sparse, directed. Costs 2 x count single-source Dijkstras (scipy, C).
+    """
+    from scipy.sparse.csgraph import dijkstra
+
+    count = min(count, len(node_xy))
+    if count == 0:
+        return NO_LANDMARKS
+    chosen = [int(np.argmin(node_xy[:, 0] + node_xy[:, 1]))]
+    gap = np.hypot(*(node_xy - node_xy[chosen[0]]).T)
+    for _ in range(count - 1):
+        chosen.append(int(np.argmax(gap)))
+        gap = np.minimum(gap, np.hypot(*(node_xy - node_xy[chosen[-1]]).T))
+    nodes = np.array(chosen, dtype=np.int64)
+    from_l = dijkstra(graph, directed=True, indices=nodes)
+    to_l = dijkstra(graph.T.tocsr(), directed=True, indices=nodes)
+    return Landmarks(nodes, np.ascontiguousarray(from_l), np.ascontiguousarray(to_l))
+
+
 @njit(cache=True)
-def _astar(indptr, indices, weights, node_xy, start, goal):
+def _astar(indptr, indices, weights, node_xy, from_l, to_l, start, goal):
     n = node_xy.shape[0]
     cost = np.full(n, np.inf)
     parent = np.full(n, -1, dtype=np.int64)
     closed = np.zeros(n, dtype=np.bool_)
     gx = node_xy[goal, 0]
     gy = node_xy[goal, 1]
+    n_landmarks = from_l.shape[0]
+    from_goal = np.empty(n_landmarks)
+    to_goal = np.empty(n_landmarks)
+    for k in range(n_landmarks):
+        from_goal[k] = from_l[k, goal]
+        to_goal[k] = to_l[k, goal]
     cost[start] = 0.0
     h0 = np.hypot(node_xy[start, 0] - gx, node_xy[start, 1] - gy)
     heap = [(h0, np.int64(start))]
@@ -48,6 +90,13 @@ def _astar(indptr, indices, weights, node_xy, start, goal):
                 cost[v] = new_cost
                 parent[v] = u
                 h = np.hypot(node_xy[v, 0] - gx, node_xy[v, 1] - gy)
+                for k in range(n_landmarks):  # nan (inf - inf: no information) never wins a comparison
+                    ahead = from_goal[k] - from_l[k, v]
+                    back = to_l[k, v] - to_goal[k]
+                    if ahead > h:
+                        h = ahead
+                    if back > h:
+                        h = back
                 heapq.heappush(heap, (new_cost + h, v))
     if not np.isfinite(cost[goal]):
         return np.zeros(0, dtype=np.int64), np.inf
@@ -117,8 +166,10 @@ def bounded_distances(indptr, indices, weights, sources, targets, limit_m: float
                               len(targets), float(limit_m))
 
 
-def astar(indptr, indices, weights, node_xy, start: int, goal: int) -> PathResult:
-    """A* shortest path from start to goal; node_xy: (P, 2) float64 [m] for the Euclidean heuristic."""
-    nodes, length = _astar(indptr, indices, weights, node_xy, np.int64(start), np.int64(goal))
+def astar(indptr, indices, weights, node_xy, start: int, goal: int, landmarks: Landmarks = NO_LANDMARKS) -> PathResult:
+    """A* shortest path from start to goal; node_xy: (P, 2) float64 [m] for the Euclidean heuristic, landmarks
+    (build_landmarks) for the tighter ALT bound."""
+    nodes, length = _astar(indptr, indices, weights, node_xy, landmarks.from_l, landmarks.to_l,
+                           np.int64(start), np.int64(goal))
     return PathResult(nodes=nodes, length_m=float(length))
 

@@ -43,3 +43,34 @@ def test_bounded_distances_match_scipy_dijkstra_within_the_limit(default_town):
     bounded = bounded_distances(indptr, indices, weights, sources, targets, limit_m=300.0)
     assert np.array_equal(np.isinf(bounded), reference > 300.0)
     assert np.allclose(bounded[reference <= 300.0], reference[reference <= 300.0])
+
+
+def test_landmark_astar_is_exact(town10):
+    from scipy.sparse.csgraph import dijkstra
+
+    from codrive_cli.roads.search import build_landmarks
+
+    net = town10
+    landmarks = build_landmarks(net.graph, net.node_xy, count=6)
+    assert len(set(landmarks.nodes.tolist())) == 6
+    rng = np.random.default_rng(8)
+    starts = rng.choice(net.spawn_nodes(), 8)
+    reference = dijkstra(net.graph, indices=starts)
+    csr = (net.graph.indptr, net.graph.indices, net.graph.data)
+    for row, start in enumerate(starts):
+        for goal in rng.choice(net.spawn_nodes(), 6):
+            alt = astar(*csr, net.node_xy, int(start), int(goal), landmarks)
+            plain = astar(*csr, net.node_xy, int(start), int(goal))
+            assert alt.length_m == pytest.approx(reference[row, goal], rel=1e-9)
+            assert plain.length_m == pytest.approx(alt.length_m, rel=1e-9)
+
+
+def test_landmarks_tell_unreachable_goals_apart():
+    from codrive_cli.roads.search import build_landmarks
+
+    # 0 -> 1 -> 2 one way; nothing leads back.
+    graph = sp.csr_matrix(([1.0, 1.0], ([0, 1], [1, 2])), shape=(3, 3))
+    xy = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])
+    landmarks = build_landmarks(graph, xy, count=2)
+    assert astar(graph.indptr, graph.indices, graph.data, xy, 2, 0, landmarks).nodes.size == 0
+    assert astar(graph.indptr, graph.indices, graph.data, xy, 0, 2, landmarks).length_m == pytest.approx(2.0)
