@@ -9,6 +9,8 @@ from codrive_cli.io.atomic import write_text
 from codrive_cli.report.collect import load_results
 from codrive_cli.report.plots import fewshot_table, plot_distance_penalty, plot_fewshot, plot_rates
 from codrive_cli.report.table import method_name, method_order, resolve_metrics, table2, to_csv, to_latex, to_markdown
+from codrive_cli.report.pooling import write_pooling
+from codrive_cli.report.table3 import write_table3
 
 
 class ReportError(ValueError):
@@ -65,6 +67,12 @@ def make_report(results_dir: Path, out: Path | None = None, metrics=None) -> Rep
               "Mean ± sample standard deviation over seeds (the number of seeds per cell is in table2.csv); the best "
               "method per row in bold (higher RR, CR and min gap; lower times, distance penalty and collisions). "
               "Also as [LaTeX](table2.tex) and [CSV](table2.csv)."]
+    table3_section = write_table3(runs, folder)   # when the VLM runs differ in vlm.model or vlm.image
+    if table3_section:
+        lines += ["", table3_section]
+    pooling_section = write_pooling(runs, folder)   # when runs pool, vary capacity or rebalance
+    if pooling_section:
+        lines += ["", pooling_section]
     if rates:
         lines += ["", "## Response and completion rate over time", ""]
         lines += [f"![RR(t) and CR(t)](plots/{p.name})" for p in rates]
