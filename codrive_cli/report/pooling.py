@@ -1,0 +1,103 @@
+"""Pooling table and plot (issue 12): pooled dispatchers, capacities and rebalancing side by side.
+
+One row per (fleet size, dispatcher, capacity, rebalancing), means over seeds:
+
+    vehicles | dispatcher | capacity | rebalancing | runs | served <= max wait (%) | RR (%) | wait p50/p90/p95 (s) |
+    occupancy | shared (%) | detour mean / p95 | veh-km / passenger | empty km (%) | batch ms (mean)
+
+The plot shows the served-within-max-wait share and the p90 wait against fleet size, a line per
+(dispatcher, capacity, rebalancing). Written only when the runs vary capacity, use a pooled dispatcher or
+rebalance.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from codrive_cli.io.atomic import atomic_path, write_text  # noqa: E402
+
+KEYS = ["fleet.size", "dispatcher.name", "fleet.capacity", "rebalancing.name"]
+COLUMNS = {  # summary key -> (header, scale)
+    "served_within_max_wait_share": ("served <= max wait (%)", 100.0),
+    "response_rate": ("RR (%)", 100.0),
+    "wait_p50": ("wait p50 (s)", 1.0), "wait_p90": ("wait p90 (s)", 1.0), "wait_p95": ("wait p95 (s)", 1.0),
+    "occupancy_mean": ("occupancy", 1.0),
+    "shared_ride_share": ("shared (%)", 100.0),
+    "detour_ratio_mean": ("detour mean", 1.0), "detour_ratio_p95": ("detour p95", 1.0),
+    "vkm_per_passenger": ("veh-km / passenger", 1.0),
+    "empty_km_share_incl_rebalancing": ("empty km (%)", 100.0),
+    "batch_mean_compute_ms": ("batch ms", 1.0),
+}
+
+
+def pooled_runs(runs: pd.DataFrame) -> pd.DataFrame:
+    """The runs that belong in the pooling table (none when nothing pooled or rebalanced)."""
+    if runs.empty or "dispatcher.name" not in runs:
+        return runs.iloc[0:0]
+    capacity = runs.get("fleet.capacity", pd.Series(1, index=runs.index)).fillna(1)
+    rebalancing = runs.get("rebalancing.name", pd.Series("none", index=runs.index)).fillna("none")
+    pooled = runs["dispatcher.name"].isin(["insertion", "rtv"]) | (capacity > 1) | (rebalancing != "none")
+    return runs[pooled] if pooled.any() else runs.iloc[0:0]
+
+
+def pooling_table(runs: pd.DataFrame) -> pd.DataFrame:
+    """Means over seeds per (fleet size, dispatcher, capacity, rebalancing), scaled for display."""
+    runs = runs.copy()
+    for key, default in (("fleet.capacity", 1), ("rebalancing.name", "none")):
+        runs[key] = runs[key].fillna(default) if key in runs else default
+    present = [k for k in COLUMNS if k in runs]
+    grouped = runs.groupby(KEYS, dropna=False)
+    table = grouped[present].mean(numeric_only=True)
+    table.insert(0, "runs", grouped.size())
+    for key in present:
+        table[key] = table[key] * COLUMNS[key][1]
+    table = table.rename(columns={k: COLUMNS[k][0] for k in present}).reset_index()
+    return table.rename(columns={"fleet.size": "vehicles", "dispatcher.name": "dispatcher",
+                                 "fleet.capacity": "capacity", "rebalancing.name": "rebalancing"})
+
+
+def plot_pooling(table: pd.DataFrame, path: Path) -> Path | None:
+    """Served share and p90 wait against fleet size, one line per (dispatcher, capacity, rebalancing)."""
+    served, wait = COLUMNS["served_within_max_wait_share"][0], COLUMNS["wait_p90"][0]
+    if served not in table or wait not in table:
+        return None
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for (name, cap, reb), rows in table.groupby(["dispatcher", "capacity", "rebalancing"]):
+        rows = rows.sort_values("vehicles")
+        label = f"{name} cap {int(cap)} {reb}"
+        axes[0].plot(rows["vehicles"], rows[served], marker="o", label=label)
+        axes[1].plot(rows["vehicles"], rows[wait], marker="o", label=label)
+    axes[0].set(xlabel="vehicles", ylabel=served, title="served within max wait")
+    axes[1].set(xlabel="vehicles", ylabel=wait, title="wait p90")
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120, format="png")
+    plt.close(fig)
+    return path
+
+
+def write_pooling(runs: pd.DataFrame, folder: Path) -> str:
+    """Write pooling.md, pooling.csv and plots/pooling.png under folder; the report section, or "" if no runs."""
+    chosen = pooled_runs(runs)
+    if chosen.empty:
+        return ""
+    table = pooling_table(chosen)
+    folder = Path(folder)
+    markdown = table.to_markdown(index=False, floatfmt=".2f")
+    write_text(folder / "pooling.md", markdown + "\n")
+    write_text(folder / "pooling.csv", table.to_csv(index=False))
+    png = plot_pooling(table, folder / "plots" / "pooling.png")
+    lines = ["## Pooling and rebalancing", "", markdown, "",
+             "Means over seeds. Served <= max wait: share of all requests picked up within service.max_wait_s; "
+             "detour: ride time over the direct road ride at cruise speed; empty km include rebalancing. "
+             "Also as [CSV](pooling.csv)."]
+    if png is not None:
+        lines += ["", f"![served share and wait against fleet size](plots/{png.name})"]
+    return "\n".join(lines)
