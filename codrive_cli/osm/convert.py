@@ -6,8 +6,9 @@ osmium turns .pbf (or compressed) input into the plain .osm netconvert reads, an
 complete ways (every way with a node inside the box, with all its nodes, and the relations using them, such as
 turn restrictions). netconvert's defaults here suit taxis: passenger roads only, junction clusters joined into
 one junction, no U-turn connections except at dead ends (where a vehicle must turn: without them every street
-leaving the extract would trap vehicles and be pruned as unroutable), traffic lights that only guard a simple crossing dropped, roundabouts and
-ramps guessed, UTM projection. The .xodr header keeps the projection and offset (roads/georef.py reads them).
+leaving the extract would trap vehicles and be pruned as unroutable), traffic lights that only guard a simple
+crossing dropped, roundabouts and ramps guessed, UTM projection. The .xodr header keeps the projection and
+offset (roads/georef.py reads them).
 """
 
 from __future__ import annotations
@@ -116,7 +117,8 @@ def _extract_complete_ways(source: OsmSource, out: Path) -> bool:
             elif obj.is_way():
                 keep = obj.id in ways
             else:
-                keep = any((m.type == "w" and m.ref in ways) or (m.type == "n" and m.ref in inside) for m in obj.members)
+                keep = any((m.type == "w" and m.ref in ways) or (m.type == "n" and m.ref in inside)
+                           for m in obj.members)
             if keep:
                 writer.add(obj)
     return True

@@ -188,14 +188,15 @@ def assemble(
     return RoadNetwork(name, lanes, node_xy, node_heading, node_lane, graph, step, pruned=pruned)
 
 
-def _lane_length(draft: LaneDraft) -> float:
+def lane_length(draft: LaneDraft) -> float:
+    """Centreline length [m] from the first node to the lane end."""
     return float(np.hypot(*np.diff(np.vstack((draft.node_xy, draft.end_xy)), axis=0).T).sum())
 
 
 def _bypass_short_lanes(drafts: list[LaneDraft], changes: LaneChangeRequests, min_length: float):
     """Drop lanes shorter than min_length [m] (netconvert writes centimetre stubs): their predecessors link
     straight to their successors, so no node sits closer than min_length to the next lane's first node."""
-    short = {i for i, d in enumerate(drafts) if d.successors and _lane_length(d) < min_length}
+    short = {i for i, d in enumerate(drafts) if d.successors and lane_length(d) < min_length}
     if not short:
         return drafts, changes
 

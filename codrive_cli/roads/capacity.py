@@ -23,7 +23,7 @@ class FleetDoesNotFit(ValueError):
 
 
 def stopping_capacity(xy: np.ndarray, min_spacing_m: float, limit: int | None = None) -> int:
-    """Places of xy (n, 2) [m], taken in order, that keep >= min_spacing_m from all places kept before (at most limit)."""
+    """How many places of xy (n, 2) [m], taken in order, keep >= min_spacing_m from all kept before (<= limit)."""
     cell = max(float(min_spacing_m), 1e-6)
     grid: dict[tuple[int, int], list[tuple[float, float]]] = {}
     kept = 0

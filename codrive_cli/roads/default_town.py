@@ -2,9 +2,9 @@
 
 Junction (row i, col j) sits at (x, y) = (j * spacing, i * spacing) in a right-handed frame [m].
 The middle row and the middle column are arterials with 2 lanes per direction (other rows and columns on
-request, see roads/city_district.py), all other roads have 1 lane per direction, lanes 3.5 m wide. Each junction is a square box of half-size 12 m; inside it,
-cubic Bezier connectors link every incoming lane end to the outgoing lanes: straight (lane k to lane k),
-right turn (outermost to outermost) and left turn (innermost to innermost), no U-turns; where a
+request, see roads/city_district.py), all other roads have 1 lane per direction, lanes 3.5 m wide.
+Each junction is a square box of half-size 12 m; inside it, cubic Bezier connectors link every incoming lane
+end to the outgoing lanes: straight (lane k to lane k), right turn (outermost to outermost) and left turn (innermost to innermost), no U-turns; where a
 lane would have no way on (a corner offering one turn only) it gets that turn from its own lane. Lane changes
 are allowed between same-direction lanes outside junctions.
 

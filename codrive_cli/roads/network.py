@@ -55,7 +55,8 @@ class Pruned:
     lane_m: float  # their length [m]
 
     def summary(self) -> str:
-        return f"{self.nodes} nodes, {self.lanes} lanes ({self.lane_m / 1000:.2f} lane-km) outside the largest strongly connected component"
+        return (f"{self.nodes} nodes, {self.lanes} lanes ({self.lane_m / 1000:.2f} lane-km) outside the largest "
+                "strongly connected component")
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
@@ -156,7 +157,7 @@ class RoadNetwork:
             k = min(k * 8, count)
 
     def nearest_nodes(self, xy: np.ndarray, heading: np.ndarray | None = None) -> np.ndarray:
-        """Vectorised nearest_node: xy (N, 2) [m], heading (N,) [rad] or None (NaN entries: no constraint) -> (N,) int64."""
+        """Vectorised nearest_node: xy (N, 2) [m], heading (N,) [rad] or None (NaN: no constraint) -> (N,) int64."""
         xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
         if heading is None:
             return self._kdtree.query(xy)[1].astype(np.int64)

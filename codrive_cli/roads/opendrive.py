@@ -17,7 +17,15 @@ from pathlib import Path
 
 import numpy as np
 
-from codrive_cli.roads.builder import LANE_CHANGE_AHEAD_M, LaneChangeRequests, LaneDraft, assemble, drop_cusps, resample_polyline
+from codrive_cli.roads.builder import (
+    LANE_CHANGE_AHEAD_M,
+    LaneChangeRequests,
+    LaneDraft,
+    assemble,
+    drop_cusps,
+    lane_length,
+    resample_polyline,
+)
 from codrive_cli.roads.georef import read_georeference
 from codrive_cli.roads.network import MapError, RoadNetwork
 
@@ -57,10 +65,11 @@ def _lane_polyline(entry, step: float):
     """The lane's centreline from its start to its end, sampled densely in s.
 
     Returns (points (K, 2) [m] without repeated points (K = 1 for a zero-length lane), waypoints (K,) matching
-    them, heading [rad] of the start). Sampling at most step / 2 apart (and at most 0.5 m) in s keeps the polyline within millimetres of
-    the curve; nodes are then placed by arc length along it (builder.resample_polyline), so lanes offset to the
-    outside of a curve, whose centreline is longer than their s range, get no gaps and no piles of nodes; folds
-    of a lane offset inside a too tight curve are cut (builder.drop_cusps).
+    them, heading [rad] of the start). Sampling at most step / 2 apart (and at most 0.5 m) in s keeps the
+    polyline within millimetres of the curve; nodes are then placed by arc length along it
+    (builder.resample_polyline), so lanes offset to the outside of a curve, whose centreline is longer than their
+    s range, get no gaps and no piles of nodes; folds of a lane offset inside a too tight curve are cut
+    (builder.drop_cusps).
     """
     waypoints = [entry] + list(entry.next_until_lane_end(min(0.5, 0.5 * step)))
     points = np.array([_xy(w) for w in waypoints])
@@ -101,7 +110,7 @@ when it has exactly one outside junctions (as carla's `waypoint.next` would), el
             nodes = np.flatnonzero([w.lane_change in allowed[side] for w in waypoints])
             target = drafts[target_lane]
             count = len(target.node_xy)
-            spacing = _lane_length(target) / count
+            spacing = lane_length(target) / count
             level = np.rint(nodes * count / len(waypoints) + LANE_CHANGE_AHEAD_M / max(spacing, 1e-9)).astype(np.int64)
             ok = level < count
             changes.extend(lane_i, nodes[ok], target_lane, target.node_xy[level[ok]])
@@ -112,10 +121,6 @@ when it has exactly one outside junctions (as carla's `waypoint.next` would), el
                 fits = beyond < len(after.node_xy)
                 changes.extend(lane_i, nodes[~ok][fits], onward[0], after.node_xy[beyond[fits]])
     return changes
-
-
-def _lane_length(draft: LaneDraft) -> float:
-    return float(np.hypot(*np.diff(np.vstack((draft.node_xy, draft.end_xy)), axis=0).T).sum())
 
 
 def build_opendrive(path: str | Path, step: float = 1.0, name: str | None = None) -> RoadNetwork:

@@ -155,8 +155,8 @@ def bounded_distances(indptr, indices, weights, sources, targets, limit_m: float
     """Road distances [m] from each source node to each target node, np.inf beyond limit_m or unreachable.
 
     sources: (S,) int node indices; targets: (D,) int node indices (distinct). One Dijkstra per source that stops
-    at limit_m or once every target is settled, and resets only the nodes it touched, so S searches over a city cost S x (nodes within limit_m),
-    not S x P; the result is (S, D) float64, never (S, P).
+    at limit_m or once every target is settled, and resets only the nodes it touched, so S searches over a city
+    cost S x (nodes within limit_m), not S x P; the result is (S, D) float64, never (S, P).
     """
     n = len(indptr) - 1
     targets = np.asarray(targets, dtype=np.int64)

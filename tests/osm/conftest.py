@@ -14,7 +14,8 @@ DLON = SPACING_M / (111_320.0 * math.cos(math.radians(LAT0)))
 def grid_osm(highway: str = "residential", spur: bool = True) -> tuple[str, dict[int, tuple[float, float]], list]:
     """(OSM XML text, node id -> (lon, lat), ways as lists of node ids) of a 3 x 3 grid, 150 m apart."""
     nodes = {10 * i + j + 1: (LON0 + j * DLON, LAT0 + i * DLAT) for i in range(3) for j in range(3)}
-    ways = [[10 * i + j + 1 for j in range(3)] for i in range(3)] + [[10 * i + j + 1 for i in range(3)] for j in range(3)]
+    rows = [[10 * i + j + 1 for j in range(3)] for i in range(3)]
+    ways = rows + [list(column) for column in zip(*rows)]
     if spur:  # one way east from the middle of the right column into nothing
         nodes[100] = (LON0 + 3 * DLON, LAT0 + DLAT)
         ways.append([13, 100])

@@ -17,7 +17,7 @@ runner = CliRunner()
 
 def _local_m(lon, lat):
     """Equirectangular metres about the grid's origin (accurate to centimetres over 500 m)."""
-    return np.column_stack(((np.asarray(lon) - LON0) * DLON ** -1 * 150.0, (np.asarray(lat) - LAT0) * DLAT ** -1 * 150.0))
+    return np.column_stack(((np.asarray(lon) - LON0) / DLON * 150.0, (np.asarray(lat) - LAT0) / DLAT * 150.0))
 
 
 def _distance_to_ways(points, nodes, ways):

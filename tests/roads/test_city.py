@@ -51,6 +51,7 @@ def test_a_fleet_that_does_not_fit_names_fleet_size_and_the_capacity():
     town = load_network("builtin:default")
     kerb = town.kerb_points(town.kerb_nodes(), 1.3)
     capacity = stopping_capacity(kerb, 9.4)
-    with pytest.raises(FleetDoesNotFit, match=rf"fleet.size=5000 does not fit map 'builtin:default': it holds {capacity} "):
+    expected = rf"fleet.size=5000 does not fit map 'builtin:default': it holds {capacity} "
+    with pytest.raises(FleetDoesNotFit, match=expected):
         check_fleet_fits(5000, kerb, 9.4, town.name)
     assert check_fleet_fits(capacity, kerb, 9.4, town.name) == capacity
