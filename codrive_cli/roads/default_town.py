@@ -4,9 +4,9 @@ Junction (row i, col j) sits at (x, y) = (j * spacing, i * spacing) in a right-h
 The middle row and the middle column are arterials with 2 lanes per direction (other rows and columns on
 request, see roads/city_district.py), all other roads have 1 lane per direction, lanes 3.5 m wide.
 Each junction is a square box of half-size 12 m; inside it, cubic Bezier connectors link every incoming lane
-end to the outgoing lanes: straight (lane k to lane k), right turn (outermost to outermost) and left turn (innermost to innermost), no U-turns; where a
-lane would have no way on (a corner offering one turn only) it gets that turn from its own lane. Lane changes
-are allowed between same-direction lanes outside junctions.
+end to the outgoing lanes: straight (lane k to lane k), right turn (outermost to outermost) and left turn
+(innermost to innermost), no U-turns; where a lane would have no way on (a corner offering one turn only) it
+gets that turn from its own lane. Lane changes are allowed between same-direction lanes outside junctions.
 
 A 2 x 2 grid has only corner junctions with two arms, so without U-turns its clockwise and
 anticlockwise loops are separate; with at least 3 junctions along one side the graph is strongly
