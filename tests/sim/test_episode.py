@@ -47,14 +47,25 @@ def test_same_scenario_and_seed_give_identical_metrics(tmp_path):
 def test_every_dispatcher_completes_an_episode(tmp_path, name):
     summary = run(tmp_path, dispatcher={"name": name}).summary
     assert summary["dispatcher"] == name and summary["dispatch_calls"] >= 1
+    assert summary["status"] == "finished" and summary["sim_time_s"] == pytest.approx(40.0)   # ran to the end
     decisions = [json.loads(line) for line in (tmp_path / summary["run_id"] / "decisions.jsonl").read_text().splitlines()]
     assert all(d["policy"] == name for d in decisions)
 
 
+@pytest.mark.xfail(strict=True, reason="issue 13: vehicles roll through drop-offs at 1-4 m/s (serve stage); remove "
+                   "this mark once they stop")
 def test_vehicles_stop_where_they_drop_passengers_off(tmp_path):
     result = run(tmp_path, timing={"duration_s": 120.0})
     requests = pd.read_parquet(result.run_dir / "requests.parquet")
-    assert (requests["state"] == "arrived").any()
+    traj = pd.read_parquet(result.run_dir / "trajectories.parquet")
+    arrived = requests[requests["state"] == "arrived"]
+    assert len(arrived) >= 2
+    for r in arrived.itertuples():
+        # the carrying vehicle's state at the drop-off time: inside the radius, and standing
+        at = traj[(traj["vehicle"] == r.vehicle) & np.isclose(traj["t"], r.t_arrival, atol=1e-6)]
+        (x, y, v), = at[["x", "y", "v"]].to_numpy()
+        assert np.hypot(x - r.destination_x, y - r.destination_y) <= 5.0
+        assert abs(v) < 0.5, f"request {r.request_id} dropped off at {v:.1f} m/s"
 
 
 def test_csv_replay_snaps_requests_to_lanes(tmp_path):
@@ -65,6 +76,16 @@ def test_csv_replay_snaps_requests_to_lanes(tmp_path):
     requests = pd.read_parquet(result.run_dir / "requests.parquet")
     assert list(requests["t_spawn"]) == [0.0, 5.0]
     assert result.summary["n_requests"] == 2
+    from codrive_cli.roads import load_network
+    from codrive_cli.sim.requests import StoppingPlaces
+
+    sc = validate(tiny_scenario())
+    nodes = StoppingPlaces.for_fleet(load_network("builtin:default"), sc.fleet, sc.vehicle).xy   # lane stops
+    for ends, given in ((["origin_x", "origin_y"], [[10.0, 3.0], [160.0, 155.0]]),
+                        (["destination_x", "destination_y"], [[60.0, 2.0], [200.0, 150.0]])):
+        for snapped, point in zip(requests[ends].to_numpy(), np.array(given)):
+            assert np.hypot(*(nodes - snapped).T).min() < 1e-9   # a stopping place on a lane
+            assert np.hypot(*(snapped - point)) == pytest.approx(np.hypot(*(nodes - point).T).min())   # the nearest
 
 
 def test_scripted_head_on_collides_without_coordination(tmp_path):
