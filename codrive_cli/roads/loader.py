@@ -50,8 +50,9 @@ def _load(spec: str, resolved: str, step: float, mtime_ns: int) -> RoadNetwork:
     return build_opendrive(resolved, step, name=spec if spec.startswith(OSM_PREFIX) else None)
 
 
-def resolve_osm(spec: str) -> Path:
-    """The cached .xodr of an `osm:<source>` map spec, importing it on first use; MapError with the reason."""
+def resolve_osm(spec: str):
+    """The cache entry (osm.CachedMap: path, hit) of an `osm:<source>` map spec, importing it on first use;
+    MapError with the reason."""
     from codrive_cli.osm import OsmImportError, cached_import, parse_source
 
     try:
@@ -59,7 +60,7 @@ def resolve_osm(spec: str) -> Path:
     except OsmImportError as exc:
         raise MapError(f"map {spec!r}: {exc}") from exc
     log.info("map %s: %s %s", spec, "cached" if cached.hit else "imported to", cached.path)
-    return cached.path
+    return cached
 
 
 def load_network(spec: str, *, interp_step_m: float = 1.0) -> RoadNetwork:
@@ -67,16 +68,24 @@ def load_network(spec: str, *, interp_step_m: float = 1.0) -> RoadNetwork:
 
     interp_step_m: maximum node spacing along lanes [m]. Raises MapError for an unknown builtin name, a
     missing / unreadable / non-OpenDRIVE file or an OSM source that cannot be imported, with the reason.
+    The network's `source` says where it came from: {"spec", "file", "osm_cache"}, osm_cache being "hit" or
+    "imported" for the first load of an `osm:` map in this process, None otherwise.
     """
     if not interp_step_m > 0:
         raise ValueError(f"interp_step_m must be positive, got {interp_step_m}")
     step = float(interp_step_m)
+    cache = None
     if spec.startswith(BUILTIN_PREFIX):
-        return _load(spec, "", step, 0)
-    if spec.startswith(OSM_PREFIX):
-        path = resolve_osm(spec)
-        return _load(spec, str(path), step, path.stat().st_mtime_ns)
-    path = Path(spec).expanduser().resolve()
-    if not path.is_file():
-        raise MapError(f"map file not found: {spec} (resolved to {path})")
-    return _load(spec, str(path), step, path.stat().st_mtime_ns)
+        path, network = None, _load(spec, "", step, 0)
+    elif spec.startswith(OSM_PREFIX):
+        cached = resolve_osm(spec)
+        path, cache = cached.path, "hit" if cached.hit else "imported"
+        network = _load(spec, str(path), step, path.stat().st_mtime_ns)
+    else:
+        path = Path(spec).expanduser().resolve()
+        if not path.is_file():
+            raise MapError(f"map file not found: {spec} (resolved to {path})")
+        network = _load(spec, str(path), step, path.stat().st_mtime_ns)
+    if network.source is None:  # memoised networks keep what their first load saw
+        network.source = {"spec": spec, "file": None if path is None else str(path), "osm_cache": cache}
+    return network

@@ -91,6 +91,7 @@ class RoadNetwork:
         self.name = name
         self.georef = georef
         self.pruned = pruned or Pruned(0, 0, 0.0)
+        self.source: dict | None = None  # set by roads.loader.load_network: spec, file, osm_cache
         self.lanes = tuple(lanes)
         self.interp_step_m = float(interp_step_m)
         self.node_xy = _frozen(np.asarray(node_xy, dtype=np.float64))

@@ -134,6 +134,7 @@ def test_osm_map_spec_imports_once_into_the_cache(tmp_path, monkeypatch, grid_fi
     assert not changed.hit and changed.path != first.path  # and by the content
     net = load_network(f"osm:{grid_file}")
     assert net.name == f"osm:{grid_file}" and net.pruned.nodes < 50  # no spur any more
+    assert net.source == {"spec": f"osm:{grid_file}", "file": str(changed.path), "osm_cache": "hit"}
     assert len(list((tmp_path / "cache" / "codrive" / "maps").glob("*.xodr"))) == 3
 
 
