@@ -1,8 +1,9 @@
 """One pooled dispatch batch from the episode's world: riders, current schedules, travel times; and back.
 
 `build_batch` snapshots the world at time t: every non-scripted vehicle (snapped to a heading-compatible lane
-node, ready now, seats taken by its riders on board), every rider on a schedule or waiting, and the travel-time
-table among all their locations (service.travel). `changed_schedules` turns the pooled result back into the fleet's stop lists.
+node, ready now, seats taken by its riders on board), every rider on a schedule or waiting, and the travel times
+the pooled kernels can use (`batch_time_matrix`: complete rows and columns for the new riders' stops, the legs of
+the current schedules, nothing else). `changed_schedules` turns the result back into the fleet's stop lists.
 """
 
 from __future__ import annotations
@@ -48,13 +49,7 @@ def build_batch(world, travel, constraints: ServiceConstraints, t: float) -> Bat
     o_nodes = net.nearest_nodes(req.origin[request_ids]) if len(request_ids) else np.zeros(0, np.int64)
     d_nodes = net.nearest_nodes(req.destination[request_ids]) if len(request_ids) else np.zeros(0, np.int64)
     V, R = len(vids), len(request_ids)
-    table = travel.table(np.concatenate([veh_nodes, o_nodes, d_nodes]))
-    loc = table.index_of_input
-    T = table.time_s
-    picked = req.t_pickup[request_ids] if R else np.zeros(0)
-    picked = np.where(np.isin(request_ids, [r for v in vids for r in fleet.onboard[v]]), picked, np.nan)
-    riders = Riders.build(loc[V:V + R], loc[V + R:], req.t_spawn[request_ids], T, constraints,
-                          party=req.party_size[request_ids], picked_at=picked)
+    # locations: vehicle i -> i, rider r's origin -> V + r, its destination -> V + R + r
     width = max([0] + [len(fleet.stops[v]) for v in vids])
     stops = np.full((V, width + 2), -1, np.int64)
     length = np.zeros(V, np.int64)
@@ -64,11 +59,56 @@ def build_batch(world, travel, constraints: ServiceConstraints, t: float) -> Bat
         stops[i, :len(codes)] = codes
         length[i] = len(codes)
         load[i] = int(sum(req.party_size[r] for r in fleet.onboard[v]))
-    schedules = FleetSchedules(stops, length, loc[:V].astype(np.int64), np.full(V, float(t)), load)
-    # capacity 1: one rider at a time, as in the paper (only free vehicles take new riders)
-    open_to_new = np.ones(V, bool) if constraints.capacity > 1 else fleet.status[vids] == FREE
+    origin, destination = V + np.arange(R), V + R + np.arange(R)
     new = np.array([local[r] for r in waiting], np.int64)
+    T = batch_time_matrix(travel, np.concatenate([veh_nodes, o_nodes, d_nodes]),
+                          np.r_[origin[new], destination[new]],
+                          schedule_legs(stops, length, np.arange(V), origin, destination))
+    picked = req.t_pickup[request_ids] if R else np.zeros(0)
+    picked = np.where(np.isin(request_ids, [r for v in vids for r in fleet.onboard[v]]), picked, np.nan)
+    riders = Riders.build(origin, destination, req.t_spawn[request_ids], T, constraints,
+                          party=req.party_size[request_ids], picked_at=picked)
+    schedules = FleetSchedules(stops, length, np.arange(V, dtype=np.int64), np.full(V, float(t)), load)
+    open_to_new = np.ones(V, bool) if constraints.capacity > 1 else fleet.status[vids] == FREE
     return Batch(float(t), vids, request_ids, new, riders, schedules, T, open_to_new)
+
+
+def schedule_legs(stops: np.ndarray, length: np.ndarray, start: np.ndarray, origin: np.ndarray,
+                  destination: np.ndarray) -> np.ndarray:
+    """(P, 2) location pairs the current schedules drive or need: start -> first stop, stop -> next stop, and
+    each scheduled rider's origin -> destination (its direct ride). stops: (V, S) codes, -1 padded."""
+    legs = []
+    for v in range(len(length)):
+        prev = start[v]
+        for code in stops[v, :length[v]]:
+            r = code // 2
+            here = origin[r] if code % 2 == 0 else destination[r]
+            legs.append((prev, here))
+            legs.append((origin[r], destination[r]))
+            prev = here
+    return np.array(legs, np.int64).reshape(-1, 2)
+
+
+def batch_time_matrix(travel, nodes: np.ndarray, full: np.ndarray, legs: np.ndarray) -> np.ndarray:
+    """(K, K) travel times [s] among locations at nodes (K,), filled only where a schedule can use them.
+
+    Rows and columns of the locations `full` (J,) (the new riders' stops) are complete (J forward and J backward
+    searches); elsewhere only the pairs `legs` (P, 2) (existing schedules) and the diagonal are set, np.inf
+    otherwise. Every leg the insertion and RTV kernels look up lies in these sets: an insertion adds legs that
+    touch a new stop and keeps existing stops in order.
+    """
+    nodes = np.asarray(nodes, np.int64)
+    K = len(nodes)
+    D = np.full((K, K), np.inf)
+    full = np.unique(np.asarray(full, np.int64))
+    if len(full):
+        D[:, full] = travel.node_distances_to(nodes, nodes[full])
+        D[full, :] = travel.node_distances(nodes[full], nodes)
+    legs = np.unique(np.asarray(legs, np.int64).reshape(-1, 2), axis=0)
+    if len(legs):
+        D[legs[:, 0], legs[:, 1]] = travel.pair_distances(nodes[legs[:, 0]], nodes[legs[:, 1]])
+    np.fill_diagonal(D, 0.0)
+    return D / travel.speed_mps
 
 
 def changed_schedules(batch: Batch, result_schedules: FleetSchedules) -> dict[int, list[tuple[int, int]]]:

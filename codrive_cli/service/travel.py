@@ -207,6 +207,31 @@ def _many_to_many(indptr, indices, weights, hubs, group_ptr, group_src, src_node
                 out[s, d] = value if value <= limit else np.inf
 
 
+@njit(cache=True, parallel=True)
+def _pair_searches(indptr, indices, weights, hubs, group_ptr, pair_of, src_node, src_tail, src_chain, src_pos,
+                   dst_node, dst_hub, dst_head, dst_chain, dst_pos, limit, out):
+    """out[p] [m] for pairs p = pair_of[group_ptr[g]:group_ptr[g + 1]] leaving source hub hubs[g]: one search per
+    hub, stopped as soon as that group's target hubs are settled (cheap for short legs)."""
+    n = indptr.shape[0] - 1
+    for g in prange(hubs.shape[0]):
+        is_target = np.zeros(n, np.bool_)
+        count = 0
+        for k in range(group_ptr[g], group_ptr[g + 1]):
+            h = dst_hub[pair_of[k]]
+            if not is_target[h]:
+                is_target[h] = True
+                count += 1
+        dist = _bounded_dijkstra(indptr, indices, weights, hubs[g], limit, is_target, count)
+        for k in range(group_ptr[g], group_ptr[g + 1]):
+            p = pair_of[k]
+            value = src_tail[p] + dist[dst_hub[p]] + dst_head[p]
+            if src_chain[p] >= 0 and src_chain[p] == dst_chain[p] and dst_pos[p] >= src_pos[p]:
+                value = min(value, dst_pos[p] - src_pos[p])
+            if src_node[p] == dst_node[p]:
+                value = 0.0
+            out[p] = value if value <= limit else np.inf
+
+
 class RoadTravel:
     """Road distances [m] and times [s] at `speed_mps` on one RoadNetwork (contracted once, at construction).
 
@@ -222,6 +247,9 @@ class RoadTravel:
         self.contraction = contract_chains(network.graph)
         h = self.contraction.hub_graph
         self._hub_csr = (h.indptr.astype(np.int64), h.indices.astype(np.int64), h.data.astype(np.float64))
+        r = h.T.tocsr()
+        r.sort_indices()
+        self._rev_csr = (r.indptr.astype(np.int64), r.indices.astype(np.int64), r.data.astype(np.float64))
 
     def snap(self, xy, heading=None) -> np.ndarray:
         """(N,) node indices for points xy (N, 2) [m]; with headings (N,) [rad], heading-compatible nodes."""
@@ -243,6 +271,45 @@ class RoadTravel:
         _many_to_many(g[0], g[1], g[2], hubs.astype(np.int64), group_ptr, order.astype(np.int64),
                       src, c.down_m[src], c.chain[src], c.up_m[src],
                       dst, c.hub_index[c.up_hub[dst]], c.up_m[dst], c.chain[dst], c.up_m[dst], float(limit_m), out)
+        return out
+
+    def node_distances_to(self, src: np.ndarray, dst: np.ndarray, limit_m: float = np.inf) -> np.ndarray:
+        """Same as node_distances, by one backward search per distinct destination hub (cheaper when D << S)."""
+        c = self.contraction
+        src = np.asarray(src, np.int64).reshape(-1)
+        dst = np.asarray(dst, np.int64).reshape(-1)
+        out = np.full((len(dst), len(src)), np.inf)
+        if not len(src) or not len(dst):
+            return out.T
+        hub_of_dst = c.hub_index[c.up_hub[dst]]
+        order = np.argsort(hub_of_dst, kind="stable")
+        hubs, first = np.unique(hub_of_dst[order], return_index=True)
+        group_ptr = np.r_[first, len(dst)].astype(np.int64)
+        g = self._rev_csr
+        # on the reversed graph the destinations are sources: their entry hub and offset, positions negated so
+        # "ahead on the same chain" keeps its meaning
+        _many_to_many(g[0], g[1], g[2], hubs.astype(np.int64), group_ptr, order.astype(np.int64),
+                      dst, c.up_m[dst], c.chain[dst], -c.up_m[dst],
+                      src, c.hub_index[c.down_hub[src]], c.down_m[src], c.chain[src], -c.up_m[src], float(limit_m), out)
+        return out.T
+
+    def pair_distances(self, src: np.ndarray, dst: np.ndarray, limit_m: float = np.inf) -> np.ndarray:
+        """(P,) road distances [m] from src[p] to dst[p]: searches grouped by source hub, each stopped once its
+        targets are settled."""
+        c = self.contraction
+        src = np.asarray(src, np.int64).reshape(-1)
+        dst = np.asarray(dst, np.int64).reshape(-1)
+        out = np.full(len(src), np.inf)
+        if not len(src):
+            return out
+        hub_of_src = c.hub_index[c.down_hub[src]]
+        order = np.argsort(hub_of_src, kind="stable")
+        hubs, first = np.unique(hub_of_src[order], return_index=True)
+        group_ptr = np.r_[first, len(src)].astype(np.int64)
+        g = self._hub_csr
+        _pair_searches(g[0], g[1], g[2], hubs.astype(np.int64), group_ptr, order.astype(np.int64),
+                       src, c.down_m[src], c.chain[src], c.up_m[src],
+                       dst, c.hub_index[c.up_hub[dst]], c.up_m[dst], c.chain[dst], c.up_m[dst], float(limit_m), out)
         return out
 
     def node_times(self, src: np.ndarray, dst: np.ndarray, limit_s: float = np.inf) -> np.ndarray:

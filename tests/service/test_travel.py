@@ -63,3 +63,21 @@ def test_table_indexes_and_euclidean_oracle(town):
     with pytest.raises(KeyError):
         table.index([8])
     np.testing.assert_allclose(euclidean_times([[0, 0]], [[3, 4], [0, 0]], 5.0), [[1.0, 0.0]])
+
+
+def test_backward_searches_and_pair_queries_match_forward(town):
+    rng = np.random.default_rng(5)
+    n = town.graph.shape[0]
+    src, dst = rng.integers(n, size=70), rng.integers(n, size=9)
+    dst[0] = src[3]  # a shared node: distance 0
+    travel = RoadTravel(town, 10.0)
+    forward = travel.node_distances(src, dst)
+    np.testing.assert_allclose(travel.node_distances_to(src, dst), forward)
+    np.testing.assert_allclose(travel.node_distances_to(src, dst, limit_m=200.0), np.where(forward <= 200, forward, np.inf))
+    a, b = rng.integers(n, size=50), rng.integers(n, size=50)
+    reference = dijkstra(town.graph, directed=True, indices=a)[np.arange(50), b]
+    np.testing.assert_allclose(travel.pair_distances(a, b), reference)
+    # chain nodes: consecutive nodes of one lane, both ways
+    lane = np.flatnonzero(town.node_lane == town.node_lane[a[0]])
+    np.testing.assert_allclose(travel.pair_distances(lane[:-1], lane[1:]),
+                               dijkstra(town.graph, directed=True, indices=lane[:-1])[np.arange(len(lane) - 1), lane[1:]])
