@@ -163,3 +163,14 @@ def test_packaged_test_extract_imports_with_its_georeference(tmp_path):
     assert net.total_lane_length_m > 10_000
     with pytest.raises(OsmImportError):
         parse_source("pyrosm:test", bbox="1,2,3")
+
+
+def test_map_info_prints_size_and_capacity():
+    from codrive_cli.roads import stopping_capacity
+
+    result = runner.invoke(app, ["map", "info", "builtin:grid-3x3"])
+    assert result.exit_code == 0, result.output
+    net = load_network("builtin:grid-3x3")
+    kerb = stopping_capacity(net.kerb_points(net.kerb_nodes(), 1.3), 9.4)
+    assert f"{kerb} at the kerb" in result.output and f"{len(net.node_xy)}" in result.output
+    assert runner.invoke(app, ["map", "info", "builtin:nowhere"]).exit_code == 2
