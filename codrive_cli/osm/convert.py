@@ -140,7 +140,10 @@ def import_map(source: OsmSource, out: Path, options: ImportOptions = ImportOpti
     """Convert `source` to the OpenDRIVE file `out` (written whole or not at all); OsmImportError with the reason."""
     started = time.perf_counter()
     out = Path(out).expanduser()
-    out.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OsmImportError(f"cannot write {out}: {exc}") from exc
     with tempfile.TemporaryDirectory(prefix="codrive-osm-") as tmp:
         folder = Path(tmp)
         osm = _prepare_osm(source, folder)
@@ -162,8 +165,12 @@ def import_map(source: OsmSource, out: Path, options: ImportOptions = ImportOpti
         if roads == 0:
             raise OsmImportError(no_roads)
         partial = out.parent / f".{out.name}.{os.getpid()}.partial"  # same folder: the rename is atomic
-        shutil.move(str(draft), str(partial))
-        os.replace(partial, out)
+        try:
+            shutil.move(str(draft), str(partial))
+            os.replace(partial, out)
+        except OSError as exc:
+            partial.unlink(missing_ok=True)
+            raise OsmImportError(f"cannot write {out}: {exc}") from exc
     return ImportReport(out, roads, time.perf_counter() - started)
 
 

@@ -103,6 +103,7 @@ def test_cli_import_writes_a_loadable_map(tmp_path, grid_file):
     ("missing", "not found"), ("empty", "empty"), ("garbage", "osmium cannot read"),
     ("footways", "no roads for vehicle class 'passenger'"), ("outside", "no OSM nodes inside bbox"),
     ("badbox", "expected four numbers"), ("flipbox", "lon_min < lon_max"), ("package", "unknown packaged"),
+    ("unwritable", "cannot write"),
 ])
 def test_bad_input_exits_2_with_the_reason(tmp_path, grid_file, case, reason):
     footways = tmp_path / "foot.osm"
@@ -113,12 +114,14 @@ def test_bad_input_exits_2_with_the_reason(tmp_path, grid_file, case, reason):
         "missing": str(tmp_path / "nope.osm"), "empty": str(tmp_path / "empty.osm"),
         "garbage": str(tmp_path / "garbage.osm.pbf"), "footways": str(footways),
         "outside": f"{grid_file}@10,10,10.1,10.1", "badbox": f"{grid_file}@1,2,3",
-        "flipbox": f"{grid_file}@25,60,24,61", "package": "pyrosm:atlantis",
+        "flipbox": f"{grid_file}@25,60,24,61", "package": "pyrosm:atlantis", "unwritable": str(grid_file),
     }[case]
-    result = runner.invoke(app, ["map", "import", source, "-o", str(tmp_path / "out.xodr")])
+    (tmp_path / "file").write_text("a file, not a folder")
+    out = tmp_path / ("file/out.xodr" if case == "unwritable" else "out.xodr")
+    result = runner.invoke(app, ["map", "import", source, "-o", str(out)])
     assert result.exit_code == 2, result.output
     assert reason in " ".join(result.output.split())
-    assert not (tmp_path / "out.xodr").exists()
+    assert not out.exists()
 
 
 def test_osm_map_spec_imports_once_into_the_cache(tmp_path, monkeypatch, grid_file):
