@@ -3,8 +3,9 @@
 Batch: N vehicles at random lane nodes of the map; first 0.8 N earlier riders are placed (cheapest insertion,
 each rider starting at a random vehicle's position, so most vehicles carry or are heading to 1-3 riders); then
 M new requests (origins and destinations 300-3000 m apart, requested in the last 30 s) are assigned by `rtv`
-at capacity 4. Speed 10 m/s, max wait 300 s, detour at most x1.5 and +600 s. Columns: the travel table among all
-the batch's locations (bounded search, see service/travel.py), RTV stages (RV edges, RR shareability, trips,
+at capacity 4. Speed 10 m/s, max wait 300 s, detour at most x1.5 and +600 s. Columns: the batch's travel matrix
+(service.batch.batch_time_matrix: complete rows and columns for the new riders' stops by forward and backward
+searches, the vehicles' first legs by pair searches, the schedules' other legs from the previous batches' cache), RTV stages (RV edges, RR shareability, trips,
 ILP), the total, and for comparison the greedy cheapest insertion of the same M requests. Target: RTV batch
 (table included) <= 3 s for 1,000 vehicles and 500 requests on 2 cores.
 
@@ -25,6 +26,7 @@ from tabulate import tabulate  # noqa: E402
 from codrive_cli.pooling.insertion import insert_riders  # noqa: E402
 from codrive_cli.pooling.rtv import RtvParams, assign_rtv  # noqa: E402
 from codrive_cli.roads.loader import load_network  # noqa: E402
+from codrive_cli.service.batch import batch_time_matrix, remember_legs, schedule_legs  # noqa: E402
 from codrive_cli.service.model import FleetSchedules, Riders, ServiceConstraints, VehicleState  # noqa: E402
 from codrive_cli.service.travel import RoadTravel  # noqa: E402
 
@@ -53,21 +55,27 @@ def batch(travel: RoadTravel, n_vehicles: int, n_new: int, seed: int = 0):
     _, old_dest = od_pairs(rng, net.node_xy, nodes, n_old)
     old_origin = rng.choice(veh_nodes, n_old)
     new_origin, new_dest = od_pairs(rng, net.node_xy, nodes, n_new)
-    t0 = time.perf_counter()
-    limit_m = (CONSTRAINTS.max_wait_s + CONSTRAINTS.max_ride_s(np.array([3000.0 * 1.5 / SPEED]))[0]) * SPEED
-    all_nodes = np.concatenate([veh_nodes, old_origin, old_dest, new_origin, new_dest])
-    table = travel.table(all_nodes, limit_m=limit_m)
-    t_table = time.perf_counter() - t0
-    loc = table.index_of_input
-    V, O = n_vehicles, n_old
-    origin = np.r_[loc[V:V + O], loc[V + 2 * O:V + 2 * O + n_new]]
-    dest = np.r_[loc[V + O:V + 2 * O], loc[V + 2 * O + n_new:]]
+    # the earlier riders' schedules come from a complete table (setup, not timed)
+    V, O, R = n_vehicles, n_old, n_old + n_new
+    origin, dest = V + np.arange(R), V + R + np.arange(R)
+    nodes = np.r_[veh_nodes, old_origin, new_origin, old_dest, new_dest]
+    setup = np.r_[veh_nodes, old_origin, old_dest]
+    T_setup = travel.node_times(setup, setup)
     t_req = np.r_[np.full(O, now), now - rng.uniform(0, 30, n_new)]
-    riders = Riders.build(origin, dest, t_req, table.time_s, CONSTRAINTS)
-    vehicles = [VehicleState(int(loc[v]), now, 0) for v in range(V)]
+    setup_riders = Riders.build(V + np.arange(O), V + O + np.arange(O), t_req[:O], T_setup, CONSTRAINTS)
+    vehicles = [VehicleState(v, now, 0) for v in range(V)]
     empty = FleetSchedules.build(vehicles, [[] for _ in range(V)], 8)
-    placed = insert_riders(empty, riders, np.arange(O), table.time_s, CONSTRAINTS).schedules
-    return riders, placed, O + np.arange(n_new), table.time_s, t_table, now
+    placed = insert_riders(empty, setup_riders, np.arange(O), T_setup, CONSTRAINTS).schedules
+    # stop codes name riders, and vehicle v is location v in both layouts: the schedules carry over
+    new = O + np.arange(n_new)
+    # steady state: the schedules' legs are known from the batches that made them; the vehicles' first legs are not
+    cache = remember_legs(setup, T_setup, SPEED, placed, V + np.arange(O), V + O + np.arange(O))
+    t0 = time.perf_counter()
+    T = batch_time_matrix(travel, nodes, np.r_[origin[new], dest[new]],
+                          schedule_legs(placed.stops, placed.length, placed.location, origin, dest), cache)
+    t_table = time.perf_counter() - t0
+    riders = Riders.build(origin, dest, t_req, T, CONSTRAINTS)
+    return riders, placed, new, T, t_table, now
 
 
 def main() -> None:

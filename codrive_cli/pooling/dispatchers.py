@@ -12,7 +12,7 @@ import numpy as np
 from codrive_cli.dispatch.base import Decision
 from codrive_cli.pooling.insertion import insert_riders
 from codrive_cli.pooling.rtv import RtvParams, assign_rtv
-from codrive_cli.service.batch import build_batch, changed_schedules, constraints_for
+from codrive_cli.service.batch import build_batch, changed_schedules, constraints_for, remember_legs
 
 
 class PooledDispatcher:
@@ -25,6 +25,7 @@ class PooledDispatcher:
         self.speed_mps = float(scenario.service.speed_mps or scenario.vehicle.v_ref)
         self._travel = None
         self.last_stats: dict = {}
+        self.leg_cache: dict = {}   # legs of the current schedules, known from earlier batches [m]
 
     def travel(self, network):
         if self._travel is None or self._travel.network is not network:
@@ -37,12 +38,15 @@ class PooledDispatcher:
         raise TypeError(f"{self.name} plans whole schedules: the dispatch stage calls decide_pooled(world, t)")
 
     def decide_pooled(self, world, t: float) -> Decision:
-        batch = build_batch(world, self.travel(world.network), self.constraints, t)
+        travel = self.travel(world.network)
+        batch = build_batch(world, travel, self.constraints, t, self.leg_cache)
         if not len(batch.new):
             self.last_stats = {"new": 0}
             return Decision(pairs=(), policy=self.name, schedules={})
         vehicle, schedules, stats = self.assign(batch)
         self.last_stats = stats
+        self.leg_cache = remember_legs(batch.nodes, batch.time_s, travel.speed_mps, schedules, batch.riders.origin,
+                                       batch.riders.destination)
         pairs = tuple((int(batch.vehicle_ids[v]), int(batch.request_ids[r]))
                       for r, v in zip(batch.new, vehicle) if v >= 0)
         return Decision(pairs=pairs, policy=self.name, schedules=changed_schedules(batch, schedules))

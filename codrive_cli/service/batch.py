@@ -19,7 +19,8 @@ from codrive_cli.service.model import FleetSchedules, Riders, ServiceConstraints
 @dataclass(frozen=True)
 class Batch:
     """vehicle_ids: (V,) fleet ids; request_ids: (R,) request id of each rider; new: (M,) rider indices of the
-    waiting requests; riders, schedules: the service model; time_s: (K, K) [s]; open_to_new: (V,) bool."""
+    waiting requests; riders, schedules: the service model; time_s: (K, K) [s]; open_to_new: (V,) bool;
+    nodes: (K,) lane node of each location (vehicles, then riders' origins, then destinations)."""
 
     t: float
     vehicle_ids: np.ndarray
@@ -29,6 +30,7 @@ class Batch:
     schedules: FleetSchedules
     time_s: np.ndarray
     open_to_new: np.ndarray
+    nodes: np.ndarray            # (K,) lane node of each location
 
 
 def constraints_for(scenario) -> ServiceConstraints:
@@ -37,7 +39,7 @@ def constraints_for(scenario) -> ServiceConstraints:
                               max_detour_ratio=s.max_detour_ratio, max_delay_s=s.max_delay_s, dwell_s=s.dwell_s)
 
 
-def build_batch(world, travel, constraints: ServiceConstraints, t: float) -> Batch:
+def build_batch(world, travel, constraints: ServiceConstraints, t: float, cache: dict | None = None) -> Batch:
     """Snapshot of `world` (sim.world.World) at time t [s] for the pooled algorithms."""
     fleet, req, net = world.fleet, world.requests, world.network
     vids = np.flatnonzero(fleet.status != SCRIPTED)
@@ -61,16 +63,16 @@ def build_batch(world, travel, constraints: ServiceConstraints, t: float) -> Bat
         load[i] = int(sum(req.party_size[r] for r in fleet.onboard[v]))
     origin, destination = V + np.arange(R), V + R + np.arange(R)
     new = np.array([local[r] for r in waiting], np.int64)
-    T = batch_time_matrix(travel, np.concatenate([veh_nodes, o_nodes, d_nodes]),
-                          np.r_[origin[new], destination[new]],
-                          schedule_legs(stops, length, np.arange(V), origin, destination))
+    nodes = np.concatenate([veh_nodes, o_nodes, d_nodes])
+    T = batch_time_matrix(travel, nodes, np.r_[origin[new], destination[new]],
+                          schedule_legs(stops, length, np.arange(V), origin, destination), cache)
     picked = req.t_pickup[request_ids] if R else np.zeros(0)
     picked = np.where(np.isin(request_ids, [r for v in vids for r in fleet.onboard[v]]), picked, np.nan)
     riders = Riders.build(origin, destination, req.t_spawn[request_ids], T, constraints,
                           party=req.party_size[request_ids], picked_at=picked)
     schedules = FleetSchedules(stops, length, np.arange(V, dtype=np.int64), np.full(V, float(t)), load)
     open_to_new = np.ones(V, bool) if constraints.capacity > 1 else fleet.status[vids] == FREE
-    return Batch(float(t), vids, request_ids, new, riders, schedules, T, open_to_new)
+    return Batch(float(t), vids, request_ids, new, riders, schedules, T, open_to_new, nodes)
 
 
 def schedule_legs(stops: np.ndarray, length: np.ndarray, start: np.ndarray, origin: np.ndarray,
@@ -89,13 +91,15 @@ def schedule_legs(stops: np.ndarray, length: np.ndarray, start: np.ndarray, orig
     return np.array(legs, np.int64).reshape(-1, 2)
 
 
-def batch_time_matrix(travel, nodes: np.ndarray, full: np.ndarray, legs: np.ndarray) -> np.ndarray:
+def batch_time_matrix(travel, nodes: np.ndarray, full: np.ndarray, legs: np.ndarray,
+                      cache: dict | None = None) -> np.ndarray:
     """(K, K) travel times [s] among locations at nodes (K,), filled only where a schedule can use them.
 
     Rows and columns of the locations `full` (J,) (the new riders' stops) are complete (J forward and J backward
     searches); elsewhere only the pairs `legs` (P, 2) (existing schedules) and the diagonal are set, np.inf
     otherwise. Every leg the insertion and RTV kernels look up lies in these sets: an insertion adds legs that
-    touch a new stop and keeps existing stops in order.
+    touch a new stop and keeps existing stops in order. cache: {(node, node): metres} of legs known from earlier
+    batches (see `remember_legs`); only the others are searched.
     """
     nodes = np.asarray(nodes, np.int64)
     K = len(nodes)
@@ -106,9 +110,23 @@ def batch_time_matrix(travel, nodes: np.ndarray, full: np.ndarray, legs: np.ndar
         D[full, :] = travel.node_distances(nodes[full], nodes)
     legs = np.unique(np.asarray(legs, np.int64).reshape(-1, 2), axis=0)
     if len(legs):
-        D[legs[:, 0], legs[:, 1]] = travel.pair_distances(nodes[legs[:, 0]], nodes[legs[:, 1]])
+        a, b = nodes[legs[:, 0]], nodes[legs[:, 1]]
+        known = np.array([cache.get((int(x), int(y)), np.nan) for x, y in zip(a, b)]) if cache else np.full(len(a), np.nan)
+        miss = np.isnan(known)
+        known[miss] = travel.pair_distances(a[miss], b[miss])
+        D[legs[:, 0], legs[:, 1]] = known
     np.fill_diagonal(D, 0.0)
     return D / travel.speed_mps
+
+
+def remember_legs(nodes: np.ndarray, time_s: np.ndarray, speed_mps: float, schedules: FleetSchedules,
+                  origin: np.ndarray, destination: np.ndarray) -> dict:
+    """{(node, node): metres} of every leg of `schedules` but the first (the vehicle moves on) and of each
+    scheduled rider's direct ride: the next batch's `cache`. These legs persist while the stops do."""
+    legs = schedule_legs(schedules.stops, schedules.length, schedules.location, origin, destination)
+    starts = set(np.asarray(schedules.location).tolist())
+    return {(int(nodes[a]), int(nodes[b])): float(time_s[a, b] * speed_mps) for a, b in legs
+            if a not in starts and np.isfinite(time_s[a, b])}
 
 
 def changed_schedules(batch: Batch, result_schedules: FleetSchedules) -> dict[int, list[tuple[int, int]]]:

@@ -6,7 +6,7 @@ import pytest
 from codrive_cli.pooling.insertion import insert_riders
 from codrive_cli.pooling.rtv import assign_rtv
 from codrive_cli.roads.loader import load_network
-from codrive_cli.service.batch import batch_time_matrix, schedule_legs
+from codrive_cli.service.batch import batch_time_matrix, remember_legs, schedule_legs
 from codrive_cli.service.model import FleetSchedules, Riders, ServiceConstraints, VehicleState
 from codrive_cli.service.travel import RoadTravel
 
@@ -46,3 +46,9 @@ def test_sparse_matrix_gives_the_same_assignments_as_the_full_one(seed):
     rb = assign_rtv(placed, riders_sparse, new, sparse, c, now=20.0)
     assert ra.vehicle.tolist() == rb.vehicle.tolist()
     assert ra.stats["objective"] == pytest.approx(rb.stats["objective"])
+    # legs remembered from the full matrix fill the same entries, without searching them again
+    cache = remember_legs(all_nodes, full, 10.0, placed, origin, dest)
+    assert cache and all(k[0] != k[1] or v == 0 for k, v in cache.items())
+    cached = batch_time_matrix(travel, all_nodes, np.r_[origin[new], dest[new]],
+                               schedule_legs(placed.stops, placed.length, placed.location, origin, dest), cache)
+    np.testing.assert_allclose(cached, sparse)
