@@ -13,6 +13,7 @@ offset (roads/georef.py reads them).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.metadata
 import os
@@ -182,12 +183,20 @@ def cache_folder() -> Path:
     return Path(root) / "codrive" / "maps"
 
 
-def cache_key(source: OsmSource, options: ImportOptions) -> str:
-    """sha256 over the source file's bytes, the bbox, the options, netconvert's version and IMPORT_VERSION."""
+@functools.lru_cache(maxsize=32)
+def _file_digest(path: str, size: int, mtime_ns: int) -> bytes:
+    """sha256 of a file's bytes, memoised per (path, size, mtime) so repeated loads of a big extract hash it once."""
     digest = hashlib.sha256()
-    with open(source.path, "rb") as handle:
+    with open(path, "rb") as handle:
         for block in iter(lambda: handle.read(1 << 20), b""):
             digest.update(block)
+    return digest.digest()
+
+
+def cache_key(source: OsmSource, options: ImportOptions) -> str:
+    """sha256 over the source file's bytes, the bbox, the options, netconvert's version and IMPORT_VERSION."""
+    stat = source.path.stat()
+    digest = hashlib.sha256(_file_digest(str(source.path), stat.st_size, stat.st_mtime_ns))
     try:
         sumo_version = importlib.metadata.version("eclipse-sumo")
     except importlib.metadata.PackageNotFoundError:
