@@ -183,6 +183,14 @@ def draw_request(image: np.ndarray, view: View, xy: np.ndarray) -> tuple[int, in
     return corners[0][0], corners[0][1], corners[1][0] + 1, corners[1][1] + 1
 
 
+def draw_next_stops(image: np.ndarray, view: View, state: np.ndarray, stops) -> None:
+    """A thin line from the vehicle through its next stops [((x, y) m, kind)]: rings at pickups, discs at drop-offs."""
+    px = view.to_px(np.vstack([np.asarray(state[:2], dtype=np.float64)] + [np.asarray(xy, float) for xy, _ in stops]))
+    cv2.polylines(image, [px], False, palette.OCCUPIED, 1, cv2.LINE_8)
+    for (u, v), (_, kind) in zip(px[1:], stops):
+        cv2.circle(image, (int(u), int(v)), 4, palette.OCCUPIED, -1 if kind == 1 else 1, cv2.LINE_8)
+
+
 def draw_labels(image: np.ndarray, objects: list[tuple[str, tuple[int, int, int, int]]], scale: float,
                 reserved=()) -> tuple[PlacedLabel, ...]:
     """Place (without overlap) and draw the labels of `objects` [(text, pixel box)]; returns where they went."""
@@ -222,11 +230,14 @@ class Rendered:
     labels: tuple[PlacedLabel, ...]     # where every id label went (pixel boxes; none intersect)
 
 
-def render_dispatch(world, size_px: tuple[int, int], px_per_m: float, box_offset: float) -> Rendered:
+def render_dispatch(world, size_px: tuple[int, int], px_per_m: float, box_offset: float,
+                    vehicle_labels=None, next_stops=None) -> Rendered:
     """The dispatch BEV: free vehicles green, occupied yellow, other traffic orange, unassigned requests red,
     each with its id label (placed without overlap).
 
     world: codrive_cli.dispatch.base.WorldView. Centred on the free vehicles and unassigned requests.
+    Pooled service: `vehicle_labels` (N,) replace "V<id>" (e.g. "V3 2/4"); `next_stops`: per vehicle a list of
+    ((x, y) [m], kind) with kind 0 pickup (ring) or 1 drop-off (filled circle), joined to the vehicle by a line.
     """
     from codrive_cli.dispatch.base import FREE, SCRIPTED
 
@@ -236,11 +247,15 @@ def render_dispatch(world, size_px: tuple[int, int], px_per_m: float, box_offset
     view = fit_view(action if len(action) else states[:, :2], size_px, px_per_m)
     image = np.full((view.height, view.width, 3), palette.BACKGROUND, dtype=np.uint8)
     draw_roads(image, view, world.network)
+    if next_stops is not None:
+        for state, stops in zip(states, next_stops):
+            if stops:
+                draw_next_stops(image, view, state, stops)
     objects = []
-    for vid, state, code in zip(np.asarray(world.vehicle_ids), states, status):
+    for i, (vid, state, code) in enumerate(zip(np.asarray(world.vehicle_ids), states, status)):
         colour = palette.FREE if code == FREE else palette.SCRIPTED if code == SCRIPTED else palette.OCCUPIED
         box = draw_vehicle(image, view, state, world.vehicle_length, world.vehicle_width, box_offset, colour)
-        objects.append((f"V{int(vid)}", box))
+        objects.append((f"V{int(vid)}" if vehicle_labels is None else str(vehicle_labels[i]), box))
     for rid, xy in zip(np.asarray(world.request_ids), np.asarray(world.request_xy)):
         objects.append((f"R{int(rid)}", draw_request(image, view, xy)))
     bar = draw_scale_bar(image, view)

@@ -109,3 +109,17 @@ def parse_groups(reply: str) -> list[list[int]]:
             raise AnswerError(f"{item!r} is not a list of vehicle ids")
         groups.append([_as_int(v) for v in item])
     return groups
+
+
+def parse_pooled(reply: str) -> list[list[int]]:
+    """Pooled dispatch answer -> [[vehicle_id, request_id, ...], ...] (may be empty): each vehicle with the
+    waiting requests it should add to its schedule (the pairs format is the one-request case). Raises AnswerError."""
+    value = extract_list(reply)
+    if len(value) >= 2 and all(isinstance(v, int) for v in value):
+        value = [value]  # "####[3, 7, 8]": one vehicle without the outer brackets
+    entries = []
+    for item in value:
+        if not isinstance(item, list) or len(item) < 2:
+            raise AnswerError(f"{item!r} is not a [vehicle_id, request_id, ...] list")
+        entries.append([_as_int(v) for v in item])
+    return entries

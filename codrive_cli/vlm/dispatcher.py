@@ -164,6 +164,11 @@ class VLMDispatcher:
         return out
 
 
-def make_vlm_dispatcher(scenario, run_dir: Path) -> VLMDispatcher:
-    """Factory registered lazily as dispatcher `vlm` (codrive_cli.dispatch.registry)."""
+def make_vlm_dispatcher(scenario, run_dir: Path):
+    """Factory registered lazily as dispatcher `vlm` (codrive_cli.dispatch.registry): the paper's pairs with
+    one seat per vehicle, schedules with several (codrive_cli.vlm.pooled)."""
+    if getattr(scenario.fleet, "capacity", 1) > 1:
+        from codrive_cli.vlm.pooled import PooledVLMDispatcher
+
+        return PooledVLMDispatcher(scenario, Path(run_dir))
     return VLMDispatcher(scenario, Path(run_dir))

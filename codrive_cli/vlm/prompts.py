@@ -17,7 +17,8 @@ import numpy as np
 
 TEMPLATE_NAMES = ("dispatch_system", "dispatch_view_image", "dispatch_view_text", "dispatch_human", "dispatch_hint",
                   "memory_note", "memory_example", "grouping_system", "grouping_view_image", "grouping_view_text",
-                  "grouping_human", "reflection_system", "reflection_human", "annotated_answer")
+                  "grouping_human", "reflection_system", "reflection_human", "annotated_answer", "pooled_system",
+                  "pooled_view_image", "pooled_view_text", "pooled_human")
 
 
 class Templates:
@@ -138,6 +139,45 @@ def grouping_system(templates: Templates, horizon_s: float, risk_distance_m: flo
     values = {"horizon_s": f"{horizon_s:g}", "risk_distance_m": f"{risk_distance_m:.0f}", "route_m": f"{route_m:g}"}
     view = templates.render("grouping_view_image" if image else "grouping_view_text", **values)
     return templates.render("grouping_system", view=view, **values)
+
+
+# --- pooled dispatch (fleet.capacity > 1) -----------------------------------------------------------------
+
+def pooled_system(templates: Templates, constraints, image: bool = True) -> str:
+    """constraints: service.model.ServiceConstraints (capacity, max_wait_s, max_detour_ratio, max_delay_s)."""
+    return templates.render("pooled_system", view=templates.render("pooled_view_image" if image else
+                                                                   "pooled_view_text"),
+                            capacity=constraints.capacity, max_wait_s=f"{constraints.max_wait_s:g}",
+                            detour_ratio=f"{constraints.max_detour_ratio:g}", max_delay_s=f"{constraints.max_delay_s:g}")
+
+
+def stop_text(stops, requests, limit: int = 3) -> str:
+    """A vehicle's next stops: "drop R5 at (x, y), pick R8 at (x, y)" (the first `limit`)."""
+    parts = []
+    for rid, kind in stops[:limit]:
+        xy = requests.destination[rid] if kind == 1 else requests.origin[rid]
+        parts.append(f"{'drop' if kind == 1 else 'pick'} R{int(rid)} at ({xy[0]:.1f}, {xy[1]:.1f})")
+    more = len(stops) - limit
+    return (", ".join(parts) + (f" (+{more} more)" if more > 0 else "")) or "none"
+
+
+def pooled_human(templates: Templates, t: float, capacity: int, vehicles: Sequence[int], waiting: Sequence[int],
+                 fleet, requests, load: np.ndarray) -> str:
+    """The per-decision message of the pooled dispatcher. fleet: sim.fleet.Fleet (states, stops);
+    requests: sim.requests.RequestTable; load: (N,) passengers on board per vehicle."""
+    states = fleet.states
+    lines = [f"- V{int(v)}: ({states[v, 0]:.1f}, {states[v, 1]:.1f}), heading {_deg(states[v, 2])}, onboard "
+             f"{int(load[v])}/{capacity}, next stops: {stop_text(fleet.stops[v], requests)}" for v in vehicles]
+    reqs = [f"- R{int(r)}: ({requests.origin[r, 0]:.1f}, {requests.origin[r, 1]:.1f}) -> "
+            f"({requests.destination[r, 0]:.1f}, {requests.destination[r, 1]:.1f}), "
+            f"{int(requests.party_size[r])} passenger{'s' if requests.party_size[r] > 1 else ''}, "
+            f"waiting {t - requests.t_spawn[r]:.0f}" for r in waiting]
+    origins = requests.origin[list(waiting)].reshape(-1, 2)
+    xy = states[list(vehicles), :2].reshape(-1, 2)
+    distance = np.hypot(*(xy[:, None, :] - origins[None, :, :]).transpose(2, 0, 1)) if len(xy) else np.zeros((0, 0))
+    return templates.render("pooled_human", t=f"{t:.1f}", capacity=capacity, n_vehicles=len(lines),
+                            vehicles="\n".join(lines) or "- none", n_requests=len(reqs), requests="\n".join(reqs),
+                            matrix=distance_table(list(vehicles), list(waiting), distance))
 
 
 # --- chat messages ----------------------------------------------------------------------------------------

@@ -39,7 +39,9 @@ def lines(path):
 
 
 def metrics(summary):
-    return {k: v for k, v in summary.items() if k not in VOLATILE and "time" not in k and not k.startswith("wall_")}
+    """The summary without wall-clock measurements (names with time, wall_ or _ms) and the run's own names."""
+    return {k: v for k, v in summary.items()
+            if k not in VOLATILE and "time" not in k and not k.startswith("wall_") and not k.endswith("_ms")}
 
 
 def test_an_episode_replayed_from_its_records_with_the_stub_stopped_is_identical(tmp_path, stub, canary_key):
