@@ -4,7 +4,7 @@
     mapper = EdgeMapper(net, network.georef)                     # our frame [m] -> (edge id, position on edge)
     write_routes(path, taxis=mapper(fleet_xy), requests=..., vehicle=scenario.vehicle)
     cmd = sumo_command(net, routes, out, duration_s=600, dispatch_period_s=2)
-    completed = completed_rides(out / "tripinfo.xml")
+    completed = completed_rides(out / "tripinfo.xml"); stats = run_statistics(out / "stats.xml")
 
 The .net.xml comes from the same OSM input and the same netconvert options as `codrive map import`
 (codrive_cli/osm/convert.py), with `--output-file` in place of `--opendrive-output`, so both sides drive the
@@ -136,7 +136,10 @@ def _clamp(mapper: EdgeMapper, edge: str, pos: float) -> float:
 
 def write_routes(path: Path, mapper: EdgeMapper, taxis: Placement, t_spawn: np.ndarray, origins: Placement,
                  destinations: Placement, vehicle) -> dict[str, int]:
-    """The taxis (all departing at t=0 where our fleet starts) and one person per request with a taxi ride.
+    """The taxis (all departing at t=0 at rest where our fleet starts) and one person per request with a taxi ride.
+
+    At rest, as ours: a taxi inserted at speed near the end of its one-edge route would leave the simulation
+    before the idle algorithm can stop it.
 
     vehicle: our VehicleParams (length, width, accel_max, accel_min, v_ref) so both fleets drive alike.
     Returns {"taxis": written, "requests": written, "requests_unmapped": dropped (no edge near one end)}.
@@ -151,7 +154,7 @@ def write_routes(path: Path, mapper: EdgeMapper, taxis: Placement, t_spawn: np.n
         if not edge:
             continue
         lines.append(f'    <vehicle id="taxi{i}" type="taxi" depart="0.00" departPos="{_clamp(mapper, edge, pos):.2f}" '
-                     f'line="taxi"><route edges={quoteattr(edge)}/></vehicle>')
+                     f'departSpeed="0" line="taxi"><route edges={quoteattr(edge)}/></vehicle>')
         n_taxis += 1
     n_req = unmapped = 0
     for i in np.argsort(t_spawn, kind="stable"):
@@ -170,13 +173,14 @@ def write_routes(path: Path, mapper: EdgeMapper, taxis: Placement, t_spawn: np.n
 
 def sumo_command(net: Path, routes: Path, out: Path, duration_s: float, dispatch_period_s: float,
                  step_s: float = 0.1) -> list[str]:
-    """sumo (no GUI) with greedy taxi dispatch, writing out/tripinfo.xml (finished persons) and out/stats.xml."""
+    """sumo (no GUI) with greedy taxi dispatch, writing out/tripinfo.xml (finished persons) and out/stats.xml
+    (run_statistics)."""
     return [str(sumo_home() / "bin" / "sumo"), "-n", str(net), "-r", str(routes),
             "--step-length", str(step_s), "--begin", "0", "--end", str(duration_s),
             "--device.taxi.dispatch-algorithm", "greedy", "--device.taxi.dispatch-period", str(dispatch_period_s),
             "--device.taxi.idle-algorithm", "stop",
             "--tripinfo-output", str(out / "tripinfo.xml"), "--statistic-output", str(out / "stats.xml"),
-            "--duration-log.statistics", "true", "--no-step-log", "true", "--no-warnings", "true",
+            "--no-step-log", "true", "--no-warnings", "true",
             "--seed", "0"]
 
 
@@ -192,12 +196,18 @@ def completed_rides(tripinfo: Path) -> int:
     return done
 
 
-def loop_realtime_factor(stdout: str) -> float | None:
-    """SUMO's own 'Real time factor' (simulation loop only, after loading), from --duration-log.statistics."""
-    for line in stdout.splitlines():
-        if "Real time factor" in line:
-            try:
-                return float(line.split(":", 1)[1])
-            except ValueError:
-                return None
-    return None
+def run_statistics(stats: Path) -> dict:
+    """From --statistic-output: realtime_factor (SUMO's own, the simulation loop after loading), taxis inserted
+    and still running at the end, collisions, teleports (vehicles SUMO moved past a jam) and rides completed."""
+    if not stats.is_file():
+        return {}
+    root = ET.parse(str(stats)).getroot()
+
+    def attr(tag: str, name: str, kind=float):
+        elem = root.find(tag)
+        return None if elem is None or elem.get(name) is None else kind(elem.get(name))
+
+    return {"realtime_factor": attr("performance", "realTimeFactor"),
+            "inserted": attr("vehicles", "inserted", int), "running": attr("vehicles", "running", int),
+            "collisions": attr("safety", "collisions", int),
+            "teleports": attr("teleports", "total", int), "rides": attr("rideStatistics", "number", int)}
