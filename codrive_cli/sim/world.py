@@ -42,10 +42,20 @@ def build_world(scenario: Scenario) -> World:
     world = World(scenario, network, places, fleet, RequestTable(schedule.specs), scenario.timing.dt,
                   schedule_skipped=dict(schedule.skipped))
     world.startup_events = [(float(e.get("t", 0.0)), str(e["event"])) for e in schedule.events]
-    pruned = getattr(network, "pruned", None)
-    if pruned:
-        world.startup_events.insert(0, (0.0, f"map: {pruned}"))
+    world.startup_events[:0] = _map_events(network)
     return world
+
+
+def _map_events(network) -> list[tuple[float, str]]:
+    """What loading the map did: the OSM import cache, and what was pruned as unroutable."""
+    events = []
+    source = getattr(network, "source", None) or {}
+    if source.get("osm_cache"):
+        events.append((0.0, f"map {source.get('spec')}: OSM import cache {source['osm_cache']} ({source.get('file')})"))
+    pruned = getattr(network, "pruned", None)
+    if pruned is not None and pruned.nodes:
+        events.append((0.0, f"map pruned: {pruned.summary()}"))
+    return events
 
 
 def _request_schedule(scenario: Scenario, places, network, rng):
