@@ -104,12 +104,27 @@ def _pair_geometry(states, length, width, offset):
 
 
 @njit(cache=True)
+def _fleet_corners(states, length, width, offset):
+    """(N, 4, 2) box corners of every vehicle [m]."""
+    corners = np.empty((states.shape[0], 4, 2))
+    for i in range(states.shape[0]):
+        _corners(states[i, 0], states[i, 1], states[i, 2], length, width, offset, corners[i])
+    return corners
+
+
+@njit(cache=True)
+def _pairs_array(hits):
+    """A list of (i, j) tuples as a (K, 2) int64 array."""
+    overlaps = np.empty((len(hits), 2), np.int64)
+    for k in range(len(hits)):
+        overlaps[k, 0], overlaps[k, 1] = hits[k]
+    return overlaps
+
+
+@njit(cache=True)
 def _listed_pair_geometry(states, pairs, length, width, offset):
     """Gap and overlap of the listed (i, j) pairs only. pairs: (K, 2) int64."""
-    n = states.shape[0]
-    corners = np.empty((n, 4, 2))
-    for i in range(n):
-        _corners(states[i, 0], states[i, 1], states[i, 2], length, width, offset, corners[i])
+    corners = _fleet_corners(states, length, width, offset)
     min_gap = np.inf
     hits = []
     for k in range(pairs.shape[0]):
@@ -118,10 +133,7 @@ def _listed_pair_geometry(states, pairs, length, width, offset):
         min_gap = min(min_gap, gap)
         if gap == 0.0:
             hits.append((min(i, j), max(i, j)))
-    overlaps = np.empty((len(hits), 2), np.int64)
-    for k in range(len(hits)):
-        overlaps[k, 0], overlaps[k, 1] = hits[k]
-    return min_gap, overlaps
+    return min_gap, _pairs_array(hits)
 
 
 def pair_geometry_dense(states: np.ndarray, length: float, width: float, offset: float) -> PairGeometry:
@@ -135,10 +147,9 @@ def _grid_pair_geometry(states, length, width, offset, cell):
     closer than `cell` is examined (3 x 3 neighbouring cells). Exact whenever the nearest centres are closer than
     cell - reach; returns found=False otherwise (the caller falls back to a k-d tree)."""
     n = states.shape[0]
-    corners = np.empty((n, 4, 2))
+    corners = _fleet_corners(states, length, width, offset)
     cx, cy = np.empty(n), np.empty(n)
     for i in range(n):
-        _corners(states[i, 0], states[i, 1], states[i, 2], length, width, offset, corners[i])
         cx[i] = 0.5 * (corners[i, 0, 0] + corners[i, 2, 0])
         cy[i] = 0.5 * (corners[i, 0, 1] + corners[i, 2, 1])
     x0, y0 = cx.min(), cy.min()
@@ -172,11 +183,8 @@ def _grid_pair_geometry(states, length, width, offset, cell):
                     min_gap = min(min_gap, gap)
                     if gap == 0.0:
                         hits.append((min(i, j), max(i, j)))
-    overlaps = np.empty((len(hits), 2), np.int64)
-    for k in range(len(hits)):
-        overlaps[k, 0], overlaps[k, 1] = hits[k]
     found = min_center + reach < cell
-    return found, min_gap, min_center, overlaps
+    return found, min_gap, min_center, _pairs_array(hits)
 
 
 def pair_geometry(states: np.ndarray, length: float, width: float, offset: float) -> PairGeometry:
