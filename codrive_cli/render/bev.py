@@ -21,7 +21,7 @@ import numpy as np
 
 from codrive_cli.render import palette
 from codrive_cli.render.labels import PlacedLabel, place_labels
-from codrive_cli.render.markings import dashes, lane_markings
+from codrive_cli.render.markings import lane_markings
 
 FONT = cv2.FONT_HERSHEY_SIMPLEX
 MIN_LANE_PX_FOR_LINES = 10     # lane markings and centrelines only when a lane is at least this wide [px]
@@ -65,15 +65,6 @@ def fit_view(points: np.ndarray, size_px: tuple[int, int], px_per_m: float, marg
 
 # --- layers -------------------------------------------------------------------------------------------------
 
-def _offset_polyline(line: np.ndarray, offset: float) -> np.ndarray:
-    """The polyline shifted `offset` metres to its left (K, 2)."""
-    tangent = np.gradient(line, axis=0)
-    norm = np.hypot(tangent[:, 0], tangent[:, 1])
-    norm[norm == 0] = 1.0
-    normal = np.column_stack((-tangent[:, 1], tangent[:, 0])) / norm[:, None]
-    return line + offset * normal
-
-
 def _visible_lanes(view: View, lanes) -> list[tuple[int, object, np.ndarray]]:
     x0, y0, x1, y1 = view.world_bounds()
     visible = []
@@ -105,20 +96,20 @@ def draw_roads(image: np.ndarray, view: View, network) -> None:
     for mark in marks.markings:
         if mark.lane not in shown:
             continue
-        lane, line = shown[mark.lane]
-        edge = _offset_polyline(line, mark.side * lane.width)
         if mark.style == "dashed":
-            dashed += [view.to_px(piece) for piece in dashes(edge)]
+            dashed += np.split(view.to_px(mark.points), mark.splits)
         else:
-            solid.append(view.to_px(edge))
+            solid.append(view.to_px(mark.points))
     cv2.polylines(image, solid, False, palette.LANE_MARKING, 1, cv2.LINE_8)
     cv2.polylines(image, dashed, False, palette.LANE_MARKING, 1, cv2.LINE_8)
     cv2.polylines(image, [view.to_px(line) for _, _, line in visible], False, palette.CENTRELINE, 1, cv2.LINE_8)
-    for arrow in marks.arrows:
-        if arrow.lane in shown:
-            tail, tip = view.to_px(np.array([arrow.tail, arrow.tip]))
-            cv2.arrowedLine(image, (int(tail[0]), int(tail[1])), (int(tip[0]), int(tip[1])), palette.LANE_ARROW, 1,
-                            cv2.LINE_8, tipLength=0.45)
+    arrows = [(a.tail, a.tip) for a in marks.arrows if a.lane in shown]
+    if arrows:
+        ends = view.to_px(np.array(arrows).reshape(-1, 2)).reshape(-1, 2, 2)
+        inside = (ends >= 0).all(axis=(1, 2)) & (ends[..., 0] < view.width).all(axis=1) \
+            & (ends[..., 1] < view.height).all(axis=1)
+        for (tu, tv), (hu, hv) in ends[inside].tolist():
+            cv2.arrowedLine(image, (tu, tv), (hu, hv), palette.LANE_ARROW, 1, cv2.LINE_8, tipLength=0.45)
 
 
 def _text_height(scale: float) -> int:

@@ -39,14 +39,17 @@ def _hits(candidates: np.ndarray, boxes: np.ndarray) -> np.ndarray:
             & (b[..., 1] < c[..., 3])).any(axis=1)
 
 
-def _candidates(anchor, w: int, h: int) -> tuple[np.ndarray, np.ndarray]:
-    """Positions for a w x h label around the anchor box, adjacent ones first, then rings farther out:
-    boxes (C, 4) int and leader (C,) bool."""
+def _candidates(anchor, w: int, h: int, rings: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Positions for a w x h label around the anchor box, adjacent ones first, then (with `rings`) rings
+    farther out: boxes (C, 4) int and leader (C,) bool."""
     u0, v0, u1, v1 = anchor
     cu, cv = 0.5 * (u0 + u1), 0.5 * (v0 + v1)
     g = GAP_PX
     corners = [(cu - w / 2, v0 - g - h), (cu - w / 2, v1 + g), (u1 + g, cv - h / 2), (u0 - g - w, cv - h / 2),
                (u1 + g, v0 - g - h), (u0 - g - w, v0 - g - h), (u1 + g, v1 + g), (u0 - g - w, v1 + g)]
+    if not rings:
+        origin = np.floor(np.array(corners)).astype(np.int64)
+        return np.column_stack((origin, origin + [w, h])), np.zeros(len(corners), dtype=bool)
     reach = 0.5 * math.hypot(u1 - u0, v1 - v0) + 0.5 * math.hypot(w, h) + g
     ring = np.repeat(np.arange(1, RINGS + 1), ANGLES)
     angle = -math.pi / 2 + 2 * math.pi * np.tile(np.arange(ANGLES), RINGS) / ANGLES + (ring % 2) * math.pi / ANGLES
@@ -71,14 +74,17 @@ def place_labels(items, obstacles, size_px: tuple[int, int], reserved=()) -> lis
     placed = np.asarray(reserved, dtype=np.int64).reshape(-1, 4)
     out = []
     for text, anchor, (w, h) in items:
-        boxes, leader = _candidates(anchor, w, h)
-        inside = (boxes[:, 0] >= 0) & (boxes[:, 1] >= 0) & (boxes[:, 2] <= width) & (boxes[:, 3] <= height)
-        boxes, leader = boxes[inside], leader[inside]
-        if not len(boxes):
-            boxes, leader = np.array([[0, 0, w, h]]), np.array([True])
         others = obstacles[~np.all(obstacles == np.asarray(anchor), axis=1)]
-        free = ~_hits(boxes, placed)
-        clear = free & ~_hits(boxes, others)
+        for rings in (False, True):  # the adjacent spots first, the rings only when none of them is clear
+            boxes, leader = _candidates(anchor, w, h, rings)
+            inside = (boxes[:, 0] >= 0) & (boxes[:, 1] >= 0) & (boxes[:, 2] <= width) & (boxes[:, 3] <= height)
+            boxes, leader = boxes[inside], leader[inside]
+            if not len(boxes):
+                boxes, leader = np.array([[0, 0, w, h]]), np.array([True])
+            free = ~_hits(boxes, placed)
+            clear = free & ~_hits(boxes, others)
+            if clear.any():
+                break
         pick = int(np.argmax(clear)) if clear.any() else int(np.argmax(free))  # argmax: the first True (or 0)
         box = tuple(int(a) for a in boxes[pick])
         placed = np.vstack([placed, np.asarray(box)[None, :]])

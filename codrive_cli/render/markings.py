@@ -19,11 +19,13 @@ ARROW_LENGTH_M = 3.0
 NEIGHBOUR_TOL = 0.35       # a neighbour's centreline lies within this share of a lane width of the expected place
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Marking:
     lane: int                # index into network.lanes
     side: float              # +0.5 left edge, -0.5 right edge (share of the lane width, left of driving direction)
     style: str               # "edge" | "centre" | "dashed"
+    points: np.ndarray       # (K, 2) [m]: the line; for "dashed" its painted pieces one after the other
+    splits: tuple[int, ...] = ()   # dashed: where each piece after the first starts in `points`
 
 
 @dataclass(frozen=True)
@@ -76,19 +78,25 @@ def compute_markings(lanes) -> LaneMarkings:
             continue
         tangent, normal = _normals(line)
         for side in (0.5, -0.5):
+            edge = line + side * lane.width * normal
             across = line + 2 * side * lane.width * normal
             dist, idx = tree.query(across, distance_upper_bound=NEIGHBOUR_TOL * lane.width)
             found = np.isfinite(dist)
             found[found] &= owner[idx[found]] != i
             if found.mean() < 0.5:
-                markings.append(Marking(i, side, "edge"))
+                markings.append(Marking(i, side, "edge", edge))
                 continue
             other = owner[idx[found]]
             neighbour = int(np.bincount(other).argmax())
             if neighbour < i:  # the pair's boundary is drawn by the lane with the smaller index
                 continue
             same = float(np.mean(np.einsum("ij,ij->i", tangent[found], directions[idx[found]]))) > 0
-            markings.append(Marking(i, side, "dashed" if same else "centre"))
+            if same:
+                pieces = dashes(edge)
+                splits = tuple(int(k) for k in np.cumsum([len(p) for p in pieces])[:-1])
+                markings.append(Marking(i, side, "dashed", np.vstack(pieces), splits))
+            else:
+                markings.append(Marking(i, side, "centre", edge))
         s = _arc(line)
         for at in np.arange(0.5 * ARROW_SPACING_M, s[-1] - ARROW_LENGTH_M, ARROW_SPACING_M):
             tail = np.array([np.interp(at, s, line[:, 0]), np.interp(at, s, line[:, 1])])
