@@ -88,6 +88,7 @@ class Reflector:
         self.pending: list[PendingDecision] = []
         self.reflections = 0
         self.stored_decisions = 0
+        self.stored = 0   # items stored so far, reflections and decisions
 
     def track(self, decision: PendingDecision) -> None:
         self.pending.append(decision)
@@ -111,7 +112,8 @@ class Reflector:
     def _store(self, decision: PendingDecision, ai: str, pairs, kind: str, outcome: dict) -> MemoryItem:
         item = MemoryItem(human=decision.human, ai=ai, parsed=tuple(tuple(p) for p in pairs), kind=kind,
                           outcome=outcome, source=self.source, t=decision.t)
-        item = with_id(item, self.source, kind, decision.t)  # the same run stores the same ids
+        self.stored += 1
+        item = with_id(item, self.source, self.stored, kind, decision.t)  # the same run stores the same ids
         self.bank.add(item, decision.png, decision.query)
         return item
 

@@ -10,19 +10,17 @@ from support import tiny_scenario
 
 from codrive_cli.memory import cli_ops
 from codrive_cli.memory.snapshot import load_snapshot, run_items
+from codrive_cli.metrics.episode import without_timing   # wall-clock fields differ between any two runs
 from codrive_cli.sweep import load_sweep, restrict, run_sweep
 from codrive_cli.vlm.stub_server import reverse_order_reply
 
-# Wall-clock measurements differ between any two runs; everything else in a summary must not.
-TIMED = ("realtime_factor",)
 
 
 def metrics(out: Path) -> dict[str, dict]:
     runs = {}
     for path in sorted(out.glob("*/summary.json")):
         summary = json.loads(path.read_text())
-        runs[path.parent.name] = {k: v for k, v in summary.items()
-                                  if k not in TIMED and "time_ms" not in k and not k.startswith("wall_")}
+        runs[path.parent.name] = without_timing(summary)
     return runs
 
 
