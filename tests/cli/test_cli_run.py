@@ -1,6 +1,7 @@
 """The CLI through Typer's runner: success, help with examples, and exit code 2 on bad input."""
 
 import json
+import re
 
 import pytest
 from typer.testing import CliRunner
@@ -27,6 +28,10 @@ def test_run_prints_metrics_and_writes_summary(tmp_path, write_scenario):
     (summary_path,) = (tmp_path / "out").glob("*/summary.json")
     summary = json.loads(summary_path.read_text())
     assert summary["n_vehicles"] == 2
+    printed = " ".join(result.output.split())
+    for label, key, fmt in (("response rate", "response_rate", "{:.1%}"), ("completion rate", "completion_rate",
+                                                                            "{:.1%}"), ("collisions", "collisions", "{}")):
+        assert re.search(rf"{label}\W+{re.escape(fmt.format(summary[key]))}", printed)   # the run's metrics
 
 
 @pytest.mark.parametrize("patch, overrides, field", [
