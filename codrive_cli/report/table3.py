@@ -27,7 +27,8 @@ PAPER_NAMES = {"openai/gpt-3.5-turbo": "ChatGPT 3.5", "gpt-3.5-turbo": "ChatGPT 
                "openai/gpt-4o": "GPT-4o", "gpt-4o": "GPT-4o"}
 PAPER_ORDER = ("ChatGPT 3.5", "GPT-4o-mini", "Gemini 1.5 Pro", "GPT-4o")
 COLUMNS = ["setting", "model", "image", "label", "runs", "T_atr", "T_atr_std", "T_atc", "T_atc_std", "RR", "RR_std",
-           "CR", "CR_std", "prompt_tokens", "completion_tokens", "cost_usd", "latency_s", "calls"]
+           "CR", "CR_std", "prompt_tokens", "completion_tokens", "cost_usd", "latency_s", "calls", "fallbacks",
+           "budget_runs"]
 
 
 def model_name(model: str) -> str:
@@ -57,12 +58,14 @@ def _exchange_totals(run_dir: Path) -> dict:
     """Tokens, priced cost and latency of one run's recorded exchanges (answers/*.jsonl)."""
     from codrive_cli.vlm.exchanges import read_records
 
-    answered = [r for r in read_records(run_dir) if r.get("text") is not None]
+    records = read_records(run_dir)
+    answered = [r for r in records if r.get("text") is not None]
     costs = [r["cost_usd"] for r in answered if r.get("cost_usd") is not None]
     return {"prompt_tokens": sum(int(r.get("prompt_tokens") or 0) for r in answered),
             "completion_tokens": sum(int(r.get("completion_tokens") or 0) for r in answered),
             "cost_usd": float(sum(costs)) if costs else math.nan,
-            "latencies": [float(r.get("latency_s") or 0.0) for r in answered], "calls": len(answered)}
+            "latencies": [float(r.get("latency_s") or 0.0) for r in answered], "calls": len(answered),
+            "budget_refusals": sum(r.get("source") == "budget" for r in records)}
 
 
 def _request_times(run_dir: Path) -> tuple[np.ndarray, np.ndarray] | None:
@@ -114,7 +117,10 @@ def table3(runs: pd.DataFrame) -> pd.DataFrame:
             "completion_tokens": np.mean([t["completion_tokens"] for t in totals]) if totals else math.nan,
             "cost_usd": float(np.mean(costs)) if costs else math.nan,
             "latency_s": float(np.mean(latencies)) if latencies else math.nan,
-            "calls": float(np.mean([t["calls"] for t in totals])) if totals else math.nan})
+            "calls": float(np.mean([t["calls"] for t in totals])) if totals else math.nan,
+            "fallbacks": float(pd.to_numeric(group.get("fallbacks"), errors="coerce").mean())
+            if "fallbacks" in group else math.nan,
+            "budget_runs": sum(t["budget_refusals"] > 0 for t in totals)})
     table = pd.DataFrame(rows, columns=COLUMNS)
 
     def order(row):
@@ -129,7 +135,7 @@ def table3(runs: pd.DataFrame) -> pd.DataFrame:
 
 # --- formats ----------------------------------------------------------------------------------------------
 
-HEADER = ["model", "T_atr (s)", "T_atc (s)", "RR (%)", "CR (%)", "runs", "prompt tokens / run",
+HEADER = ["model", "T_atr (s)", "T_atc (s)", "RR (%)", "CR (%)", "runs", "fallbacks / run", "prompt tokens / run",
           "completion tokens / run", "cost / run (USD)", "latency / call (s)"]
 BEST = {"T_atr": False, "T_atc": False, "RR": True, "CR": True}   # higher is better?
 
@@ -159,7 +165,7 @@ def _cells(table: pd.DataFrame, bold: str) -> list[list[str]]:
     for i, r in table.iterrows():
         paper = [bold.format(_fmt(r[k], r[f"{k}_std"])) if best.get((i, k)) else _fmt(r[k], r[f"{k}_std"])
                  for k in ("T_atr", "T_atc", "RR", "CR")]
-        rows.append([r["label"], *paper, str(int(r["runs"])), _fmt(r["prompt_tokens"], decimals=0),
+        rows.append([r["label"], *paper, str(int(r["runs"])), _fmt(r["fallbacks"]), _fmt(r["prompt_tokens"], decimals=0),
                      _fmt(r["completion_tokens"], decimals=0), _fmt(r["cost_usd"], decimals=4 if r["cost_usd"] >= 0.01 else 6),
                      _fmt(r["latency_s"], decimals=2)])
     return rows
@@ -215,4 +221,10 @@ def write_table3(runs: pd.DataFrame, folder: Path) -> str | None:
     write_text(folder / "table3.md", markdown)
     write_text(folder / "table3.tex", to_latex(table))
     write_text(folder / "table3.csv", to_csv(table))
-    return "\n".join(["## Table III: foundation models, with and without the BEV", "", markdown, CAPTION])
+    lines = ["## Table III: foundation models, with and without the BEV", "", markdown, CAPTION]
+    limited = table[table["budget_runs"] > 0]
+    if len(limited):
+        lines += ["", "Cost budget reached (later calls fell back to `vlm.fallback`, the reason in decisions.jsonl) in: "
+                  + "; ".join(f"{r.label}: {int(r.budget_runs)} of {int(r.runs)} runs" for r in limited.itertuples())
+                  + "."]
+    return "\n".join(lines)

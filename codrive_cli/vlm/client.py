@@ -95,8 +95,12 @@ class VLMClient:
 
     def __init__(self, cfg, run_dir: Path | None = None, log_name: str = "vlm"):
         self.cfg = cfg
+        replay = getattr(cfg, "replay", None)
+        if replay and run_dir is not None and Path(replay).resolve() == Path(run_dir).resolve():
+            raise ValueError(f"vlm.replay={replay} is this run's own folder, whose records it would overwrite: "
+                             "write the replay elsewhere (output.dir or output.run_name)")
+        self.replay = ReplayStore(replay) if replay else None   # read before this run's log starts afresh
         self.log = AnswerLog(run_dir, log_name) if run_dir is not None else None
-        self.replay = ReplayStore(cfg.replay) if getattr(cfg, "replay", None) else None
         self.cache = AnswerCache(cfg.cache) if getattr(cfg, "cache", None) else None
         self.sweep_ledger = SweepLedger.from_env()
         self.usage = Usage()

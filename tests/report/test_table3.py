@@ -2,6 +2,7 @@
 has a row per model and image, with the paper's columns and each model's tokens, cost and latency."""
 
 import json
+import math
 
 import pandas as pd
 import pytest
@@ -11,6 +12,7 @@ from typer.testing import CliRunner
 from codrive_cli.report import make_report
 from codrive_cli.report.table3 import table3, wanted
 from codrive_cli.sweep.cli import sweep_command
+from codrive_cli.vlm.exchanges import SWEEP_BUDGET_ENV, SWEEP_LEDGER_ENV
 from codrive_cli.vlm.stub_server import reverse_order_reply
 from support import REPO
 
@@ -23,17 +25,21 @@ SMALL = ["fleet.size=3", "requests.total=6", "requests.origin_distance=[15,80]",
 CALL_COST = 100 * 1e-6 + 20 * 2e-6   # the stub reports 100 prompt and 20 completion tokens per answer
 
 
-def test_the_table3_sweep_against_the_stub_reports_both_models(tmp_path, stub):
+def test_the_table3_sweep_against_the_stub_reports_both_models(tmp_path, stub, monkeypatch):
+    for name in (SWEEP_BUDGET_ENV, SWEEP_LEDGER_ENV):  # the sweep sets them in this process: undone after the test
+        monkeypatch.setenv(name, "")
     server = stub(reverse_order_reply)
     out = tmp_path / "table3"
+    budget = 2.5 * CALL_COST   # three answers are paid (0, 1 and 2 calls' cost spent before them), then no more
     args = [str(REPO / "scenarios/sweeps/paper_table3.yaml"), "--grid", "vlm.model=hosted_vllm/model-a,hosted_vllm/model-b",
-            "--seeds", "1", "--out", str(out), "--executor", "inline", "--quiet",
+            "--seeds", "1", "--out", str(out), "--executor", "inline", "--quiet", "--max-cost-usd", str(budget),
             "--set", f"vlm.api_base={server.api_base}"]
     for item in SMALL:
         args += ["--set", item]
     ran = CliRunner().invoke(app, args)
     assert ran.exit_code == 0, ran.output
-    assert {body["model"] for body in server.requests} == {"model-a", "model-b"}
+    assert len(server.requests) == 3 and {body["model"] for body in server.requests} <= {"model-a", "model-b"}
+    assert sum(map(float, (out / "cost_ledger.txt").read_text().split())) == pytest.approx(3 * CALL_COST)
 
     report = make_report(out)
     markdown = (report.folder / "table3.md").read_text()
@@ -41,7 +47,8 @@ def test_the_table3_sweep_against_the_stub_reports_both_models(tmp_path, stub):
                   "hosted_vllm/model-b w/o BEV"):
         assert f"| {label} |" in markdown
     assert markdown.splitlines()[0].startswith("| model | T_atr (s) | T_atc (s) | RR (%) | CR (%) |")
-    assert "Table III" in report.markdown.read_text() and (report.folder / "table3.tex").is_file()
+    text = report.markdown.read_text()
+    assert "Table III" in text and "Cost budget reached" in text and (report.folder / "table3.tex").is_file()
 
     rows = pd.read_csv(report.folder / "table3.csv")
     assert len(rows) == 4 and (rows["runs"] == 1).all()
@@ -52,11 +59,15 @@ def test_the_table3_sweep_against_the_stub_reports_both_models(tmp_path, stub):
         summary = json.loads((run_dir / "summary.json").read_text())
         assert row["RR"] == pytest.approx(100 * summary["response_rate"])
         assert row["T_atr"] == pytest.approx(summary["T_atr"])   # pooled over one run's requests: its own mean
-        answers = [json.loads(line) for p in (run_dir / "answers").glob("*.jsonl") for line in p.read_text().split("\n")
+        records = [json.loads(line) for p in (run_dir / "answers").glob("*.jsonl") for line in p.read_text().split("\n")
                    if line]
-        assert row["calls"] == len(answers) >= 1
+        answers = [r for r in records if r["text"] is not None]
+        assert row["calls"] == len(answers) and row["budget_runs"] == int(len(answers) < len(records))
         assert row["prompt_tokens"] == 100 * len(answers) and row["completion_tokens"] == 20 * len(answers)
-        assert row["cost_usd"] == pytest.approx(CALL_COST * len(answers))
+        if answers:
+            assert row["cost_usd"] == pytest.approx(CALL_COST * len(answers))
+        else:  # every call of this run was refused: nothing was priced
+            assert math.isnan(row["cost_usd"])
 
 
 def test_no_table3_when_every_vlm_run_uses_the_same_model_and_image():
