@@ -3,11 +3,13 @@
 Batch: N vehicles at random lane nodes of the map; first 0.8 N earlier riders are placed (cheapest insertion,
 each rider starting at a random vehicle's position, so most vehicles carry or are heading to 1-3 riders); then
 M new requests (origins and destinations 300-3000 m apart, requested in the last 30 s) are assigned by `rtv`
-at capacity 4. Speed 10 m/s, max wait 300 s, detour at most x1.5 and +600 s. Columns: the batch's travel matrix
-(service.batch.batch_time_matrix: complete rows and columns for the new riders' stops by forward and backward
-searches, the vehicles' first legs by pair searches, the schedules' other legs from the previous batches' cache), RTV stages (RV edges, RR shareability, trips,
-ILP), the total, and for comparison the greedy cheapest insertion of the same M requests. Target: RTV batch
-(table included) <= 3 s for 1,000 vehicles and 500 requests on 2 cores.
+at capacity 4. Speed 10 m/s, max wait 300 s, detour at most x1.5 and +600 s.
+
+Columns: the batch's travel matrix (service.batch.batch_time_matrix: complete rows and columns for the new
+riders' stops by forward and backward searches, the vehicles' first legs by pair searches, the schedules' other
+legs from the previous batches' cache), the RTV stages (RV edges, RR shareability, trips, ILP), the total, the
+CPU seconds of the RTV call, and for comparison the greedy cheapest insertion of the same M requests.
+Target: RTV batch (matrix included) <= 3 s for 1,000 vehicles and 500 requests on 2 cores.
 
     python benchmarks/bench_pooling.py [--map builtin:grid-10x10] [--sizes 250x125,1000x500]
 """

@@ -111,7 +111,8 @@ def batch_time_matrix(travel, nodes: np.ndarray, full: np.ndarray, legs: np.ndar
     legs = np.unique(np.asarray(legs, np.int64).reshape(-1, 2), axis=0)
     if len(legs):
         a, b = nodes[legs[:, 0]], nodes[legs[:, 1]]
-        known = np.array([cache.get((int(x), int(y)), np.nan) for x, y in zip(a, b)]) if cache else np.full(len(a), np.nan)
+        cache = cache or {}
+        known = np.array([cache.get((int(x), int(y)), np.nan) for x, y in zip(a, b)], float)
         miss = np.isnan(known)
         known[miss] = travel.pair_distances(a[miss], b[miss])
         D[legs[:, 0], legs[:, 1]] = known

@@ -17,7 +17,7 @@ from codrive_cli.dispatch.base import FREE, SCRIPTED
 from codrive_cli.recording.base import ASSIGNED, WAITING
 from codrive_cli.service.batch import build_batch
 from codrive_cli.service.feasibility import best_insertion, evaluate_schedule
-from codrive_cli.service.model import DROPOFF, PICKUP, VehicleState, ServiceConstraints
+from codrive_cli.service.model import DROPOFF, PICKUP, ServiceConstraints, VehicleState
 
 
 def invalid_schedules_reason(fleet, requests, schedules: dict) -> str | None:
