@@ -74,7 +74,8 @@ def batch(travel: RoadTravel, n_vehicles: int, n_new: int, seed: int = 0):
     cache = remember_legs(setup, T_setup, SPEED, placed, V + np.arange(O), V + O + np.arange(O))
     t0 = time.perf_counter()
     T = batch_time_matrix(travel, nodes, np.r_[origin[new], dest[new]],
-                          schedule_legs(placed.stops, placed.length, placed.location, origin, dest), cache)
+                          schedule_legs(placed.stops, placed.length, placed.location, origin, dest), cache,
+                          n_starts=V)
     t_table = time.perf_counter() - t0
     riders = Riders.build(origin, dest, t_req, T, CONSTRAINTS)
     return riders, placed, new, T, t_table, now

@@ -65,7 +65,7 @@ def build_batch(world, travel, constraints: ServiceConstraints, t: float, cache:
     new = np.array([local[r] for r in waiting], np.int64)
     nodes = np.concatenate([veh_nodes, o_nodes, d_nodes])
     T = batch_time_matrix(travel, nodes, np.r_[origin[new], destination[new]],
-                          schedule_legs(stops, length, np.arange(V), origin, destination), cache)
+                          schedule_legs(stops, length, np.arange(V), origin, destination), cache, n_starts=V)
     picked = req.t_pickup[request_ids] if R else np.zeros(0)
     picked = np.where(np.isin(request_ids, [r for v in vids for r in fleet.onboard[v]]), picked, np.nan)
     riders = Riders.build(origin, destination, req.t_spawn[request_ids], T, constraints,
@@ -92,14 +92,15 @@ def schedule_legs(stops: np.ndarray, length: np.ndarray, start: np.ndarray, orig
 
 
 def batch_time_matrix(travel, nodes: np.ndarray, full: np.ndarray, legs: np.ndarray,
-                      cache: dict | None = None) -> np.ndarray:
+                      cache: dict | None = None, n_starts: int = 0) -> np.ndarray:
     """(K, K) travel times [s] among locations at nodes (K,), filled only where a schedule can use them.
 
     Rows and columns of the locations `full` (J,) (the new riders' stops) are complete (J forward and J backward
     searches); elsewhere only the pairs `legs` (P, 2) (existing schedules) and the diagonal are set, np.inf
     otherwise. Every leg the insertion and RTV kernels look up lies in these sets: an insertion adds legs that
     touch a new stop and keeps existing stops in order. cache: {(node, node): metres} of legs known from earlier
-    batches (see `remember_legs`); only the others are searched.
+    batches (see `remember_legs`); only the others are searched. n_starts: the first n_starts locations are
+    vehicles, never the end of a leg (the forward searches need not reach them).
     """
     nodes = np.asarray(nodes, np.int64)
     K = len(nodes)
@@ -107,7 +108,7 @@ def batch_time_matrix(travel, nodes: np.ndarray, full: np.ndarray, legs: np.ndar
     full = np.unique(np.asarray(full, np.int64))
     if len(full):
         D[:, full] = travel.node_distances_to(nodes, nodes[full])
-        D[full, :] = travel.node_distances(nodes[full], nodes)
+        D[np.ix_(full, np.arange(n_starts, K))] = travel.node_distances(nodes[full], nodes[n_starts:])
     legs = np.unique(np.asarray(legs, np.int64).reshape(-1, 2), axis=0)
     if len(legs):
         a, b = nodes[legs[:, 0]], nodes[legs[:, 1]]
@@ -117,7 +118,8 @@ def batch_time_matrix(travel, nodes: np.ndarray, full: np.ndarray, legs: np.ndar
         known[miss] = travel.pair_distances(a[miss], b[miss])
         D[legs[:, 0], legs[:, 1]] = known
     np.fill_diagonal(D, 0.0)
-    return D / travel.speed_mps
+    D /= travel.speed_mps
+    return D
 
 
 def remember_legs(nodes: np.ndarray, time_s: np.ndarray, speed_mps: float, schedules: FleetSchedules,

@@ -33,7 +33,7 @@ def test_sparse_matrix_gives_the_same_assignments_as_the_full_one(seed):
     assert placed.length.sum() > 0
     new = old + np.arange(M)
     sparse = batch_time_matrix(travel, all_nodes, np.r_[origin[new], dest[new]],
-                               schedule_legs(placed.stops, placed.length, placed.location, origin, dest))
+                               schedule_legs(placed.stops, placed.length, placed.location, origin, dest), n_starts=V)
     assert np.isinf(sparse).any()   # it is sparse
     riders_sparse = Riders.build(origin, dest, t_req, sparse, c)
     scheduled = np.unique(placed.stops[placed.stops >= 0] // 2)
@@ -50,5 +50,6 @@ def test_sparse_matrix_gives_the_same_assignments_as_the_full_one(seed):
     cache = remember_legs(all_nodes, full, 10.0, placed, origin, dest)
     assert cache and all(k[0] != k[1] or v == 0 for k, v in cache.items())
     cached = batch_time_matrix(travel, all_nodes, np.r_[origin[new], dest[new]],
-                               schedule_legs(placed.stops, placed.length, placed.location, origin, dest), cache)
+                               schedule_legs(placed.stops, placed.length, placed.location, origin, dest), cache,
+                               n_starts=V)
     np.testing.assert_allclose(cached, sparse)
