@@ -90,3 +90,17 @@ def make_insertion(scenario, run_dir):
 
 def make_rtv(scenario, run_dir):
     return RtvDispatcher(scenario)
+
+
+def compile_kernels() -> None:
+    """Compile (and cache) the pooling kernels on a two-vehicle, three-rider batch: for codrive_cli.warmup."""
+    from codrive_cli.service.model import FleetSchedules, Riders, ServiceConstraints, VehicleState
+    from codrive_cli.service.travel import euclidean_times
+
+    xy = np.array([[0, 0], [100, 0], [2, 0], [4, 0], [98, 0], [50, 0], [52, 0], [60, 0]], float)
+    T = euclidean_times(xy, xy, 10.0)
+    c = ServiceConstraints(capacity=2)
+    riders = Riders.build([2, 3, 4], [5, 6, 7], [0, 0, 0], T, c)
+    fleet = FleetSchedules.build([VehicleState(0, 0.0, 0), VehicleState(1, 0.0, 0)], [[], []], 0)
+    insert_riders(fleet, riders, np.arange(3), T, c)
+    assign_rtv(fleet, riders, np.arange(3), T, c, now=0.0)
