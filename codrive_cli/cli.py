@@ -109,6 +109,9 @@ def _mount() -> None:
     from codrive_cli.osm.cli import map_app
 
     app.add_typer(map_app, name="map", help="Road maps: import OpenStreetMap extracts as OpenDRIVE.")
+    from codrive_cli.warmup import warmup_command
+
+    app.command("warmup", epilog="Example: codrive warmup")(warmup_command)
 
 
 _mount()
