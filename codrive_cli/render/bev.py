@@ -25,6 +25,8 @@ from codrive_cli.render.markings import lane_markings
 
 FONT = cv2.FONT_HERSHEY_SIMPLEX
 MIN_LANE_PX_FOR_LINES = 10     # lane markings and centrelines only when a lane is at least this wide [px]
+MIN_LANE_PX_FOR_ARROWS = 5     # direction arrows down to this lane width [px]
+MIN_ARROW_PX = 12              # direction arrows at least this long [px]
 MIN_VEHICLE_PX = (14.0, 7.0)   # vehicles stay visible when zoomed out: at least this long and wide [px]
 
 
@@ -88,10 +90,27 @@ def draw_roads(image: np.ndarray, view: View, network) -> None:
         thickness = max(1, int(round(lane.width * view.px_per_m)))
         cv2.polylines(image, [view.to_px(line)], False, palette.ROAD, thickness, cv2.LINE_8)
     lane_px = min((lane.width for _, lane, _ in visible), default=0.0) * view.px_per_m
-    if lane_px < MIN_LANE_PX_FOR_LINES:  # zoomed far out, lines would bury the lanes
+    if lane_px < MIN_LANE_PX_FOR_ARROWS:  # zoomed far out, marks would bury the lanes
         return
     marks = lane_markings(network if hasattr(network, "lanes") else SimpleNamespace(lanes=lanes))
     shown = {i: (lane, line) for i, lane, line in visible}
+    if lane_px >= MIN_LANE_PX_FOR_LINES:
+        _draw_lines(image, view, marks, shown, visible)
+    arrows = [(a.tail, a.tip) for a in marks.arrows if a.lane in shown]
+    if arrows:
+        ends = np.array(arrows).reshape(-1, 2, 2)
+        along = ends[:, 1] - ends[:, 0]
+        stretch = np.maximum(1.0, MIN_ARROW_PX / (np.hypot(along[:, 0], along[:, 1]) * view.px_per_m))
+        ends[:, 1] = ends[:, 0] + stretch[:, None] * along   # at least MIN_ARROW_PX long when zoomed out
+        ends = view.to_px(ends.reshape(-1, 2)).reshape(-1, 2, 2)
+        inside = (ends >= 0).all(axis=(1, 2)) & (ends[..., 0] < view.width).all(axis=1) \
+            & (ends[..., 1] < view.height).all(axis=1)
+        for (tu, tv), (hu, hv) in ends[inside].tolist():
+            cv2.arrowedLine(image, (tu, tv), (hu, hv), palette.LANE_ARROW, 1, cv2.LINE_8, tipLength=0.45)
+
+
+def _draw_lines(image: np.ndarray, view: View, marks, shown: dict, visible) -> None:
+    """Lane markings (solid, dashed) and 1-px centrelines of the visible lanes."""
     solid, dashed = [], []
     for mark in marks.markings:
         if mark.lane not in shown:
@@ -103,13 +122,6 @@ def draw_roads(image: np.ndarray, view: View, network) -> None:
     cv2.polylines(image, solid, False, palette.LANE_MARKING, 1, cv2.LINE_8)
     cv2.polylines(image, dashed, False, palette.LANE_MARKING, 1, cv2.LINE_8)
     cv2.polylines(image, [view.to_px(line) for _, _, line in visible], False, palette.CENTRELINE, 1, cv2.LINE_8)
-    arrows = [(a.tail, a.tip) for a in marks.arrows if a.lane in shown]
-    if arrows:
-        ends = view.to_px(np.array(arrows).reshape(-1, 2)).reshape(-1, 2, 2)
-        inside = (ends >= 0).all(axis=(1, 2)) & (ends[..., 0] < view.width).all(axis=1) \
-            & (ends[..., 1] < view.height).all(axis=1)
-        for (tu, tv), (hu, hv) in ends[inside].tolist():
-            cv2.arrowedLine(image, (tu, tv), (hu, hv), palette.LANE_ARROW, 1, cv2.LINE_8, tipLength=0.45)
 
 
 def _text_height(scale: float) -> int:
