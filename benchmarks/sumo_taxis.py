@@ -2,13 +2,15 @@
 
     net = build_net(scratch)                                    # the OSM import, as a SUMO .net.xml
     mapper = EdgeMapper(net, network.georef)                     # our frame [m] -> (edge id, position on edge)
-    write_routes(path, taxis=mapper(fleet_xy), requests=..., vehicle=scenario.vehicle)
-    cmd = sumo_command(net, routes, out, duration_s=600, dispatch_period_s=2)
-    completed = completed_rides(out / "tripinfo.xml"); stats = run_statistics(out / "stats.xml")
+    write_routes(routes, mapper, mapper(fleet_xy), t_spawn, mapper(origin_xy), mapper(dest_xy), scenario.vehicle)
+    cmd = sumo_command(net, routes, out, duration_s=600, dispatch_period_s=2)    # then run it
+    completed = completed_rides(out / "tripinfo.xml")
+    stats = run_statistics(out / "stats.xml")
 
 The .net.xml comes from the same OSM input and the same netconvert options as `codrive map import`
 (codrive_cli/osm/convert.py), with `--output-file` in place of `--opendrive-output`, so both sides drive the
-same roads. Taxis are vehicles of line "taxi" with the taxi device; each passenger is a person with one
+same roads. Taxis are passenger cars of our vehicle's length, width, acceleration bounds and top speed (v_ref),
+of line "taxi", with the taxi device; each passenger is a person with one
 `<ride lines="taxi"/>`; idle taxis stop where they are (idle algorithm `stop`) and stay in the simulation.
 """
 
