@@ -170,8 +170,10 @@ class VLMClient:
             self._log({**base, "source": "replay", "text": None, "error": reason})
             raise ModelCallError(reason)
         if record.get("text") is None:  # a recorded failure or budget refusal happens again, for the same reason
-            self._log({**base, "source": "replay", "text": None, "error": record.get("error")})
-            if record.get("source") == "budget":
+            refusal = record.get("source") == "budget"
+            self._log({**base, "source": "budget" if refusal else "replay", "replayed": True, "text": None,
+                       "error": record.get("error")})
+            if refusal:
                 self.usage.budget_refusals += 1
                 self.usage.budget_note = self.usage.budget_note or record.get("error")
                 raise BudgetExceeded(record.get("error") or "cost budget reached")

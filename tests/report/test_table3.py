@@ -69,6 +69,15 @@ def test_the_table3_sweep_against_the_stub_reports_both_models(tmp_path, stub, m
         else:  # every call of this run was refused: nothing was priced
             assert math.isnan(row["cost_usd"])
 
+    # the shared results replayed offline (the stub stopped) give the same Table III
+    server.close()
+    replay = [a for a in args if a not in ("--max-cost-usd", str(budget))]
+    replay[replay.index("--out") + 1] = str(tmp_path / "replayed")
+    ran = CliRunner().invoke(app, replay + ["--set", f"vlm.replay={out}"])
+    assert ran.exit_code == 0, ran.output
+    again = pd.read_csv(make_report(tmp_path / "replayed").folder / "table3.csv")
+    pd.testing.assert_frame_equal(again, rows)
+
 
 def test_no_table3_when_every_vlm_run_uses_the_same_model_and_image():
     runs = pd.DataFrame({"dispatcher": ["vlm", "vlm", "fcfs"], "vlm.model": ["m", "m", "other"],
