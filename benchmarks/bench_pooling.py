@@ -91,7 +91,7 @@ def main() -> None:
     print(params)
     net = load_network(args.map)
     t0 = time.perf_counter()
-    travel = RoadTravel(net, SPEED)
+    travel = RoadTravel(net, SPEED, lane_change_every=10)   # as service.lane_change_every
     t_contract = time.perf_counter() - t0
     print(f"{net}  contraction {t_contract * 1e3:.0f} ms: {travel.contraction.hub_graph.shape[0]} hubs")
     # warm-up: compile the kernels on a tiny batch

@@ -38,6 +38,9 @@ class Service(_Frozen):
     dwell_s: float = Field(0.0, ge=0, description="time planned at each stop [s]")
     speed_mps: float | None = Field(None, gt=0, description="planning speed for travel times [m/s]; "
                                                             "default vehicle.v_ref")
+    lane_change_every: int | None = Field(10, ge=1, description="travel-time searches keep a lane change every "
+                                          "n lane nodes (exact within a few blocks of each start): about 4x fewer "
+                                          "branch points on multi-lane roads; 1 or null: every lane change")
     rtv: Rtv = Rtv()
 
 

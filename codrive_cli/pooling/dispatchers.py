@@ -13,6 +13,7 @@ from codrive_cli.dispatch.base import Decision
 from codrive_cli.pooling.insertion import insert_riders
 from codrive_cli.pooling.rtv import RtvParams, assign_rtv
 from codrive_cli.service.batch import build_batch, changed_schedules, constraints_for, remember_legs
+from codrive_cli.service.travel import RoadTravel
 
 
 class PooledDispatcher:
@@ -23,15 +24,14 @@ class PooledDispatcher:
     def __init__(self, scenario):
         self.constraints = constraints_for(scenario)
         self.speed_mps = float(scenario.service.speed_mps or scenario.vehicle.v_ref)
+        self.lane_change_every = scenario.service.lane_change_every
         self._travel = None
         self.last_stats: dict = {}
         self.leg_cache: dict = {}   # legs of the current schedules, known from earlier batches [m]
 
     def travel(self, network):
         if self._travel is None or self._travel.network is not network:
-            from codrive_cli.sim.dispatching import _road_travel  # one oracle per network and speed, shared
-
-            self._travel = _road_travel(network, self.speed_mps)
+            self._travel = RoadTravel(network, self.speed_mps, lane_change_every=self.lane_change_every)
         return self._travel
 
     def decide(self, ctx):
@@ -94,6 +94,7 @@ def make_rtv(scenario, run_dir):
 
 def compile_kernels() -> None:
     """Compile (and cache) the pooling kernels on a two-vehicle, three-rider batch: for codrive_cli.warmup."""
+    from codrive_cli.roads.loader import load_network
     from codrive_cli.service.model import FleetSchedules, Riders, ServiceConstraints, VehicleState
     from codrive_cli.service.travel import euclidean_times
 
@@ -104,3 +105,8 @@ def compile_kernels() -> None:
     fleet = FleetSchedules.build([VehicleState(0, 0.0, 0), VehicleState(1, 0.0, 0)], [[], []], 0)
     insert_riders(fleet, riders, np.arange(3), T, c)
     assign_rtv(fleet, riders, np.arange(3), T, c, now=0.0)
+    travel = RoadTravel(load_network("builtin:default"), 10.0, lane_change_every=10)
+    nodes = travel.network.spawn_nodes()[:4]
+    travel.node_distances(nodes, nodes)
+    travel.node_distances_to(nodes, nodes)
+    travel.pair_distances(nodes, nodes[::-1])

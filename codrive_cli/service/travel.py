@@ -75,6 +75,36 @@ def _jump_to_hub(step: np.ndarray, step_w: np.ndarray, is_hub: np.ndarray) -> tu
     return ptr, dist, resolved
 
 
+def thin_lane_changes(graph: sp.csr_matrix, node_lane: np.ndarray, every: int) -> sp.csr_matrix:
+    """The lane graph with lane-change edges kept only once per `every` nodes along each lane (per target lane).
+
+    Lane graphs offer a lane change at nearly every node of a multi-lane road, so every such node is a branch
+    point and the hub graph stays large. Keeping the first lane change of each block of `every` consecutive
+    nodes keeps every opportunity region (a change happens at most every - 1 nodes later, on a parallel lane) and
+    only lengthens paths (edges are removed, never added). Lane nodes are consecutive indices in driving order;
+    lane-change edges are those between lanes that do not leave a lane's last node.
+    """
+    graph = sp.csr_matrix(graph)
+    if every <= 1:
+        return graph
+    n = graph.shape[0]
+    node_lane = np.asarray(node_lane, np.int64)
+    lane_first = np.full(node_lane.max() + 1, n, np.int64)
+    np.minimum.at(lane_first, node_lane, np.arange(n))
+    is_last = np.r_[node_lane[1:] != node_lane[:-1], True]
+    coo = graph.tocoo()
+    change = (node_lane[coo.row] != node_lane[coo.col]) & ~is_last[coo.row]
+    rows, cols = coo.row[change], coo.col[change]
+    block = (rows - lane_first[node_lane[rows]]) // every
+    key = np.column_stack((node_lane[rows], node_lane[cols], block))
+    order = np.lexsort((rows, key[:, 2], key[:, 1], key[:, 0]))
+    boundary = np.any(key[order][1:] != key[order][:-1], axis=1)
+    first_or_last = np.r_[True, boundary] | np.r_[boundary, True]
+    keep = ~change
+    keep[np.flatnonzero(change)[order[first_or_last]]] = True
+    return sp.csr_matrix((coo.data[keep], (coo.row[keep], coo.col[keep])), shape=graph.shape)
+
+
 def contract_chains(graph: sp.csr_matrix) -> ChainContraction:
     """Contract every node with exactly one in-edge and one out-edge (graph: (P, P) csr, weights [m])."""
     graph = sp.csr_matrix(graph)
@@ -232,6 +262,68 @@ def _pair_searches(indptr, indices, weights, hubs, group_ptr, pair_of, src_node,
             out[p] = value if value <= limit else np.inf
 
 
+@njit(cache=True, parallel=True)
+def _local_correction(indptr, indices, weights, src, dst, radius, out, n_chunks):
+    """out[s, d] = min(out[s, d], exact lane-graph distance) wherever that distance is within radius [m].
+
+    One bounded search per source on the full lane graph (CSR); each chunk of sources reuses one distance array
+    and resets only the nodes it touched."""
+    n = indptr.shape[0] - 1
+    S = src.shape[0]
+    for c in prange(n_chunks):
+        dist = np.full(n, np.inf)
+        touched = np.empty(n, np.int64)
+        key = np.empty(2 * n + 16)
+        val = np.empty(2 * n + 16, np.int64)
+        for s in range(c * S // n_chunks, (c + 1) * S // n_chunks):
+            m = 0
+            size = 1
+            key[0], val[0] = 0.0, src[s]
+            dist[src[s]] = 0.0
+            touched[m] = src[s]
+            m += 1
+            while size > 0:
+                d, u = key[0], val[0]
+                size -= 1
+                if size > 0:
+                    k, kk, kv = 0, key[size], val[size]
+                    while True:
+                        ch = 2 * k + 1
+                        if ch >= size:
+                            break
+                        if ch + 1 < size and key[ch + 1] < key[ch]:
+                            ch += 1
+                        if key[ch] >= kk:
+                            break
+                        key[k], val[k] = key[ch], val[ch]
+                        k = ch
+                    key[k], val[k] = kk, kv
+                if d > dist[u]:
+                    continue
+                for e in range(indptr[u], indptr[u + 1]):
+                    v = indices[e]
+                    nd = d + weights[e]
+                    if nd < dist[v] and nd <= radius and size < key.shape[0]:
+                        if not np.isfinite(dist[v]):
+                            touched[m] = v
+                            m += 1
+                        dist[v] = nd
+                        k = size
+                        size += 1
+                        while k > 0:
+                            p = (k - 1) // 2
+                            if key[p] <= nd:
+                                break
+                            key[k], val[k] = key[p], val[p]
+                            k = p
+                        key[k], val[k] = nd, v
+            for j in range(dst.shape[0]):
+                if dist[dst[j]] < out[s, j]:
+                    out[s, j] = dist[dst[j]]
+            for q in range(m):
+                dist[touched[q]] = np.inf
+
+
 class RoadTravel:
     """Road distances [m] and times [s] at `speed_mps` on one RoadNetwork (contracted once, at construction).
 
@@ -239,12 +331,20 @@ class RoadTravel:
     pairs farther than the bound come back as np.inf, as do unreachable ones.
     """
 
-    def __init__(self, network, speed_mps: float):
+    def __init__(self, network, speed_mps: float, lane_change_every: int | None = None):
         if not speed_mps > 0:
             raise ValueError(f"speed_mps must be positive, got {speed_mps}")
         self.network = network
         self.speed_mps = float(speed_mps)
-        self.contraction = contract_chains(network.graph)
+        graph = network.graph
+        self.local_radius_m = 0.0
+        if lane_change_every and lane_change_every > 1:
+            # searches on the thinned graph, exact within a few blocks of every source (see thin_lane_changes)
+            graph = thin_lane_changes(network.graph, network.node_lane, int(lane_change_every))
+            full = sp.csr_matrix(network.graph)
+            self._full_csr = (full.indptr.astype(np.int64), full.indices.astype(np.int64), full.data.astype(np.float64))
+            self.local_radius_m = 4.0 * lane_change_every * float(getattr(network, "interp_step_m", 1.0)) + 30.0
+        self.contraction = contract_chains(graph)
         h = self.contraction.hub_graph
         self._hub_csr = (h.indptr.astype(np.int64), h.indices.astype(np.int64), h.data.astype(np.float64))
         r = h.T.tocsr()
@@ -271,7 +371,7 @@ class RoadTravel:
         _many_to_many(g[0], g[1], g[2], hubs.astype(np.int64), group_ptr, order.astype(np.int64),
                       src, c.down_m[src], c.chain[src], c.up_m[src],
                       dst, c.hub_index[c.up_hub[dst]], c.up_m[dst], c.chain[dst], c.up_m[dst], float(limit_m), out)
-        return out
+        return self._correct(src, dst, out)
 
     def node_distances_to(self, src: np.ndarray, dst: np.ndarray, limit_m: float = np.inf) -> np.ndarray:
         """Same as node_distances, by one backward search per distinct destination hub (cheaper when D << S)."""
@@ -291,7 +391,7 @@ class RoadTravel:
         _many_to_many(g[0], g[1], g[2], hubs.astype(np.int64), group_ptr, order.astype(np.int64),
                       dst, c.up_m[dst], c.chain[dst], -c.up_m[dst],
                       src, c.hub_index[c.down_hub[src]], c.down_m[src], c.chain[src], -c.up_m[src], float(limit_m), out)
-        return out.T
+        return self._correct(src, dst, np.ascontiguousarray(out.T))
 
     def pair_distances(self, src: np.ndarray, dst: np.ndarray, limit_m: float = np.inf) -> np.ndarray:
         """(P,) road distances [m] from src[p] to dst[p]: searches grouped by source hub, each stopped once its
@@ -310,6 +410,25 @@ class RoadTravel:
         _pair_searches(g[0], g[1], g[2], hubs.astype(np.int64), group_ptr, order.astype(np.int64),
                        src, c.down_m[src], c.chain[src], c.up_m[src],
                        dst, c.hub_index[c.up_hub[dst]], c.up_m[dst], c.chain[dst], c.up_m[dst], float(limit_m), out)
+        return self._correct_pairs(src, dst, out) if self.local_radius_m > 0 else out
+
+    def _correct(self, src, dst, out):
+        """Exact distances for the pairs within local_radius_m, when the searches ran on a thinned graph."""
+        if self.local_radius_m > 0 and out.size:
+            f = self._full_csr
+            _local_correction(f[0], f[1], f[2], src, dst, self.local_radius_m, out, max(1, min(len(src), 8)))
+        return out
+
+    def _correct_pairs(self, src, dst, out):
+        """_correct for pairs (src[p], dst[p]): one local search per distinct source."""
+        order = np.argsort(src, kind="stable")
+        uniq, first = np.unique(src[order], return_index=True)
+        bounds = np.r_[first, len(src)]
+        for g, s in enumerate(uniq):
+            members = order[bounds[g]:bounds[g + 1]]
+            block = out[members][None, :].copy()
+            self._correct(np.array([s]), dst[members], block)
+            out[members] = block[0]
         return out
 
     def node_times(self, src: np.ndarray, dst: np.ndarray, limit_s: float = np.inf) -> np.ndarray:

@@ -81,3 +81,22 @@ def test_backward_searches_and_pair_queries_match_forward(town):
     lane = np.flatnonzero(town.node_lane == town.node_lane[a[0]])
     np.testing.assert_allclose(travel.pair_distances(lane[:-1], lane[1:]),
                                dijkstra(town.graph, directed=True, indices=lane[:-1])[np.arange(len(lane) - 1), lane[1:]])
+
+
+@pytest.mark.parametrize("spec", ["builtin:default", "builtin:grid-4x6"])
+def test_thinned_lane_changes_keep_distances(spec):
+    net = load_network(spec)
+    rng = np.random.default_rng(6)
+    exact = RoadTravel(net, 10.0)
+    thin = RoadTravel(net, 10.0, lane_change_every=10)
+    assert thin.contraction.hub_graph.shape[0] < exact.contraction.hub_graph.shape[0]
+    src = rng.choice(net.spawn_nodes(), 60)
+    near = net.nearest_nodes(net.node_xy[src] + rng.uniform(-15, 15, (60, 2)))  # short legs, lane changes at once
+    dst = np.r_[rng.choice(net.spawn_nodes(), 60), near]
+    reference = exact.node_distances(src, dst)
+    for got in (thin.node_distances(src, dst), thin.node_distances_to(src, dst)):
+        finite = np.isfinite(reference)
+        assert np.array_equal(finite, np.isfinite(got))
+        assert np.all(got[finite] >= reference[finite] - 1e-9)   # only edges removed: never shorter
+        np.testing.assert_allclose(got[finite], reference[finite], atol=1e-6)
+    np.testing.assert_allclose(thin.pair_distances(src, near), reference[np.arange(60), 60 + np.arange(60)])
