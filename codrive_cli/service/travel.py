@@ -262,64 +262,95 @@ def _pair_searches(indptr, indices, weights, hubs, group_ptr, pair_of, src_node,
             out[p] = value if value <= limit else np.inf
 
 
-@njit(cache=True, parallel=True)
-def _local_correction(indptr, indices, weights, src, dst, radius, out, n_chunks):
-    """out[s, d] = min(out[s, d], exact lane-graph distance) wherever that distance is within radius [m].
+@njit(cache=True)
+def _local_search(indptr, indices, weights, source, radius, dist, touched, key, val):
+    """Bounded Dijkstra on the full lane graph: fills dist (inf beforehand) up to radius [m]; returns how many
+    entries of touched it wrote (the caller resets them)."""
+    m = 0
+    size = 1
+    key[0], val[0] = 0.0, source
+    dist[source] = 0.0
+    touched[m] = source
+    m += 1
+    while size > 0:
+        d, u = key[0], val[0]
+        size -= 1
+        if size > 0:
+            k, kk, kv = 0, key[size], val[size]
+            while True:
+                ch = 2 * k + 1
+                if ch >= size:
+                    break
+                if ch + 1 < size and key[ch + 1] < key[ch]:
+                    ch += 1
+                if key[ch] >= kk:
+                    break
+                key[k], val[k] = key[ch], val[ch]
+                k = ch
+            key[k], val[k] = kk, kv
+        if d > dist[u]:
+            continue
+        for e in range(indptr[u], indptr[u + 1]):
+            v = indices[e]
+            nd = d + weights[e]
+            if nd < dist[v] and nd <= radius and size < key.shape[0]:
+                if not np.isfinite(dist[v]):
+                    touched[m] = v
+                    m += 1
+                dist[v] = nd
+                k = size
+                size += 1
+                while k > 0:
+                    p = (k - 1) // 2
+                    if key[p] <= nd:
+                        break
+                    key[k], val[k] = key[p], val[p]
+                    k = p
+                key[k], val[k] = nd, v
+    return m
 
-    One bounded search per source on the full lane graph (CSR); each chunk of sources reuses one distance array
-    and resets only the nodes it touched."""
+
+@njit(cache=True, parallel=True)
+def _local_correction(indptr, indices, weights, src, group_ptr, members, dst, radius, out, n_chunks):
+    """out[i] = min(out[i], exact lane-graph distance) wherever that distance is within radius [m].
+
+    src: (G,) distinct sources; entries members[group_ptr[g]:group_ptr[g + 1]] of the flat out/dst leave src[g].
+    One bounded search per source; each chunk of sources reuses one distance array and resets what it touched.
+    """
     n = indptr.shape[0] - 1
-    S = src.shape[0]
+    G = src.shape[0]
     for c in prange(n_chunks):
         dist = np.full(n, np.inf)
         touched = np.empty(n, np.int64)
         key = np.empty(2 * n + 16)
         val = np.empty(2 * n + 16, np.int64)
-        for s in range(c * S // n_chunks, (c + 1) * S // n_chunks):
-            m = 0
-            size = 1
-            key[0], val[0] = 0.0, src[s]
-            dist[src[s]] = 0.0
-            touched[m] = src[s]
-            m += 1
-            while size > 0:
-                d, u = key[0], val[0]
-                size -= 1
-                if size > 0:
-                    k, kk, kv = 0, key[size], val[size]
-                    while True:
-                        ch = 2 * k + 1
-                        if ch >= size:
-                            break
-                        if ch + 1 < size and key[ch + 1] < key[ch]:
-                            ch += 1
-                        if key[ch] >= kk:
-                            break
-                        key[k], val[k] = key[ch], val[ch]
-                        k = ch
-                    key[k], val[k] = kk, kv
-                if d > dist[u]:
-                    continue
-                for e in range(indptr[u], indptr[u + 1]):
-                    v = indices[e]
-                    nd = d + weights[e]
-                    if nd < dist[v] and nd <= radius and size < key.shape[0]:
-                        if not np.isfinite(dist[v]):
-                            touched[m] = v
-                            m += 1
-                        dist[v] = nd
-                        k = size
-                        size += 1
-                        while k > 0:
-                            p = (k - 1) // 2
-                            if key[p] <= nd:
-                                break
-                            key[k], val[k] = key[p], val[p]
-                            k = p
-                        key[k], val[k] = nd, v
-            for j in range(dst.shape[0]):
-                if dist[dst[j]] < out[s, j]:
-                    out[s, j] = dist[dst[j]]
+        for g in range(c * G // n_chunks, (c + 1) * G // n_chunks):
+            m = _local_search(indptr, indices, weights, src[g], radius, dist, touched, key, val)
+            for k in range(group_ptr[g], group_ptr[g + 1]):
+                i = members[k]
+                if dist[dst[i]] < out[i]:
+                    out[i] = dist[dst[i]]
+            for q in range(m):
+                dist[touched[q]] = np.inf
+
+
+@njit(cache=True, parallel=True)
+def _local_correction_matrix(indptr, indices, weights, src, group_ptr, rows, dst, radius, out, n_chunks):
+    """As _local_correction for a full (S, D) block: rows[group_ptr[g]:group_ptr[g + 1]] of out leave src[g]."""
+    n = indptr.shape[0] - 1
+    G = src.shape[0]
+    for c in prange(n_chunks):
+        dist = np.full(n, np.inf)
+        touched = np.empty(n, np.int64)
+        key = np.empty(2 * n + 16)
+        val = np.empty(2 * n + 16, np.int64)
+        for g in range(c * G // n_chunks, (c + 1) * G // n_chunks):
+            m = _local_search(indptr, indices, weights, src[g], radius, dist, touched, key, val)
+            for k in range(group_ptr[g], group_ptr[g + 1]):
+                i = rows[k]
+                for j in range(dst.shape[0]):
+                    if dist[dst[j]] < out[i, j]:
+                        out[i, j] = dist[dst[j]]
             for q in range(m):
                 dist[touched[q]] = np.inf
 
@@ -413,23 +444,30 @@ class RoadTravel:
         return self._correct_pairs(src, dst, out) if self.local_radius_m > 0 else out
 
     def _correct(self, src, dst, out):
-        """Exact distances for the pairs within local_radius_m, when the searches ran on a thinned graph."""
+        """Exact distances for the pairs within local_radius_m, when the searches ran on a thinned graph.
+
+        out: (S, D) for all of src x dst, corrected in place."""
         if self.local_radius_m > 0 and out.size:
+            order = np.argsort(src, kind="stable")
+            uniq, first = np.unique(src[order], return_index=True)
             f = self._full_csr
-            _local_correction(f[0], f[1], f[2], src, dst, self.local_radius_m, out, max(1, min(len(src), 8)))
+            group_ptr = np.r_[first, len(src)].astype(np.int64)
+            _local_correction_matrix(f[0], f[1], f[2], uniq.astype(np.int64), group_ptr, order.astype(np.int64),
+                                     np.asarray(dst, np.int64), self.local_radius_m, out, max(1, min(len(uniq), 8)))
         return out
 
     def _correct_pairs(self, src, dst, out):
-        """_correct for pairs (src[p], dst[p]): one local search per distinct source."""
+        """_correct for pairs (src[p], dst[p]), out: (P,)."""
+        self._correct_flat(src, dst, out)
+        return out
+
+    def _correct_flat(self, src, dst, out):
         order = np.argsort(src, kind="stable")
         uniq, first = np.unique(src[order], return_index=True)
-        bounds = np.r_[first, len(src)]
-        for g, s in enumerate(uniq):
-            members = order[bounds[g]:bounds[g + 1]]
-            block = out[members][None, :].copy()
-            self._correct(np.array([s]), dst[members], block)
-            out[members] = block[0]
-        return out
+        f = self._full_csr
+        _local_correction(f[0], f[1], f[2], uniq.astype(np.int64), np.r_[first, len(src)].astype(np.int64),
+                          order.astype(np.int64), np.asarray(dst, np.int64), self.local_radius_m, out,
+                          max(1, min(len(uniq), 8)))
 
     def node_times(self, src: np.ndarray, dst: np.ndarray, limit_s: float = np.inf) -> np.ndarray:
         """(S, D) float64 travel times [s] at speed_mps; np.inf beyond limit_s."""
