@@ -10,7 +10,7 @@ For each fleet size N:
   3. SUMO gets the same OSM import as a .net.xml (same netconvert options), the taxis at our start places and one
      person per request with a taxi ride, both ends mapped to the nearest lane through the georeference
      (our xy -> lon/lat -> SUMO xy; the two frames coincide, the table header prints the offset). Greedy
-     dispatch every dispatch_period_s (2 s, as ours), step 0.1 s, idle taxis stop where they are.
+     dispatch every dispatch_period_s (2 s, as ours), step 0.1 s, idle taxis park beside their lane.
 Every configuration runs as its own subprocess under a timeout ("> timeout" instead of hanging); its peak RSS is
 that process's ru_maxrss as its direct parent sees it (GNU time, else a small launcher). sim s / wall s is each
 simulator's own loop figure (SUMO's "Real time factor", our summary's realtime_factor: both after loading);
@@ -236,16 +236,26 @@ HEADERS = ["vehicles", "requests", "simulator", "sim s / wall s", "ours / SUMO",
            "served", "collisions"]
 
 
+def fleet_sizes(text: str) -> list[int]:
+    try:
+        sizes = [int(s) for s in text.split(",") if s.strip()]
+    except ValueError:
+        sizes = []
+    if not sizes or min(sizes) < 1:
+        raise argparse.ArgumentTypeError(f"expected positive integers such as 50,200,1000, got {text!r}")
+    return sizes
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sizes", default="50,200,1000", help="fleet sizes, comma-separated")
+    ap.add_argument("--sizes", type=fleet_sizes, default="50,200,1000", help="fleet sizes, comma-separated")
     ap.add_argument("--duration", type=float, default=600.0, help="simulated seconds per run")
     ap.add_argument("--timeout", type=float, default=900.0, help="wall seconds per run before it is reported as slow")
     ap.add_argument("--planners", default=",".join(PLANNERS), help="our planners, comma-separated")
     ap.add_argument("--quick", action="store_true", help="smoke run: 20 vehicles, 120 s, 300 s timeout")
     ap.add_argument("--keep", type=Path, default=None, help="keep the scratch files in this folder")
     args = ap.parse_args(argv)
-    sizes = [20] if args.quick else [int(s) for s in args.sizes.split(",") if s.strip()]
+    sizes = [20] if args.quick else args.sizes
     duration = 120.0 if args.quick else args.duration
     timeout = min(args.timeout, 300.0) if args.quick else args.timeout
     planners = [p.strip() for p in args.planners.split(",") if p.strip()]

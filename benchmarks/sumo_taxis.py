@@ -11,7 +11,9 @@ The .net.xml comes from the same OSM input and the same netconvert options as `c
 (codrive_cli/osm/convert.py), with `--output-file` in place of `--opendrive-output`, so both sides drive the
 same roads. Taxis are passenger cars of our vehicle's length, width, acceleration bounds and top speed (v_ref),
 of line "taxi", with the taxi device; each passenger is a person with one
-`<ride lines="taxi"/>`; idle taxis stop where they are (idle algorithm `stop`) and stay in the simulation.
+`<ride lines="taxi"/>`. Idle taxis (idle algorithm `stop`) stay in the simulation: they drive to the end of
+their edge and park beside the lane (stop-output shows parking="1" for idling, pickup and drop-off stops),
+much as ours wait at the kerb.
 """
 
 from __future__ import annotations
