@@ -75,22 +75,27 @@ class Grouping(Protocol):
 
 @dataclass(frozen=True)
 class Bounds:
-    """Input box and wheelbase, from the scenario's vehicle parameters."""
+    """Input box, speed floor and wheelbase, from the scenario's vehicle parameters.
+
+    The speed floor makes the acceleration bound state-dependent: a_k >= (v_min - v_k) / dt (no reversing at 0).
+    """
 
     wheelbase: float
     umin: np.ndarray  # (2,) [-steer_max rad, accel_min m/s^2]
     umax: np.ndarray  # (2,) [steer_max rad, accel_max m/s^2]
+    v_min: float = 0.0  # [m/s]
 
     @classmethod
     def from_vehicle(cls, vehicle: Any) -> "Bounds":
         return cls(float(vehicle.wheelbase), np.array([-vehicle.steer_max, vehicle.accel_min], dtype=np.float64),
-                   np.array([vehicle.steer_max, vehicle.accel_max], dtype=np.float64))
+                   np.array([vehicle.steer_max, vehicle.accel_max], dtype=np.float64),
+                   float(getattr(vehicle, "v_min", 0.0)))
 
 
 def make_planner(name: str, options: Any, vehicle: Any, timing: Any, grouping: Grouping | None = None) -> Planner:
     """Build a planner by name. `options` is a dict (validated here) or an options model instance.
 
-    vehicle: has wheelbase, length, width, steer_max, accel_min, accel_max, v_ref; timing: has dt, horizon_s,
+    vehicle: has wheelbase, length, width, steer_max, accel_min, accel_max, v_ref (and v_min, default 0); timing: has dt, horizon_s,
     replan_s. grouping: the collision-risk subgraphs for `admm` / `centralized`; None means the authors' rule
     (grouping.RuleGrouping); grouping.make_grouping("none", timing) puts every vehicle in one subgraph.
     """

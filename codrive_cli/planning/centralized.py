@@ -13,10 +13,11 @@ import numpy as np
 
 from codrive_cli.planning.base import Bounds, Grouping, PlanningProblem, PlanResult
 from codrive_cli.planning.collision import geometry_for
-from codrive_cli.planning.cooperative import interaction_components
-from codrive_cli.planning.grouping import RuleGrouping, merge_groups
+from codrive_cli.planning.cooperative import interaction_blocks
+from codrive_cli.planning.grouping import merge_groups, with_rule_net
 from codrive_cli.planning.ilqr import solve_tracking
 from codrive_cli.planning.options import CentralizedOptions
+from codrive_cli.planning.safety import candidate_pairs, close_mask
 
 
 def _casadi():
@@ -131,9 +132,10 @@ def _model(ca, H, dt, b, Q, R, geom):
 
 
 def solve_ocp(states, refs, controls0, traj0, moving, Q, R, umin, umax, dt, b, geom, max_iter=500, tol=1e-6,
-              pair_cutoff=30.0):
+              pair_cutoff=30.0, v_min=0.0):
     """Nonlinear OCP of one subgraph from a warm start (arrays as in ilqr.py); rows for every pair whose warm
-    start comes within pair_cutoff [m]. Returns (controls, states, solve_time_s, success)."""
+    start comes within pair_cutoff [m]; speeds v_k >= v_min [m/s] for k >= 1 (the planners' speed floor).
+    Returns (controls, states, solve_time_s, success)."""
     from codrive_cli.planning.sqp import _close
 
     ca = _casadi()
@@ -146,6 +148,8 @@ def solve_ocp(states, refs, controls0, traj0, moving, Q, R, umin, umax, dt, b, g
     for i in np.flatnonzero(moving):
         opti.subject_to(Z[i][0, :] == ca.DM(states[i]).T)
         opti.subject_to(opti.bounded(ca.repmat(ca.DM(umin).T, H, 1), U[i], ca.repmat(ca.DM(umax).T, H, 1)))
+        if states[i, 3] >= v_min:  # (a vehicle already below the floor may not reach it within one step)
+            opti.subject_to(Z[i][1:, 3] >= v_min)
         for k in range(H):
             opti.subject_to(Z[i][k + 1, :].T == step(Z[i][k, :].T, U[i][k, :].T))
         err = Z[i][1:, :] - ca.DM(refs[i, 1:])
@@ -179,7 +183,7 @@ class CentralizedPlanner:
     def __init__(self, options: CentralizedOptions, bounds: Bounds, vehicle, timing, grouping: Grouping | None = None):
         self.options = options
         self.bounds = bounds
-        self.grouping = grouping or RuleGrouping(horizon_s=float(timing.horizon_s), dt=float(timing.dt))
+        self.grouping = with_rule_net(grouping, timing, options.safety_net)
         self.geometry = geometry_for(options, bounds.wheelbase)
 
     def plan(self, problem: PlanningProblem) -> PlanResult:
@@ -189,21 +193,24 @@ class CentralizedPlanner:
         o, bnd = self.options, self.bounds
         refs = problem.unwrapped_references()
         warm = solve_tracking(problem.states, refs, o.Q, o.R, bnd.umin, bnd.umax, problem.dt, bnd.wheelbase,
-                              o.max_iterations, o.tolerance)
+                              o.max_iterations, o.tolerance, v_min=bnd.v_min)
         moving = ~problem.parked()
         groups = merge_groups(problem.vehicle_ids, self.grouping.groups(problem))
         controls, states = warm.controls.copy(), warm.states.copy()
         ipopt_s, failures = 0.0, 0
-        for g in interaction_components(groups, warm.states, moving, o.interaction_distance):
+        near = candidate_pairs(warm.states, o.interaction_distance)
+        near = near[close_mask(warm.states, near, o.interaction_distance)]
+        for g in interaction_blocks(groups, near, moving):
             c, _, elapsed, ok = solve_ocp(problem.states[g], refs[g], warm.controls[g], warm.states[g], moving[g],
                                           np.asarray(o.Q), np.asarray(o.R), bnd.umin, bnd.umax, problem.dt,
                                           bnd.wheelbase, self.geometry, o.ipopt_max_iter, o.ipopt_tol,
-                                          o.pair_cutoff)
+                                          o.pair_cutoff, bnd.v_min)
             ipopt_s += elapsed
             failures += not ok
-            controls[g] = c
-            states[g] = np.stack([rollout(problem.states[i], c[m], problem.dt, bnd.wheelbase)
-                                  for m, i in enumerate(g)])
+            own = moving[g]  # obstacle copies keep their plans
+            controls[g[own]] = c[own]
+            states[g[own]] = np.stack([rollout(problem.states[i], c[m], problem.dt, bnd.wheelbase)
+                                       for m, i in enumerate(g) if own[m]])
         ids = problem.vehicle_ids
         stats = {"solve_time_s": time.perf_counter() - t0, "ipopt_time_s": ipopt_s, "ipopt_failures": failures,
                  "groups": len(groups)}

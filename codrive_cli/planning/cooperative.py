@@ -1,19 +1,26 @@
 """`admm`: cooperative planning per collision-risk subgraph (DESIGN §2).
 
-Every cycle: (1) each vehicle's box-DDP iLQR plan (ilqr.py) as the warm start; (2) subgraphs from the grouping,
-merged by union-find, singletons kept (these are what PlanResult.groups reports); (3) each subgraph is split into
-the connected components of its interaction graph, linking vehicles whose warm-start plans come within
-`interaction_distance` at the same step: in a dense grid the rule chains whole road networks into one subgraph,
-although each vehicle only ever meets a few others, and separate components converge (and stop) separately;
-(4) every component with two or more vehicles, one of them moving, is solved by the re-linearisation loop of
-sqp.py, whose inner solver is the decentralised dual consensus ADMM of admm.py.
+Every cycle: (1) each vehicle's box-DDP iLQR plan (ilqr.py) as the warm start; (2) held vehicles (safety.py):
+parked ones, and standing ones whose own plan is blocked, hold still as fixed obstacles; (3) subgraphs from the
+grouping, merged by union-find, singletons kept (these are what PlanResult.groups reports); (4) each subgraph's
+moving vehicles are split into the connected components of their interaction graph, linking vehicles whose
+warm-start plans come within `interaction_distance` at the same step; obstacles never link two vehicles, but each
+component carries a copy of every obstacle near one of its members (whatever its subgraph); (5) every component
+with a moving vehicle and a neighbour is solved by the re-linearisation loop of sqp.py, whose inner solver is the
+decentralised dual consensus ADMM of admm.py; (6) the safety net checks every close pair of the whole plan and
+brakes the vehicles of pairs still violated (safety.py), reported in stats["safety_fallbacks"] (vehicle ids) and
+stats["safety_fallback_reason"].
+
+Why (measured on 100 vehicles on Town10HD, /tmp captures of real episodes): in queued traffic half the fleet
+stands, and as decision variables the standing vehicles both chained whole road networks into one 100-vehicle
+component (through vehicles that were neighbours of everything near them) and made every component run to the
+outer-iteration cap, each ADMM solve to its iteration cap, twice (iLQR and braking starts).
 
 Parallelism: components are independent, so `solve_groups` runs them in a numba `prange` (threads sharing the
-arrays, no copies), largest first for load balance. Measured on the 2-core machine in the benchmark grid: 1.8-2.0x
-over one thread (32 vehicles 12.5 -> 7.1 ms, 1000 vehicles 340 -> 175 ms per cycle). A process pool was measured
-too: ~0.25 ms per task of pickling and IPC on top of the solve (a typical component takes 0.5-2 ms), a numba cache
-load per worker and a second copy of the arrays, with nothing more to gain on 2 cores, so threads it is.
-`parallel: serial` runs the same kernel on one thread.
+arrays, no copies), largest first for load balance. A process pool was measured too: ~0.25 ms per task of pickling
+and IPC on top of the solve (a typical component takes 0.5-2 ms), a numba cache load per worker and a second copy
+of the arrays, with nothing more to gain on 2 cores, so threads it is. `parallel: serial` runs the same kernel on
+one thread.
 """
 
 from __future__ import annotations
@@ -21,13 +28,16 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 from codrive_cli.planning.base import Bounds, Grouping, PlanningProblem, PlanResult
 from codrive_cli.planning.collision import geometry_for
-from codrive_cli.planning.grouping import RuleGrouping, merge_groups
+from codrive_cli.planning.grouping import merge_groups, with_rule_net
 from codrive_cli.planning.ilqr import solve_tracking
 from codrive_cli.planning.options import AdmmOptions
-from codrive_cli.planning.sqp import interaction_labels, solve_group, solve_groups
+from codrive_cli.planning.safety import (brake_into, candidate_pairs, close_mask, held_vehicles, safety_net)
+from codrive_cli.planning.sqp import solve_group, solve_groups
 
 
 class AdmmPlanner:
@@ -36,52 +46,58 @@ class AdmmPlanner:
     def __init__(self, options: AdmmOptions, bounds: Bounds, vehicle, timing, grouping: Grouping | None = None):
         self.options = options
         self.bounds = bounds
-        self.grouping = grouping or RuleGrouping(horizon_s=float(timing.horizon_s), dt=float(timing.dt))
+        self.grouping = with_rule_net(grouping, timing, options.safety_net)
         self.geometry = geometry_for(options, bounds.wheelbase)
         o = options
         self.fparams = np.array([o.rho, o.rho_input, o.sigma, o.violation_penalty, o.primal_tolerance,
                                  o.dual_tolerance, o.cost_tolerance, o.violation_tolerance, o.pair_cutoff,
-                                 o.relaxation, o.row_activation])
+                                 o.relaxation, o.row_activation, bounds.v_min])
         self.iparams = np.array([o.admm_iterations, o.outer_iterations, o.adapt_every], dtype=np.int64)
 
     def plan(self, problem: PlanningProblem) -> PlanResult:
         t0 = time.perf_counter()
-        o, bnd = self.options, self.bounds
+        o, bnd, dt = self.options, self.bounds, float(problem.dt)
         refs = problem.unwrapped_references()
         Q = np.asarray(o.Q, dtype=np.float64)
         R = np.asarray(o.R, dtype=np.float64)
-        warm = solve_tracking(problem.states, refs, Q, R, bnd.umin, bnd.umax, problem.dt, bnd.wheelbase,
-                              o.max_iterations, o.tolerance)
+        warm = solve_tracking(problem.states, refs, Q, R, bnd.umin, bnd.umax, dt, bnd.wheelbase,
+                              o.max_iterations, o.tolerance, v_min=bnd.v_min)
+        controls, states, gains = warm.controls, warm.states, warm.gains
         t_ilqr = time.perf_counter()
-        moving = ~problem.parked()
+        parked = problem.parked()
+        near = candidate_pairs(states, o.interaction_distance)
+        near = near[close_mask(states, near, o.interaction_distance)]
+        held = held_vehicles(states, parked, near, self.geometry, o.hold_speed)
+        brake_into(states, controls, gains, np.flatnonzero(held), False, bnd.umin, bnd.umax, dt, bnd.wheelbase)
         groups = merge_groups(problem.vehicle_ids, self.grouping.groups(problem))
         t_group = time.perf_counter()
-        coupled = sorted(interaction_components(groups, warm.states, moving, o.interaction_distance), key=len,
-                         reverse=True)
-        controls, states, gains = warm.controls, warm.states, warm.gains
-        stats_g = np.zeros((len(coupled), 8))
-        if coupled:
-            order = np.concatenate([np.asarray(g) for g in coupled])
-            starts = np.concatenate([[0], np.cumsum([len(g) for g in coupled])]).astype(np.int64)
+        blocks = interaction_blocks(groups, near, ~held)
+        stats_g = np.zeros((len(blocks), 8))
+        if blocks:
+            order = np.concatenate(blocks)
+            starts = np.concatenate([[0], np.cumsum([len(g) for g in blocks])]).astype(np.int64)
+            moving = ~held
             args = (np.ascontiguousarray(problem.states[order], dtype=np.float64), np.ascontiguousarray(refs[order]),
                     controls[order], states[order], gains[order], np.ascontiguousarray(moving[order]))
-            consts = (Q, R, bnd.umin, bnd.umax, float(problem.dt), bnd.wheelbase, self.geometry, self.fparams,
-                      self.iparams)
+            consts = (Q, R, bnd.umin, bnd.umax, dt, bnd.wheelbase, self.geometry, self.fparams, self.iparams)
             if o.parallel == "threads":
                 solve_groups(starts, *args, *consts, stats_g)
             else:
-                for g in range(len(coupled)):
+                for g in range(len(blocks)):
                     s, e = starts[g], starts[g + 1]
                     stats_g[g] = solve_group(*(a[s:e] for a in args), *consts)
-            controls[order], states[order], gains[order] = args[2], args[3], args[4]
+            own = moving[order]  # obstacles are copies: only the members' plans are written back
+            controls[order[own]], states[order[own]], gains[order[own]] = args[2][own], args[3][own], args[4][own]
+        t_solve = time.perf_counter()
         ids = problem.vehicle_ids
         stats = {
-            "solve_time_s": time.perf_counter() - t0,
             "ilqr_time_s": t_ilqr - t0,
             "grouping_time_s": t_group - t_ilqr,
+            "admm_time_s": t_solve - t_group,
             "groups": len(groups),
-            "components": len(coupled),
-            "max_component_size": max((len(g) for g in coupled), default=0),
+            "components": len(blocks),
+            "held": int(held.sum()),
+            "max_component_size": max((len(g) for g in blocks), default=0),
             "max_group_size": max((len(g) for g in groups), default=0),
             "outer_iterations": int(stats_g[:, 0].max(initial=0)),
             "admm_iterations": int(stats_g[:, 1].sum()),
@@ -89,26 +105,49 @@ class AdmmPlanner:
             "dual_residual": float(stats_g[:, 3].max(initial=0.0)),
             "max_violation_m": float(stats_g[:, 4].max(initial=0.0)),
             "pairs": int(stats_g[:, 7].sum()),
-            "cost": float(warm.cost[~np.isin(np.arange(problem.size), np.concatenate(coupled or [[]]))].sum()
-                          + stats_g[:, 6].sum()),
         }
+        if o.safety_net:
+            net = safety_net(states, controls, gains, held, self.geometry, o.pair_cutoff, o.fallback_tolerance,
+                             bnd.umin, bnd.umax, dt, bnd.wheelbase)
+            stats["safety_fallbacks"] = [int(ids[i]) for i in net["fallback"]]
+            stats["safety_fallback_reason"] = (
+                f"collision rows violated by {-net['worst_before']:.3f} m > {o.fallback_tolerance} m: braking to rest"
+                f" ({net['unresolved']} pairs still violated)" if len(net["fallback"]) else "")
+            stats["net_min_row_m"] = net["worst_after"]
+            stats["max_violation_m"] = max(stats["max_violation_m"], -min(net["worst_after"], 0.0))
+        dz = states[:, 1:] - refs[:, 1:]
+        stats["cost"] = float((Q * dz ** 2).sum() + (R * controls ** 2).sum())
+        stats["solve_time_s"] = time.perf_counter() - t0
         return PlanResult(controls, states, gains, tuple(tuple(int(ids[m]) for m in g) for g in groups), stats)
 
 
-def interaction_components(groups: list[list[int]], traj: np.ndarray, moving: np.ndarray,
-                           distance: float) -> list[np.ndarray]:
-    """Split subgraphs (index lists) into components of plans within `distance` [m] at one step (sqp.py).
+def interaction_blocks(groups: list[list[int]], near: np.ndarray, moving: np.ndarray) -> list[np.ndarray]:
+    """Components to solve, each as index array [moving members..., obstacle copies...], largest first.
 
-    Returns index arrays of the components with two or more vehicles, at least one of them moving.
+    groups: index lists (merge_groups); near: (P, 2) index pairs whose plans come close (the interaction
+    distance); moving: (N,) bool. Members are linked by close pairs of moving vehicles in the same group; an
+    obstacle (not moving) joins every component with a member close to it, whatever its group.
     """
-    out = []
-    for g in groups:
-        g = np.asarray(g)
-        if len(g) < 2 or not moving[g].any():
+    n = len(moving)
+    group_of = np.empty(n, dtype=np.int64)
+    for g, members in enumerate(groups):
+        group_of[members] = g
+    i, j = near[:, 0], near[:, 1]
+    link = moving[i] & moving[j] & (group_of[i] == group_of[j])
+    graph = coo_matrix((np.ones(int(link.sum())), (i[link], j[link])), shape=(n, n))
+    _, label = connected_components(graph, directed=False)
+    obstacle_of: dict[int, set[int]] = {}
+    for a, b in near[moving[i] ^ moving[j]]:
+        m, h = (a, b) if moving[a] else (b, a)
+        obstacle_of.setdefault(int(label[m]), set()).add(int(h))
+    order = np.argsort(label[moving], kind="stable")
+    members_all = np.flatnonzero(moving)[order]
+    cuts = np.flatnonzero(np.diff(label[members_all])) + 1
+    blocks = []
+    for members in np.split(members_all, cuts):
+        if len(members) == 0:
             continue
-        labels = interaction_labels(np.ascontiguousarray(traj[g]), np.ascontiguousarray(moving[g]), distance)
-        for label in np.unique(labels):
-            members = g[labels == label]
-            if len(members) > 1 and moving[members].any():
-                out.append(members)
-    return out
+        obstacles = sorted(obstacle_of.get(int(label[members[0]]), ()))
+        if len(members) + len(obstacles) > 1:
+            blocks.append(np.concatenate([members, np.asarray(obstacles, dtype=np.int64)]).astype(np.int64))
+    return sorted(blocks, key=len, reverse=True)

@@ -47,6 +47,13 @@ def write_jacobians(theta, v, delta, dt, b, A, B):
     B[3, 1] = dt
 
 
+@njit(cache=True, inline="always")
+def accel_floor(v, v_min, dt, amin, amax):
+    """Smallest admissible acceleration [m/s^2] at speed v [m/s]: amin, raised so that v + dt a >= v_min (the
+    state-dependent bound a >= (v_min - v) / dt: braking stops at v_min instead of reversing), at most amax."""
+    return min(max(amin, (v_min - v) / dt), amax)
+
+
 @njit(cache=True)
 def linearize(states, controls, dt, b, A, B):
     """Jacobians along one trajectory. states: (H+1, 4), controls: (H, 2) -> writes A (H, 4, 4), B (H, 4, 2)."""

@@ -123,6 +123,17 @@ class UnionOf:
         return [g for part in self.parts for g in part.groups(problem)]
 
 
+def with_rule_net(grouping: Grouping | None, timing, enabled: bool = True) -> Grouping:
+    """The planner's grouping: the rule by default; an external grouping (the VLM's) unioned with the rule as a
+    safety net unless `enabled` is False (a pair the VLM leaves apart is still coupled when the rule links it)."""
+    rule = RuleGrouping(horizon_s=float(timing.horizon_s), dt=float(timing.dt))
+    if grouping is None:
+        return rule
+    if not enabled or isinstance(grouping, (RuleGrouping, SingleGroup, UnionOf)):
+        return grouping
+    return UnionOf((grouping, rule))
+
+
 def make_grouping(name: str, timing) -> Grouping:
     """`rule` or `none` from the scenario (the VLM grouping is built by its own module and passed in)."""
     if name == "rule":

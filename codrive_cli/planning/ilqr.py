@@ -4,6 +4,10 @@ Cost of one vehicle (authors' form, no 1/2):
     J = sum_{k=1..H} (z_k - zref_k)' Q (z_k - zref_k) + sum_{k=0..H-1} u_k' R u_k
 with Q = diag(Q), R = diag(R), subject to the exact bicycle and u_min <= u_k <= u_max.
 
+Speed floor: the acceleration is bounded below by a_k >= (v_min - v_k) / dt (dynamics.accel_floor), so braking
+ends at v_min (0: no reversing); the backward pass takes this bound at the current trajectory's speeds, the forward
+pass at the rolled-out ones, so every returned plan keeps v >= v_min.
+
 Input bounds: box-DDP (Tassa, Mansard & Todorov 2014). At every step of the backward pass the 2-D box QP
     min_du 1/2 du' Quu du + Qu' du,  u_min - u_k <= du <= u_max - u_k
 is solved exactly (interior point, else the best of the four edge minimisers), and the feedback gains act on the
@@ -24,7 +28,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
-from codrive_cli.planning.dynamics import linearize, rollout_into
+from codrive_cli.planning.dynamics import accel_floor, linearize
 from codrive_cli.sim.bicycle import step_state
 
 
@@ -82,7 +86,7 @@ def box_qp2(H00, H01, H11, g0, g1, lo0, hi0, lo1, hi1):
 
 
 @njit(cache=True)
-def backward_pass(states, controls, ref, Q, R, A, B, umin, umax, mu, kff, K):
+def backward_pass(states, controls, ref, Q, R, A, B, umin, umax, v_min, dt, mu, kff, K):
     """Box-DDP backward sweep; writes kff (H, 2), K (H, 2, 4). Returns the expected decrease terms (d1, d2)."""
     H = controls.shape[0]
     Vx = np.empty(4)
@@ -139,7 +143,8 @@ def backward_pass(states, controls, ref, Q, R, A, B, umin, umax, mu, kff, K):
                     s += Bk[l, c] * VA[l, j]
                 Qux[c, j] = s
         d0, d1, f0, f1 = box_qp2(h00, h01, h11, qu0, qu1, umin[0] - controls[k, 0], umax[0] - controls[k, 0],
-                                 umin[1] - controls[k, 1], umax[1] - controls[k, 1])
+                                 accel_floor(states[k, 3], v_min, dt, umin[1], umax[1]) - controls[k, 1],
+                                 umax[1] - controls[k, 1])
         kff[k, 0] = d0
         kff[k, 1] = d1
         det = h00 * h11 - h01 * h01
@@ -178,8 +183,9 @@ def backward_pass(states, controls, ref, Q, R, A, B, umin, umax, mu, kff, K):
 
 
 @njit(cache=True)
-def forward_pass(states, controls, kff, K, alpha, umin, umax, dt, b, new_states, new_controls):
-    """Closed-loop rollout u = u_k + alpha kff_k + K_k (z - z_k), clamped; writes new_states, new_controls."""
+def forward_pass(states, controls, kff, K, alpha, umin, umax, v_min, dt, b, new_states, new_controls):
+    """Closed-loop rollout u = u_k + alpha kff_k + K_k (z - z_k), clamped to the box and the speed floor; writes
+    new_states, new_controls. With alpha = 0 and K = 0 it projects `controls` onto the bounds."""
     H = controls.shape[0]
     for i in range(4):
         new_states[0, i] = states[0, i]
@@ -188,7 +194,8 @@ def forward_pass(states, controls, kff, K, alpha, umin, umax, dt, b, new_states,
             u = controls[k, c] + alpha * kff[k, c]
             for i in range(4):
                 u += K[k, c, i] * (new_states[k, i] - states[k, i])
-            new_controls[k, c] = min(max(u, umin[c]), umax[c])
+            lo = umin[c] if c == 0 else accel_floor(new_states[k, 3], v_min, dt, umin[1], umax[1])
+            new_controls[k, c] = min(max(u, lo), umax[c])
         x, y, th, v = step_state(new_states[k, 0], new_states[k, 1], new_states[k, 2], new_states[k, 3],
                                  new_controls[k, 0], new_controls[k, 1], dt, b)
         new_states[k + 1, 0] = x
@@ -198,7 +205,7 @@ def forward_pass(states, controls, kff, K, alpha, umin, umax, dt, b, new_states,
 
 
 @njit(cache=True)
-def ilqr_solve(state, ref, controls, Q, R, umin, umax, dt, b, max_iter, tol, states_out, K_out):
+def ilqr_solve(state, ref, controls, Q, R, umin, umax, v_min, dt, b, max_iter, tol, states_out, K_out):
     """iLQR for one vehicle from the initial guess `controls` (H, 2), updated in place.
 
     Writes the final rollout into states_out (H+1, 4) and gains into K_out (H, 2, 4). Returns (cost, iterations).
@@ -209,20 +216,25 @@ def ilqr_solve(state, ref, controls, Q, R, umin, umax, dt, b, max_iter, tol, sta
     kff = np.empty((H, 2))
     new_states = np.empty((H + 1, 4))
     new_controls = np.empty((H, 2))
-    rollout_into(state, controls, dt, b, states_out)
+    for i in range(4):
+        states_out[:, i] = state[i]
+    kff[:] = 0.0
+    K_out[:] = 0.0
+    forward_pass(states_out, controls, kff, K_out, 0.0, umin, umax, v_min, dt, b, new_states, controls)
+    states_out[:] = new_states
     cost = tracking_cost(states_out, controls, ref, Q, R)
     mu = 0.0
     iters = 0
     for _ in range(max_iter):
         linearize(states_out, controls, dt, b, A, B)
-        exp1, exp2 = backward_pass(states_out, controls, ref, Q, R, A, B, umin, umax, mu, kff, K_out)
+        exp1, exp2 = backward_pass(states_out, controls, ref, Q, R, A, B, umin, umax, v_min, dt, mu, kff, K_out)
         if -exp1 < tol * (cost + 1e-12):  # predicted decrease negligible: stationary for the box QP
             break
         accepted = False
         alpha = 1.0
         new_cost = cost
         for _ls in range(9):
-            forward_pass(states_out, controls, kff, K_out, alpha, umin, umax, dt, b, new_states, new_controls)
+            forward_pass(states_out, controls, kff, K_out, alpha, umin, umax, v_min, dt, b, new_states, new_controls)
             new_cost = tracking_cost(new_states, new_controls, ref, Q, R)
             if new_cost < cost:
                 accepted = True
@@ -242,12 +254,12 @@ def ilqr_solve(state, ref, controls, Q, R, umin, umax, dt, b, max_iter, tol, sta
         if done:
             break
     linearize(states_out, controls, dt, b, A, B)
-    backward_pass(states_out, controls, ref, Q, R, A, B, umin, umax, 0.0, kff, K_out)
+    backward_pass(states_out, controls, ref, Q, R, A, B, umin, umax, v_min, dt, 0.0, kff, K_out)
     return cost, iters
 
 
 @njit(cache=True, parallel=True)
-def ilqr_batch(states, refs, init_controls, Q, R, umin, umax, dt, b, max_iter, tol):
+def ilqr_batch(states, refs, init_controls, Q, R, umin, umax, v_min, dt, b, max_iter, tol):
     """iLQR for N independent vehicles in parallel. Shapes in the module docstring; init_controls (N, H, 2)."""
     N = states.shape[0]
     H = refs.shape[1] - 1
@@ -257,19 +269,21 @@ def ilqr_batch(states, refs, init_controls, Q, R, umin, umax, dt, b, max_iter, t
     cost = np.empty(N)
     iters = np.empty(N, dtype=np.int64)
     for n in prange(N):
-        c, it = ilqr_solve(states[n], refs[n], controls[n], Q, R, umin, umax, dt, b, max_iter, tol,
+        c, it = ilqr_solve(states[n], refs[n], controls[n], Q, R, umin, umax, v_min, dt, b, max_iter, tol,
                            out_states[n], gains[n])
         cost[n] = c
         iters[n] = it
     return controls, out_states, gains, cost, iters
 
 
-def solve_tracking(states, refs, Q, R, umin, umax, dt, b, max_iter=30, tol=1e-6, init_controls=None) -> ILQRResult:
-    """Typed entry point: see the module docstring for shapes; init_controls default zeros."""
+def solve_tracking(states, refs, Q, R, umin, umax, dt, b, max_iter=30, tol=1e-6, init_controls=None,
+                   v_min=0.0) -> ILQRResult:
+    """Typed entry point: see the module docstring for shapes; init_controls default zeros; v_min [m/s]."""
     N, H1, _ = refs.shape
     if init_controls is None:
         init_controls = np.zeros((N, H1 - 1, 2))
     out = ilqr_batch(np.ascontiguousarray(states, dtype=np.float64), np.ascontiguousarray(refs, dtype=np.float64),
                      np.ascontiguousarray(init_controls, dtype=np.float64), np.asarray(Q, float), np.asarray(R, float),
-                     np.asarray(umin, float), np.asarray(umax, float), float(dt), float(b), int(max_iter), float(tol))
+                     np.asarray(umin, float), np.asarray(umax, float), float(v_min), float(dt), float(b), int(max_iter),
+                     float(tol))
     return ILQRResult(*out)

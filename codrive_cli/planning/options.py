@@ -49,18 +49,26 @@ class AdmmOptions(TrackingOptions, CollisionOptions):
     sigma: float = Field(1.0, ge=0, description="proximal weight on state steps (trust region; grows on failed steps)")
     relaxation: float = Field(1.6, ge=1.0, lt=2.0, description="ADMM over-relaxation factor")
     adapt_every: int = Field(25, ge=0, description="rebalance rho every this many ADMM iterations; 0 = fixed rho")
-    admm_iterations: int = Field(200, ge=1, le=100000, description="ADMM iteration cap per re-linearisation")
+    admm_iterations: int = Field(200, ge=1, le=100000, description="ADMM iteration cap per re-linearisation (an "
+                                 "inexact inner solve: the line search and the next linearisation correct it)")
     outer_iterations: int = Field(12, ge=1, le=1000, description="re-linearisation cap")
     primal_tolerance: float = Field(1e-3, gt=0, description="stop ADMM when max row residual is below this [m]")
     dual_tolerance: float = Field(1e-3, gt=0, description="... and the max change of the row shares is below this [m]")
     cost_tolerance: float = Field(1e-3, gt=0, description="stop re-linearising when the relative cost change < this")
-    violation_tolerance: float = Field(1e-3, gt=0, description="... and the worst collision-row violation < this [m]")
+    violation_tolerance: float = Field(0.02, gt=0, description="... and the worst collision-row violation < this [m] "
+                                       "(of a safety margin of ~0.85 m)")
     violation_penalty: float = Field(1e4, gt=0, description="exact l1 penalty M per metre of row violation")
     pair_cutoff: float = Field(15.0, gt=0, description="pairs get collision rows once within this distance [m]")
     row_activation: float = Field(5.0, gt=0, description="rows clearer than this at the linearisation are off [m]")
     interaction_distance: float = Field(
-        30.0, gt=0, description="a subgraph is solved per component of warm-start plans this close at one step [m]")
+        20.0, gt=0, description="a subgraph is solved per component of warm-start plans this close at one step [m] "
+        "(pairs across components are checked by the safety net)")
     parallel: Literal["threads", "serial"] = Field("threads", description="solve subgraphs on all cores or one")
+    hold_speed: float = Field(0.5, ge=0, description="a vehicle slower than this [m/s] whose own plan is blocked "
+                              "holds still as an obstacle for the cycle (safety.py); 0 = only parked ones")
+    safety_net: bool = Field(True, description="brake the vehicles of pairs still violated after planning, and "
+                             "union external (VLM) groupings with the rule grouping")
+    fallback_tolerance: float = Field(0.05, gt=0, description="row violation [m] beyond which the net brakes")
 
 
 class CentralizedOptions(TrackingOptions, CollisionOptions):
@@ -68,6 +76,7 @@ class CentralizedOptions(TrackingOptions, CollisionOptions):
 
     interaction_distance: float = Field(30.0, gt=0, description="as for admm: solve per interaction component [m]")
     pair_cutoff: float = Field(30.0, gt=0, description="pairs whose warm starts come this close get rows [m]")
+    safety_net: bool = Field(True, description="union external (VLM) groupings with the rule grouping")
     ipopt_max_iter: int = Field(500, ge=1)
     ipopt_tol: float = Field(1e-6, gt=0)
 

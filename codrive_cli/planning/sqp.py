@@ -12,13 +12,17 @@ violated pair braking straight ahead (`braking_start`); the better of the two re
      the l1 merit J + M sum max(0, -h) (M = `penalty`, the same as the ADMM cap, so the merit is exact); when no
      step decreases the merit, sigma grows 4x (a smaller trust region) and the iteration is repeated, and it
      shrinks back towards its option value after full steps;
-  5. stop when the relative merit change is below `cost_tol` and the worst row violation below `viol_tol` [m].
+  5. stop when the relative change of the tracking cost is below `cost_tol` and the worst row violation below
+     `viol_tol` [m], or when no step is accepted from a point whose worst violation is already below `viol_tol`.
+
+The acceleration keeps the speed floor a_k >= (v_min - v_k) / dt (dynamics.accel_floor): in the linearised
+problem as a bound on du at the linearisation point's speeds, in the rollouts at the rolled-out speeds (exact).
 
 Parked vehicles (moving = False) keep their trajectory and act as obstacles. A moving vehicle that has no pair
 keeps its iLQR plan: nothing constrains it, so that plan is already optimal for the joint problem.
 
-fparams: (11,) [rho, rho_u, sigma, penalty, tol_primal, tol_dual, cost_tol, viol_tol, pair_cutoff, relax,
-row_activation];
+fparams: (12,) [rho, rho_u, sigma, penalty, tol_primal, tol_dual, cost_tol, viol_tol, pair_cutoff, relax,
+row_activation, v_min m/s];
 iparams: (3,) [admm_iterations, outer_iterations, adapt_every]. Shapes as in ilqr.py; a subgraph is a contiguous
 block of the arrays.
 """
@@ -32,7 +36,7 @@ from numba import njit, prange
 
 from codrive_cli.planning.admm import admm_solve, build_adjacency
 from codrive_cli.planning.collision import n_blocks, pair_rows_into, pair_values
-from codrive_cli.planning.dynamics import linearize
+from codrive_cli.planning.dynamics import accel_floor, linearize
 from codrive_cli.planning.ilqr import tracking_cost
 from codrive_cli.sim.bicycle import step_state
 
@@ -64,8 +68,14 @@ def merit_terms(traj, controls, refs, moving, Q, R, geom, cutoff):
     return cost, viol, min_h
 
 
+@njit(cache=True, inline="always")
+def brake_to_rest(v, dt, amin, amax):
+    """Acceleration [m/s^2] that brakes towards v = 0 as hard as the box allows, without overshooting it."""
+    return min(max(-v / dt, amin), amax)
+
+
 @njit(cache=True)
-def braking_start(traj, controls, moving, umin, dt, b, geom, cutoff, new_traj, new_controls):
+def braking_start(traj, controls, moving, umin, umax, dt, b, geom, cutoff, new_traj, new_controls):
     """Alternative warm start: every moving vehicle with a violated pair brakes straight ahead at umin[1] (to
     rest, not beyond). Writes new_traj, new_controls; returns whether any vehicle was changed.
 
@@ -89,7 +99,7 @@ def braking_start(traj, controls, moving, umin, dt, b, geom, cutoff, new_traj, n
             continue
         for k in range(H):
             new_controls[i, k, 0] = 0.0
-            new_controls[i, k, 1] = min(max(umin[1], -new_traj[i, k, 3] / dt), 0.0)
+            new_controls[i, k, 1] = brake_to_rest(new_traj[i, k, 3], dt, umin[1], umax[1])
             x1, y1, t1, v1 = step_state(new_traj[i, k, 0], new_traj[i, k, 1], new_traj[i, k, 2], new_traj[i, k, 3],
                                         new_controls[i, k, 0], new_controls[i, k, 1], dt, b)
             new_traj[i, k + 1, 0] = x1
@@ -129,11 +139,11 @@ def grow_pairs(traj, moving, cutoff, flag, pair_veh, u):
 
 
 @njit(cache=True)
-def linearize_group(traj, controls, refs, Q, R, umin, umax, dt, b, A, B, w, r, lo, hi):
+def linearize_group(traj, controls, refs, Q, R, umin, umax, v_min, dt, b, A, B, w, r, lo, hi):
     """Quadratic model of every vehicle's tracking problem around (traj, controls).
 
     Writes A (n, H, 4, 4), B (n, H, 4, 2), state gradient w (n, H+1, 4), control gradient r (n, H, 2) and the
-    bounds lo, hi (n, H, 2) on du. The Hessians are constant: diag(2 Q) (+ 2 sigma, by the caller) and diag(2 R).
+    bounds lo, hi (n, H, 2) on du (the acceleration's at the speed floor of the linearisation point). The Hessians are constant: diag(2 Q) (+ 2 sigma, by the caller) and diag(2 R).
     """
     n = traj.shape[0]
     H = controls.shape[1]
@@ -147,6 +157,7 @@ def linearize_group(traj, controls, refs, Q, R, umin, umax, dt, b, A, B, w, r, l
                 r[i, k, c] = 2.0 * R[c] * controls[i, k, c]
                 lo[i, k, c] = umin[c] - controls[i, k, c]
                 hi[i, k, c] = umax[c] - controls[i, k, c]
+            lo[i, k, 1] = min(accel_floor(traj[i, k, 3], v_min, dt, umin[1], umax[1]) - controls[i, k, 1], 0.0)
 
 
 @njit(cache=True)
@@ -202,9 +213,9 @@ def _relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax,
 
     Returns (outer_iterations, admm_iterations, primal [m], dual [m], violation [m], min_h [m], cost, pairs, merit).
     """
-    rho, rho_u, sigma, penalty, tol_p, tol_d, cost_tol, viol_tol, cutoff, relax, activation = (
+    rho, rho_u, sigma, penalty, tol_p, tol_d, cost_tol, viol_tol, cutoff, relax, activation, v_min = (
         fparams[0], fparams[1], fparams[2], fparams[3], fparams[4], fparams[5], fparams[6], fparams[7], fparams[8],
-        fparams[9], fparams[10])
+        fparams[9], fparams[10], fparams[11])
     admm_iters = iparams[0]
     outer_iters = iparams[1]
     adapt_every = iparams[2]
@@ -247,7 +258,7 @@ def _relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax,
         if P == 0:
             break
         outer += 1
-        linearize_group(traj, controls, refs, Q, R, umin, umax, dt, b, A, B, w, r, lo, hi)
+        linearize_group(traj, controls, refs, Q, R, umin, umax, v_min, dt, b, A, B, w, r, lo, hi)
         w_in[:] = 0.0
         coef = np.empty((P, 2, NB, 4, 4))
         beta = np.empty((P, NB, 4))
@@ -275,7 +286,8 @@ def _relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax,
                             v = controls[i, k, c] + alpha * du[i, k, c]
                             for a in range(4):
                                 v += K[i, k, c, a] * (new_traj[i, k, a] - traj[i, k, a] - alpha * dz[i, k, a])
-                            new_controls[i, k, c] = min(max(v, umin[c]), umax[c])
+                            lo_c = umin[c] if c == 0 else accel_floor(new_traj[i, k, 3], v_min, dt, umin[1], umax[1])
+                            new_controls[i, k, c] = min(max(v, lo_c), umax[c])
                         else:
                             new_controls[i, k, c] = controls[i, k, c]
                     if stepped:
@@ -296,6 +308,8 @@ def _relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax,
                 break
             alpha *= 0.5
         if not accepted:  # the model misled: shrink the trust region and solve again from the same point
+            if -min_h < viol_tol and sig > 20.0 * sigma:  # clear already, and two smaller regions failed too
+                break
             sig *= 4.0
             if sig > 1e4 * max(sigma, 1.0):
                 break
@@ -311,12 +325,12 @@ def _relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax,
                 traj[i] = new_traj[i]
                 controls[i] = new_controls[i]
                 gains[i] = K[i]
-        change = merit - m_new
-        merit = m_new
+        change = abs(cost - c_new)  # the tracking cost's, not the merit's: the l1 term keeps shaving
+        merit = m_new               # millimetres off many rows long after the plan stopped changing
         cost = c_new
         viol = v_new
         min_h = h_new
-        if change < cost_tol * merit and viol < viol_tol:
+        if change < cost_tol * cost and -min_h < viol_tol:
             break
     max_row_violation = max(0.0, -min_h)
     return outer, total_admm, primal, dual, max_row_violation, min_h, cost, pair_veh.shape[0], merit
@@ -326,19 +340,22 @@ def _relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax,
 def solve_group(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, dt, b, geom, fparams, iparams):
     """Cooperative solve of one subgraph from its iLQR plans (controls, traj, gains updated in place).
 
-    When the iLQR plans violate collision rows, the loop also runs from the braking start (`braking_start`) and
-    the result with the lower merit is kept: the iLQR start finds ways around (overtaking, swerving), the braking
-    start the yielding solutions that the iLQR start can miss when its plans overlap deeply.
+    When the iLQR plans violate collision rows and the loop from them ends with rows still violated beyond
+    `viol_tol`, it also runs from the braking start (`braking_start`) and the result with the lower merit is kept:
+    the iLQR start finds ways around (overtaking, swerving), the braking start the yielding solutions that the
+    iLQR start can miss when its plans overlap deeply. (Running both always doubled the work of dense traffic for
+    no gain where the first already converged clear.)
     Returns (outer_iterations, admm_iterations, primal [m], dual [m], violation [m], min_h [m], cost, pairs).
     """
     cutoff = fparams[8]
     viol = merit_terms(traj, controls, refs, moving, Q, R, geom, cutoff)[1]
     alt_traj = np.empty_like(traj)
     alt_controls = np.empty_like(controls)
-    braking = viol > 0.0 and braking_start(traj, controls, moving, umin, dt, b, geom, cutoff, alt_traj, alt_controls)
+    braking = viol > 0.0 and braking_start(traj, controls, moving, umin, umax, dt, b, geom, cutoff, alt_traj,
+                                           alt_controls)
     alt_gains = gains.copy()
     out = _relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, dt, b, geom, fparams, iparams)
-    if not braking:
+    if not braking or out[4] < fparams[7]:
         return out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7]
     alt = _relinearize(states0, refs, alt_controls, alt_traj, alt_gains, moving, Q, R, umin, umax, dt, b, geom,
                        fparams, iparams)
@@ -392,14 +409,14 @@ class LinearizedOCP(NamedTuple):
 
 
 def linearized_ocp(traj, controls, refs, moving, Q, R, sigma, umin, umax, dt, b, geom, cutoff,
-                   activation=np.inf) -> LinearizedOCP:
+                   activation=np.inf, v_min=-np.inf) -> LinearizedOCP:
     """Build the subproblem solve_group would pose at (traj (n, H+1, 4), controls (n, H, 2))."""
     n, H = controls.shape[:2]
     A, B = np.empty((n, H, 4, 4)), np.empty((n, H, 4, 2))
     w, r = np.empty((n, H + 1, 4)), np.empty((n, H, 2))
     lo, hi = np.empty((n, H, 2)), np.empty((n, H, 2))
     Q, R = np.asarray(Q, float), np.asarray(R, float)
-    linearize_group(traj, controls, refs, Q, R, np.asarray(umin, float), np.asarray(umax, float), dt, b,
+    linearize_group(traj, controls, refs, Q, R, np.asarray(umin, float), np.asarray(umax, float), v_min, dt, b,
                     A, B, w, r, lo, hi)
     pair_veh, _ = grow_pairs(traj, moving, cutoff, np.zeros((n, n), dtype=np.bool_), np.empty((0, 2), np.int64),
                              np.zeros((0, 2, n_blocks(geom, H), 4)))

@@ -69,3 +69,14 @@ def test_discrete_turn_circle_matches_chord_geometry():
     traj = rollout(np.array([0.0, 0.0, 0.0, v]), np.tile([delta, 0.0], (K, 1)), dt, B)
     assert np.diff(traj[:, 2]) == pytest.approx(np.full(K, turn), abs=1e-12)
     assert np.ptp(traj[:, 1]) == pytest.approx(2 * f / (2 * math.sin(turn / 2)), rel=1e-3)
+
+
+def test_braking_stops_at_v_min_instead_of_reversing():
+    states = np.array([[0.0, 0.0, 0.0, 0.3], [0.0, 5.0, 0.0, 0.3]])
+    hard_brake = np.array([[0.0, -5.0], [0.0, -5.0]])
+    stopped = step_fleet(states, hard_brake, 0.1, B)  # default v_min = 0: stops after this step of v dt
+    assert stopped[:, 3] == pytest.approx([0.0, 0.0], abs=1e-12)
+    assert stopped[:, 0] == pytest.approx([0.03, 0.03], abs=1e-12)
+    reversing = step_fleet(states, hard_brake, 0.1, B, -2.0)  # v_min < 0 allows reversing down to -2 m/s
+    assert reversing[:, 3] == pytest.approx([-0.2, -0.2], abs=1e-12)
+    assert step_fleet(states, np.zeros((2, 2)), 0.1, B)[:, 3] == pytest.approx([0.3, 0.3])

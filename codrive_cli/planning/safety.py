@@ -1,0 +1,128 @@
+"""Pairs near each other, held (standing, blocked) vehicles, and the safety net over a whole plan.
+
+Held vehicles. A vehicle standing (|v| < `hold_speed`) whose own iLQR plan violates the collision rows against
+another vehicle's plan is blocked for this cycle: it holds still (it brakes to rest, steering 0) and becomes a fixed
+obstacle, as parked vehicles are. Holding still at v = 0 is always feasible for itself, so this loses no safety
+(the others plan around it); it only takes away the decision variables that queued traffic had made the ADMM
+iterate over, and in a queue the obstacles cut the interaction graph that chained whole road networks into one
+component. Ties between standing vehicles that block each other (and nobody else) are broken by index: the lowest
+stays a decision variable, so two vehicles waiting for each other at a junction cannot hold each other forever.
+
+Safety net. After planning, every pair whose plans come within `cutoff` (whatever component or group they were
+in) is checked with the planner's collision rows (collision.pair_values, margin included). A moving vehicle of a
+pair violated by more than `tolerance` [m] falls back to braking to rest along its planned steering (curvature
+tan(delta) / b does not depend on speed, so it stays on its planned path, shorter), with zero feedback gains; the
+check is repeated with the new plans until no further vehicle has to brake (the braking can put a follower's
+rows in violation). Pairs still violated with every moving vehicle of them braking are counted as unresolved.
+
+Arrays: traj (N, H+1, 4) [x m, y m, theta rad, v m/s]; controls (N, H, 2) [delta rad, a m/s^2]; pairs (P, 2)
+vehicle indices i < j.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+from scipy.spatial import cKDTree
+
+from codrive_cli.planning.collision import pair_values
+from codrive_cli.sim.bicycle import step_state
+
+
+def candidate_pairs(traj: np.ndarray, distance: float) -> np.ndarray:
+    """(P, 2) pairs i < j whose plans may come within `distance` [m] at the same step (a superset: start points
+    within distance plus both vehicles' largest displacement over the horizon). Memory linear in N."""
+    if len(traj) < 2:
+        return np.empty((0, 2), dtype=np.int64)
+    disp = np.sqrt(((traj[:, :, :2] - traj[:, :1, :2]) ** 2).sum(axis=2)).max()
+    pairs = cKDTree(traj[:, 0, :2]).query_pairs(distance + 2.0 * disp, output_type="ndarray")
+    return np.sort(pairs.astype(np.int64), axis=1).reshape(-1, 2)
+
+
+@njit(cache=True, parallel=True)
+def close_mask(traj, pairs, distance):
+    """(P,) bool: the pair's rear axles come within `distance` [m] at some step k >= 1."""
+    P = pairs.shape[0]
+    out = np.zeros(P, dtype=np.bool_)
+    d2 = distance * distance
+    for p in prange(P):
+        i = pairs[p, 0]
+        j = pairs[p, 1]
+        for k in range(1, traj.shape[1]):
+            if (traj[i, k, 0] - traj[j, k, 0]) ** 2 + (traj[i, k, 1] - traj[j, k, 1]) ** 2 < d2:
+                out[p] = True
+                break
+    return out
+
+
+@njit(cache=True, parallel=True)
+def pair_min_rows(traj, pairs, geom):
+    """(P,) smallest collision-row value h [m] of each pair over all blocks (< 0: violated)."""
+    P = pairs.shape[0]
+    out = np.empty(P)
+    for p in prange(P):
+        out[p] = pair_values(traj[pairs[p, 0]], traj[pairs[p, 1]], geom)[0]
+    return out
+
+
+@njit(cache=True)
+def brake_into(traj, controls, gains, index, keep_steering, umin, umax, dt, b):
+    """Replace the plans of vehicles `index` by braking to rest from their current state, in place.
+
+    keep_steering: follow the planned steering (the same path, shorter) or drive straight (delta = 0).
+    """
+    H = controls.shape[1]
+    for n in range(index.shape[0]):
+        i = index[n]
+        for k in range(H):
+            if not keep_steering:
+                controls[i, k, 0] = 0.0
+            v = traj[i, k, 3]
+            controls[i, k, 1] = min(max(-v / dt, umin[1]), umax[1])
+            x1, y1, t1, v1 = step_state(traj[i, k, 0], traj[i, k, 1], traj[i, k, 2], v, controls[i, k, 0],
+                                        controls[i, k, 1], dt, b)
+            traj[i, k + 1, 0] = x1
+            traj[i, k + 1, 1] = y1
+            traj[i, k + 1, 2] = t1
+            traj[i, k + 1, 3] = v1
+        gains[i] = 0.0
+
+
+def held_vehicles(traj: np.ndarray, parked: np.ndarray, pairs: np.ndarray, geom: np.ndarray,
+                  hold_speed: float) -> np.ndarray:
+    """(N,) bool: parked, or standing with a violated pair in the plans `traj` (module docstring; ties by index)."""
+    held = parked.copy()
+    if len(pairs) == 0:
+        return held
+    standing = np.abs(traj[:, 0, 3]) < hold_speed
+    bad = pairs[pair_min_rows(traj, pairs, geom) < 0.0]
+    i, j = bad[:, 0], bad[:, 1]  # i < j
+    held[i[standing[i] & ~standing[j]]] = True            # blocked by a vehicle that is moving
+    held[j[standing[j]]] = True                           # blocked by a moving one, or by a standing one before it
+    return held
+
+
+def safety_net(traj: np.ndarray, controls: np.ndarray, gains: np.ndarray, fixed: np.ndarray, geom: np.ndarray,
+               cutoff: float, tolerance: float, umin: np.ndarray, umax: np.ndarray, dt: float, b: float,
+               max_rounds: int = 8) -> dict:
+    """Check the whole plan and brake the vehicles of violated pairs (module docstring); arrays updated in place.
+
+    fixed: (N,) bool vehicles that already hold still (parked, held). Returns {"fallback": (F,) indices,
+    "worst_before": worst row value [m] before, "worst_after": after, "unresolved": pairs still violated}.
+    """
+    pairs = candidate_pairs(traj, cutoff)
+    pairs = pairs[close_mask(traj, pairs, cutoff) & ~(fixed[pairs[:, 0]] & fixed[pairs[:, 1]])]
+    h = pair_min_rows(traj, pairs, geom) if len(pairs) else np.empty(0)
+    worst_before = float(h.min(initial=np.inf))
+    braking = np.zeros(len(traj), dtype=bool)
+    for _ in range(max_rounds):
+        bad = pairs[h < -tolerance]
+        new = np.unique(bad.ravel())
+        new = new[~fixed[new] & ~braking[new]]
+        if len(new) == 0:
+            break
+        brake_into(traj, controls, gains, new.astype(np.int64), True, umin, umax, dt, b)
+        braking[new] = True
+        h = pair_min_rows(traj, pairs, geom)
+    return {"fallback": np.flatnonzero(braking), "worst_before": worst_before,
+            "worst_after": float(h.min(initial=np.inf)), "unresolved": int((h < -tolerance).sum())}
