@@ -124,6 +124,9 @@ class Requests(Frozen):
     trips: TripTable | None = Field(None, description="trip table (CSV / Parquet) or {path, ...}; model=trips")
     generated: GeneratedDemand = GeneratedDemand()
     pickup_radius: float = Field(5.0, gt=0, description="pickup and drop-off distance [m]")
+    serve_speed: float | None = Field(0.5, gt=0, description="a stop is served once the vehicle, within the radius, "
+                                                             "is this slow [m/s] (a taxi stops to let people on "
+                                                             "and off); null: at any speed (the authors' rule)")
 
     @field_validator("per_period", "origin_distance", "destination_distance")
     @classmethod

@@ -1,5 +1,5 @@
-"""Serve stage: a vehicle within the pickup radius of its first stop serves it (pickup or drop-off), then every
-following stop at the same place, then drives on to the next one.
+"""Serve stage: a vehicle standing (|v| <= requests.serve_speed) within the pickup radius of its first stop serves it
+(pickup or drop-off), then every following stop at the same place, then drives on to the next one.
 
 Only vehicles already within the radius reach Python: the distance test is one vectorised pass over the fleet.
 """
@@ -20,10 +20,13 @@ class ServeStage:
 
     def __call__(self, t: float) -> None:
         fleet, req = self.world.fleet, self.world.requests
-        radius = self.world.scenario.requests.pickup_radius
+        radius, serve_speed = self.world.scenario.requests.pickup_radius, self.world.scenario.requests.serve_speed
         gap = np.hypot(*(fleet.states[:, :2] - fleet.target_xy).T)
+        at_stop = gap <= radius                     # NaN (no stop) compares False
+        if serve_speed is not None:
+            at_stop &= np.abs(fleet.states[:, 3]) <= serve_speed
         picked_any = False
-        for vid in np.flatnonzero(gap <= radius):   # NaN (no stop) compares False
+        for vid in np.flatnonzero(at_stop):
             xy = fleet.states[vid, :2]
             stops = fleet.stops[vid]
             while stops and math.dist(xy, self.router.stop_xy(*stops[0])) <= radius:

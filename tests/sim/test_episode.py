@@ -52,8 +52,6 @@ def test_every_dispatcher_completes_an_episode(tmp_path, name):
     assert all(d["policy"] == name for d in decisions)
 
 
-@pytest.mark.xfail(strict=True, reason="issue 13: vehicles roll through drop-offs at 1-4 m/s (serve stage); remove "
-                   "this mark once they stop")
 def test_vehicles_stop_where_they_drop_passengers_off(tmp_path):
     result = run(tmp_path, timing={"duration_s": 120.0})
     requests = pd.read_parquet(result.run_dir / "requests.parquet")
