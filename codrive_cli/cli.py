@@ -83,6 +83,9 @@ def run(
         sc = load_scenario(scenario, set_)
     except ScenarioError as exc:
         fail(str(exc))
+    from codrive_cli.warmup import ensure_compiled
+
+    ensure_compiled(console)   # a first run says it compiles, once, instead of a frozen bar
     progress = Progress(TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.completed:.0f}/"
                         "{task.total:.0f} s simulated"), TimeElapsedColumn(), console=console, disable=quiet)
     with progress:

@@ -17,11 +17,12 @@ def _wrap(angle: np.ndarray) -> np.ndarray:
 
 
 class PlanStage:
-    def __init__(self, world: World, journal, recorder, run_dir):
+    def __init__(self, world: World, journal, recorder, run_dir, vlm_client=None):
         self.world, self.journal, self.recorder = world, journal, recorder
         self._grouping_records: list[tuple[float, dict]] = []
-        self.planner = episode_planner(world.scenario, run_dir, world.network,
-                                       lambda t, rec: self._grouping_records.append((t, rec)))
+        self.planner, self.grouping = episode_planner(world.scenario, run_dir, world.network,
+                                       lambda t, rec: self._grouping_records.append((t, rec)), fleet=world.fleet,
+                                       client=vlm_client)
         self.plan = None
         self.plan_step = 0
         self.times_ms: list[float] = []

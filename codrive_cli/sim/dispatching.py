@@ -153,6 +153,8 @@ class DispatchStage:
                 applied += [[int(vid), int(rid)] for rid, kind in stops if kind == PICKUP and rid not in before]
         stats = getattr(self.dispatcher, "last_stats", {})
         self.journal.decision({"t": round(t, 6), "policy": decision.policy, "pairs": applied,
-                               "fallback_reason": reason, "compute_ms": elapsed_ms,
+                               "fallback_reason": reason or decision.fallback_reason, "compute_ms": elapsed_ms,
                                "n_waiting": int(w.requests.waiting_ids().size),
                                "stats": {k: v for k, v in stats.items() if k != "seconds"}})
+        if decision.record:
+            self.journal.dialogue(t, "dispatch", {**decision.record, "applied": applied})

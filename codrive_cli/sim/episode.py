@@ -26,6 +26,7 @@ from codrive_cli.config import Scenario, run_id, scenario_hash
 from codrive_cli.dispatch import make_dispatcher
 from codrive_cli.dispatch.base import SCRIPTED
 from codrive_cli.io.atomic import write_json, write_parquet, write_text
+from codrive_cli.memory.snapshot import memory_fingerprint
 from codrive_cli.metrics.episode import request_summary
 from codrive_cli.recording import make_recorder
 from codrive_cli.sim.bicycle import step_fleet
@@ -59,7 +60,8 @@ class Episode:
         policy = (dispatcher or make_dispatcher(scenario.dispatcher.name, scenario, run_dir)) \
             if len(self.world.requests) else None
         self.dispatch = DispatchStage(self.world, policy, self.router, self.journal, run_dir) if policy else None
-        self.planning = PlanStage(self.world, self.journal, recorder, run_dir)
+        self.planning = PlanStage(self.world, self.journal, recorder, run_dir,
+                                  vlm_client=getattr(policy, "client", None))
         self.serve = ServeStage(self.world, self.router, on_pickup=self._report_outcomes)
         self.log = StepLog(self.world, self.run_dir, recorder, self.journal)
         self.pooling = PoolingStage(self.world, self.router, self.journal, recorder)   # occupancy, rebalancing
@@ -174,6 +176,10 @@ class Episode:
         vkt = float(fleet.odometer.sum())
         counts = self.journal.counts
         sim_s = n_steps * w.dt
+        vlm_fields = {}
+        for agent in (self.dispatch.dispatcher if self.dispatch else None, self.planning.grouping):
+            if hasattr(agent, "summary_fields"):   # a shared client reports once
+                vlm_fields = {**agent.summary_fields(), **vlm_fields}
         return {
             **request_summary(full),
             **self.pooling.metrics(dispatch_ms),
@@ -195,6 +201,10 @@ class Episode:
             "fallbacks": counts["fallbacks"],
             "vlm_calls": counts["dialogue:dispatch"] + counts["dialogue:grouping"],
             "reflections": counts["dialogue:reflection"],
+            **vlm_fields,
+            "memory_hash": memory_fingerprint(sc),
+            "distance": sc.dispatcher.distance or getattr(self.dispatch.dispatcher if self.dispatch else None,
+                                                           "default_distance", None),
             "requests_skipped": sum(w.schedule_skipped.values()),
             **{f"requests_skipped_{reason}": n for reason, n in sorted(w.schedule_skipped.items())},
             "n_vehicles": len(fleet), "n_requests": len(req), "setting": f"{len(fleet)}x{len(req)}",
