@@ -7,6 +7,7 @@ import pytest
 from support import tiny_scenario
 
 from codrive_cli.config.schema import Scenario
+from codrive_cli.metrics.episode import without_timing
 from codrive_cli.service.batch import constraints_for
 from codrive_cli.service.travel import RoadTravel
 from codrive_cli.service.validate import invalid_schedules_reason, validate_pooled_answer
@@ -40,6 +41,13 @@ def test_pooled_episode_serves_and_reports_pooling_metrics(tmp_path, name):
     decisions = [json.loads(line) for line in (run_dir / "decisions.jsonl").read_text().splitlines()]
     assigned = [r for d in decisions for _, r in d["pairs"]]
     assert len(assigned) == len(set(assigned))   # each request is handed out once
+
+
+def test_pooled_episode_is_deterministic(tmp_path):
+    sc = pooled_scenario(rebalancing={"name": "lp", "period_s": 20.0, "cell_m": 100.0})
+    a = run_episode(sc, out_dir=tmp_path / "a", record=False).summary
+    b = run_episode(sc, out_dir=tmp_path / "b", record=False).summary
+    assert without_timing(a) == without_timing(b)
 
 
 def world_with_rider_on_board(capacity, max_wait_s, max_detour_ratio=2.0):

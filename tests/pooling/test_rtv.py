@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
 
+from codrive_cli.dispatch.base import DispatchContext
+from codrive_cli.dispatch.rules import OptimalAssignment
 from codrive_cli.pooling.insertion import insert_riders
 from codrive_cli.pooling.rtv import RtvParams, assign_rtv
 from codrive_cli.service.feasibility import evaluate_schedule
@@ -92,6 +94,12 @@ def test_capacity_one_is_the_optimal_matching(shape):
     chosen = [(v, r) for r, v in enumerate(result.vehicle) if v >= 0]
     assert len(chosen) == min(F, U)
     assert sum(pickup[v, r] for v, r in chosen) == pytest.approx(pickup[rows, cols].sum())
+    # and the episode's `optimal` policy on the same distances (1 m/s: metres = seconds) picks the same total
+    ctx = DispatchContext(t=0.0, free_ids=np.arange(F), free_xy=np.zeros((F, 2)), free_idle_s=np.zeros(F),
+                          request_ids=np.arange(U), request_xy=np.zeros((U, 2)), request_wait_s=np.zeros(U),
+                          distance=pickup, distance_kind="road", max_wait_s=1e6, world=None)
+    optimal = OptimalAssignment().decide(ctx).pairs
+    assert sum(pickup[v, r] for v, r in chosen) == pytest.approx(sum(pickup[v, r] for v, r in optimal))
 
 
 def violation_cases():
