@@ -9,11 +9,12 @@ component. Ties between standing vehicles that block each other (and nobody else
 stays a decision variable, so two vehicles waiting for each other at a junction cannot hold each other forever.
 
 Safety net. After planning, every pair whose plans come within `cutoff` (whatever component or group they were
-in) is checked with the planner's collision rows (collision.pair_values, margin included). A moving vehicle of a
-pair violated by more than `tolerance` [m] falls back to braking to rest along its planned steering (curvature
-tan(delta) / b does not depend on speed, so it stays on its planned path, shorter), with zero feedback gains; the
-check is repeated with the new plans until no further vehicle has to brake (the braking can put a follower's
-rows in violation). Pairs still violated with every moving vehicle of them braking are counted as unresolved.
+in) is checked with the planner's collision rows (collision.pair_values, margin included). For a pair violated by
+more than `tolerance` [m], its moving vehicles may fall back to braking to rest along their planned steering
+(curvature tan(delta) / b does not depend on speed, so the path stays, shorter), with zero feedback gains: one,
+the other or both, whichever is verified best against every plan near them, and only if it beats the plan (a
+vehicle crossing ahead of another must clear the conflict rather than stop in it). The check is repeated with the
+new plans (braking can put a follower's rows in violation). Pairs still violated are counted as unresolved.
 
 Arrays: traj (N, H+1, 4) [x m, y m, theta rad, v m/s]; controls (N, H, 2) [delta rad, a m/s^2]; pairs (P, 2)
 vehicle indices i < j.
@@ -104,9 +105,13 @@ def held_vehicles(traj: np.ndarray, parked: np.ndarray, pairs: np.ndarray, geom:
 
 def safety_net(traj: np.ndarray, controls: np.ndarray, gains: np.ndarray, fixed: np.ndarray, geom: np.ndarray,
                cutoff: float, tolerance: float, umin: np.ndarray, umax: np.ndarray, dt: float, b: float,
-               max_rounds: int = 8) -> dict:
-    """Check the whole plan and brake the vehicles of violated pairs (module docstring); arrays updated in place.
+               max_rounds: int = 4) -> dict:
+    """Check the whole plan and brake vehicles of violated pairs where that is verified better; in place.
 
+    Per violated pair (worst first), the options "brake i", "brake j", "brake both" (moving, not yet braking) are
+    evaluated against every plan near them, and the one with the best worst row over their pairs is applied if it
+    beats keeping the plans: braking is not safe by itself (a vehicle crossing ahead of another must clear the
+    conflict, not stop in it). Rounds repeat while a braking vehicle puts new pairs in violation.
     fixed: (N,) bool vehicles that already hold still (parked, held). Returns {"fallback": (F,) indices,
     "worst_before": worst row value [m] before, "worst_after": after, "unresolved": pairs still violated}.
     """
@@ -116,13 +121,33 @@ def safety_net(traj: np.ndarray, controls: np.ndarray, gains: np.ndarray, fixed:
     worst_before = float(h.min(initial=np.inf))
     braking = np.zeros(len(traj), dtype=bool)
     for _ in range(max_rounds):
-        bad = pairs[h < -tolerance]
-        new = np.unique(bad.ravel())
-        new = new[~fixed[new] & ~braking[new]]
-        if len(new) == 0:
+        bad = np.flatnonzero(h < -tolerance)
+        changed = False
+        for p in bad[np.argsort(h[bad])]:
+            i, j = pairs[p]
+            if h[p] >= -tolerance:  # fixed by an earlier choice of this round
+                continue
+            free = [v for v in (i, j) if not fixed[v] and not braking[v]]
+            options = [[v] for v in free] + ([free] if len(free) == 2 else [])
+            if not options:
+                continue
+            local = np.flatnonzero(np.isin(pairs[:, 0], (i, j)) | np.isin(pairs[:, 1], (i, j)))
+            best, best_h, best_plan = None, h[local].min(), None
+            for option in options:
+                t, c, g = traj.copy(), controls.copy(), gains.copy()  # (small N per call: a handful of pairs)
+                brake_into(t, c, g, np.asarray(option, dtype=np.int64), True, umin, umax, dt, b)
+                value = pair_min_rows(t, pairs[local], geom).min()
+                if value > best_h + 1e-9:
+                    best, best_h, best_plan = option, value, (t, c, g)
+            if best is None:
+                continue
+            for v in best:
+                traj[v], controls[v], gains[v] = best_plan[0][v], best_plan[1][v], best_plan[2][v]
+                braking[v] = True
+            h[local] = pair_min_rows(traj, pairs[local], geom)
+            changed = True
+        if not changed:
             break
-        brake_into(traj, controls, gains, new.astype(np.int64), True, umin, umax, dt, b)
-        braking[new] = True
         h = pair_min_rows(traj, pairs, geom)
     return {"fallback": np.flatnonzero(braking), "worst_before": worst_before,
             "worst_after": float(h.min(initial=np.inf)), "unresolved": int((h < -tolerance).sum())}

@@ -1,0 +1,100 @@
+"""Safety of the plans: the speed floor in every planner, held vehicles as obstacles, the braking safety net."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from codrive_cli.planning import PlanningProblem, make_planner
+from codrive_cli.planning.collision import make_geometry, pair_values
+from codrive_cli.planning.cooperative import interaction_blocks
+from codrive_cli.planning.grouping import RuleGrouping, UnionOf, merge_groups, with_rule_net
+
+CLEARANCE = make_geometry((2.68, -0.28), (4.275, 2.375), 1.4, 0.0)  # margin 0: the model's shapes touch at 0
+
+
+class Fixed:
+    """An external (VLM-like) grouping that returns given id lists."""
+
+    def __init__(self, groups):
+        self._groups = groups
+
+    def groups(self, problem):
+        return self._groups
+
+
+def _backwards(line):
+    """Two vehicles 9 m apart on a lane at 1 m/s whose references lie 4 m behind them and stand still there."""
+    refs = np.stack([line(-4.0, 0, 0.0, 0.0), line(5.0, 0, 0.0, 0.0)])
+    states = np.array([[0.0, 0, 0, 1.0], [9.0, 0, 0, 1.0]])
+    return PlanningProblem(states, refs, np.array([3, 7]), 0.1)
+
+
+@pytest.mark.parametrize("name", ["independent", "admm", "centralized"])
+def test_no_planner_reverses_at_the_default_speed_floor(name, vehicle, timing, line):
+    if name == "centralized":
+        pytest.importorskip("casadi")
+    problem = _backwards(line)
+    plan = make_planner(name, {}, vehicle, timing).plan(problem)
+    assert plan.states[:, :, 3].min() >= -1e-6
+    assert plan.states[:, -1, 0] == pytest.approx(problem.states[:, 0], abs=0.2)  # it stops where it is instead
+    floor = SimpleNamespace(**{**vars(vehicle), "v_min": -3.0})
+    reversing = make_planner(name, {}, floor, timing).plan(problem)  # the same case does reverse where allowed
+    assert reversing.states[:, :, 3].min() < -1.0
+    assert reversing.states[:, :, 3].min() >= -3.0 - 1e-6
+
+
+def _closing(line):
+    """A fast car 18 m behind a slow one on the same lane: their own plans collide within the horizon."""
+    refs = np.stack([line(0, 0, 0.0, 10.0), line(18, 0, 0.0, 2.0)])
+    return PlanningProblem(refs[:, 0].copy(), refs, np.array([11, 12]), 0.1)
+
+
+def test_safety_net_brakes_the_vehicle_of_a_violated_pair_and_clears_it(vehicle, timing, line):
+    problem = _closing(line)
+    uncoupled = {"interaction_distance": 0.5}  # the pair lands in no component: its rows are never planned
+    bare = make_planner("admm", {**uncoupled, "safety_net": False}, vehicle, timing).plan(problem)
+    assert pair_values(bare.states[0], bare.states[1], CLEARANCE)[0] < -1.0  # without the net: a collision
+    plan = make_planner("admm", uncoupled, vehicle, timing).plan(problem)
+    assert plan.stats["safety_fallbacks"] == [11]  # the follower brakes; braking the leader would not help
+    assert "violated" in plan.stats["safety_fallback_reason"]
+    assert pair_values(plan.states[0], plan.states[1], CLEARANCE)[0] > 0.0
+    assert np.all(plan.gains[0] == 0.0) and plan.states[0, :, 3].min() >= 0.0
+    np.testing.assert_array_equal(plan.states[1], bare.states[1])  # the leader keeps its plan
+
+
+def test_safety_net_stays_quiet_when_the_cooperative_plan_is_clear(vehicle, timing, line):
+    plan = make_planner("admm", {}, vehicle, timing).plan(_closing(line))
+    assert plan.stats["safety_fallbacks"] == [] and plan.stats["safety_fallback_reason"] == ""
+    assert pair_values(plan.states[0], plan.states[1], CLEARANCE)[0] > 0.0
+
+
+def test_standing_blocked_vehicle_holds_still_and_is_an_obstacle(vehicle, timing, line):
+    """A queue: a parked leader, a standing follower whose route goes on through it, a third car arriving."""
+    refs = np.stack([line(30, 0, 0.0, 0.0), line(23, 0, 0.0, 5.0), line(0, 0, 0.0, 8.0)])
+    states = refs[:, 0].copy()
+    states[1, 3] = 0.0
+    plan = make_planner("admm", {}, vehicle, timing).plan(PlanningProblem(states, refs, np.arange(3), 0.1))
+    assert plan.stats["held"] == 2                                   # the parked leader and the follower
+    assert np.abs(plan.states[1, :, :2] - states[1, :2]).max() < 1e-9  # the follower holds still
+    for i, j in ((0, 1), (1, 2), (0, 2)):
+        assert pair_values(plan.states[i], plan.states[j], CLEARANCE)[0] > 0.0
+    assert plan.states[2, -1, 3] < 8.0 and plan.stats["safety_fallbacks"] == []  # the third car slowed by itself
+
+
+def test_obstacles_join_every_nearby_component_without_merging_them():
+    moving = np.array([True, False, True])
+    near = np.array([[0, 1], [1, 2]])  # 0 and 2 are both close to the obstacle 1, not to each other
+    blocks = interaction_blocks([[0, 1, 2]], near, moving)
+    assert sorted(b.tolist() for b in blocks) == [[0, 1], [2, 1]]
+
+
+def test_external_groupings_are_unioned_with_the_rule_unless_the_net_is_off(timing, line):
+    refs = np.stack([line(0, 0, 0.0, 10.0), line(30, 0.5, np.pi, 10.0)])  # head-on, 30 m apart
+    problem = PlanningProblem(refs[:, 0].copy(), refs, np.array([1, 2]), 0.1)
+    apart = Fixed([[1], [2]])
+    netted = with_rule_net(apart, timing)
+    assert isinstance(netted, UnionOf)
+    assert merge_groups(problem.vehicle_ids, netted.groups(problem)) == [[0, 1]]
+    assert merge_groups(problem.vehicle_ids, with_rule_net(apart, timing, False).groups(problem)) == [[0], [1]]
+    assert isinstance(with_rule_net(None, timing), RuleGrouping)
