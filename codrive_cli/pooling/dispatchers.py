@@ -12,7 +12,8 @@ import numpy as np
 from codrive_cli.dispatch.base import Decision
 from codrive_cli.pooling.insertion import insert_riders
 from codrive_cli.pooling.rtv import RtvParams, assign_rtv
-from codrive_cli.service.batch import build_batch, changed_schedules, constraints_for, remember_legs
+from codrive_cli.service.batch import (build_batch, changed_schedules, constraints_for, eligible_waiting,
+                                       remember_legs)
 from codrive_cli.service.travel import RoadTravel
 
 
@@ -38,6 +39,9 @@ class PooledDispatcher:
         raise TypeError(f"{self.name} plans whole schedules: the dispatch stage calls decide_pooled(world, t)")
 
     def decide_pooled(self, world, t: float) -> Decision:
+        if not eligible_waiting(world, self.constraints, t):   # nothing to place: no travel matrix either
+            self.last_stats = {"new": 0}
+            return Decision(pairs=(), policy=self.name, schedules={})
         travel = self.travel(world.network)
         batch = build_batch(world, travel, self.constraints, t, self.leg_cache)
         if not len(batch.new):

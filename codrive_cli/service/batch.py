@@ -39,12 +39,18 @@ def constraints_for(scenario) -> ServiceConstraints:
                               max_detour_ratio=s.max_detour_ratio, max_delay_s=s.max_delay_s, dwell_s=s.dwell_s)
 
 
+def eligible_waiting(world, constraints: ServiceConstraints, t: float) -> list[int]:
+    """Waiting requests that can still be picked up in time (waited at most max_wait_s)."""
+    req = world.requests
+    return [int(r) for r in req.waiting_ids() if t - req.t_spawn[r] <= constraints.max_wait_s]
+
+
 def build_batch(world, travel, constraints: ServiceConstraints, t: float, cache: dict | None = None) -> Batch:
     """Snapshot of `world` (sim.world.World) at time t [s] for the pooled algorithms."""
     fleet, req, net = world.fleet, world.requests, world.network
     vids = np.flatnonzero(fleet.status != SCRIPTED)
     on_schedule = sorted({rid for v in vids for rid, _ in fleet.stops[v]} | {r for v in vids for r in fleet.onboard[v]})
-    waiting = [int(r) for r in req.waiting_ids() if t - req.t_spawn[r] <= constraints.max_wait_s]
+    waiting = eligible_waiting(world, constraints, t)
     request_ids = np.array(on_schedule + [r for r in waiting if r not in set(on_schedule)], np.int64)
     local = {int(r): i for i, r in enumerate(request_ids)}
     veh_nodes = net.nearest_nodes(fleet.states[vids, :2], fleet.states[vids, 2])
