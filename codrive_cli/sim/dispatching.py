@@ -139,6 +139,8 @@ class DispatchStage:
         start = time.perf_counter()
         decision = self.dispatcher.decide_pooled(w, t)
         elapsed_ms = 1e3 * (time.perf_counter() - start)
+        if getattr(self.dispatcher, "last_stats", {}).get("new") == 0:
+            return   # only requests past max_wait_s wait: no batch
         self.times_ms.append(elapsed_ms)
         schedules = decision.schedules or {}
         reason = invalid_schedules_reason(w.fleet, w.requests, schedules)
