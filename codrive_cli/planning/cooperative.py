@@ -26,6 +26,7 @@ one thread.
 from __future__ import annotations
 
 import time
+from typing import NamedTuple
 
 import numpy as np
 from scipy.sparse import coo_matrix
@@ -54,24 +55,39 @@ class AdmmPlanner:
                                  o.relaxation, o.row_activation, bounds.v_min])
         self.iparams = np.array([o.admm_iterations, o.outer_iterations, o.adapt_every], dtype=np.int64)
 
+    def prepare(self, problem: PlanningProblem) -> "Prepared":
+        """Steps 1-4 of the module docstring: warm starts, held vehicles, subgraphs and the blocks to solve."""
+        o, bnd, dt = self.options, self.bounds, float(problem.dt)
+        refs = problem.unwrapped_references()
+        warm = solve_tracking(problem.states, refs, o.Q, o.R, bnd.umin, bnd.umax, dt, bnd.wheelbase,
+                              o.max_iterations, o.tolerance, v_min=bnd.v_min)
+        controls, states, gains = warm.controls, warm.states, warm.gains
+        near = candidate_pairs(states, o.interaction_distance)
+        near = near[close_mask(states, near, o.interaction_distance)]
+        held = held_vehicles(states, problem.parked(), near, self.geometry, o.hold_speed)
+        brake_into(states, controls, gains, np.flatnonzero(held), False, bnd.umin, bnd.umax, dt, bnd.wheelbase)
+        groups = merge_groups(problem.vehicle_ids, self.grouping.groups(problem))
+        return Prepared(refs, controls, states, gains, held, groups, interaction_blocks(groups, near, ~held))
+
+    def solve_block(self, problem: PlanningProblem, prep: "Prepared", block: np.ndarray) -> tuple:
+        """Solve one block alone (serial) on copies: (controls, states, gains, solve_group's stats) of its rows."""
+        args = (np.ascontiguousarray(problem.states[block], dtype=np.float64), np.ascontiguousarray(prep.refs[block]),
+                prep.controls[block], prep.states[block], prep.gains[block], np.ascontiguousarray(~prep.held[block]))
+        out = solve_group(*args, *self._consts(problem))
+        return args[2], args[3], args[4], out
+
+    def _consts(self, problem: PlanningProblem) -> tuple:
+        o, bnd = self.options, self.bounds
+        return (np.asarray(o.Q, dtype=np.float64), np.asarray(o.R, dtype=np.float64), bnd.umin, bnd.umax,
+                float(problem.dt), bnd.wheelbase, self.geometry, self.fparams, self.iparams)
+
     def plan(self, problem: PlanningProblem) -> PlanResult:
         t0 = time.perf_counter()
         o, bnd, dt = self.options, self.bounds, float(problem.dt)
-        refs = problem.unwrapped_references()
         Q = np.asarray(o.Q, dtype=np.float64)
         R = np.asarray(o.R, dtype=np.float64)
-        warm = solve_tracking(problem.states, refs, Q, R, bnd.umin, bnd.umax, dt, bnd.wheelbase,
-                              o.max_iterations, o.tolerance, v_min=bnd.v_min)
-        controls, states, gains = warm.controls, warm.states, warm.gains
-        t_ilqr = time.perf_counter()
-        parked = problem.parked()
-        near = candidate_pairs(states, o.interaction_distance)
-        near = near[close_mask(states, near, o.interaction_distance)]
-        held = held_vehicles(states, parked, near, self.geometry, o.hold_speed)
-        brake_into(states, controls, gains, np.flatnonzero(held), False, bnd.umin, bnd.umax, dt, bnd.wheelbase)
-        groups = merge_groups(problem.vehicle_ids, self.grouping.groups(problem))
+        refs, controls, states, gains, held, groups, blocks = self.prepare(problem)
         t_group = time.perf_counter()
-        blocks = interaction_blocks(groups, near, ~held)
         stats_g = np.zeros((len(blocks), 8))
         if blocks:
             order = np.concatenate(blocks)
@@ -79,7 +95,7 @@ class AdmmPlanner:
             moving = ~held
             args = (np.ascontiguousarray(problem.states[order], dtype=np.float64), np.ascontiguousarray(refs[order]),
                     controls[order], states[order], gains[order], np.ascontiguousarray(moving[order]))
-            consts = (Q, R, bnd.umin, bnd.umax, dt, bnd.wheelbase, self.geometry, self.fparams, self.iparams)
+            consts = self._consts(problem)
             if o.parallel == "threads":
                 solve_groups(starts, *args, *consts, stats_g)
             else:
@@ -91,8 +107,7 @@ class AdmmPlanner:
         t_solve = time.perf_counter()
         ids = problem.vehicle_ids
         stats = {
-            "ilqr_time_s": t_ilqr - t0,
-            "grouping_time_s": t_group - t_ilqr,
+            "prepare_time_s": t_group - t0,
             "admm_time_s": t_solve - t_group,
             "groups": len(groups),
             "components": len(blocks),
@@ -119,6 +134,18 @@ class AdmmPlanner:
         stats["cost"] = float((Q * dz ** 2).sum() + (R * controls ** 2).sum())
         stats["solve_time_s"] = time.perf_counter() - t0
         return PlanResult(controls, states, gains, tuple(tuple(int(ids[m]) for m in g) for g in groups), stats)
+
+
+class Prepared(NamedTuple):
+    """A planning cycle before the cooperative solve (arrays (N, ...) in problem order, plans updated in place)."""
+
+    refs: np.ndarray      # (N, H+1, 4) unwrapped references
+    controls: np.ndarray  # (N, H, 2) iLQR plans, held vehicles braking to rest
+    states: np.ndarray    # (N, H+1, 4)
+    gains: np.ndarray     # (N, H, 2, 4)
+    held: np.ndarray      # (N,) bool: parked or standing and blocked (fixed obstacles)
+    groups: list          # index lists of the subgraphs
+    blocks: list          # index arrays [members..., obstacle copies...], largest first
 
 
 def interaction_blocks(groups: list[list[int]], near: np.ndarray, moving: np.ndarray) -> list[np.ndarray]:
