@@ -5,7 +5,8 @@ package source). `make install` runs `codrive warmup`; `codrive run` and `codriv
 which on a first run compiles before the episode starts, saying so, with its own progress line.
 
 Warming up runs two short episodes (the `independent` and `admm` planners, road-distance dispatch) on the
-embedded town, in a temporary folder; every kernel an ordinary run needs is compiled and cached on the way.
+embedded town, in a temporary folder, then the pooled dispatchers' kernels; every kernel an ordinary run needs is
+compiled and cached on the way.
 """
 
 from __future__ import annotations
@@ -45,8 +46,13 @@ def warmup(step: Callable[[str], None] | None = None) -> float:
     with tempfile.TemporaryDirectory(prefix="codrive-warmup-") as tmp:
         for planner in PLANNERS:
             if step is not None:
-                step(planner)
+                step(f"{planner} planner")
             run_episode(_scenario(planner), out_dir=Path(tmp), record=False)
+        if step is not None:
+            step("pooled dispatchers")
+        from codrive_cli.pooling.dispatchers import compile_kernels
+
+        compile_kernels()   # the pooled dispatchers' kernels (insertion, rtv)
     cache_dir().mkdir(parents=True, exist_ok=True)
     (cache_dir() / MARKER).write_text(f"{time.time():.0f}\n")
     return time.perf_counter() - start
@@ -61,8 +67,8 @@ def ensure_compiled(console=None) -> None:
     console = console or Console(stderr=True)
     with console.status("first run: compiling the numerical kernels (once, about a minute; "
                         "`make install` does it ahead)") as status:
-        seconds = warmup(lambda planner: status.update(
-            f"first run: compiling the numerical kernels for the {planner} planner (once, about a minute)"))
+        seconds = warmup(lambda part: status.update(
+            f"first run: compiling the numerical kernels: {part} (once, about a minute)"))
     console.print(f"compiled and cached in {seconds:.0f} s under {cache_dir()}")
 
 
