@@ -16,6 +16,9 @@ the other or both, whichever is verified best against every plan near them, and 
 vehicle crossing ahead of another must clear the conflict rather than stop in it). The check is repeated with the
 new plans (braking can put a follower's rows in violation). Pairs still violated are counted as unresolved.
 
+The pair kernels are serial: a few microseconds of work per pair, where a parallel launch costs more than the
+loop, and far more when the cores are shared (measured: 0.03 ms serial, 17-40 ms with prange on a busy machine).
+
 Arrays: traj (N, H+1, 4) [x m, y m, theta rad, v m/s]; controls (N, H, 2) [delta rad, a m/s^2]; pairs (P, 2)
 vehicle indices i < j.
 """
@@ -23,7 +26,7 @@ vehicle indices i < j.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 from scipy.spatial import cKDTree
 
 from codrive_cli.planning.collision import pair_values
@@ -40,13 +43,13 @@ def candidate_pairs(traj: np.ndarray, distance: float) -> np.ndarray:
     return np.sort(pairs.astype(np.int64), axis=1).reshape(-1, 2)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def close_mask(traj, pairs, distance):
     """(P,) bool: the pair's rear axles come within `distance` [m] at some step k >= 1."""
     P = pairs.shape[0]
     out = np.zeros(P, dtype=np.bool_)
     d2 = distance * distance
-    for p in prange(P):
+    for p in range(P):
         i = pairs[p, 0]
         j = pairs[p, 1]
         for k in range(1, traj.shape[1]):
@@ -56,12 +59,12 @@ def close_mask(traj, pairs, distance):
     return out
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def pair_min_rows(traj, pairs, geom):
     """(P,) smallest collision-row value h [m] of each pair over all blocks (< 0: violated)."""
     P = pairs.shape[0]
     out = np.empty(P)
-    for p in prange(P):
+    for p in range(P):
         out[p] = pair_values(traj[pairs[p, 0]], traj[pairs[p, 1]], geom)[0]
     return out
 
