@@ -198,7 +198,7 @@ def table_row(stream: Stream, row: dict, sumo_rtf: float | None, timeout_s: floa
     m: Measured = row["m"]
     if m.rc is None:
         reached = row.get("reached_s")
-        bound = f" (at {reached:.0f} s: < {reached / timeout_s:.2g}x)" if reached else ""
+        bound = f" (at {reached:.0f} s: ~{reached / timeout_s:.2g}x)" if reached else ""
         status = (f"> {timeout_s:.0f} s{bound}", "-", "-")
     elif "rtf" not in row or row["rtf"] is None:
         status = (f"failed ({m.rc})", "-", "-")
