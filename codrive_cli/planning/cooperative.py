@@ -20,7 +20,8 @@ Parallelism: components are independent, so `solve_groups` runs them in a numba 
 arrays, no copies), largest first for load balance. A process pool was measured too: ~0.25 ms per task of pickling
 and IPC on top of the solve (a typical component takes 0.5-2 ms), a numba cache load per worker and a second copy
 of the arrays, with nothing more to gain on 2 cores, so threads it is. `parallel: serial` runs the same kernel on
-one thread.
+one thread, as do cycles with fewer than ilqr.PARALLEL_FROM vehicles to solve (20 paper vehicles on the shared
+2-core machine: 18.5 -> 8.6 ms per cycle), where a parallel launch costs more than it saves.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ from scipy.sparse.csgraph import connected_components
 from codrive_cli.planning.base import Bounds, Grouping, PlanningProblem, PlanResult
 from codrive_cli.planning.collision import geometry_for
 from codrive_cli.planning.grouping import merge_groups, with_rule_net
-from codrive_cli.planning.ilqr import solve_tracking
+from codrive_cli.planning.ilqr import PARALLEL_FROM, solve_tracking
 from codrive_cli.planning.options import AdmmOptions
 from codrive_cli.planning.safety import (brake_into, candidate_pairs, close_mask, held_vehicles, safety_net)
 from codrive_cli.planning.sqp import solve_group, solve_groups
@@ -60,7 +61,7 @@ class AdmmPlanner:
         o, bnd, dt = self.options, self.bounds, float(problem.dt)
         refs = problem.unwrapped_references()
         warm = solve_tracking(problem.states, refs, o.Q, o.R, bnd.umin, bnd.umax, dt, bnd.wheelbase,
-                              o.max_iterations, o.tolerance, v_min=bnd.v_min)
+                              o.max_iterations, o.tolerance, v_min=bnd.v_min, parallel=o.parallel == "threads")
         controls, states, gains = warm.controls, warm.states, warm.gains
         near = candidate_pairs(states, o.interaction_distance)
         near = near[close_mask(states, near, o.interaction_distance)]
@@ -96,7 +97,7 @@ class AdmmPlanner:
             args = (np.ascontiguousarray(problem.states[order], dtype=np.float64), np.ascontiguousarray(refs[order]),
                     controls[order], states[order], gains[order], np.ascontiguousarray(moving[order]))
             consts = self._consts(problem)
-            if o.parallel == "threads":
+            if o.parallel == "threads" and len(blocks) > 1 and len(order) >= PARALLEL_FROM:
                 solve_groups(starts, *args, *consts, stats_g)
             else:
                 for g in range(len(blocks)):

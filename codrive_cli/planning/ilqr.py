@@ -276,13 +276,37 @@ def ilqr_batch(states, refs, init_controls, Q, R, umin, umax, v_min, dt, b, max_
     return controls, out_states, gains, cost, iters
 
 
+@njit(cache=True)
+def ilqr_serial(states, refs, init_controls, Q, R, umin, umax, v_min, dt, b, max_iter, tol):
+    """ilqr_batch on one thread (small fleets: a parallel launch costs more than it saves, and much more on
+    shared cores)."""
+    N = states.shape[0]
+    H = refs.shape[1] - 1
+    controls = init_controls.copy()
+    out_states = np.empty((N, H + 1, 4))
+    gains = np.empty((N, H, 2, 4))
+    cost = np.empty(N)
+    iters = np.empty(N, dtype=np.int64)
+    for n in range(N):
+        c, it = ilqr_solve(states[n], refs[n], controls[n], Q, R, umin, umax, v_min, dt, b, max_iter, tol,
+                           out_states[n], gains[n])
+        cost[n] = c
+        iters[n] = it
+    return controls, out_states, gains, cost, iters
+
+
+PARALLEL_FROM = 64  # vehicles; below this the batch runs on one thread
+
+
 def solve_tracking(states, refs, Q, R, umin, umax, dt, b, max_iter=30, tol=1e-6, init_controls=None,
-                   v_min=0.0) -> ILQRResult:
-    """Typed entry point: see the module docstring for shapes; init_controls default zeros; v_min [m/s]."""
+                   v_min=0.0, parallel=True) -> ILQRResult:
+    """Typed entry point: see the module docstring for shapes; init_controls default zeros; v_min [m/s];
+    parallel: threads from PARALLEL_FROM vehicles on."""
     N, H1, _ = refs.shape
     if init_controls is None:
         init_controls = np.zeros((N, H1 - 1, 2))
-    out = ilqr_batch(np.ascontiguousarray(states, dtype=np.float64), np.ascontiguousarray(refs, dtype=np.float64),
+    batch = ilqr_batch if parallel and N >= PARALLEL_FROM else ilqr_serial
+    out = batch(np.ascontiguousarray(states, dtype=np.float64), np.ascontiguousarray(refs, dtype=np.float64),
                      np.ascontiguousarray(init_controls, dtype=np.float64), np.asarray(Q, float), np.asarray(R, float),
                      np.asarray(umin, float), np.asarray(umax, float), float(v_min), float(dt), float(b), int(max_iter),
                      float(tol))
