@@ -52,6 +52,9 @@ class AdmmOptions(TrackingOptions, CollisionOptions):
     admm_iterations: int = Field(200, ge=1, le=100000, description="ADMM iteration cap per re-linearisation (an "
                                  "inexact inner solve: the line search and the next linearisation correct it)")
     outer_iterations: int = Field(12, ge=1, le=1000, description="re-linearisation cap")
+    large_component: int = Field(8, ge=1, description="components with more moving vehicles than this are large")
+    large_outer_iterations: int = Field(6, ge=1, le=1000, description="re-linearisation cap of large components "
+                                        "(dense queues; what they leave violated the safety net brakes)")
     primal_tolerance: float = Field(1e-3, gt=0, description="stop ADMM when max row residual is below this [m]")
     dual_tolerance: float = Field(1e-3, gt=0, description="... and the max change of the row shares is below this [m]")
     cost_tolerance: float = Field(1e-3, gt=0, description="stop re-linearising when the relative cost change < this")

@@ -23,7 +23,8 @@ keeps its iLQR plan: nothing constrains it, so that plan is already optimal for 
 
 fparams: (12,) [rho, rho_u, sigma, penalty, tol_primal, tol_dual, cost_tol, viol_tol, pair_cutoff, relax,
 row_activation, v_min m/s];
-iparams: (3,) [admm_iterations, outer_iterations, adapt_every]. Shapes as in ilqr.py; a subgraph is a contiguous
+iparams: (5,) [admm_iterations, outer_iterations, adapt_every, large_component, large_outer_iterations] (a
+component with more than large_component moving vehicles gets the smaller outer cap). Shapes as in ilqr.py; a subgraph is a contiguous
 block of the arrays.
 """
 
@@ -218,6 +219,8 @@ def _relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax,
         fparams[9], fparams[10], fparams[11])
     admm_iters = iparams[0]
     outer_iters = iparams[1]
+    if moving.sum() > iparams[3]:
+        outer_iters = min(outer_iters, iparams[4])
     adapt_every = iparams[2]
     n = states0.shape[0]
     H = controls.shape[1]
