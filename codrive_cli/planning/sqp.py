@@ -23,8 +23,8 @@ keeps its iLQR plan: nothing constrains it, so that plan is already optimal for 
 
 fparams: (12,) [rho, rho_u, sigma, penalty, tol_primal, tol_dual, cost_tol, viol_tol, pair_cutoff, relax,
 row_activation, v_min m/s];
-iparams: (5,) [admm_iterations, outer_iterations, adapt_every, large_component, large_outer_iterations] (a
-component with more than large_component moving vehicles gets the smaller outer cap). Shapes as in ilqr.py; a subgraph is a contiguous
+iparams: (6,) [admm_iterations, outer_iterations, adapt_every, large_component, large_outer_iterations,
+large_admm_iterations] (a component with more than large_component moving vehicles gets the smaller caps). Shapes as in ilqr.py; a subgraph is a contiguous
 block of the arrays.
 """
 
@@ -221,6 +221,7 @@ def _relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax,
     outer_iters = iparams[1]
     if moving.sum() > iparams[3]:
         outer_iters = min(outer_iters, iparams[4])
+        admm_iters = min(admm_iters, iparams[5])
     adapt_every = iparams[2]
     n = states0.shape[0]
     H = controls.shape[1]
