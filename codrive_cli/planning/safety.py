@@ -33,22 +33,26 @@ from codrive_cli.planning.collision import pair_values
 from codrive_cli.sim.bicycle import step_state
 
 
-def candidate_pairs(traj: np.ndarray, distance: float) -> np.ndarray:
-    """(P, 2) pairs i < j whose plans may come within `distance` [m] at the same step (a superset: start points
-    within distance plus both vehicles' largest displacement over the horizon). Memory linear in N."""
+def candidate_pairs(traj: np.ndarray, distance: float, brake_decel: float = 0.0) -> np.ndarray:
+    """(P, 2) pairs i < j that close_mask may accept (a superset: start points within distance plus both vehicles'
+    largest displacement over the horizon and braking distance). Memory linear in N."""
     if len(traj) < 2:
         return np.empty((0, 2), dtype=np.int64)
     disp = np.sqrt(((traj[:, :, :2] - traj[:, :1, :2]) ** 2).sum(axis=2)).max()
+    if brake_decel > 0:
+        disp += np.maximum(traj[:, -1, 3], 0.0).max() ** 2 / (2.0 * brake_decel)
     pairs = cKDTree(traj[:, 0, :2]).query_pairs(distance + 2.0 * disp, output_type="ndarray")
     return np.sort(pairs.astype(np.int64), axis=1).reshape(-1, 2)
 
 
 @njit(cache=True)
-def close_mask(traj, pairs, distance):
-    """(P,) bool: the pair's rear axles come within `distance` [m] at some step k >= 1."""
+def close_mask(traj, pairs, distance, brake_decel=0.0):
+    """(P,) bool: the pair's rear axles come within `distance` [m] at some step k >= 1, or (brake_decel > 0
+    [m/s^2]) their terminal states within distance plus both braking distances v^2 / 2 d (sqp._close_braking)."""
     P = pairs.shape[0]
     out = np.zeros(P, dtype=np.bool_)
     d2 = distance * distance
+    H = traj.shape[1] - 1
     for p in range(P):
         i = pairs[p, 0]
         j = pairs[p, 1]
@@ -56,6 +60,9 @@ def close_mask(traj, pairs, distance):
             if (traj[i, k, 0] - traj[j, k, 0]) ** 2 + (traj[i, k, 1] - traj[j, k, 1]) ** 2 < d2:
                 out[p] = True
                 break
+        if not out[p] and brake_decel > 0:
+            reach = distance + (max(traj[i, H, 3], 0.0) ** 2 + max(traj[j, H, 3], 0.0) ** 2) / (2.0 * brake_decel)
+            out[p] = (traj[i, H, 0] - traj[j, H, 0]) ** 2 + (traj[i, H, 1] - traj[j, H, 1]) ** 2 < reach * reach
     return out
 
 
@@ -118,8 +125,9 @@ def safety_net(traj: np.ndarray, controls: np.ndarray, gains: np.ndarray, fixed:
     fixed: (N,) bool vehicles that already hold still (parked, held). Returns {"fallback": (F,) indices,
     "worst_before": worst row value [m] before, "worst_after": after, "unresolved": pairs still violated}.
     """
-    pairs = candidate_pairs(traj, cutoff)
-    pairs = pairs[close_mask(traj, pairs, cutoff) & ~(fixed[pairs[:, 0]] & fixed[pairs[:, 1]])]
+    decel = geom[6] if geom[7] > 0 else 0.0
+    pairs = candidate_pairs(traj, cutoff, decel)
+    pairs = pairs[close_mask(traj, pairs, cutoff, decel) & ~(fixed[pairs[:, 0]] & fixed[pairs[:, 1]])]
     h = pair_min_rows(traj, pairs, geom) if len(pairs) else np.empty(0)
     worst_before = float(h.min(initial=np.inf))
     braking = np.zeros(len(traj), dtype=bool)

@@ -52,6 +52,19 @@ def _close(zi, zj, cutoff):
 
 
 @njit(cache=True)
+def _close_braking(zi, zj, cutoff, geom):
+    """_close, or terminal states within cutoff plus both braking distances (v^2 / 2 d): the braking envelope's
+    rows (collision.py) reach that far, so a pair closing at speed gets its rows before it is too late to brake."""
+    if _close(zi, zj, cutoff):
+        return True
+    if geom[7] <= 0:
+        return False
+    H = zi.shape[0] - 1
+    reach = cutoff + (max(zi[H, 3], 0.0) ** 2 + max(zj[H, 3], 0.0) ** 2) / (2.0 * geom[6])
+    return (zi[H, 0] - zj[H, 0]) ** 2 + (zi[H, 1] - zj[H, 1]) ** 2 < reach * reach
+
+
+@njit(cache=True)
 def merit_terms(traj, controls, refs, moving, Q, R, geom, cutoff):
     """(total tracking cost, total violation [m], min row value [m]) of a subgraph's trajectories (n, H+1, 4)."""
     n = traj.shape[0]
@@ -62,7 +75,7 @@ def merit_terms(traj, controls, refs, moving, Q, R, geom, cutoff):
     min_h = np.inf
     for i in range(n):
         for j in range(i + 1, n):
-            if (moving[i] or moving[j]) and _close(traj[i], traj[j], cutoff):
+            if (moving[i] or moving[j]) and _close_braking(traj[i], traj[j], cutoff, geom):
                 h, v = pair_values(traj[i], traj[j], geom)
                 viol += v
                 min_h = min(min_h, h)
@@ -89,7 +102,7 @@ def braking_start(traj, controls, moving, umin, umax, dt, b, geom, cutoff, new_t
     brake = np.zeros(n, dtype=np.bool_)
     for i in range(n):
         for j in range(i + 1, n):
-            if (moving[i] or moving[j]) and _close(traj[i], traj[j], cutoff):
+            if (moving[i] or moving[j]) and _close_braking(traj[i], traj[j], cutoff, geom):
                 if pair_values(traj[i], traj[j], geom)[1] > 0.0:
                     brake[i] = moving[i]
                     brake[j] = moving[j]
@@ -111,7 +124,7 @@ def braking_start(traj, controls, moving, umin, umax, dt, b, geom, cutoff, new_t
 
 
 @njit(cache=True)
-def grow_pairs(traj, moving, cutoff, flag, pair_veh, u):
+def grow_pairs(traj, moving, cutoff, geom, flag, pair_veh, u):
     """u: (P, 2, NB, 4) multipliers."""
     """Append newly close pairs; returns (pair_veh, u) grown (old rows and multipliers kept in place)."""
     n = traj.shape[0]
@@ -119,7 +132,7 @@ def grow_pairs(traj, moving, cutoff, flag, pair_veh, u):
     extra = 0
     for i in range(n):
         for j in range(i + 1, n):
-            if not flag[i, j] and (moving[i] or moving[j]) and _close(traj[i], traj[j], cutoff):
+            if not flag[i, j] and (moving[i] or moving[j]) and _close_braking(traj[i], traj[j], cutoff, geom):
                 extra += 1
     if extra == 0:
         return pair_veh, u
@@ -131,7 +144,7 @@ def grow_pairs(traj, moving, cutoff, flag, pair_veh, u):
     q = P
     for i in range(n):
         for j in range(i + 1, n):
-            if not flag[i, j] and (moving[i] or moving[j]) and _close(traj[i], traj[j], cutoff):
+            if not flag[i, j] and (moving[i] or moving[j]) and _close_braking(traj[i], traj[j], cutoff, geom):
                 flag[i, j] = True
                 new_pv[q, 0] = i
                 new_pv[q, 1] = j
@@ -257,7 +270,7 @@ def _relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax,
     dual = 0.0
     outer = 0
     for _ in range(outer_iters):
-        pair_veh, u = grow_pairs(traj, moving, cutoff, flag, pair_veh, u)
+        pair_veh, u = grow_pairs(traj, moving, cutoff, geom, flag, pair_veh, u)
         P = pair_veh.shape[0]
         if P == 0:
             break
@@ -422,7 +435,7 @@ def linearized_ocp(traj, controls, refs, moving, Q, R, sigma, umin, umax, dt, b,
     Q, R = np.asarray(Q, float), np.asarray(R, float)
     linearize_group(traj, controls, refs, Q, R, np.asarray(umin, float), np.asarray(umax, float), v_min, dt, b,
                     A, B, w, r, lo, hi)
-    pair_veh, _ = grow_pairs(traj, moving, cutoff, np.zeros((n, n), dtype=np.bool_), np.empty((0, 2), np.int64),
+    pair_veh, _ = grow_pairs(traj, moving, cutoff, geom, np.zeros((n, n), dtype=np.bool_), np.empty((0, 2), np.int64),
                              np.zeros((0, 2, n_blocks(geom, H), 4)))
     nb = n_blocks(geom, H)
     coef, beta = np.empty((len(pair_veh), 2, nb, 4, 4)), np.empty((len(pair_veh), nb, 4))

@@ -52,7 +52,7 @@ def _closing(line):
 
 def test_safety_net_brakes_the_vehicle_of_a_violated_pair_and_clears_it(vehicle, timing, line):
     problem = _closing(line)
-    uncoupled = {"interaction_distance": 0.5}  # the pair lands in no component: its rows are never planned
+    uncoupled = {"interaction_distance": 0.5, "brake_samples": 0}  # in no component: its rows are never planned
     bare = make_planner("admm", {**uncoupled, "safety_net": False}, vehicle, timing).plan(problem)
     assert pair_values(bare.states[0], bare.states[1], CLEARANCE)[0] < -1.0  # without the net: a collision
     plan = make_planner("admm", uncoupled, vehicle, timing).plan(problem)
