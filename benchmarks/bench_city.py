@@ -1,6 +1,6 @@
 """City-scale closed loop: scenarios/city/city-1000.yaml at N = 100, 300 and 1,000 vehicles.
 
-Each size runs in its own process (so peak RSS is its own) with demand scaled to the fleet (trips_per_hour = 9 N),
+Each size runs in its own process (so peak RSS is its own) with demand scaled to the fleet (trips_per_hour = 6 N),
 and prints: simulated seconds per wall second, wall time by stage, plan time median and p95, peak RSS at 10 and
 at 60 simulated minutes, .rrd MB per simulated minute, collisions and the minimum gap.
 
@@ -46,7 +46,7 @@ print(json.dumps({"summary": result.summary, "rss_mb": {str(k): v for k, v in rs
 
 
 def run_size(n: int, duration_s: float, planner: str, record: bool, out: Path, timeout_s: float) -> dict:
-    overrides = [f"fleet.size={n}", f"requests.generated.trips_per_hour={9 * n}", f"timing.duration_s={duration_s}",
+    overrides = [f"fleet.size={n}", f"requests.generated.trips_per_hour={6 * n}", f"timing.duration_s={duration_s}",
                  f"planner.name={planner}", f"output.record={'true' if record else 'false'}"]
     args = {"scenario": str(SCENARIO), "overrides": overrides, "out": str(out), "marks_s": [600.0, 3600.0]}
     env = {**os.environ, "LITELLM_LOCAL_MODEL_COST_MAP": "True", "RERUN_ANALYTICS": "false"}

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import BaseModel, ConfigDict, Field
 
 
@@ -16,6 +18,10 @@ class RecordingDensity(_Frozen):
     full_rate_vehicles: int | tuple[int, ...] | None = Field(
         None, description="vehicles logged every step anyway: the first n (an int) or a list of ids")
     bev_every: int = Field(1, ge=1, description="keep the BEV image of every n-th VLM exchange only")
+    route_step_m: float = Field(5.0, gt=0, description="routes drawn with a point every this many metres")
+    plans: Literal["all", "full_rate"] = Field(
+        "all", description="whose predicted trajectories are drawn each cycle: every vehicle's, or only those of "
+                           "full_rate_vehicles")
 
 
 class TrajectoryDensity(_Frozen):

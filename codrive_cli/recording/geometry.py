@@ -130,3 +130,13 @@ def road_mesh(geometry: LaneGeometry) -> RoadMesh:
     j = i + np.uint32(p)
     triangles = np.concatenate([np.stack([i, j, i + 1], 1), np.stack([j, j + 1, i + 1], 1)])
     return RoadMesh(vertices, triangles.reshape(-1, 3).astype(np.uint32))
+
+
+def thin_polyline(xy: np.ndarray, step_m: float) -> np.ndarray:
+    """The first point of a polyline (K, 2) [m] in every step_m of its length, and its last point: dense routes
+    drawn with a fraction of their points, sparse hand-made paths (segments longer than step_m) unchanged."""
+    if len(xy) <= 2:
+        return xy
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+    _, first = np.unique(np.floor(s / step_m), return_index=True)
+    return xy[np.union1d(first, [len(xy) - 1])]

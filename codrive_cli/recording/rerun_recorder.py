@@ -209,6 +209,11 @@ class RerunRecorder:
         self.path = run_dir / "episode.rrd"
         self._run_dir = run_dir
         self._scenario, self._network = scenario, network
+        density = scenario.output.recording
+        self._route_step_m = float(density.route_step_m)
+        full = density.full_rate_vehicles
+        self._plan_ids = None if density.plans == "all" or full is None else \
+            np.arange(full) if isinstance(full, int) else np.array(sorted(full), dtype=np.int64)
         self._vehicle_shape = _vehicle_shape(
             (0.5 * scenario.vehicle.length, 0.5 * scenario.vehicle.width, 0.5 * VEHICLE_HEIGHT_M))
         self._n_steps = 0                                  # log_step calls so far
@@ -254,7 +259,7 @@ class RerunRecorder:
     def log_route(self, t: float, vehicle_id: int, route_xy: np.ndarray, purpose: str) -> None:
         vid = int(vehicle_id)
         self._first_route.setdefault(vid, self._n_steps)
-        points = geo.lift(np.asarray(route_xy)[:, :2], 0.05)   # drawn as wide as the map view's default
+        points = geo.lift(geo.thin_polyline(np.asarray(route_xy)[:, :2], self._route_step_m), 0.05)
         self._routes[vid].append(_Route(float(t), 2 * self._n_steps - 1, points,
                                         ROUTE_COLORS.get(purpose, ROUTE_COLORS[None])))
 
@@ -263,6 +268,9 @@ class RerunRecorder:
         """predicted: (N, H+1, 4) [x m, y m, theta rad, v m/s], rows in `vehicle_ids` order."""
         ids = np.array(vehicle_ids, dtype=np.int64)
         xy = np.asarray(predicted, dtype=np.float64).reshape(len(ids), -1, 4)[..., :2].astype(np.float32)
+        if self._plan_ids is not None:   # recording.plans: full_rate
+            keep = np.isin(ids, self._plan_ids)
+            ids, xy = ids[keep], xy[keep]
         self._plans.append(_Plan(float(t), ids, xy, tuple(map(tuple, groups)), dict(stats)))
 
     def log_dialogue(self, t: float, kind: str, record: dict) -> None:

@@ -10,7 +10,7 @@ fleet:
 requests:
   model: generated
   generated:
-    trips_per_hour: 9000        # flat profile: ~2.5 trips/s; a trip takes ~4-5 min door to door
+    trips_per_hour: 6000        # flat profile: ~1.7 trips/s, most of the fleet busy, none saturated
     profile: flat
     cell_m: 250.0
     trip_length_m: 1500.0
@@ -34,6 +34,7 @@ output:
     period_s: 1.0               # every vehicle once a second in the .rrd ...
     full_rate_vehicles: 20      # ... and the first 20 at every step
     bev_every: 10
+    plans: full_rate            # predicted trajectories of those 20 only
   trajectories:
     period_s: 1.0
     full_rate_vehicles: 20
