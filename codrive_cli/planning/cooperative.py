@@ -64,9 +64,8 @@ class AdmmPlanner:
         warm = solve_tracking(problem.states, refs, o.Q, o.R, bnd.umin, bnd.umax, dt, bnd.wheelbase,
                               o.max_iterations, o.tolerance, v_min=bnd.v_min, parallel=o.parallel == "threads")
         controls, states, gains = warm.controls, warm.states, warm.gains
-        decel = o.brake_decel if o.brake_samples > 0 else 0.0
-        near = candidate_pairs(states, o.interaction_distance, decel)
-        near = near[close_mask(states, near, o.interaction_distance, decel)]
+        near = candidate_pairs(states, o.interaction_distance)
+        near = near[close_mask(states, near, o.interaction_distance)]
         held = held_vehicles(states, problem.parked(), near, self.geometry, o.hold_speed)
         brake_into(states, controls, gains, np.flatnonzero(held), False, bnd.umin, bnd.umax, dt, bnd.wheelbase)
         groups = merge_groups(problem.vehicle_ids, self.grouping.groups(problem))

@@ -125,9 +125,8 @@ def safety_net(traj: np.ndarray, controls: np.ndarray, gains: np.ndarray, fixed:
     fixed: (N,) bool vehicles that already hold still (parked, held). Returns {"fallback": (F,) indices,
     "worst_before": worst row value [m] before, "worst_after": after, "unresolved": pairs still violated}.
     """
-    decel = geom[6] if geom[7] > 0 else 0.0
-    pairs = candidate_pairs(traj, cutoff, decel)
-    pairs = pairs[close_mask(traj, pairs, cutoff, decel) & ~(fixed[pairs[:, 0]] & fixed[pairs[:, 1]])]
+    pairs = candidate_pairs(traj, cutoff)  # (not the braking reach: across components that braked half the grid)
+    pairs = pairs[close_mask(traj, pairs, cutoff) & ~(fixed[pairs[:, 0]] & fixed[pairs[:, 1]])]
     h = pair_min_rows(traj, pairs, geom) if len(pairs) else np.empty(0)
     worst_before = float(h.min(initial=np.inf))
     braking = np.zeros(len(traj), dtype=bool)
