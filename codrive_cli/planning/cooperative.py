@@ -50,6 +50,8 @@ class AdmmPlanner:
         self.bounds = bounds
         self.grouping = with_rule_net(grouping, timing, options.safety_net)
         self.geometry = geometry_for(options, bounds.wheelbase)
+        self.net_geometry = self.geometry.copy()  # the net checks the step rows: the braking envelope's rows are a
+        self.net_geometry[7] = 0                  # planning device that flags oncoming cars in adjacent lanes
         o = options
         self.fparams = np.array([o.rho, o.rho_input, o.sigma, o.violation_penalty, o.primal_tolerance,
                                  o.dual_tolerance, o.cost_tolerance, o.violation_tolerance, o.pair_cutoff,
@@ -124,7 +126,7 @@ class AdmmPlanner:
             "pairs": int(stats_g[:, 7].sum()),
         }
         if o.safety_net:
-            net = safety_net(states, controls, gains, held, self.geometry, o.pair_cutoff, o.fallback_tolerance,
+            net = safety_net(states, controls, gains, held, self.net_geometry, o.pair_cutoff, o.fallback_tolerance,
                              bnd.umin, bnd.umax, dt, bnd.wheelbase)
             stats["safety_fallbacks"] = [int(ids[i]) for i in net["fallback"]]
             stats["safety_fallback_reason"] = (

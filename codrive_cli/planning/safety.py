@@ -9,7 +9,8 @@ component. Ties between standing vehicles that block each other (and nobody else
 stays a decision variable, so two vehicles waiting for each other at a junction cannot hold each other forever.
 
 Safety net. After planning, every pair whose plans come within `cutoff` (whatever component or group they were
-in) is checked with the planner's collision rows (collision.pair_values, margin included). For a pair violated by
+in) is checked with the planner's collision rows at the plan's steps (collision.pair_values, margin included, the
+braking envelope left out: its linearised half-planes flag oncoming cars passing in adjacent lanes). For a pair violated by
 more than `tolerance` [m], its moving vehicles may fall back to braking to rest along their planned steering
 (curvature tan(delta) / b does not depend on speed, so the path stays, shorter), with zero feedback gains: one,
 the other or both, whichever is verified best against every plan near them, and only if it beats the plan (a
