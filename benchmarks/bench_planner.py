@@ -24,7 +24,7 @@ both from the same warm start. "gap %" is (admm - ipopt) / ipopt of the tracking
 the min-row columns are the worst collision-row value (margin 0) of each solution.
 
     python benchmarks/bench_planner.py            (about 5 minutes on 2 cores)
-    python benchmarks/bench_planner.py --quality  (the quality table only)
+    python benchmarks/bench_planner.py --quality  (the quality table only; --no-quality: the grid table only)
 """
 
 from __future__ import annotations
@@ -166,7 +166,8 @@ def main() -> None:
               f" | {1e3 * np.median(q['times']):>12.1f} {1e3 * np.quantile(q['times'], 0.95):>12.1f} "
               f"{q['component']:>6} {q['worst']:>10.2f} {q['fallbacks']:>9}", flush=True)
     print("targets on 2 cores: 32 vehicles <= 25 ms per cycle; 1000 vehicles <= 1 s per 2-s cycle")
-    quality()
+    if "--no-quality" not in sys.argv:
+        quality()
 
 
 def real_problems(overrides: list[str], every: int = 3) -> list:
@@ -250,7 +251,7 @@ def quality(samples: int = 16, seed: int = 0) -> None:
 if __name__ == "__main__":
     if len(sys.argv) == 3 and sys.argv[1] == "--one":
         print(json.dumps(one(int(sys.argv[2]))))
-    elif len(sys.argv) == 2 and sys.argv[1] == "--quality":
+    elif sys.argv[1:] == ["--quality"]:
         quality()
     else:
         main()
