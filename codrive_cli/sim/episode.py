@@ -96,7 +96,7 @@ class Episode:
 
     def _loop(self) -> int:
         w, timing = self.world, self.sc.timing
-        fleet, dt, wheelbase = w.fleet, w.dt, self.sc.vehicle.wheelbase
+        fleet, dt, wheelbase, v_min = w.fleet, w.dt, self.sc.vehicle.wheelbase, self.sc.vehicle.v_min
         n_steps = timing.steps(timing.duration_s)
         dispatch_every, replan_every = timing.steps(timing.dispatch_period_s), timing.replan_steps
         report_every = max(1, timing.steps(1.0))
@@ -117,7 +117,7 @@ class Episode:
                 self.planning.replan(t, k)
             previous, controls = fleet.states, self.planning.controls(k)
             t2 = clock()
-            fleet.states = step_fleet(previous, controls, dt, wheelbase)
+            fleet.states = step_fleet(previous, controls, dt, wheelbase, v_min)
             self.log.trajectory(k, previous, controls)
             moved = np.hypot(*(fleet.states[:, :2] - previous[:, :2]).T)
             fleet.odometer += moved
