@@ -99,7 +99,7 @@ TIMING_FIELDS = frozenset({"wall_time_s", "realtime_factor", "dispatch_time_ms_m
 
 
 def is_timing_field(name: str) -> bool:
-    return name in TIMING_FIELDS or name.startswith("wall_") or name.endswith("_compute_ms")
+    return name in TIMING_FIELDS or name.startswith("wall_") or name.endswith("_compute_ms") or "latency" in name
 
 
 def without_timing(summary: dict) -> dict:

@@ -39,9 +39,10 @@ def lines(path):
 
 
 def metrics(summary):
-    """The summary without wall-clock measurements (names with time, wall_ or _ms) and the run's own names."""
+    """The summary without wall-clock measurements (names with time, wall_ or _ms), the run's own names and the
+    provider accounting (vlm_*: a replay pays nothing and replays every answer, by design)."""
     return {k: v for k, v in summary.items()
-            if k not in VOLATILE and "time" not in k and not k.startswith("wall_") and not k.endswith("_ms")}
+            if k not in VOLATILE and "time" not in k and not k.startswith(("wall_", "vlm_")) and not k.endswith("_ms")}
 
 
 def test_an_episode_replayed_from_its_records_with_the_stub_stopped_is_identical(tmp_path, stub, canary_key):
