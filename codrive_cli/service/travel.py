@@ -152,6 +152,43 @@ def contract_chains(graph: sp.csr_matrix) -> ChainContraction:
     return ChainContraction(is_hub, hub_index, down_hub, down_m, up_hub, up_m, chain, hub_graph)
 
 
+@njit(cache=True, inline="always")
+def heap_pop(key, val, size):
+    """Remove the root of a binary min-heap held in key (float) / val (int) arrays of `size` entries.
+
+    Returns (root key, root value, new size): the last entry moves to the root and sifts down."""
+    d, u = key[0], val[0]
+    size -= 1
+    if size > 0:
+        k, kk, kv = 0, key[size], val[size]
+        while True:
+            c = 2 * k + 1
+            if c >= size:
+                break
+            if c + 1 < size and key[c + 1] < key[c]:
+                c += 1
+            if key[c] >= kk:
+                break
+            key[k], val[k] = key[c], val[c]
+            k = c
+        key[k], val[k] = kk, kv
+    return d, u, size
+
+
+@njit(cache=True, inline="always")
+def heap_push(key, val, size, d, v):
+    """Add (d, v) to the heap (capacity permitting: the caller checks) and sift it up; returns the new size."""
+    k = size
+    while k > 0:
+        p = (k - 1) // 2
+        if key[p] <= d:
+            break
+        key[k], val[k] = key[p], val[p]
+        k = p
+    key[k], val[k] = d, v
+    return size + 1
+
+
 @njit(cache=True)
 def _bounded_dijkstra(indptr, indices, weights, source, limit, is_target, n_targets):
     """(H,) shortest distances [m] from source on a CSR graph, np.inf beyond limit [m] or unreachable.
@@ -172,21 +209,7 @@ def _bounded_dijkstra(indptr, indices, weights, source, limit, is_target, n_targ
     key[0], val[0] = 0.0, source
     dist[source] = 0.0
     while size > 0:
-        d, u = key[0], val[0]
-        size -= 1
-        if size > 0:  # move the last entry to the root and sift it down
-            k, kk, kv = 0, key[size], val[size]
-            while True:
-                c = 2 * k + 1
-                if c >= size:
-                    break
-                if c + 1 < size and key[c + 1] < key[c]:
-                    c += 1
-                if key[c] >= kk:
-                    break
-                key[k], val[k] = key[c], val[c]
-                k = c
-            key[k], val[k] = kk, kv
+        d, u, size = heap_pop(key, val, size)
         if done[u]:
             continue
         done[u] = True
@@ -203,15 +226,7 @@ def _bounded_dijkstra(indptr, indices, weights, source, limit, is_target, n_targ
                     key = np.concatenate((key, np.empty(cap)))
                     val = np.concatenate((val, np.empty(cap, np.int64)))
                     cap *= 2
-                k = size
-                size += 1
-                while k > 0:  # sift up
-                    p = (k - 1) // 2
-                    if key[p] <= nd:
-                        break
-                    key[k], val[k] = key[p], val[p]
-                    k = p
-                key[k], val[k] = nd, v
+                size = heap_push(key, val, size, nd, v)
     return dist
 
 
@@ -273,21 +288,7 @@ def _local_search(indptr, indices, weights, source, radius, dist, touched, key, 
     touched[m] = source
     m += 1
     while size > 0:
-        d, u = key[0], val[0]
-        size -= 1
-        if size > 0:
-            k, kk, kv = 0, key[size], val[size]
-            while True:
-                ch = 2 * k + 1
-                if ch >= size:
-                    break
-                if ch + 1 < size and key[ch + 1] < key[ch]:
-                    ch += 1
-                if key[ch] >= kk:
-                    break
-                key[k], val[k] = key[ch], val[ch]
-                k = ch
-            key[k], val[k] = kk, kv
+        d, u, size = heap_pop(key, val, size)
         if d > dist[u]:
             continue
         for e in range(indptr[u], indptr[u + 1]):
@@ -298,15 +299,7 @@ def _local_search(indptr, indices, weights, source, radius, dist, touched, key, 
                     touched[m] = v
                     m += 1
                 dist[v] = nd
-                k = size
-                size += 1
-                while k > 0:
-                    p = (k - 1) // 2
-                    if key[p] <= nd:
-                        break
-                    key[k], val[k] = key[p], val[p]
-                    k = p
-                key[k], val[k] = nd, v
+                size = heap_push(key, val, size, nd, v)
     return m
 
 
