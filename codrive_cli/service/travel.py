@@ -327,27 +327,6 @@ def _local_correction(indptr, indices, weights, src, group_ptr, members, dst, ra
                 dist[touched[q]] = np.inf
 
 
-@njit(cache=True, parallel=True)
-def _local_correction_matrix(indptr, indices, weights, src, group_ptr, rows, dst, radius, out, n_chunks):
-    """As _local_correction for a full (S, D) block: rows[group_ptr[g]:group_ptr[g + 1]] of out leave src[g]."""
-    n = indptr.shape[0] - 1
-    G = src.shape[0]
-    for c in prange(n_chunks):
-        dist = np.full(n, np.inf)
-        touched = np.empty(n, np.int64)
-        key = np.empty(2 * n + 16)
-        val = np.empty(2 * n + 16, np.int64)
-        for g in range(c * G // n_chunks, (c + 1) * G // n_chunks):
-            m = _local_search(indptr, indices, weights, src[g], radius, dist, touched, key, val)
-            for k in range(group_ptr[g], group_ptr[g + 1]):
-                i = rows[k]
-                for j in range(dst.shape[0]):
-                    if dist[dst[j]] < out[i, j]:
-                        out[i, j] = dist[dst[j]]
-            for q in range(m):
-                dist[touched[q]] = np.inf
-
-
 class RoadTravel:
     """Road distances [m] and times [s] at `speed_mps` on one RoadNetwork (contracted once, at construction).
 
@@ -440,13 +419,9 @@ class RoadTravel:
         """Exact distances for the pairs within local_radius_m, when the searches ran on a thinned graph.
 
         out: (S, D) for all of src x dst, corrected in place."""
-        if self.local_radius_m > 0 and out.size:
-            order = np.argsort(src, kind="stable")
-            uniq, first = np.unique(src[order], return_index=True)
-            f = self._full_csr
-            group_ptr = np.r_[first, len(src)].astype(np.int64)
-            _local_correction_matrix(f[0], f[1], f[2], uniq.astype(np.int64), group_ptr, order.astype(np.int64),
-                                     np.asarray(dst, np.int64), self.local_radius_m, out, max(1, min(len(uniq), 8)))
+        if self.local_radius_m > 0 and out.size:   # the block as flat pairs: out is C-contiguous, a view
+            src, dst = np.asarray(src, np.int64), np.asarray(dst, np.int64)
+            self._correct_flat(np.repeat(src, len(dst)), np.tile(dst, len(src)), out.reshape(-1))
         return out
 
     def _correct_pairs(self, src, dst, out):
