@@ -327,6 +327,14 @@ def _local_correction(indptr, indices, weights, src, group_ptr, members, dst, ra
                 dist[touched[q]] = np.inf
 
 
+def _groups(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Entries grouped by key, for the per-source kernels: (distinct keys (G,), group_ptr (G+1,), order (K,)),
+    entries order[group_ptr[g]:group_ptr[g + 1]] having key distinct[g]; all int64."""
+    order = np.argsort(keys, kind="stable")
+    distinct, first = np.unique(keys[order], return_index=True)
+    return distinct.astype(np.int64), np.r_[first, len(keys)].astype(np.int64), order.astype(np.int64)
+
+
 class RoadTravel:
     """Road distances [m] and times [s] at `speed_mps` on one RoadNetwork (contracted once, at construction).
 
@@ -367,11 +375,9 @@ class RoadTravel:
         if not len(src) or not len(dst):
             return out
         hub_of_src = c.hub_index[c.down_hub[src]]
-        order = np.argsort(hub_of_src, kind="stable")
-        hubs, first = np.unique(hub_of_src[order], return_index=True)
-        group_ptr = np.r_[first, len(src)].astype(np.int64)
+        hubs, group_ptr, order = _groups(hub_of_src)
         g = self._hub_csr
-        _many_to_many(g[0], g[1], g[2], hubs.astype(np.int64), group_ptr, order.astype(np.int64),
+        _many_to_many(g[0], g[1], g[2], hubs, group_ptr, order,
                       src, c.down_m[src], c.chain[src], c.up_m[src],
                       dst, c.hub_index[c.up_hub[dst]], c.up_m[dst], c.chain[dst], c.up_m[dst], float(limit_m), out)
         return self._correct(src, dst, out)
@@ -385,13 +391,11 @@ class RoadTravel:
         if not len(src) or not len(dst):
             return out.T
         hub_of_dst = c.hub_index[c.up_hub[dst]]
-        order = np.argsort(hub_of_dst, kind="stable")
-        hubs, first = np.unique(hub_of_dst[order], return_index=True)
-        group_ptr = np.r_[first, len(dst)].astype(np.int64)
+        hubs, group_ptr, order = _groups(hub_of_dst)
         g = self._rev_csr
         # on the reversed graph the destinations are sources: their entry hub and offset, positions negated so
         # "ahead on the same chain" keeps its meaning
-        _many_to_many(g[0], g[1], g[2], hubs.astype(np.int64), group_ptr, order.astype(np.int64),
+        _many_to_many(g[0], g[1], g[2], hubs, group_ptr, order,
                       dst, c.up_m[dst], c.chain[dst], -c.up_m[dst],
                       src, c.hub_index[c.down_hub[src]], c.down_m[src], c.chain[src], -c.up_m[src], float(limit_m), out)
         return self._correct(src, dst, np.ascontiguousarray(out.T))
@@ -406,11 +410,9 @@ class RoadTravel:
         if not len(src):
             return out
         hub_of_src = c.hub_index[c.down_hub[src]]
-        order = np.argsort(hub_of_src, kind="stable")
-        hubs, first = np.unique(hub_of_src[order], return_index=True)
-        group_ptr = np.r_[first, len(src)].astype(np.int64)
+        hubs, group_ptr, order = _groups(hub_of_src)
         g = self._hub_csr
-        _pair_searches(g[0], g[1], g[2], hubs.astype(np.int64), group_ptr, order.astype(np.int64),
+        _pair_searches(g[0], g[1], g[2], hubs, group_ptr, order,
                        src, c.down_m[src], c.chain[src], c.up_m[src],
                        dst, c.hub_index[c.up_hub[dst]], c.up_m[dst], c.chain[dst], c.up_m[dst], float(limit_m), out)
         return self._correct_pairs(src, dst, out) if self.local_radius_m > 0 else out
@@ -430,12 +432,10 @@ class RoadTravel:
         return out
 
     def _correct_flat(self, src, dst, out):
-        order = np.argsort(src, kind="stable")
-        uniq, first = np.unique(src[order], return_index=True)
+        uniq, group_ptr, order = _groups(src)
         f = self._full_csr
-        _local_correction(f[0], f[1], f[2], uniq.astype(np.int64), np.r_[first, len(src)].astype(np.int64),
-                          order.astype(np.int64), np.asarray(dst, np.int64), self.local_radius_m, out,
-                          max(1, min(len(uniq), 8)))
+        _local_correction(f[0], f[1], f[2], uniq, group_ptr, order, np.asarray(dst, np.int64), self.local_radius_m,
+                          out, max(1, min(len(uniq), 8)))
 
     def node_times(self, src: np.ndarray, dst: np.ndarray, limit_s: float = np.inf) -> np.ndarray:
         """(S, D) float64 travel times [s] at speed_mps; np.inf beyond limit_s."""
