@@ -188,6 +188,16 @@ class Planner(Frozen):
         return self
 
 
+class Junctions(Frozen):
+    """Admission at signal-free junctions (sim/junctions.py): conflicting passages one after another, first come
+    first served, and never into a blocked exit. `none`: every vehicle drives in and the planner negotiates."""
+    control: Literal["none", "admission"] = Field("none", description="none: the paper's free junctions")
+    clearance_m: float = Field(2.8, gt=0, description="passages whose paths come this close conflict [m]")
+    exit_space_m: float = Field(8.0, gt=0, description="room each admitted vehicle needs past the exit [m]")
+    approach_margin_m: float = Field(5.0, ge=0, description="ask this far beyond the braking distance [m]")
+    stop_gap_m: float = Field(1.0, ge=0, description="a refused vehicle stops this far before the entry [m]")
+
+
 class VLM(Frozen):
     """A vision-language model reached through litellm; the key is read from the environment, never stored."""
 
@@ -274,6 +284,7 @@ class Scenario(Frozen):
     vehicle: VehicleParams = VehicleParams()
     dispatcher: Dispatcher = Dispatcher()
     planner: Planner = Planner()
+    junctions: Junctions = Junctions()
     vlm: VLM = VLM()
     memory: Memory = Memory()
     metrics: Metrics = Metrics()

@@ -5,8 +5,9 @@ another vehicle's plan is blocked for this cycle: it holds still (it brakes to r
 obstacle, as parked vehicles are. Holding still at v = 0 is always feasible for itself, so this loses no safety
 (the others plan around it); it only takes away the decision variables that queued traffic had made the ADMM
 iterate over, and in a queue the obstacles cut the interaction graph that chained whole road networks into one
-component. Ties between standing vehicles that block each other (and nobody else) are broken by index: the lowest
-stays a decision variable, so two vehicles waiting for each other at a junction cannot hold each other forever.
+component. Of two standing vehicles that block each other, the follower holds (the one whose partner lies further
+ahead along its heading), so a queue discharges from its head; side by side or crossing, the higher index holds, so
+two vehicles waiting for each other at a junction cannot hold each other forever.
 
 Safety net. After planning, every pair whose plans come within `cutoff` (whatever component or group they were
 in) is checked with the planner's collision rows at the plan's steps (collision.pair_values, margin included, the
@@ -110,8 +111,23 @@ def held_vehicles(traj: np.ndarray, parked: np.ndarray, pairs: np.ndarray, geom:
     bad = pairs[pair_min_rows(traj, pairs, geom) < 0.0]
     i, j = bad[:, 0], bad[:, 1]  # i < j
     held[i[standing[i] & ~standing[j]]] = True            # blocked by a vehicle that is moving
-    held[j[standing[j]]] = True                           # blocked by a moving one, or by a standing one before it
+    held[j[standing[j] & ~standing[i]]] = True
+    both = standing[i] & standing[j]
+    i, j = i[both], j[both]
+    # Two standing vehicles: the follower waits for the one ahead of it (holding the leader for its follower
+    # would hold the whole queue for ever); side by side or crossing, the higher index waits.
+    ahead_of_i = _longitudinal(traj[i, 0], traj[j, 0])    # j's position along i's heading [m]
+    ahead_of_j = _longitudinal(traj[j, 0], traj[i, 0])
+    i_follows = ahead_of_i - ahead_of_j > 1.0
+    held[i[i_follows]] = True
+    held[j[~i_follows]] = True                           # j follows i, or a tie
     return held
+
+
+def _longitudinal(states: np.ndarray, others: np.ndarray) -> np.ndarray:
+    """(P,) position of `others` along the heading of `states` (both (P, 4)) [m]: > 0 ahead."""
+    d = others[:, :2] - states[:, :2]
+    return d[:, 0] * np.cos(states[:, 2]) + d[:, 1] * np.sin(states[:, 2])
 
 
 def safety_net(traj: np.ndarray, controls: np.ndarray, gains: np.ndarray, fixed: np.ndarray, geom: np.ndarray,

@@ -9,6 +9,7 @@ import numpy as np
 
 from codrive_cli.planning.base import PlanningProblem
 from codrive_cli.planning.episode_planner import episode_planner
+from codrive_cli.sim.junctions import JunctionControl
 from codrive_cli.sim.world import World
 
 
@@ -23,6 +24,7 @@ class PlanStage:
         self.planner, self.grouping = episode_planner(world.scenario, run_dir, world.network,
                                        lambda t, rec: self._grouping_records.append((t, rec)), fleet=world.fleet,
                                        client=vlm_client)
+        self.junctions = JunctionControl(world) if world.scenario.junctions.control == "admission" else None
         self.plan = None
         self.plan_step = 0
         self.times_ms: list[float] = []
@@ -30,7 +32,8 @@ class PlanStage:
 
     def replan(self, t: float, k: int) -> None:
         w = self.world
-        refs = w.fleet.references(t, w.scenario.timing.horizon_steps, w.dt)
+        stop_s = self.junctions.stop_lines(t) if self.junctions is not None else None
+        refs = w.fleet.references(t, w.scenario.timing.horizon_steps, w.dt, stop_s)
         problem = PlanningProblem(states=w.fleet.states.copy(), references=refs, vehicle_ids=w.fleet.ids.copy(),
                                   dt=w.dt, t=t)
         start = time.perf_counter()

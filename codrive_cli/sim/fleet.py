@@ -69,8 +69,9 @@ class Fleet:
         self.caps[vid] = None if route is None else speed_caps(route.s, route.heading, float(self.speeds[vid]),
                                                                v.lateral_accel_max, v.decel_comfort)
 
-    def references(self, t: float, horizon: int, dt: float) -> np.ndarray:
-        """(N, horizon+1, 4) reference states: along each route, or holding position."""
+    def references(self, t: float, horizon: int, dt: float, stop_s: np.ndarray | None = None) -> np.ndarray:
+        """(N, horizon+1, 4) reference states: along each route, or holding position; stop_s: (N,) stop lines
+        along the routes [m] (inf: none), met at the comfortable deceleration."""
         refs = np.empty((len(self), horizon + 1, 4))
         accel = 0.7 * self.vehicle.accel_max
         for i in range(len(self)):
@@ -81,7 +82,8 @@ class Fleet:
             idx = route.locate(state[:2], int(self.progress[i]))
             self.progress[i] = idx
             refs[i] = sample_reference(route.xy, route.heading, route.s, self.caps[i], float(route.s[idx]),
-                                       float(state[3]), horizon, dt, accel, float(state[2]))
+                                       float(state[3]), horizon, dt, accel, float(state[2]),
+                                       np.inf if stop_s is None else float(stop_s[i]), self.vehicle.decel_comfort)
         return refs
 
 

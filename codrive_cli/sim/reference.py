@@ -33,9 +33,11 @@ def speed_caps(s, heading, v_ref, a_lat, a_dec):
 
 
 @njit(cache=True)
-def sample_reference(xy, heading, s, cap, s0, v0, horizon, dt, a_acc, theta_now):
+def sample_reference(xy, heading, s, cap, s0, v0, horizon, dt, a_acc, theta_now, s_stop=np.inf, a_stop=1.0):
     """Reference states over the horizon, starting at arc length s0 and speed v0.
 
+    s_stop [m]: a stop line (a junction not yet entered, sim/junctions.py): the speed also keeps below the braking
+    envelope sqrt(2 a_stop (s_stop - s)) [a_stop m/s^2], at rest from s_stop on.
     xy: (M, 2) [m]; heading, s, cap: (M,); returns (horizon+1, 4) [x, y, theta, v] whose theta is shifted by a
     multiple of 2 pi to lie within pi of theta_now (the vehicle's heading), so tracking errors never wrap.
     The speed rises from v0 at most a_acc [m/s^2] and never exceeds the cap at the current arc length.
@@ -53,6 +55,10 @@ def sample_reference(xy, heading, s, cap, s0, v0, horizon, dt, a_acc, theta_now)
         out[k, 1] = xy[i, 1] + w * (xy[j, 1] - xy[i, 1])
         out[k, 2] = heading[i] + w * (heading[j] - heading[i])
         limit = cap[i] + w * (cap[j] - cap[i])
+        if pos < s_stop:
+            limit = min(limit, math.sqrt(2.0 * a_stop * (s_stop - pos)))
+        else:
+            limit = 0.0
         speed = min(speed + a_acc * dt, limit) if k > 0 else min(max(speed, 0.0), max(limit, speed))
         out[k, 3] = speed
         pos = min(pos + speed * dt, s[m - 1])

@@ -1,0 +1,240 @@
+"""Junction admission: signal-free junctions are entered by one conflicting passage at a time, and never blocked.
+
+Why. Without a rule, every vehicle drives into a signal-free junction and the cooperative planner negotiates the
+crossings. At a few dozen vehicles that is the paper's point; at a thousand it is measured to gridlock
+(city-1000: after ten minutes 157 of 461 busy vehicles stand in knots of 4-12 vehicles of every heading inside
+junction boxes; evasive plans at speed spin vehicles off the road, and the planner's cost grows with the knots).
+Real traffic has two rules for that, and this stage applies them at every re-plan (`junctions.control:
+admission`):
+
+- Conflicting passages go one after another, first come first served. Two passages through one junction
+  conflict when their paths (rear-axle polylines from the entry to a vehicle length past the exit) come within
+  `clearance_m`, unless they start on the same entry lane (a platoon: the planner keeps the following gap).
+  A vehicle waiting longer goes first: a later one may pass only where it conflicts with nobody admitted and
+  nobody who waits before it, so nobody starves.
+- Don't block the box: a passage is admitted only where its exit lane has room, `exit_space_m` clear of standing
+  vehicles for itself and for each admitted vehicle still inside bound for the same exit.
+
+A vehicle that is not admitted gets a stop line `stop_gap_m` before the junction: its reference speed follows
+the braking envelope sqrt(2 a_dec (s_stop - s)) (sim/reference.py), so the planner only ever negotiates the
+admitted ones. Vehicles ask as soon as the junction is within their braking distance plus one re-plan period,
+so a refusal can always be met at the comfortable deceleration. A vehicle whose front is already past the entry
+(pushed in, or whose route starts inside) counts as admitted.
+
+Junctions are the clusters of a network's junction nodes (node_in_junction) within `LINK_M` of each other.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from codrive_cli.roads.routing import locate_index
+
+LINK_M = 4.0            # junction nodes this close belong to one junction [m]
+SAME_ENTRY_M = 1.0      # passages whose first points are this close start on the same entry lane [m]
+STANDING_SPEED = 1.0    # a vehicle slower than this occupies exit space [m/s]
+LANE_HALF_WIDTH_M = 1.6  # a vehicle's rear axle this close to the exit lane's centre line is on it [m]
+
+
+def junction_labels(node_xy: np.ndarray, in_junction: np.ndarray) -> np.ndarray:
+    """(P,) int64 junction id per network node, -1 outside junctions. node_xy: (P, 2) [m]; in_junction: (P,)."""
+    labels = np.full(len(node_xy), -1, dtype=np.int64)
+    inside = np.flatnonzero(in_junction)
+    if len(inside) == 0:
+        return labels
+    pairs = cKDTree(node_xy[inside]).query_pairs(LINK_M, output_type="ndarray").reshape(-1, 2)
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(inside), len(inside)))
+    labels[inside] = connected_components(graph, directed=False)[1]
+    return labels
+
+
+@dataclass(frozen=True)
+class Passage:
+    """One pass of a route through a junction: route indices of the entry, the exit and a vehicle length on."""
+
+    junction: int
+    i_in: int
+    i_out: int
+    i_tail: int
+
+
+def route_passages(route, labels: np.ndarray, node_xy: np.ndarray, tail_m: float) -> tuple[Passage, ...]:
+    """The junction passages of `route` (routing.Route with its graph nodes), in route order."""
+    nodes = route.nodes
+    if len(nodes) == 0 or len(route.xy) < 2:
+        return ()
+    junction = labels[nodes]
+    passages, hint, s_hint = [], 0, 0.0
+    step = np.hypot(*np.diff(node_xy[nodes], axis=0).T)
+    s_node = np.concatenate(([0.0], np.cumsum(step)))   # arc length along the nodes: a search window for locate
+    a = 0
+    while a < len(nodes):
+        if junction[a] < 0:
+            a += 1
+            continue
+        b = a
+        while b + 1 < len(nodes) and junction[b + 1] == junction[a]:
+            b += 1
+        i_in = _locate(route, node_xy[nodes[a]], hint, s_node[a] - s_hint + 10.0)
+        i_out = _locate(route, node_xy[nodes[b]], i_in, s_node[b] - s_node[a] + 10.0)
+        i_tail = int(np.searchsorted(route.s, route.s[i_out] + tail_m))
+        passages.append(Passage(int(junction[a]), i_in, i_out, min(i_tail, len(route.s) - 1)))
+        hint, s_hint, a = i_out, s_node[b], b + 1
+    return tuple(passages)
+
+
+def _locate(route, xy, hint: int, window_m: float) -> int:
+    return int(locate_index(route.xy, route.s, float(xy[0]), float(xy[1]), int(hint), float(window_m)))
+
+
+def passages_conflict(path_a: np.ndarray, path_b: np.ndarray, clearance_m: float) -> bool:
+    """Whether two passage polylines (K, 2), (L, 2) [m] come within clearance_m, other than as a platoon."""
+    if math.dist(path_a[0], path_b[0]) < SAME_ENTRY_M:
+        return False
+    d2 = ((path_a[:, None, :] - path_b[None, :, :]) ** 2).sum(axis=2)
+    return bool(d2.min() < clearance_m * clearance_m)
+
+
+@dataclass
+class _Claim:
+    """A vehicle at (or in) a junction this cycle."""
+
+    vid: int
+    route: object
+    passage: Passage
+    path: np.ndarray       # (K, 2) the passage polyline [m]
+    gap_m: float           # distance from the front bumper to the entry [m] (<= 0: inside)
+    s_now: float           # the rear axle's arc length along the route [m]
+
+
+class JunctionControl:
+    """Admission at every junction of the world's network (module docstring); `stop_lines` once per re-plan."""
+
+    def __init__(self, world):
+        sc = world.scenario
+        self.world, self.cfg = world, sc.junctions
+        net = world.network
+        self.labels = junction_labels(net.node_xy, net.node_in_junction)
+        self.node_xy = net.node_xy
+        v = sc.vehicle
+        self.front_m = 0.5 * (v.length + v.wheelbase)     # rear axle to front bumper [m]
+        self.tail_m = v.length
+        self.decel = v.decel_comfort
+        self.replan_s = sc.timing.replan_s
+        self._passages: dict[int, tuple[object, tuple[Passage, ...]]] = {}   # vid -> (route, its passages)
+        self._admitted: dict[int, tuple[object, Passage]] = {}
+        self._asked_at: dict[tuple[int, int, int], float] = {}                # (vid, route id, i_in) -> t
+        self.holds = 0          # vehicle-cycles held at a stop line
+
+    def passages(self, vid: int, route) -> tuple[Passage, ...]:
+        cached = self._passages.get(vid)
+        if cached is None or cached[0] is not route:
+            cached = (route, route_passages(route, self.labels, self.node_xy, self.tail_m))
+            self._passages[vid] = cached
+        return cached[1]
+
+    def stop_lines(self, t: float) -> np.ndarray:
+        """(N,) arc length [m] along each vehicle's route where it must come to rest (inf: nowhere)."""
+        fleet = self.world.fleet
+        n = len(fleet)
+        stop = np.full(n, np.inf)
+        self._asking_keys: set = set()
+        self.last_refusals = [0, 0]     # this cycle: (conflicting passage, blocked exit)
+        self.last_refused: dict[int, str] = {}
+        inside: dict[int, list[_Claim]] = {}
+        self.last_inside = inside
+        asking: dict[int, list[_Claim]] = {}
+        for vid in range(n):
+            claim = self._claim(vid, t)
+            if claim is None:
+                continue
+            admitted = self._admitted.get(vid)
+            if claim.gap_m <= 0.0 or (admitted is not None and admitted[0] is claim.route
+                                      and admitted[1] == claim.passage):
+                inside.setdefault(claim.passage.junction, []).append(claim)
+            else:
+                asking.setdefault(claim.passage.junction, []).append(claim)
+        self._admitted = {c.vid: (c.route, c.passage) for claims in inside.values() for c in claims}
+        tree = cKDTree(fleet.states[:, :2]) if asking else None
+        standing = np.abs(fleet.states[:, 3]) < STANDING_SPEED
+        for junction, claims in asking.items():
+            claims.sort(key=lambda c: (self._asked_at[self._key(c)], c.gap_m, c.vid))
+            admitted = inside.setdefault(junction, [])
+            waiting: list[_Claim] = []
+            for claim in claims:
+                blocked = any(passages_conflict(claim.path, other.path, self.cfg.clearance_m)
+                              for other in (*admitted, *waiting))
+                exit_blocked = not blocked and not self._exit_clear(claim, admitted, tree, standing)
+                self.last_refusals[0] += blocked
+                self.last_refusals[1] += exit_blocked
+                if not blocked and not exit_blocked:
+                    admitted.append(claim)
+                    self._admitted[claim.vid] = (claim.route, claim.passage)
+                else:
+                    self.last_refused[claim.vid] = "exit" if exit_blocked else "conflict"
+                    waiting.append(claim)
+                    route = claim.route
+                    stop[claim.vid] = route.s[claim.passage.i_in] - self.front_m - self.cfg.stop_gap_m
+            self.holds += len(waiting)
+        self._asked_at = {key: self._asked_at[key] for key in self._asking_keys}   # forget who no longer asks
+        return stop
+
+    # --- per vehicle ---------------------------------------------------------------------------------------
+    def _claim(self, vid: int, t: float) -> _Claim | None:
+        """The vehicle's next passage if it is inside it or close enough to ask for it, else None."""
+        fleet = self.world.fleet
+        route = fleet.routes[vid]
+        if route is None:
+            return None
+        passages = self.passages(vid, route)
+        if not passages:
+            return None
+        state = fleet.states[vid]
+        idx = route.locate(state[:2], int(fleet.progress[vid]))
+        s_now = route.s[idx]
+        for p in passages:
+            if route.s[p.i_tail] > s_now:
+                break
+        else:
+            return None
+        gap = route.s[p.i_in] - s_now - self.front_m
+        v = max(float(state[3]), 0.0)
+        reach = v * v / (2.0 * self.decel) + v * self.replan_s + self.cfg.approach_margin_m
+        if gap > reach:
+            return None
+        claim = _Claim(vid, route, p, route.xy[p.i_in:p.i_tail + 1], gap, float(s_now))
+        if gap > 0.0:
+            key = self._key(claim)
+            self._asked_at.setdefault(key, t)
+            self._asking_keys.add(key)
+        return claim
+
+    def _exit_clear(self, claim: _Claim, admitted: list[_Claim], tree: cKDTree, standing: np.ndarray) -> bool:
+        """Whether the exit lane has room for this vehicle and every admitted one bound for the same exit."""
+        route, p = claim.route, claim.passage
+        exit_xy = route.xy[p.i_out]
+        ahead = sum(1 for other in admitted   # admitted, bound for the same exit lane and not out yet
+                    if other.s_now < other.route.s[other.passage.i_out]
+                    and math.dist(other.route.xy[other.passage.i_out], exit_xy) < SAME_ENTRY_M)
+        need = (1 + ahead) * self.cfg.exit_space_m
+        s_out = route.s[p.i_out]
+        lo = int(np.searchsorted(route.s, s_out - self.front_m))
+        hi = int(np.searchsorted(route.s, s_out + need))
+        zone = route.xy[lo:hi + 1]
+        if len(zone) == 0:
+            return True
+        for near in tree.query_ball_point(zone, LANE_HALF_WIDTH_M):
+            for j in near:
+                if j != claim.vid and standing[j]:
+                    return False
+        return True
+
+    @staticmethod
+    def _key(claim: _Claim) -> tuple[int, int, int]:
+        return (claim.vid, id(claim.route), claim.passage.i_in)
