@@ -43,7 +43,7 @@ class PooledDispatcher:
             self.last_stats = {"new": 0}
             return Decision(pairs=(), policy=self.name, schedules={})
         travel = self.travel(world.network)
-        batch = build_batch(world, travel, self.constraints, t, self.leg_cache)
+        batch = build_batch(world, travel, self.constraints, t, self.leg_cache, bounded=True)
         if not len(batch.new):
             self.last_stats = {"new": 0}
             return Decision(pairs=(), policy=self.name, schedules={})

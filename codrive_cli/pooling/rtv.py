@@ -25,7 +25,8 @@ import scipy.sparse as sp
 from numba import njit, prange
 from scipy.optimize import Bounds, LinearConstraint, milp
 
-from codrive_cli.service.feasibility import best_insertion_codes, evaluate_codes, rider_arrays
+from codrive_cli.service.feasibility import (best_insertion_codes, best_insertion_work, evaluate_codes,
+                                            rider_arrays)
 from codrive_cli.service.model import FleetSchedules, Riders, ServiceConstraints
 
 
@@ -106,14 +107,17 @@ def _trips(cand, n_cand, new, rr, stops, length, loc, t_ready, load, base, capac
         n0 = length[v]
         width = out_sched.shape[2]
         buf = np.empty(width, np.int64)
+        best_buf = np.empty(width, np.int64)
         times = np.empty(width)
+        work_f = np.empty((3, width))
+        work_i = np.empty((3, width), np.int64)
         masks = np.zeros(max_trips, np.int64)
         nt = 0
         for c in range(n_cand[v]):
             if nt >= max_trips:
                 break
-            d, i, _ = best_insertion_codes(stops[v], n0, new[cand[v, c]], loc[v], t_ready[v], load[v], capacity,
-                                           dwell, T, rider, buf, times)
+            d, i, _ = best_insertion_work(stops[v], n0, new[cand[v, c]], loc[v], t_ready[v], load[v], capacity,
+                                          dwell, T, rider, buf, times, work_f, work_i)
             if i >= 0:
                 out_members[v, nt, 0] = c
                 out_size[v, nt] = 1
@@ -143,10 +147,9 @@ def _trips(cand, n_cand, new, rr, stops, length, loc, t_ready, load, base, capac
                         continue
                     mask = masks[t] | (np.int64(1) << c)
                     best = np.inf
-                    best_buf = np.empty(width, np.int64)
                     # the sub-trip without c is t itself; the others must be feasible trips too
-                    d, i, _ = best_insertion_codes(out_sched[v, t], n_prev, new[rc], loc[v], t_ready[v], load[v],
-                                                   capacity, dwell, T, rider, buf, times)
+                    d, i, _ = best_insertion_work(out_sched[v, t], n_prev, new[rc], loc[v], t_ready[v], load[v],
+                                                  capacity, dwell, T, rider, buf, times, work_f, work_i)
                     if i >= 0:
                         best = d
                         best_buf[:n_prev + 2] = buf[:n_prev + 2]
@@ -156,8 +159,9 @@ def _trips(cand, n_cand, new, rr, stops, length, loc, t_ready, load, base, capac
                         if sub < 0:
                             ok = False
                             break
-                        d, i, _ = best_insertion_codes(out_sched[v, sub], n_prev, new[cand[v, cq]], loc[v],
-                                                       t_ready[v], load[v], capacity, dwell, T, rider, buf, times)
+                        d, i, _ = best_insertion_work(out_sched[v, sub], n_prev, new[cand[v, cq]], loc[v],
+                                                      t_ready[v], load[v], capacity, dwell, T, rider, buf, times,
+                                                      work_f, work_i)
                         if i >= 0 and d < best - 1e-9:
                             best = d
                             best_buf[:n_prev + 2] = buf[:n_prev + 2]

@@ -15,6 +15,8 @@ import numpy as np
 from codrive_cli.dispatch.base import FREE, SCRIPTED
 from codrive_cli.service.model import FleetSchedules, Riders, ServiceConstraints
 
+_SLACK_M = 1.0   # searched a metre past each bound, so rounding never drops a leg that is exactly at it
+
 
 @dataclass(frozen=True)
 class Batch:
@@ -45,8 +47,13 @@ def eligible_waiting(world, constraints: ServiceConstraints, t: float) -> list[i
     return [int(r) for r in req.waiting_ids() if t - req.t_spawn[r] <= constraints.max_wait_s]
 
 
-def build_batch(world, travel, constraints: ServiceConstraints, t: float, cache: dict | None = None) -> Batch:
-    """Snapshot of `world` (sim.world.World) at time t [s] for the pooled algorithms."""
+def build_batch(world, travel, constraints: ServiceConstraints, t: float, cache: dict | None = None,
+                bounded: bool = False) -> Batch:
+    """Snapshot of `world` (sim.world.World) at time t [s] for the pooled algorithms.
+
+    bounded: stop the new stops' searches at the longest leg a feasible schedule can drive there
+    (`new_stop_reach`): the same assignments, fewer searched entries; legs past it read np.inf, so a check
+    reports them as unreachable rather than as the limit they break (the validator keeps them unbounded)."""
     fleet, req, net = world.fleet, world.requests, world.network
     vids = np.flatnonzero(fleet.status != SCRIPTED)
     on_schedule = sorted({rid for v in vids for rid, _ in fleet.stops[v]} | {r for v in vids for r in fleet.onboard[v]})
@@ -70,8 +77,13 @@ def build_batch(world, travel, constraints: ServiceConstraints, t: float, cache:
     origin, destination = V + np.arange(R), V + R + np.arange(R)
     new = np.array([local[r] for r in waiting], np.int64)
     nodes = np.concatenate([veh_nodes, o_nodes, d_nodes])
+    reach_in = reach_out = None
+    if bounded:   # the new riders' direct rides first (short pair searches): they bound the full rows and columns
+        direct_new = travel.pair_distances(nodes[origin[new]], nodes[destination[new]]) / travel.speed_mps
+        reach_in, reach_out = new_stop_reach(t, req.t_spawn[request_ids[new]], direct_new, constraints)
     T = batch_time_matrix(travel, nodes, np.r_[origin[new], destination[new]],
-                          schedule_legs(stops, length, np.arange(V), origin, destination), cache, n_starts=V)
+                          schedule_legs(stops, length, np.arange(V), origin, destination), cache, n_starts=V,
+                          reach_in_s=reach_in, reach_out_s=reach_out)
     picked = req.t_pickup[request_ids] if R else np.zeros(0)
     picked = np.where(np.isin(request_ids, [r for v in vids for r in fleet.onboard[v]]), picked, np.nan)
     riders = Riders.build(origin, destination, req.t_spawn[request_ids], T, constraints,
@@ -98,7 +110,8 @@ def schedule_legs(stops: np.ndarray, length: np.ndarray, start: np.ndarray, orig
 
 
 def batch_time_matrix(travel, nodes: np.ndarray, full: np.ndarray, legs: np.ndarray,
-                      cache: dict | None = None, n_starts: int = 0) -> np.ndarray:
+                      cache: dict | None = None, n_starts: int = 0, reach_in_s: np.ndarray | None = None,
+                      reach_out_s: np.ndarray | None = None) -> np.ndarray:
     """(K, K) travel times [s] among locations at nodes (K,), filled only where a schedule can use them.
 
     Rows and columns of the locations `full` (J,) (the new riders' stops) are complete (J forward and J backward
@@ -106,15 +119,24 @@ def batch_time_matrix(travel, nodes: np.ndarray, full: np.ndarray, legs: np.ndar
     otherwise. Every leg the insertion and RTV kernels look up lies in these sets: an insertion adds legs that
     touch a new stop and keeps existing stops in order. cache: {(node, node): metres} of legs known from earlier
     batches (see `remember_legs`); only the others are searched. n_starts: the first n_starts locations are
-    vehicles, never the end of a leg (the forward searches need not reach them).
+    vehicles, never the end of a leg (the forward searches need not reach them). reach_in_s / reach_out_s: (J,)
+    the longest leg into / out of each `full` location that a feasible schedule can drive [s] (`new_stop_reach`);
+    the searches stop there and longer entries stay np.inf (default: unbounded).
     """
     nodes = np.asarray(nodes, np.int64)
     K = len(nodes)
     D = np.full((K, K), np.inf)
-    full = np.unique(np.asarray(full, np.int64))
-    if len(full):
-        D[:, full] = travel.node_distances_to(nodes, nodes[full])
-        D[np.ix_(full, np.arange(n_starts, K))] = travel.node_distances(nodes[full], nodes[n_starts:])
+    full = np.asarray(full, np.int64).reshape(-1)
+    reach_in = np.full(len(full), np.inf) if reach_in_s is None else np.asarray(reach_in_s, float)
+    reach_out = np.full(len(full), np.inf) if reach_out_s is None else np.asarray(reach_out_s, float)
+    full, inverse = np.unique(full, return_inverse=True)
+    if len(full):   # a location listed twice keeps its larger bounds
+        lim_in, lim_out = np.full(len(full), -np.inf), np.full(len(full), -np.inf)
+        np.maximum.at(lim_in, inverse, reach_in * travel.speed_mps)
+        np.maximum.at(lim_out, inverse, reach_out * travel.speed_mps)
+        D[:, full] = travel.bounded_distances(nodes, nodes[full], lim_in + _SLACK_M, backward=True)
+        rows = np.ix_(full, np.arange(n_starts, K))   # a leg between two new stops is in both: the bound is either
+        D[rows] = np.minimum(D[rows], travel.bounded_distances(nodes[full], nodes[n_starts:], lim_out + _SLACK_M))
     legs = np.unique(np.asarray(legs, np.int64).reshape(-1, 2), axis=0)
     if len(legs):
         a, b = nodes[legs[:, 0]], nodes[legs[:, 1]]
@@ -126,6 +148,21 @@ def batch_time_matrix(travel, nodes: np.ndarray, full: np.ndarray, legs: np.ndar
     np.fill_diagonal(D, 0.0)
     D /= travel.speed_mps
     return D
+
+
+def new_stop_reach(t: float, t_request: np.ndarray, direct_s: np.ndarray,
+                   constraints: ServiceConstraints) -> tuple[np.ndarray, np.ndarray]:
+    """Longest legs a feasible schedule drives into and out of M new riders' stops, for `batch_time_matrix`:
+    (reach_in_s, reach_out_s), each (2M,) [s], origins then destinations.
+
+    Schedules start at t or later, so a leg into an origin ends by the latest pickup (t_request + max_wait_s); a
+    leg out of an origin or into a destination lies within that rider's ride (at most max_ride_s). A leg out of a
+    destination can lead to anyone's stop: unbounded. t_request, direct_s: (M,) [s].
+    """
+    t_request, direct_s = np.asarray(t_request, float), np.asarray(direct_s, float)
+    ride = constraints.max_ride_s(direct_s)
+    pickup = np.maximum(t_request + constraints.max_wait_s - t, 0.0)
+    return np.r_[pickup, ride], np.r_[ride, np.full(len(ride), np.inf)]
 
 
 def remember_legs(nodes: np.ndarray, time_s: np.ndarray, speed_mps: float, schedules: FleetSchedules,

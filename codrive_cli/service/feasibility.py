@@ -30,7 +30,8 @@ def rider_arrays(riders: Riders) -> tuple:
 @njit(cache=True)
 def _walk(codes, k0, n, t, loc, load, delay, capacity, dwell, T, rider, out_times):
     """Drive stops k0..n-1 of codes from state (t [s] after dwelling, loc, load, delay [s]); out_times[:k0] must
-    hold the earlier stops' arrival times. Returns (violation code, delay [s], time after the last stop [s])."""
+    hold the earlier stops' arrival times. Returns (violation code, delay [s], time after the last stop [s],
+    position of the violating stop or n)."""
     origin, destination, t_request, party, picked_at, direct, latest_pickup, max_ride = rider
     for k in range(k0, n):
         code = codes[k]
@@ -39,15 +40,15 @@ def _walk(codes, k0, n, t, loc, load, delay, capacity, dwell, T, rider, out_time
         nxt = origin[r] if pickup else destination[r]
         leg = T[loc, nxt]
         if not np.isfinite(leg):
-            return UNREACHABLE, np.inf, np.inf
+            return UNREACHABLE, np.inf, np.inf, k
         t += leg
         out_times[k] = t
         if pickup:
             if t > latest_pickup[r] + _EPS:
-                return MAX_WAIT, np.inf, np.inf
+                return MAX_WAIT, np.inf, np.inf, k
             load += party[r]
             if load > capacity:
-                return CAPACITY, np.inf, np.inf
+                return CAPACITY, np.inf, np.inf, k
         else:
             t_pick = picked_at[r]
             if not np.isfinite(t_pick):
@@ -55,14 +56,14 @@ def _walk(codes, k0, n, t, loc, load, delay, capacity, dwell, T, rider, out_time
                     if codes[q] == 2 * r:
                         t_pick = out_times[q]
                 if not np.isfinite(t_pick):
-                    return ORDER, np.inf, np.inf
+                    return ORDER, np.inf, np.inf, k
             if t - t_pick > max_ride[r] + _EPS:
-                return DETOUR, np.inf, np.inf
+                return DETOUR, np.inf, np.inf, k
             load -= party[r]
             delay += t - t_request[r] - direct[r]
         t += dwell
         loc = nxt
-    return 0, delay, t
+    return 0, delay, t, n
 
 
 @njit(cache=True)
@@ -72,7 +73,7 @@ def evaluate_codes(codes, n, start, t0, load0, capacity, dwell, T, rider, out_ti
     rider: the rider-array tuple; out_times: (>= n,) float64 filled with the arrival time at each stop [s].
     Returns (violation code, delay [s], duration [s]).
     """
-    status, delay, t_end = _walk(codes, 0, n, t0, start, load0, 0.0, capacity, dwell, T, rider, out_times)
+    status, delay, t_end, _ = _walk(codes, 0, n, t0, start, load0, 0.0, capacity, dwell, T, rider, out_times)
     return status, delay, t_end - t0
 
 
@@ -85,19 +86,24 @@ def best_insertion_codes(codes, n, r, start, t0, load0, capacity, dwell, T, ride
     ties go to the earliest positions. The base schedule's state after each stop is computed once, so a trial
     is driven only from its pickup on.
     """
+    return best_insertion_work(codes, n, r, start, t0, load0, capacity, dwell, T, rider, buf, times,
+                               np.empty((3, n + 2)), np.empty((3, n + 2), np.int64))
+
+
+@njit(cache=True)
+def best_insertion_work(codes, n, r, start, t0, load0, capacity, dwell, T, rider, buf, times, work_f, work_i):
+    """best_insertion_codes with its working arrays given, for callers in hot loops (no allocation per call):
+    work_f: (3, >= n + 2) float64, work_i: (3, >= n + 2) int64."""
     origin, destination, party = rider[0], rider[1], rider[3]
     best = np.inf
     best_i = -1
     best_j = -1
     # state after the first k base stops: time (after dwell), location, load, delay
-    st_t = np.empty(n + 1)
-    st_loc = np.empty(n + 1, np.int64)
-    st_load = np.empty(n + 1, np.int64)
-    st_delay = np.empty(n + 1)
-    base_times = np.empty(n + 1)
+    st_t, st_delay, base_times = work_f[0], work_f[1], work_f[2]
+    st_loc, st_load, trial = work_i[0], work_i[1], work_i[2]
     st_t[0], st_loc[0], st_load[0], st_delay[0] = t0, start, load0, 0.0
     for k in range(n):  # adding stops only delays the others: an infeasible schedule stays infeasible
-        status, d, t_end = _walk(codes, k, k + 1, st_t[k], st_loc[k], st_load[k], st_delay[k], capacity, dwell,
+        status, d, t_end, _ = _walk(codes, k, k + 1, st_t[k], st_loc[k], st_load[k], st_delay[k], capacity, dwell,
                                  T, rider, base_times)
         if status != 0:
             return best, best_i, best_j
@@ -106,7 +112,6 @@ def best_insertion_codes(codes, n, r, start, t0, load0, capacity, dwell, T, ride
         st_loc[k + 1] = origin[c // 2] if c % 2 == 0 else destination[c // 2]
         st_load[k + 1] = st_load[k] + (party[c // 2] if c % 2 == 0 else -party[c // 2])
     latest_pickup = rider[6]
-    trial = np.empty(n + 2, np.int64)
     for i in range(n + 1):
         if st_t[i] + T[st_loc[i], origin[r]] > latest_pickup[r] + _EPS:
             continue  # the pickup after stop i-1 comes too late, whatever follows
@@ -126,12 +131,14 @@ def best_insertion_codes(codes, n, r, start, t0, load0, capacity, dwell, T, ride
             for k in range(j, n):
                 trial[m] = codes[k]
                 m += 1
-            status, delay, _ = _walk(trial, i, n + 2, st_t[i], st_loc[i], st_load[i], st_delay[i], capacity, dwell,
-                                     T, rider, times)
+            status, delay, _, at = _walk(trial, i, n + 2, st_t[i], st_loc[i], st_load[i], st_delay[i], capacity,
+                                         dwell, T, rider, times)
             if status == 0 and delay < best - _EPS:
                 best, best_i, best_j = delay, i, j
                 for k in range(n + 2):
                     buf[k] = trial[k]
+            elif status != 0 and at <= j:
+                break   # it broke before the drop-off: every later drop-off keeps that prefix, and breaks too
     return best, best_i, best_j
 
 
