@@ -6,7 +6,7 @@ One row per (fleet size, dispatcher, capacity, rebalancing), means over seeds:
     occupancy | shared (%) | detour mean / p95 | veh-km / passenger | empty km (%) | batch ms (mean)
 
 The plot shows the served-within-max-wait share and the p90 wait against fleet size, a line per
-(dispatcher, capacity, rebalancing). Written only when the runs vary capacity, use a pooled dispatcher or
+(dispatcher, capacity, rebalancing), or against capacity when the runs have one fleet size. Written only when the runs vary capacity, use a pooled dispatcher or
 rebalance.
 """
 
@@ -63,18 +63,26 @@ def pooling_table(runs: pd.DataFrame) -> pd.DataFrame:
 
 
 def plot_pooling(table: pd.DataFrame, path: Path) -> Path | None:
-    """Served share and p90 wait against fleet size, one line per (dispatcher, capacity, rebalancing)."""
+    """Served share and p90 wait against fleet size, one line per (dispatcher, capacity, rebalancing); with a
+    single fleet size, against capacity, one line per (dispatcher, rebalancing)."""
     served, wait = COLUMNS["served_within_max_wait_share"][0], COLUMNS["wait_p90"][0]
     if served not in table or wait not in table:
         return None
+    by_size = table["vehicles"].nunique() > 1
+    x, lines = ("vehicles", ["dispatcher", "capacity", "rebalancing"]) if by_size else \
+        ("capacity", ["dispatcher", "rebalancing"])
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-    for (name, cap, reb), rows in table.groupby(["dispatcher", "capacity", "rebalancing"]):
-        rows = rows.sort_values("vehicles")
-        label = f"{name} cap {int(cap)} {reb}"
-        axes[0].plot(rows["vehicles"], rows[served], marker="o", label=label)
-        axes[1].plot(rows["vehicles"], rows[wait], marker="o", label=label)
-    axes[0].set(xlabel="vehicles", ylabel=served, title="served within max wait")
-    axes[1].set(xlabel="vehicles", ylabel=wait, title="wait p90")
+    for key, rows in table.groupby(lines):
+        rows = rows.sort_values(x)
+        label = (f"{key[0]} cap {int(key[1])} {key[2]}" if by_size else f"{key[0]} {key[1]}")
+        axes[0].plot(rows[x], rows[served], marker="o", label=label)
+        axes[1].plot(rows[x], rows[wait], marker="o", label=label)
+    fleet = "" if by_size else f", {int(table['vehicles'].iloc[0])} vehicles"
+    axes[0].set(xlabel=x, ylabel=served, title="served within max wait" + fleet)
+    axes[1].set(xlabel=x, ylabel=wait, title="wait p90" + fleet)
+    if not by_size:
+        for ax in axes:
+            ax.set_xticks(sorted(table["capacity"].unique()))
     axes[0].legend(fontsize=7)
     fig.tight_layout()
     with atomic_path(path) as tmp:
@@ -99,5 +107,5 @@ def write_pooling(runs: pd.DataFrame, folder: Path) -> str:
              "detour: ride time over the direct road ride at cruise speed; empty km include rebalancing. "
              "Also as [CSV](pooling.csv)."]
     if png is not None:
-        lines += ["", f"![served share and wait against fleet size](plots/{png.name})"]
+        lines += ["", f"![served share and wait p90](plots/{png.name})"]
     return "\n".join(lines)

@@ -36,3 +36,10 @@ def test_nothing_pooled_writes_nothing(tmp_path):
     plain = pd.DataFrame([{"fleet.size": 10, "dispatcher.name": "optimal", "seed": 0}])
     assert write_pooling(plain, tmp_path) == ""
     assert not (tmp_path / "pooling.md").exists()
+
+
+def test_one_fleet_size_plots_against_capacity(tmp_path):
+    one = runs()
+    one = one[one["fleet.size"] == 200]
+    section = write_pooling(one, tmp_path)
+    assert "plots/pooling.png" in section and (tmp_path / "plots" / "pooling.png").stat().st_size > 0

@@ -1,0 +1,33 @@
+# Headline pooling sweep (issue 12): 300 vehicles on the builtin city district, every pooled dispatcher x seats per
+# vehicle x rebalancing combination, 2 seeds, 30 simulated minutes each (24 runs; about 40 min with -j 1 on the
+# 2-core dev machine). The README's pooling table comes from it:
+#
+#   codrive sweep scenarios/sweeps/pooling-300.yaml -j 1
+#   codrive report results/pooling-300                 # report.md: pooling table and plot (against capacity)
+#
+# Demand is 4,000 trips/h (13 per vehicle-hour; city-200 has 6): busy enough that seats and idle-vehicle
+# placement matter. At 300 vehicles and city-200's 1,200 trips/h the fleet idles (mean occupancy 0.25) and
+# capacity changes little. Same service limits as pooling.yaml; the same seed gives every run the same requests.
+name: pooling-300
+base: ../city/city-200.yaml
+methods:
+  - insertion
+  - rtv
+grid:
+  fleet.capacity: [1, 2, 4]
+  rebalancing.name: [none, lp]
+seeds: 2
+distance: road
+set:
+  fleet.size: 300
+  requests.generated.trips_per_hour: 4000
+  timing.duration_s: 1800.0
+  timing.dispatch_period_s: 30.0
+  service.max_wait_s: 300.0
+  service.max_detour_ratio: 2.0
+  service.max_delay_s: 600.0
+  rebalancing.period_s: 60.0
+  rebalancing.cell_m: 500.0
+  planner.name: independent       # pooling is about dispatch: the cooperative planner only adds wall time here
+  output.record: false
+out: results/pooling-300
