@@ -18,8 +18,8 @@ def _wrap(angle: np.ndarray) -> np.ndarray:
 
 
 class PlanStage:
-    def __init__(self, world: World, journal, recorder, run_dir, vlm_client=None):
-        self.world, self.journal, self.recorder = world, journal, recorder
+    def __init__(self, world: World, journal, recorder, run_dir, vlm_client=None, router=None):
+        self.world, self.journal, self.recorder, self.router = world, journal, recorder, router
         self._grouping_records: list[tuple[float, dict]] = []
         self.planner, self.grouping = episode_planner(world.scenario, run_dir, world.network,
                                        lambda t, rec: self._grouping_records.append((t, rec)), fleet=world.fleet,
@@ -32,6 +32,8 @@ class PlanStage:
 
     def replan(self, t: float, k: int) -> None:
         w = self.world
+        if self.router is not None:
+            self.router.recover(t)
         stop_s = self.junctions.stop_lines(t) if self.junctions is not None else None
         refs = w.fleet.references(t, w.scenario.timing.horizon_steps, w.dt, stop_s)
         problem = PlanningProblem(states=w.fleet.states.copy(), references=refs, vehicle_ids=w.fleet.ids.copy(),

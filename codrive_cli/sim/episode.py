@@ -61,7 +61,7 @@ class Episode:
             if len(self.world.requests) else None
         self.dispatch = DispatchStage(self.world, policy, self.router, self.journal, run_dir) if policy else None
         self.planning = PlanStage(self.world, self.journal, recorder, run_dir,
-                                  vlm_client=getattr(policy, "client", None))
+                                  vlm_client=getattr(policy, "client", None), router=self.router)
         self.serve = ServeStage(self.world, self.router, on_pickup=self._report_outcomes)
         self.log = StepLog(self.world, self.run_dir, recorder, self.journal)
         self.pooling = PoolingStage(self.world, self.router, self.journal, recorder)   # occupancy, rebalancing

@@ -22,6 +22,7 @@ class Router:
         self.world, self.journal, self.recorder = world, journal, recorder
         self.time_s = 0.0          # wall time spent routing [s]
         self.routes = 0
+        self._recovered: dict[int, float] = {}   # vehicle -> last re-route from where it stood [s]
 
     def stop_xy(self, rid: int, kind: int) -> np.ndarray:
         req = self.world.requests
@@ -80,3 +81,32 @@ class Router:
                                   f"vehicle {vid}; the vehicle holds", kind="unroutable")
         else:
             self.recorder.log_route(t, vid, route.xy, "pickup" if kind == PICKUP else "dropoff")
+
+    def recover(self, t: float, off_route_m: float = 1.5, every_s: float = 10.0) -> int:
+        """Re-route standing vehicles pushed off their route (an evasive plan, a knot at a junction) from where
+        they stand (more than off_route_m [m] from it): a bicycle at rest cannot turn onto a lane metres away at a
+        sharp angle, and a 2-s tracking
+        plan then prefers to stay put for ever. The new route starts beside the vehicle (attach_ends). Each vehicle
+        at most once per `every_s`. Returns how many were re-routed."""
+        fleet = self.world.fleet
+        standing = np.flatnonzero(np.abs(fleet.states[:, 3]) < 0.5)
+        done = 0
+        for vid in standing:
+            route = fleet.routes[vid]
+            if route is None or len(route.xy) < 2 or t - self._recovered.get(int(vid), -np.inf) < every_s:
+                continue
+            state = fleet.states[vid]
+            idx = route.locate(state[:2], int(fleet.progress[vid]))
+            offset = float(np.hypot(*(state[:2] - route.xy[idx])))
+            turn = abs((state[2] - route.heading[idx] + np.pi) % (2 * np.pi) - np.pi)
+            if offset <= off_route_m:
+                continue
+            new = self.route(int(vid), route.xy[-1])
+            self._recovered[int(vid)] = t
+            if new is not None:
+                fleet.set_route(int(vid), new)
+                self.journal.event(t, f"vehicle {vid} re-routed from where it stands ({offset:.1f} m, "
+                                      f"{np.degrees(turn):.0f} deg off its route)", kind="reroute")
+                done += 1
+        return done
+

@@ -98,3 +98,18 @@ def test_external_groupings_are_unioned_with_the_rule_unless_the_net_is_off(timi
     assert merge_groups(problem.vehicle_ids, netted.groups(problem)) == [[0, 1]]
     assert merge_groups(problem.vehicle_ids, with_rule_net(apart, timing, False).groups(problem)) == [[0], [1]]
     assert isinstance(with_rule_net(None, timing), RuleGrouping)
+
+
+@pytest.mark.parametrize("leader_index", [0, 1])
+def test_of_two_standing_queued_vehicles_the_follower_holds_whatever_their_indices(leader_index, vehicle, timing,
+                                                                                  line):
+    """Both stand 6 m apart and both want to go on: the leader must be free to drive off (holding it for its
+    follower would hold the whole queue for ever), the follower holds still this cycle."""
+    leader, follower = line(6.0, 0, 0.0, 4.0), line(0.0, 0, 0.0, 4.0)
+    refs = np.stack([leader, follower] if leader_index == 0 else [follower, leader])
+    states = refs[:, 0].copy()
+    states[:, 3] = 0.0
+    plan = make_planner("admm", {}, vehicle, timing).plan(PlanningProblem(states, refs, np.arange(2), 0.1))
+    moved = np.hypot(*(plan.states[:, -1, :2] - plan.states[:, 0, :2]).T)
+    assert moved[leader_index] > 1.0
+    assert moved[1 - leader_index] < 1e-9

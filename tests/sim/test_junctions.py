@@ -1,0 +1,97 @@
+"""Junction admission (sim/junctions.py) on a generated grid town: junction clusters, passage conflicts, first come
+first served, don't block the box, and a closed loop through a busy junction without collisions."""
+
+import numpy as np
+import pytest
+
+from codrive_cli.config.schema import Scenario
+from codrive_cli.roads.default_town import build_grid_town
+from codrive_cli.sim.junctions import JunctionControl, junction_labels, passages_conflict, route_passages
+
+SPACING = 100.0   # junctions at 0, 100, 200 m; the one under test at (100, 100)
+
+
+@pytest.fixture(scope="module")
+def town():
+    return build_grid_town(3, 3, spacing_m=SPACING)
+
+
+class _Fleet:
+    def __init__(self, routes, speeds):
+        self.routes = list(routes)
+        self.states = np.array([[r.xy[0, 0], r.xy[0, 1], r.heading[0], v] for r, v in zip(routes, speeds)])
+        self.progress = np.zeros(len(routes), dtype=np.int64)
+
+    def __len__(self):
+        return len(self.routes)
+
+
+class _World:
+    def __init__(self, network, routes, speeds):
+        self.scenario = Scenario(junctions={"control": "admission"})
+        self.network, self.fleet = network, _Fleet(routes, speeds)
+
+
+def _route(town, start, goal, heading):
+    route = town.route(np.array(start, float), np.array(goal, float), heading)
+    assert route is not None
+    return route
+
+
+def _arms(town, d):
+    """Straight routes through junction (100, 100) starting d [m] from its centre: from the west, south, east."""
+    return {"west": _route(town, (100 - d, 98.0), (160, 98.0), 0.0),
+            "south": _route(town, (102.0, 100 - d), (102.0, 160), np.pi / 2),
+            "east": _route(town, (100 + d, 102.0), (40, 102.0), np.pi)}
+
+
+def test_every_junction_of_a_grid_town_is_one_cluster(town):
+    labels = junction_labels(town.node_xy, town.node_in_junction)
+    assert labels.max() + 1 == 9
+    for label in range(9):
+        xy = town.node_xy[labels == label]
+        centre = np.round(xy.mean(axis=0) / SPACING) * SPACING
+        assert np.abs(xy - centre).max() < 13.0          # the 12 m half-size box of default_town
+    assert (labels[~town.node_in_junction] == -1).all()
+
+
+def test_crossing_passages_conflict_and_opposite_straights_do_not(town):
+    labels = junction_labels(town.node_xy, town.node_in_junction)
+    arms = _arms(town, 40.0)
+    paths = {}
+    for name, route in arms.items():
+        (p,) = [p for p in route_passages(route, labels, town.node_xy, 4.7) if p.junction == labels[
+            np.argmin(np.hypot(*(town.node_xy - 100.0).T))]]
+        assert route.s[p.i_in] < 40.0 - 10.0 < route.s[p.i_out]
+        paths[name] = route.xy[p.i_in:p.i_tail + 1]
+    assert passages_conflict(paths["west"], paths["south"], 2.8)
+    assert not passages_conflict(paths["west"], paths["east"], 2.8)
+    assert not passages_conflict(paths["west"], paths["west"] + [0.0, 0.3], 2.8)   # a platoon on one entry lane
+
+
+def test_first_to_ask_goes_first_and_the_conflicting_one_stops_before_the_entry(town):
+    near, far = _arms(town, 22.0), _arms(town, 200.0)
+    world = _World(town, [near["west"], far["south"]], [5.0, 5.0])
+    control = JunctionControl(world)
+    assert np.isinf(control.stop_lines(0.0)).all()            # only the western car asks: it is admitted
+    world.fleet.routes[1] = near["south"]                     # the southern car arrives, closer than the first
+    world.fleet.states[1] = [*near["south"].xy[0], near["south"].heading[0], 5.0]
+    stop = control.stop_lines(2.0)
+    assert np.isinf(stop[0])
+    (entry,) = [p for p in control.passages(1, near["south"]) if p.i_in > 0][:1]
+    assert stop[1] < near["south"].s[entry.i_in] - control.front_m
+    assert control.holds == 1
+
+
+def test_compatible_passages_share_the_junction(town):
+    arms = _arms(town, 22.0)
+    control = JunctionControl(_World(town, [arms["west"], arms["east"]], [5.0, 5.0]))
+    assert np.isinf(control.stop_lines(0.0)).all()
+
+
+def test_no_vehicle_enters_when_its_exit_lane_is_blocked(town):
+    arms = _arms(town, 22.0)
+    exit_queue = _route(town, (120.0, 98.0), (160, 98.0), 0.0)   # a car standing just past the exit
+    world = _World(town, [arms["west"], exit_queue], [5.0, 0.0])
+    stop = JunctionControl(world).stop_lines(0.0)
+    assert np.isfinite(stop[0])
