@@ -1,6 +1,7 @@
 """City-scale closed loop: scenarios/city/city-1000.yaml at N = 100, 300 and 1,000 vehicles.
 
-Each size runs in its own process (so peak RSS is its own) with demand scaled to the fleet (trips_per_hour = 6 N),
+Each size runs in its own process (so peak RSS is its own) with the scenario's demand scaled to the fleet (its
+trips_per_hour x N / 1,000),
 and prints: simulated seconds per wall second, wall time by stage, plan time median and p95, peak RSS at 10 and
 at 60 simulated minutes, .rrd MB per simulated minute, collisions and the minimum gap.
 
@@ -20,6 +21,8 @@ import tempfile
 from pathlib import Path
 
 from tabulate import tabulate
+
+from codrive_cli.config import load_scenario
 
 REPO = Path(__file__).resolve().parents[1]
 SCENARIO = REPO / "scenarios" / "city" / "city-1000.yaml"
@@ -46,8 +49,11 @@ print(json.dumps({"summary": result.summary, "rss_mb": {str(k): v for k, v in rs
 
 
 def run_size(n: int, duration_s: float, planner: str, record: bool, out: Path, timeout_s: float) -> dict:
-    overrides = [f"fleet.size={n}", f"requests.generated.trips_per_hour={6 * n}", f"timing.duration_s={duration_s}",
-                 f"planner.name={planner}", f"output.record={'true' if record else 'false'}"]
+    trips_per_hour = load_scenario(SCENARIO).requests.generated.trips_per_hour * n / 1000.0
+    overrides = [f"fleet.size={n}", f"requests.generated.trips_per_hour={trips_per_hour:g}",
+                 f"timing.duration_s={duration_s}", f"output.record={'true' if record else 'false'}"]
+    if planner != "scenario":
+        overrides.append(f"planner.name={planner}")
     args = {"scenario": str(SCENARIO), "overrides": overrides, "out": str(out), "marks_s": [600.0, 3600.0]}
     env = {**os.environ, "LITELLM_LOCAL_MODEL_COST_MAP": "True", "RERUN_ANALYTICS": "false"}
     try:
@@ -65,7 +71,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", default="100,300,1000")
     parser.add_argument("--duration", type=float, default=3600.0, help="simulated seconds per run")
-    parser.add_argument("--planner", default="admm")
+    parser.add_argument("--planner", default="scenario", help="planner name, or `scenario`: the scenario's own "
+                                                                 "planner and options")
     parser.add_argument("--no-record", action="store_true", help="skip the .rrd recording")
     parser.add_argument("--timeout", type=float, default=4 * 3600.0, help="wall seconds per size")
     args = parser.parse_args()
