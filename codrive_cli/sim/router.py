@@ -16,6 +16,8 @@ from codrive_cli.roads.routing import attach_ends
 from codrive_cli.sim.fleet import PICKUP
 from codrive_cli.sim.world import World
 
+PULL_OVER_M = 20.0   # a free vehicle this close to its route's (kerb) end finishes pulling over [m]
+
 
 class Router:
     def __init__(self, world: World, journal, recorder):
@@ -70,7 +72,8 @@ class Router:
         if not fleet.stops[vid]:
             fleet.target_xy[vid] = np.nan
             fleet.idle_since[vid] = t
-            fleet.set_route(vid, None)
+            if not self._pulling_over(vid):
+                fleet.set_route(vid, None)
             return
         rid, kind = fleet.stops[vid][0]
         fleet.target_xy[vid] = self.stop_xy(rid, kind)
@@ -81,6 +84,20 @@ class Router:
                                   f"vehicle {vid}; the vehicle holds", kind="unroutable")
         else:
             self.recorder.log_route(t, vid, route.xy, "pickup" if kind == PICKUP else "dropoff")
+
+    def _pulling_over(self, vid: int) -> bool:
+        """Whether a vehicle whose schedule just ended keeps its route to finish pulling over to the kerb.
+
+        A stop is served as soon as the vehicle stands within the pickup radius, which can be mid-way into the kerb,
+        angled into the lane; parked there until its next assignment it narrows the lane for everyone (measured on
+        city-1000: queue heads stuck beside free taxis parked 2.8 m off their lane at 27 degrees). So with
+        `fleet.wait_at: kerb` it drives the last metres of its route, which end beside the road, aligned."""
+        fleet = self.world.fleet
+        route = fleet.routes[vid]
+        if self.world.scenario.fleet.wait_at != "kerb" or route is None or len(route.xy) < 2:
+            return False
+        idx = route.locate(fleet.states[vid, :2], int(fleet.progress[vid]))
+        return 0.5 < route.length - route.s[idx] < PULL_OVER_M
 
     def recover(self, t: float, off_route_m: float = 1.5, every_s: float = 10.0) -> int:
         """Re-route standing vehicles pushed off their route (an evasive plan, a knot at a junction) from where

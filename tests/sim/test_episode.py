@@ -138,3 +138,33 @@ def test_kerb_stops_keep_idle_vehicles_out_of_the_lanes(tmp_path):
     traj = pd.read_parquet(result.run_dir / "trajectories.parquet")
     start = traj[traj["t"] == 0.0][["x", "y"]].to_numpy()
     assert np.all(net._kdtree.query(start)[0] > 2.5)  # vehicles start parked at the kerb
+
+
+@pytest.mark.parametrize("wait_at", ["kerb", "lane"])
+def test_at_the_kerb_a_vehicle_whose_trip_ended_finishes_pulling_over_out_of_the_lane(wait_at, tmp_path):
+    """A stop is served as soon as the vehicle stands within the pickup radius, possibly half in the lane. With
+    kerb stops a vehicle with nothing more to do still drives its route's last metres, then parks: its reference
+    ends at rest at the kerb point. On the lane (the authors' rule) it holds where it served."""
+    from codrive_cli.sim.journal import Journal
+    from codrive_cli.sim.router import Router
+    from codrive_cli.sim.world import build_world
+    from codrive_cli.recording import make_recorder
+
+    world = build_world(validate(tiny_scenario(fleet={"size": 3, "wait_at": wait_at})))
+    fleet, recorder = world.fleet, make_recorder(False)
+    router = Router(world, Journal(tmp_path, recorder, 1), recorder)
+    far = world.network.node_xy[world.network.spawn_nodes()].max(axis=0)   # a corner of the town
+    goal = world.places.snap(far)[1]
+    route = router.route(0, goal)
+    stop_at = int(np.searchsorted(route.s, route.length - 4.0))   # served 4 m short of the kerb point
+    fleet.states[0] = [*route.xy[stop_at], route.heading[stop_at], 0.0]
+    fleet.set_route(0, route)
+    fleet.progress[0] = stop_at - 5                                # as the plan stage last located it
+    fleet.stops[0] = []
+    router.next_stop(5.0, 0)
+    if wait_at == "lane":
+        assert fleet.routes[0] is None
+        return
+    refs = fleet.references(5.0, 80, world.dt)
+    assert fleet.status[0] == 0 and refs[0, -1, 3] < 0.01                      # free, and coming to rest ...
+    assert np.hypot(*(refs[0, -1, :2] - goal)) < np.hypot(*(fleet.states[0, :2] - goal))  # ... nearer the kerb
