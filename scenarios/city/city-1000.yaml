@@ -10,7 +10,7 @@ fleet:
 requests:
   model: generated
   generated:
-    trips_per_hour: 6000        # flat profile: ~1.7 trips/s, most of the fleet busy, none saturated
+    trips_per_hour: 3600        # flat profile: 1 trip/s, about what the district delivers (6,000 saturates it)
     profile: flat
     cell_m: 250.0
     trip_length_m: 1500.0
