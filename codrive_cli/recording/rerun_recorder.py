@@ -17,11 +17,16 @@ Entity layout (blueprint.py arranges the views):
 Speed: a `log` call costs ~0.1-0.3 ms in the SDK, about a whole simulation step of 20 vehicles, and rerun's
 Batch classes convert their input item by item. So the hooks only keep raw copies of the numbers (a few us a
 step); everything is turned into arrow columns in one piece (columns.py) and sent with one `send_columns` per
-entity once `flush_rows` vehicle-steps are buffered (a 2000-step episode of 20 vehicles: once, at close). The
-stream itself is opened at that first send: while the episode runs, rerun's encoding threads have nothing to
-do and never take a core from the planner's parallel (numba prange) loops, which would stall them. The static
-map is converted once per network. An explicit RecordingStream is used (never the global one), so parallel
-runs never mix.
+entity once `flush_rows` vehicle-steps are buffered or `flush_wall_s` of wall time have passed. The static map
+is converted once per network. An explicit RecordingStream is used (never the global one), so parallel runs
+never mix.
+
+Kill safety: the stream goes to a rerun MemoryRecording, drained after each send into one encoded segment that
+segmented_rrd.py appends to the file (one write and fdatasync). The drain (rerun encodes without the GIL) runs on
+one short-lived thread while the episode goes on, joined before the next send: at 1000 vehicles this costs less
+than the file sink did, whose thread encoded while the episode waited in `flush`. The file verifies with plain
+`rerun rrd verify` at every moment from `start` on (blueprint, map and scenario are written there), so a SIGKILL
+loses only the steps of the last one or two flush periods; `close` joins the segments into one ordinary stream.
 """
 
 from __future__ import annotations
@@ -30,6 +35,7 @@ import itertools
 import json
 import math
 import mimetypes
+import threading
 import time
 import weakref
 from collections import defaultdict
@@ -47,6 +53,7 @@ from codrive_cli.recording.base import ARRIVED, ASSIGNED, ONBOARD, REQUEST_STATE
 from codrive_cli.recording.blueprint import (BEV_ROOT, DIALOGUE_ROOT, LOG_ROOT, MAP_ROOT, METRICS_ROOT,
                                              PLANNER_ROOT, episode_blueprint)
 from codrive_cli.recording.columns import column, offsets, times, values
+from codrive_cli.recording.segmented_rrd import SegmentedRrd
 from codrive_cli.recording.text import dialogue_markdown
 
 APPLICATION_ID = "codrive"
@@ -193,13 +200,18 @@ def _vehicle_shape(half_size: tuple[float, float, float]) -> list[rr.ComponentCo
 class RerunRecorder:
     """codrive_cli.recording.base.Recorder writing a rerun .rrd file."""
 
-    def __init__(self, flush_rows: int = 100_000, flush_wall_s: float = 2.0):
+    def __init__(self, flush_rows: int = 100_000, flush_wall_s: float = 2.0, background_writes: bool = True):
         self.flush_rows = flush_rows     # buffered vehicle-steps before a send (40 B each: 4 MB)
         self.flush_wall_s = flush_wall_s  # and at least this often [wall s], so a killed run loses only the last
-                                          # seconds: the file sink writes what is sent as it goes
+                                          # seconds: each flush appends a segment to the file
+        self.background_writes = background_writes   # encode and write a segment while the episode goes on
+        self._writer: threading.Thread | None = None
+        self._writer_error: BaseException | None = None
         self.path: Path | None = None
         self._scenario = None
         self._stream: rr.RecordingStream | None = None
+        self._memory: rr.MemoryRecording | None = None
+        self._file: SegmentedRrd | None = None
 
     # --- Recorder protocol -------------------------------------------------------------------------------
 
@@ -229,6 +241,7 @@ class RerunRecorder:
         self._documents: dict[str, tuple[list[float], list[str]]] = defaultdict(lambda: ([], []))
         self._images: dict[str, tuple[list[float], list[bytes], list[str]]] = defaultdict(lambda: ([], [], []))
         self._events: list[tuple[float, str, str]] = []
+        self._open()   # blueprint, map and scenario on disk before the first step: a kill from here on leaves a file
 
     def log_step(self, frame: StepFrame) -> None:
         steps = self._steps
@@ -237,6 +250,7 @@ class RerunRecorder:
             steps = self._buffers.get(key)
             if steps is None:
                 if len(self._buffers) >= 2:   # the fleet changed: the old sets' columns end here
+                    self._join_writer()
                     self._send_steps()
                     self._buffers.clear()
                 capacity = max(1, math.ceil(self.flush_rows / max(1, len(frame.vehicle_ids))))
@@ -253,7 +267,7 @@ class RerunRecorder:
                                    np.array(frame.request_state, dtype=np.int64)))
         if full or (self._n_steps % 16 == 0 and time.monotonic() - self._last_flush > self.flush_wall_s):
             self._flush()
-            self._open().flush(timeout_sec=30.0)
+            self._write_segment(background=self.background_writes)
             self._last_flush = time.monotonic()
 
     def log_route(self, t: float, vehicle_id: int, route_xy: np.ndarray, purpose: str) -> None:
@@ -295,11 +309,11 @@ class RerunRecorder:
     def close(self) -> Path | None:
         if self._scenario is None:   # never started, or closed already
             return self.path
-        stream = self._open()   # an episode without a single step still gets its map and layout
         self._flush()
-        stream.flush(timeout_sec=120.0)
-        stream.disconnect()
-        self._stream = self._scenario = self._network = None
+        self._write_segment()
+        self._stream.disconnect()
+        self._file.close()
+        self._stream = self._memory = self._file = self._scenario = self._network = None
         return self.path
 
     # --- sending the buffers -----------------------------------------------------------------------------
@@ -307,16 +321,41 @@ class RerunRecorder:
     def _send(self, path: str, t, columns) -> None:
         self._open().send_columns(path, indexes=times(t), columns=columns)
 
+    def _write_segment(self, background: bool = False) -> None:
+        """Encode what was sent since the last segment and append it to the file; with `background`, on a
+        thread while the episode goes on (rerun releases the GIL to encode), joined before the next send."""
+        self._join_writer()
+        if background:
+            self._writer = threading.Thread(target=self._append_drained, name="rrd-segment", daemon=True)
+            self._writer.start()
+        else:
+            self._append_drained()
+
+    def _append_drained(self) -> None:
+        try:
+            self._file.append(self._memory.drain_as_bytes())
+        except BaseException as exc:   # raised again in the episode's thread, at the next join
+            self._writer_error = exc
+
+    def _join_writer(self) -> None:
+        if self._writer is not None:
+            self._writer.join()
+            self._writer = None
+        if self._writer_error is not None:
+            error, self._writer_error = self._writer_error, None
+            raise error
+
     def _open(self) -> rr.RecordingStream:
-        """The recording stream, opened at the first send (at close for a short episode): until then rerun has
-        nothing to encode, so its threads never compete with the episode's own (numba prange) threads."""
+        """The recording stream. The scenario, the static map and the blueprint are written at once: the file's
+        first stream, whose footer makes the file verify from then on."""
         if self._stream is not None:
             return self._stream
         scenario, network = self._scenario, self._network
         stream = self._stream = rr.RecordingStream(APPLICATION_ID)
         stream.set_log_time_enabled(False)   # wall-clock stamps would only add a confusing second timeline
         stream.set_log_tick_enabled(False)
-        stream.save(self.path, default_blueprint=episode_blueprint(_bounds(network)))
+        self._memory = stream.memory_recording()
+        self._file = SegmentedRrd(self.path)
         stream.send_recording_name(run_id(scenario))
         stream.send_property("codrive", rr.AnyValues(rerun_sdk=RERUN_VERSION, scenario=scenario.name,
                                                      scenario_hash=scenario_hash(scenario), seed=scenario.seed))
@@ -329,9 +368,12 @@ class RerunRecorder:
         stream.log(f"{MAP_ROOT}/requests/destinations", rr.Points3D.from_fields(radii=1.0), static=True)
         stream.log(f"{MAP_ROOT}/plans", rr.LineStrips3D.from_fields(radii=0.25), static=True)
         stream.log(f"{MAP_ROOT}/subgraphs", rr.LineStrips3D.from_fields(radii=0.15), static=True)
+        stream.send_blueprint(episode_blueprint(_bounds(network)), make_active=False, make_default=True)
+        self._write_segment()
         return stream
 
     def _flush(self) -> None:
+        self._join_writer()   # the stream takes nothing new while a segment is drained
         self._send_steps()   # first: it adds the clearing rows of the routes
         self._send_requests()
         self._send_routes()

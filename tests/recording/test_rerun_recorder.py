@@ -3,6 +3,7 @@
 import math
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -190,9 +191,10 @@ def drive(recorder: RerunRecorder, run_dir: Path, steps: int = 16) -> None:
                                     scalars={"response_rate": k / 100}))
 
 
+@pytest.mark.parametrize("background", [True, False])   # segments encoded and written on a thread, or inline
 @pytest.mark.parametrize("flush_steps", [1, 12, 1000])   # 12: vehicle 1 becomes free right after a flush
-def test_what_is_recorded_does_not_depend_on_when_buffers_are_sent(tmp_path, flush_steps):
-    recorder = RerunRecorder(flush_rows=flush_steps * N)
+def test_what_is_recorded_does_not_depend_on_when_buffers_are_sent(tmp_path, flush_steps, background):
+    recorder = RerunRecorder(flush_rows=flush_steps * N, background_writes=background)
     drive(recorder, tmp_path)
     recording = Recording(recorder.close())
     assert recording.rows[("/world/vehicles/1", False)] == 16
@@ -203,10 +205,18 @@ def test_what_is_recorded_does_not_depend_on_when_buffers_are_sent(tmp_path, flu
     assert recording.rows[("/world/requests/origins", False)] == 3
 
 
-def test_rerun_gets_nothing_until_the_buffers_are_sent(tmp_path):
-    recorder = RerunRecorder()
+def test_the_file_verifies_from_start_and_gets_steps_only_when_buffers_are_sent(tmp_path):
+    recorder = RerunRecorder(flush_wall_s=math.inf)
     drive(recorder, tmp_path)
-    assert not (tmp_path / "episode.rrd").exists()   # no stream yet: rerun's threads stay idle during the run
-    assert recorder.close() == tmp_path / "episode.rrd"
-    assert recorder.close() == tmp_path / "episode.rrd"   # a second close is harmless
-    assert Recording(tmp_path / "episode.rrd").rows[("/world/vehicles/0", False)] == 16
+    path = tmp_path / "episode.rrd"
+    check = subprocess.run([str(Path(sys.executable).with_name("rerun")), "rrd", "verify", str(path)],
+                           capture_output=True, text=True, env={"RERUN_ANALYTICS": "false", "PATH": "/usr/bin:/bin"})
+    assert check.returncode == 0, check.stderr   # a kill now would leave the map, the scenario and the layout
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")   # rerun: no footer at the end yet, so it scans the file
+        early = Recording(path)
+    assert early.rows[("/world/map/surface", True)] == 1 and "Map" in early.blueprint_strings
+    assert not early.entities("/world/vehicles/")   # steps reach rerun only when the buffers are sent
+    assert recorder.close() == path
+    assert recorder.close() == path   # a second close is harmless
+    assert Recording(path).rows[("/world/vehicles/0", False)] == 16
