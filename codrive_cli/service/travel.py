@@ -230,26 +230,43 @@ def _bounded_dijkstra(indptr, indices, weights, source, limit, is_target, n_targ
     return dist
 
 
+@njit(cache=True, inline="always")
+def _write_rows(out, sources, hub_dist, src_limit, src_node, src_tail, src_chain, src_pos, dst_node, dst_hub,
+                dst_head, dst_chain, dst_pos):
+    """out[s, :] for the sources sharing one hub search, inf beyond each source's limit src_limit[s] [m]."""
+    for s in sources:
+        lim = src_limit[s]
+        for d in range(dst_node.shape[0]):
+            value = _leg(s, d, hub_dist, src_node, src_tail, src_chain, src_pos, dst_node, dst_hub, dst_head,
+                         dst_chain, dst_pos)
+            out[s, d] = value if value <= lim else np.inf
+
+
+@njit(cache=True, inline="always")
+def _leg(s, d, hub_dist, src_node, src_tail, src_chain, src_pos, dst_node, dst_hub, dst_head, dst_chain, dst_pos):
+    """Source s to destination d [m] through the hubs (hub_dist: distances from s's hub), or straight along a
+    chain both lie on, or 0 on the same node."""
+    value = src_tail[s] + hub_dist[dst_hub[d]] + dst_head[d]
+    if src_chain[s] >= 0 and src_chain[s] == dst_chain[d] and dst_pos[d] >= src_pos[s]:
+        value = min(value, dst_pos[d] - src_pos[s])  # straight along the shared chain
+    if src_node[s] == dst_node[d]:
+        value = 0.0
+    return value
+
+
 @njit(cache=True, parallel=True)
 def _many_to_many(indptr, indices, weights, hubs, group_ptr, group_src, src_node, src_tail, src_chain, src_pos,
                   dst_node, dst_hub, dst_head, dst_chain, dst_pos, limit, out):
     """Fill out (S, D) [m]: one search per distinct source hub hubs[g], written to its sources' rows
     group_src[group_ptr[g]:group_ptr[g + 1]]."""
-    D = dst_node.shape[0]
     is_target = np.zeros(indptr.shape[0] - 1, np.bool_)
     is_target[dst_hub] = True
     n_targets = int(is_target.sum())
+    src_limit = np.full(out.shape[0], limit)
     for g in prange(hubs.shape[0]):
         dist = _bounded_dijkstra(indptr, indices, weights, hubs[g], limit, is_target, n_targets)
-        for k in range(group_ptr[g], group_ptr[g + 1]):
-            s = group_src[k]
-            for d in range(D):
-                value = src_tail[s] + dist[dst_hub[d]] + dst_head[d]
-                if src_chain[s] >= 0 and src_chain[s] == dst_chain[d] and dst_pos[d] >= src_pos[s]:
-                    value = min(value, dst_pos[d] - src_pos[s])  # straight along the shared chain
-                if src_node[s] == dst_node[d]:
-                    value = 0.0
-                out[s, d] = value if value <= limit else np.inf
+        _write_rows(out, group_src[group_ptr[g]:group_ptr[g + 1]], dist, src_limit, src_node, src_tail, src_chain,
+                    src_pos, dst_node, dst_hub, dst_head, dst_chain, dst_pos)
 
 
 @njit(cache=True, parallel=True)
@@ -400,16 +417,8 @@ def _many_to_many_limits(indptr, indices, weights, hubs, hub_limit, group_ptr, g
                             np.empty(m, np.int64), np.empty(m, np.int64), dist)
         else:
             _search_tree(indptr, indices, weights, hubs[g], hub_limit[g], dist, np.empty(m), np.empty(m, np.int64))
-        for k in range(group_ptr[g], group_ptr[g + 1]):
-            s = group_src[k]
-            lim = src_limit[s]
-            for d in range(D):
-                value = src_tail[s] + dist[dst_hub[d]] + dst_head[d]
-                if src_chain[s] >= 0 and src_chain[s] == dst_chain[d] and dst_pos[d] >= src_pos[s]:
-                    value = min(value, dst_pos[d] - src_pos[s])  # straight along the shared chain
-                if src_node[s] == dst_node[d]:
-                    value = 0.0
-                out[s, d] = value if value <= lim else np.inf
+        _write_rows(out, group_src[group_ptr[g]:group_ptr[g + 1]], dist, src_limit, src_node, src_tail, src_chain,
+                    src_pos, dst_node, dst_hub, dst_head, dst_chain, dst_pos)
 
 
 @njit(cache=True, parallel=True)
