@@ -320,6 +320,12 @@ def _local_search(indptr, indices, weights, source, radius, dist, touched, key, 
     return m
 
 
+@njit(cache=True, inline="always")
+def _search_workspace(n):
+    """One chunk's arrays for _local_search over n nodes: distances (all inf), touched nodes, heap keys, values."""
+    return np.full(n, np.inf), np.empty(n, np.int64), np.empty(2 * n + 16), np.empty(2 * n + 16, np.int64)
+
+
 @njit(cache=True, parallel=True)
 def _local_correction(indptr, indices, weights, src, group_ptr, members, dst, radius, out, n_chunks):
     """out[i] = min(out[i], exact lane-graph distance) wherever that distance is within radius [m].
@@ -330,10 +336,7 @@ def _local_correction(indptr, indices, weights, src, group_ptr, members, dst, ra
     n = indptr.shape[0] - 1
     G = src.shape[0]
     for c in prange(n_chunks):
-        dist = np.full(n, np.inf)
-        touched = np.empty(n, np.int64)
-        key = np.empty(2 * n + 16)
-        val = np.empty(2 * n + 16, np.int64)
+        dist, touched, key, val = _search_workspace(n)
         for g in range(c * G // n_chunks, (c + 1) * G // n_chunks):
             m = _local_search(indptr, indices, weights, src[g], radius, dist, touched, key, val)
             for k in range(group_ptr[g], group_ptr[g + 1]):
@@ -434,10 +437,7 @@ def _local_correction_block(indptr, indices, weights, src, group_ptr, rows, col_
     n = indptr.shape[0] - 1
     G = src.shape[0]
     for c in prange(n_chunks):
-        dist = np.full(n, np.inf)
-        touched = np.empty(n, np.int64)
-        key = np.empty(2 * n + 16)
-        val = np.empty(2 * n + 16, np.int64)
+        dist, touched, key, val = _search_workspace(n)
         for g in range(c * G // n_chunks, (c + 1) * G // n_chunks):
             m = _local_search(indptr, indices, weights, src[g], radius, dist, touched, key, val)
             for q in range(m):

@@ -145,10 +145,7 @@ class JunctionControl:
         n = len(fleet)
         stop = np.full(n, np.inf)
         self._asking_keys: set = set()
-        self.last_refusals = [0, 0]     # this cycle: (conflicting passage, blocked exit)
-        self.last_refused: dict[int, str] = {}
         inside: dict[int, list[_Claim]] = {}
-        self.last_inside = inside
         asking: dict[int, list[_Claim]] = {}
         for vid in range(n):
             claim = self._claim(vid, t)
@@ -168,16 +165,12 @@ class JunctionControl:
             admitted = inside.setdefault(junction, [])
             waiting: list[_Claim] = []
             for claim in claims:
-                blocked = any(passages_conflict(claim.path, other.path, self.cfg.clearance_m)
-                              for other in (*admitted, *waiting))
-                exit_blocked = not blocked and not self._exit_clear(claim, admitted, tree, standing)
-                self.last_refusals[0] += blocked
-                self.last_refusals[1] += exit_blocked
-                if not blocked and not exit_blocked:
+                clear = not any(passages_conflict(claim.path, other.path, self.cfg.clearance_m)
+                                for other in (*admitted, *waiting))
+                if clear and self._exit_clear(claim, admitted, tree, standing):
                     admitted.append(claim)
                     self._admitted[claim.vid] = (claim.route, claim.passage)
                 else:
-                    self.last_refused[claim.vid] = "exit" if exit_blocked else "conflict"
                     waiting.append(claim)
                     route = claim.route
                     stop[claim.vid] = route.s[claim.passage.i_in] - self.front_m - self.cfg.stop_gap_m

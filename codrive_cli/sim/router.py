@@ -11,6 +11,7 @@ import time
 
 import numpy as np
 
+from codrive_cli.dispatch.base import SCRIPTED
 from codrive_cli.recording.base import ASSIGNED, WAITING
 from codrive_cli.roads.routing import attach_ends
 from codrive_cli.sim.fleet import PICKUP
@@ -100,30 +101,29 @@ class Router:
         return 0.5 < route.length - route.s[idx] < PULL_OVER_M
 
     def recover(self, t: float, off_route_m: float = 1.5, every_s: float = 10.0) -> int:
-        """Re-route standing vehicles pushed off their route (an evasive plan, a knot at a junction) from where
-        they stand (more than off_route_m [m] from it): a bicycle at rest cannot turn onto a lane metres away at a
-        sharp angle, and a 2-s tracking
-        plan then prefers to stay put for ever. The new route starts beside the vehicle (attach_ends). Each vehicle
-        at most once per `every_s`. Returns how many were re-routed."""
+        """Re-route standing vehicles pushed more than off_route_m [m] off their route (an evasive plan, a knot at a
+        junction) from where they stand: a bicycle at rest cannot turn onto a lane metres away at a sharp angle,
+        and a 2-s tracking plan then prefers to stay put for ever. The new route starts beside the vehicle
+        (attach_ends). Scripted vehicles keep their paths. Each vehicle at most once per `every_s`. Returns how
+        many were re-routed."""
         fleet = self.world.fleet
-        standing = np.flatnonzero(np.abs(fleet.states[:, 3]) < 0.5)
+        standing = np.flatnonzero((np.abs(fleet.states[:, 3]) < 0.5) & (fleet.status != SCRIPTED))
         done = 0
-        for vid in standing:
+        for vid in map(int, standing):
             route = fleet.routes[vid]
-            if route is None or len(route.xy) < 2 or t - self._recovered.get(int(vid), -np.inf) < every_s:
+            if route is None or len(route.xy) < 2 or t - self._recovered.get(vid, -np.inf) < every_s:
                 continue
             state = fleet.states[vid]
             idx = route.locate(state[:2], int(fleet.progress[vid]))
             offset = float(np.hypot(*(state[:2] - route.xy[idx])))
-            turn = abs((state[2] - route.heading[idx] + np.pi) % (2 * np.pi) - np.pi)
             if offset <= off_route_m:
                 continue
-            new = self.route(int(vid), route.xy[-1])
-            self._recovered[int(vid)] = t
+            self._recovered[vid] = t
+            new = self.route(vid, route.xy[-1])
             if new is not None:
-                fleet.set_route(int(vid), new)
+                fleet.set_route(vid, new)
+                turn = abs((state[2] - route.heading[idx] + np.pi) % (2 * np.pi) - np.pi)
                 self.journal.event(t, f"vehicle {vid} re-routed from where it stands ({offset:.1f} m, "
                                       f"{np.degrees(turn):.0f} deg off its route)", kind="reroute")
                 done += 1
         return done
-
