@@ -25,6 +25,7 @@ from codrive_cli.io.atomic import atomic_path, write_text  # noqa: E402
 KEYS = ["fleet.size", "dispatcher.name", "fleet.capacity", "rebalancing.name"]
 COLUMNS = {  # summary key -> (header, scale)
     "served_within_max_wait_share": ("served <= max wait (%)", 100.0),
+    "max_wait_missed": ("missed max wait", 1.0),
     "response_rate": ("RR (%)", 100.0),
     "wait_p50": ("wait p50 (s)", 1.0), "wait_p90": ("wait p90 (s)", 1.0), "wait_p95": ("wait p95 (s)", 1.0),
     "occupancy_mean": ("occupancy", 1.0),
@@ -103,7 +104,8 @@ def write_pooling(runs: pd.DataFrame, folder: Path) -> str:
     write_text(folder / "pooling.csv", table.to_csv(index=False))
     png = plot_pooling(table, folder / "plots" / "pooling.png")
     lines = ["## Pooling and rebalancing", "", markdown, "",
-             "Means over seeds. Served <= max wait: share of all requests picked up within service.max_wait_s; "
+             "Means over seeds. Served <= max wait: share of the judged requests (picked up, or past their deadline at the "
+             "end) picked up within service.max_wait_s; "
              "detour: ride time over the direct road ride at cruise speed; empty km include rebalancing. "
              "Also as [CSV](pooling.csv)."]
     if png is not None:

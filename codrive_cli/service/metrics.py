@@ -66,12 +66,20 @@ def detour_metrics(ride_s: np.ndarray, direct_s: np.ndarray) -> dict:
     return {"detour_ratio_mean": float(ratio.mean()), "detour_ratio_p95": float(np.quantile(ratio, 0.95))}
 
 
-def served_within_share(req: pd.DataFrame, max_wait_s: float) -> float:
-    """Share of all requests picked up within max_wait_s [s] of appearing."""
-    if not len(req):
-        return float("nan")
+def served_within_metrics(req: pd.DataFrame, max_wait_s: float, t_end: float = np.inf) -> dict:
+    """Share of the judged requests picked up within max_wait_s [s] of appearing, and the count that were not.
+
+    A request is judged once its outcome is known by t_end [s]: it was picked up, or its max_wait_s deadline
+    passed. Requests that appeared within max_wait_s of the end and are still waiting are left out: counting
+    them as failures would charge every run for the episode's cut-off, whatever its dispatcher.
+    """
     wait = (req["t_pickup"] - req["t_spawn"]).to_numpy(float)
-    return float(np.sum(np.isfinite(wait) & (wait <= max_wait_s + 1e-9)) / len(req))
+    picked = np.isfinite(wait)
+    judged = picked | (req["t_spawn"].to_numpy(float) + max_wait_s <= t_end + 1e-9)
+    in_time = picked & (wait <= max_wait_s + 1e-9)
+    n = int(judged.sum())
+    return {"served_within_max_wait_share": float(in_time.sum() / n) if n else float("nan"),
+            "max_wait_missed": int(n - in_time.sum()), "requests_judged": n}
 
 
 def batch_time_metrics(times_ms) -> dict:
@@ -85,13 +93,13 @@ def batch_time_metrics(times_ms) -> dict:
 
 
 def pooling_metrics(req: pd.DataFrame, direct_s: np.ndarray, occupancy_seconds: np.ndarray, vkt_km: float,
-                    empty_km: float, batch_ms, max_wait_s: float, rebalancing_km: float = 0.0,
-                    rebalancing_moves: int = 0) -> dict:
+                    empty_km: float, batch_ms, max_wait_s: float, t_end: float = np.inf,
+                    rebalancing_km: float = 0.0, rebalancing_moves: int = 0) -> dict:
     """Every pooled-service metric of issue 12 for summary.json.
 
     req: request table (spawned requests); direct_s: (len(req),) direct ride time of each request [s] (NaN
     unknown); occupancy_seconds: OccupancyMeter.seconds; vkt_km, empty_km: fleet totals [km] (empty includes
-    rebalancing); batch_ms: compute time of each dispatch batch [ms].
+    rebalancing); batch_ms: compute time of each dispatch batch [ms]; t_end: episode end [s] (for judging waits).
     """
     arrived = int(req["t_arrival"].notna().sum())
     ride = (req["t_arrival"] - req["t_pickup"]).to_numpy(float)
@@ -100,7 +108,7 @@ def pooling_metrics(req: pd.DataFrame, direct_s: np.ndarray, occupancy_seconds: 
         **occupancy_metrics(occupancy_seconds),
         "shared_ride_share": shared_ride_share(req),
         **detour_metrics(ride, direct_s),
-        "served_within_max_wait_share": served_within_share(req, max_wait_s),
+        **served_within_metrics(req, max_wait_s, t_end),
         "vkm_per_passenger": float(vkt_km / passengers) if passengers else None,
         "empty_km_share_incl_rebalancing": float(empty_km / vkt_km) if vkt_km > 0 else 0.0,
         "rebalancing_km": float(rebalancing_km), "rebalancing_moves": int(rebalancing_moves),

@@ -182,7 +182,7 @@ class Episode:
                 vlm_fields = {**agent.summary_fields(), **vlm_fields}
         return {
             **request_summary(full),
-            **self.pooling.metrics(dispatch_ms),
+            **self.pooling.metrics(dispatch_ms, n_steps * w.dt),
             "collisions": self.log.collisions,
             "min_gap": self.log.min_gap if math.isfinite(self.log.min_gap) else None,
             "min_speed": self.log.min_speed, "reversing_samples": self.log.reversing_samples,

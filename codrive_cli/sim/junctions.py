@@ -18,8 +18,11 @@ admission`):
 A vehicle that is not admitted gets a stop line `stop_gap_m` before the junction: its reference speed follows
 the braking envelope sqrt(2 a_dec (s_stop - s)) (sim/reference.py), so the planner only ever negotiates the
 admitted ones. Vehicles ask as soon as the junction is within their braking distance plus one re-plan period,
-so a refusal can always be met at the comfortable deceleration. A vehicle whose front is already past the entry
-(pushed in, or whose route starts inside) counts as admitted.
+so a refusal can always be met at the comfortable deceleration. A vehicle whose body is already in the box (its front
+bumper or rear axle inside the junction nodes' hull) counts as admitted, however it got there. A route that
+starts in the box does not make its vehicle inside: re-routed at the stop line it still asks (measured on
+city-1000 before this rule: 41 conflicting pairs among 78 admitted vehicles at ten minutes, nearly all from
+routes re-planned at a stop line, their knots holding 262 vehicles).
 
 Junctions are the clusters of a network's junction nodes (node_in_junction) within `LINK_M` of each other.
 """
@@ -32,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
+from scipy.spatial import Delaunay, QhullError, cKDTree
 
 from codrive_cli.roads.routing import locate_index
 
@@ -52,6 +55,17 @@ def junction_labels(node_xy: np.ndarray, in_junction: np.ndarray) -> np.ndarray:
     graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(inside), len(inside)))
     labels[inside] = connected_components(graph, directed=False)[1]
     return labels
+
+
+def junction_boxes(labels: np.ndarray, node_xy: np.ndarray) -> list[Delaunay | None]:
+    """Per junction id, a triangulation of its nodes' convex hull (None where the nodes are collinear)."""
+    boxes = []
+    for label in range(int(labels.max(initial=-1)) + 1):
+        try:
+            boxes.append(Delaunay(node_xy[labels == label]))
+        except (QhullError, ValueError):   # fewer than 3 nodes, or all on one line
+            boxes.append(None)
+    return boxes
 
 
 @dataclass(frozen=True)
@@ -122,6 +136,7 @@ class JunctionControl:
         net = world.network
         self.labels = junction_labels(net.node_xy, net.node_in_junction)
         self.node_xy = net.node_xy
+        self.boxes = junction_boxes(self.labels, net.node_xy)
         v = sc.vehicle
         self.front_m = 0.5 * (v.length + v.wheelbase)     # rear axle to front bumper [m]
         self.tail_m = v.length
@@ -197,6 +212,8 @@ class JunctionControl:
         else:
             return None
         gap = route.s[p.i_in] - s_now - self.front_m
+        if gap <= 0.0 and s_now <= route.s[p.i_in] and not self._in_box(p.junction, state):
+            gap = 0.0 + 1e-3     # at the entry with a route that starts in the box: it asks like everybody
         v = max(float(state[3]), 0.0)
         reach = v * v / (2.0 * self.decel) + v * self.replan_s + self.cfg.approach_margin_m
         if gap > reach:
@@ -207,6 +224,15 @@ class JunctionControl:
             self._asked_at.setdefault(key, t)
             self._asking_keys.add(key)
         return claim
+
+    def _in_box(self, junction: int, state: np.ndarray) -> bool:
+        """Whether the vehicle's front bumper or rear axle lies inside the junction's hull."""
+        box = self.boxes[junction]
+        if box is None:
+            return False
+        c, s = math.cos(state[2]), math.sin(state[2])
+        points = np.array([[state[0] + self.front_m * c, state[1] + self.front_m * s], [state[0], state[1]]])
+        return bool((box.find_simplex(points) >= 0).any())
 
     def _exit_clear(self, claim: _Claim, admitted: list[_Claim], tree: cKDTree, standing: np.ndarray) -> bool:
         """Whether the exit lane has room for this vehicle and every admitted one bound for the same exit."""

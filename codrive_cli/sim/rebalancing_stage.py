@@ -75,8 +75,8 @@ class PoolingStage:
         if len(plan.moves):
             self.journal.event(t, f"rebalancing: {len(plan.moves)} idle vehicles sent toward demand", kind="rebalance")
 
-    def metrics(self, dispatch_ms) -> dict:
-        """Pooled-service metrics for summary.json (service.metrics.pooling_metrics)."""
+    def metrics(self, dispatch_ms, t_end: float) -> dict:
+        """Pooled-service metrics for summary.json (service.metrics.pooling_metrics); t_end: episode end [s]."""
         w = self.world
         for vid in list(self.heading_to):
             self._end_move(vid)
@@ -84,7 +84,7 @@ class PoolingStage:
         frame = req.frame()
         return pooling_metrics(frame, direct_ride_s(w, frame), self.meter.seconds, float(fleet.odometer.sum()) / 1e3,
                                float(fleet.empty_odometer.sum()) / 1e3, dispatch_ms, sc.service.max_wait_s,
-                               self.rebalancing_m / 1e3, self.moves)
+                               t_end, self.rebalancing_m / 1e3, self.moves)
 
 
 def direct_ride_s(world, frame) -> np.ndarray:

@@ -1,13 +1,14 @@
 # Headline pooling sweep (issue 12): 300 vehicles on the builtin city district, every pooled dispatcher x seats per
-# vehicle x rebalancing combination, 2 seeds, 30 simulated minutes each (24 runs; about 40 min with -j 1 on the
+# vehicle x rebalancing combination, 2 seeds, 30 simulated minutes each (24 runs; about 45 min with -j 1 on the
 # 2-core dev machine). The README's pooling table comes from it:
 #
 #   codrive sweep scenarios/sweeps/pooling-300.yaml -j 1
 #   codrive report results/pooling-300                 # report.md: pooling table and plot (against capacity)
 #
-# Demand is 4,000 trips/h (13 per vehicle-hour; city-200 has 6): busy enough that seats and idle-vehicle
-# placement matter. At 300 vehicles and city-200's 1,200 trips/h the fleet idles (mean occupancy 0.25) and
-# capacity changes little. Same service limits as pooling.yaml; the same seed gives every run the same requests.
+# Demand is 8,000 trips/h (27 per vehicle-hour): more than one-seat vehicles can serve in time (measured: 74 % of
+# the judged requests picked up within max_wait_s at capacity 1, 99.8 % at capacity 4), so seats and idle-vehicle
+# placement decide the service. At 4,000 trips/h one seat already reaches nearly everyone in time. Same service
+# limits as pooling.yaml; the same seed gives every run the same requests.
 name: pooling-300
 base: ../city/city-200.yaml
 methods:
@@ -20,7 +21,7 @@ seeds: 2
 distance: road
 set:
   fleet.size: 300
-  requests.generated.trips_per_hour: 4000
+  requests.generated.trips_per_hour: 8000
   timing.duration_s: 1800.0
   timing.dispatch_period_s: 30.0
   service.max_wait_s: 300.0

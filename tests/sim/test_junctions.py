@@ -95,3 +95,21 @@ def test_no_vehicle_enters_when_its_exit_lane_is_blocked(town):
     world = _World(town, [arms["west"], exit_queue], [5.0, 0.0])
     stop = JunctionControl(world).stop_lines(0.0)
     assert np.isfinite(stop[0])
+
+
+def test_a_route_that_starts_in_the_box_does_not_let_a_waiting_vehicle_in(town):
+    # A car re-routed while it waits at the stop line gets a route from the first junction node: it must still ask,
+    # and wait for the crossing car already inside, rather than count as inside because of where its route starts.
+    crossing = _route(town, (102.0, 95.0), (102.0, 160), np.pi / 2)     # northbound, its front in the box
+    labels = junction_labels(town.node_xy, town.node_in_junction)
+    box_xy = town.node_xy[labels == labels[np.argmin(np.hypot(*(town.node_xy - 100.0).T))]]
+    from_box = _route(town, (box_xy[:, 0].min() + 0.5, 98.0), (160, 98.0), 0.0)
+    assert town.node_in_junction[from_box.nodes[0]]
+    world = _World(town, [crossing, from_box], [5.0, 0.0])
+    control = JunctionControl(world)
+    world.fleet.states[1, 0] = box_xy[:, 0].min() - control.front_m - 1.0   # front bumper 1 m before the box
+    stop = control.stop_lines(0.0)
+    assert np.isinf(stop[0])                      # the crossing car is inside: it goes on
+    assert np.isfinite(stop[1])                   # the waiting car is held at its line
+    world.fleet.states[1, 0] = box_xy[:, 0].min() - control.front_m + 1.0   # pushed 1 m into the box: inside
+    assert np.isinf(JunctionControl(world).stop_lines(0.0)[1])
