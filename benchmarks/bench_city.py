@@ -6,6 +6,7 @@ and prints: simulated seconds per wall second, wall time by stage, plan time med
 at 60 simulated minutes, .rrd MB per simulated minute, collisions and the minimum gap.
 
 Run: make bench, or python benchmarks/bench_city.py [--sizes 100,300,1000] [--duration 3600] [--planner admm]
+     [--set KEY=VALUE ...]
 Targets (issue 10, 2 cores): 1,000 vehicles >= 1x real time, 0 collisions, RSS <= 3 GB and the 60-min peak
 within 10 % of the 10-min peak; 200 vehicles >= 5x.
 """
@@ -48,12 +49,14 @@ print(json.dumps({"summary": result.summary, "rss_mb": {str(k): v for k, v in rs
 """
 
 
-def run_size(n: int, duration_s: float, planner: str, record: bool, out: Path, timeout_s: float) -> dict:
+def run_size(n: int, duration_s: float, planner: str, record: bool, out: Path, timeout_s: float,
+             extra: list[str] = ()) -> dict:
     trips_per_hour = load_scenario(SCENARIO).requests.generated.trips_per_hour * n / 1000.0
     overrides = [f"fleet.size={n}", f"requests.generated.trips_per_hour={trips_per_hour:g}",
                  f"timing.duration_s={duration_s}", f"output.record={'true' if record else 'false'}"]
     if planner != "scenario":
         overrides.append(f"planner.name={planner}")
+    overrides += list(extra)    # --set: last, so it wins
     args = {"scenario": str(SCENARIO), "overrides": overrides, "out": str(out), "marks_s": [600.0, 3600.0]}
     env = {**os.environ, "LITELLM_LOCAL_MODEL_COST_MAP": "True", "RERUN_ANALYTICS": "false"}
     try:
@@ -75,11 +78,14 @@ def main() -> None:
                                                                  "planner and options")
     parser.add_argument("--no-record", action="store_true", help="skip the .rrd recording")
     parser.add_argument("--timeout", type=float, default=4 * 3600.0, help="wall seconds per size")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a scenario field for every size (repeatable), e.g. junctions.control=admission")
     args = parser.parse_args()
     rows, stage_rows = [], []
     with tempfile.TemporaryDirectory() as tmp:
         for n in (int(s) for s in args.sizes.split(",")):
-            r = run_size(n, args.duration, args.planner, not args.no_record, Path(tmp) / str(n), args.timeout)
+            r = run_size(n, args.duration, args.planner, not args.no_record, Path(tmp) / str(n), args.timeout,
+                         args.set)
             if "error" in r:
                 rows.append([n, r["error"]] + ["-"] * 8)
                 continue
@@ -94,7 +100,7 @@ def main() -> None:
             wall = sum(s[f"wall_{k}_s"] for k in STAGES)
             stage_rows.append([n] + [f"{100 * s[f'wall_{k}_s'] / wall:.0f} %" for k in STAGES])
     print(f"\ncity closed loop ({args.planner}, {args.duration:.0f} s simulated, scenarios/city/city-1000.yaml "
-          "scaled to N)")
+          f"scaled to N{''.join(', ' + s for s in args.set)})")
     print(tabulate(rows, headers=["N", "sim/wall", "plan p50 [ms]", "plan p95 [ms]", "RSS@10min [MB]",
                                   "RSS@60min [MB]", ".rrd MB/sim-min", "collisions", "min gap [m]", "CR"]))
     print("\nwall time by stage")

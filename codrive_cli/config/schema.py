@@ -196,6 +196,10 @@ class Junctions(Frozen):
     exit_space_m: float = Field(8.0, gt=0, description="room each admitted vehicle needs past the exit [m]")
     approach_margin_m: float = Field(5.0, ge=0, description="ask this far beyond the braking distance [m]")
     stop_gap_m: float = Field(1.0, ge=0, description="a refused vehicle stops this far before the entry [m]")
+    headway_s: float = Field(1.5, ge=0, description="an admitted vehicle's tail clears a crossing this long before "
+                                                     "the next one reaches it [s]")
+    reserve_after_s: float = Field(4.0, ge=0, description="a vehicle refused this long holds back later conflicting "
+                                                           "ones until it has gone (no starvation) [s]")
 
 
 class VLM(Frozen):

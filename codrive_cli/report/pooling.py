@@ -23,6 +23,7 @@ import pandas as pd  # noqa: E402
 from codrive_cli.io.atomic import atomic_path, write_text  # noqa: E402
 
 KEYS = ["fleet.size", "dispatcher.name", "fleet.capacity", "rebalancing.name"]
+DEMAND = "requests.generated.trips_per_hour"   # a table key too where a sweep's grid varies it
 COLUMNS = {  # summary key -> (header, scale)
     "served_within_max_wait_share": ("served <= max wait (%)", 100.0),
     "max_wait_missed": ("missed max wait", 1.0),
@@ -53,13 +54,14 @@ def pooling_table(runs: pd.DataFrame) -> pd.DataFrame:
     for key, default in (("fleet.capacity", 1), ("rebalancing.name", "none")):
         runs[key] = runs[key].fillna(default) if key in runs else default
     present = [k for k in COLUMNS if k in runs]
-    grouped = runs.groupby(KEYS, dropna=False)
+    keys = ([DEMAND] if DEMAND in runs and runs[DEMAND].nunique() > 1 else []) + KEYS
+    grouped = runs.groupby(keys, dropna=False)
     table = grouped[present].mean(numeric_only=True)
     table.insert(0, "runs", grouped.size())
     for key in present:
         table[key] = table[key] * COLUMNS[key][1]
     table = table.rename(columns={k: COLUMNS[k][0] for k in present}).reset_index()
-    return table.rename(columns={"fleet.size": "vehicles", "dispatcher.name": "dispatcher",
+    return table.rename(columns={"fleet.size": "vehicles", "dispatcher.name": "dispatcher", DEMAND: "trips/h",
                                  "fleet.capacity": "capacity", "rebalancing.name": "rebalancing"})
 
 
@@ -72,10 +74,13 @@ def plot_pooling(table: pd.DataFrame, path: Path) -> Path | None:
     by_size = table["vehicles"].nunique() > 1
     x, lines = ("vehicles", ["dispatcher", "capacity", "rebalancing"]) if by_size else \
         ("capacity", ["dispatcher", "rebalancing"])
+    if "trips/h" in table:
+        lines = ["trips/h", *lines]
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for key, rows in table.groupby(lines):
         rows = rows.sort_values(x)
-        label = (f"{key[0]} cap {int(key[1])} {key[2]}" if by_size else f"{key[0]} {key[1]}")
+        label = " ".join(f"cap {int(v)}" if name == "capacity" else f"{int(v)}/h" if name == "trips/h" else str(v)
+                         for name, v in zip(lines, key))
         axes[0].plot(rows[x], rows[served], marker="o", label=label)
         axes[1].plot(rows[x], rows[wait], marker="o", label=label)
     fleet = "" if by_size else f", {int(table['vehicles'].iloc[0])} vehicles"

@@ -7,22 +7,28 @@ junction boxes; evasive plans at speed spin vehicles off the road, and the plann
 Real traffic has two rules for that, and this stage applies them at every re-plan (`junctions.control:
 admission`):
 
-- Conflicting passages go one after another, first come first served. Two passages through one junction
-  conflict when their paths (rear-axle polylines from the entry to a vehicle length past the exit) come within
-  `clearance_m`, unless they start on the same entry lane (a platoon: the planner keeps the following gap).
-  A vehicle waiting longer goes first: a later one may pass only where it conflicts with nobody admitted and
-  nobody who waits before it, so nobody starves.
+- Conflicting passages go one after another. Two passages through one junction conflict when their paths
+  (rear-axle polylines from the entry to a vehicle length past the exit) come within `clearance_m`, unless they
+  start on the same entry lane (a platoon: the planner keeps the following gap). For a vehicle already in the
+  junction (or admitted and on its way) only the rest of its path counts, and only in time: the next one may go
+  when, at full acceleration, it would reach the crossing `headway_s` after the other's tail has cleared
+  it at its present speed. A standing admitted vehicle blocks wherever its path meets the asker's.
+- First come first served, without starvation: a vehicle refused for longer than `reserve_after_s` holds back
+  every later conflicting one until it has gone.
 - Don't block the box: a passage is admitted only where its exit lane has room, `exit_space_m` clear of standing
-  vehicles for itself and for each admitted vehicle still inside bound for the same exit.
+  vehicles for itself and for each admitted vehicle still inside bound for the same exit. A vehicle waiting for
+  exit space holds back nobody.
+- An admission is for driving through: an admitted vehicle that comes to a stand before the entry (in a queue,
+  behind a stop) asks again, keeping its place in the order.
 
 A vehicle that is not admitted gets a stop line `stop_gap_m` before the junction: its reference speed follows
 the braking envelope sqrt(2 a_dec (s_stop - s)) (sim/reference.py), so the planner only ever negotiates the
 admitted ones. Vehicles ask as soon as the junction is within their braking distance plus one re-plan period,
-so a refusal can always be met at the comfortable deceleration. A vehicle whose body is already in the box (its front
-bumper or rear axle inside the junction nodes' hull) counts as admitted, however it got there. A route that
-starts in the box does not make its vehicle inside: re-routed at the stop line it still asks (measured on
-city-1000 before this rule: 41 conflicting pairs among 78 admitted vehicles at ten minutes, nearly all from
-routes re-planned at a stop line, their knots holding 262 vehicles).
+so a refusal can always be met at the comfortable deceleration. A vehicle is inside by right only when it was admitted,
+is leaving, or stands in the box bodily (rear axle inside the junction nodes' hull). One whose front merely
+crossed the entry line (it overshot its stop line, or was re-routed at the line and its new route starts in the
+box) still asks, and refused, stops where it is: counted inside, such vehicles put 30-41 conflicting pairs among
+about 75 admitted vehicles at ten minutes of city-1000, their knots holding 260 vehicles.
 
 Junctions are the clusters of a network's junction nodes (node_in_junction) within `LINK_M` of each other.
 """
@@ -109,10 +115,18 @@ def _locate(route, xy, hint: int, window_m: float) -> int:
 
 def passages_conflict(path_a: np.ndarray, path_b: np.ndarray, clearance_m: float) -> bool:
     """Whether two passage polylines (K, 2), (L, 2) [m] come within clearance_m, other than as a platoon."""
-    if math.dist(path_a[0], path_b[0]) < SAME_ENTRY_M:
-        return False
-    d2 = ((path_a[:, None, :] - path_b[None, :, :]) ** 2).sum(axis=2)
-    return bool(d2.min() < clearance_m * clearance_m)
+    return math.dist(path_a[0], path_b[0]) >= SAME_ENTRY_M and conflict_span(path_a, path_b, clearance_m) is not None
+
+
+def conflict_span(path_a: np.ndarray, path_b: np.ndarray, clearance_m: float) -> tuple[int, int] | None:
+    """Where polylines (K, 2), (L, 2) [m] come within clearance_m: (the first such index on path_a, the last on
+    path_b), or None when they stay apart."""
+    if len(path_a) == 0 or len(path_b) == 0:
+        return None
+    close = ((path_a[:, None, :] - path_b[None, :, :]) ** 2).sum(axis=2) < clearance_m * clearance_m
+    if not close.any():
+        return None
+    return int(np.flatnonzero(close.any(axis=1))[0]), int(np.flatnonzero(close.any(axis=0))[-1])
 
 
 @dataclass
@@ -122,9 +136,15 @@ class _Claim:
     vid: int
     route: object
     passage: Passage
-    path: np.ndarray       # (K, 2) the passage polyline [m]
+    path: np.ndarray       # (K, 2) the passage polyline still ahead of the rear bumper [m]
     gap_m: float           # distance from the front bumper to the entry [m] (<= 0: inside)
     s_now: float           # the rear axle's arc length along the route [m]
+
+    lo: int                # route index of path[0]
+    v: float               # speed [m/s]
+
+    def same_entry(self, other: "_Claim") -> bool:
+        return math.dist(self.route.xy[self.passage.i_in], other.route.xy[other.passage.i_in]) < SAME_ENTRY_M
 
 
 class JunctionControl:
@@ -139,8 +159,10 @@ class JunctionControl:
         self.boxes = junction_boxes(self.labels, net.node_xy)
         v = sc.vehicle
         self.front_m = 0.5 * (v.length + v.wheelbase)     # rear axle to front bumper [m]
+        self.rear_m = v.length - self.front_m              # rear axle to rear bumper [m]
         self.tail_m = v.length
         self.decel = v.decel_comfort
+        self.accel = v.accel_max
         self.replan_s = sc.timing.replan_s
         self._passages: dict[int, tuple[object, tuple[Passage, ...]]] = {}   # vid -> (route, its passages)
         self._admitted: dict[int, tuple[object, Passage]] = {}
@@ -160,6 +182,7 @@ class JunctionControl:
         n = len(fleet)
         stop = np.full(n, np.inf)
         self._asking_keys: set = set()
+        standing = np.abs(fleet.states[:, 3]) < STANDING_SPEED
         inside: dict[int, list[_Claim]] = {}
         asking: dict[int, list[_Claim]] = {}
         for vid in range(n):
@@ -167,29 +190,33 @@ class JunctionControl:
             if claim is None:
                 continue
             admitted = self._admitted.get(vid)
-            if claim.gap_m <= 0.0 or (admitted is not None and admitted[0] is claim.route
-                                      and admitted[1] == claim.passage):
+            keeps = (admitted is not None and admitted[0] is claim.route and admitted[1] == claim.passage
+                     and not standing[vid])
+            if claim.gap_m <= 0.0 or keeps:
                 inside.setdefault(claim.passage.junction, []).append(claim)
             else:
                 asking.setdefault(claim.passage.junction, []).append(claim)
         self._admitted = {c.vid: (c.route, c.passage) for claims in inside.values() for c in claims}
         tree = cKDTree(fleet.states[:, :2]) if asking else None
-        standing = np.abs(fleet.states[:, 3]) < STANDING_SPEED
         for junction, claims in asking.items():
             claims.sort(key=lambda c: (self._asked_at[self._key(c)], c.gap_m, c.vid))
             admitted = inside.setdefault(junction, [])
-            waiting: list[_Claim] = []
+            reserved: list[_Claim] = []    # refused long enough to hold back later conflicting vehicles
+            held = 0
             for claim in claims:
-                clear = not any(passages_conflict(claim.path, other.path, self.cfg.clearance_m)
-                                for other in (*admitted, *waiting))
+                clear = not (any(self._crosses_in_time(claim, other) for other in admitted)
+                             or any(self._crosses(claim, other) is not None for other in reserved))
                 if clear and self._exit_clear(claim, admitted, tree, standing):
                     admitted.append(claim)
                     self._admitted[claim.vid] = (claim.route, claim.passage)
-                else:
-                    waiting.append(claim)
-                    route = claim.route
-                    stop[claim.vid] = route.s[claim.passage.i_in] - self.front_m - self.cfg.stop_gap_m
-            self.holds += len(waiting)
+                    continue
+                held += 1
+                stop[claim.vid] = claim.route.s[claim.passage.i_in] - self.front_m - self.cfg.stop_gap_m
+                if clear:
+                    continue     # waits for exit space only: it holds back nobody
+                if t - self._asked_at[self._key(claim)] >= self.cfg.reserve_after_s:
+                    reserved.append(claim)
+            self.holds += held
         self._asked_at = {key: self._asked_at[key] for key in self._asking_keys}   # forget who no longer asks
         return stop
 
@@ -212,27 +239,51 @@ class JunctionControl:
         else:
             return None
         gap = route.s[p.i_in] - s_now - self.front_m
-        if gap <= 0.0 and s_now <= route.s[p.i_in] and not self._in_box(p.junction, state):
-            gap = 0.0 + 1e-3     # at the entry with a route that starts in the box: it asks like everybody
+        if gap <= 0.0 and not self._inside(vid, p, route, s_now, state):
+            gap = 1e-3           # across the line unadmitted: it asks (and, refused, stops where it is)
         v = max(float(state[3]), 0.0)
         reach = v * v / (2.0 * self.decel) + v * self.replan_s + self.cfg.approach_margin_m
         if gap > reach:
             return None
-        claim = _Claim(vid, route, p, route.xy[p.i_in:p.i_tail + 1], gap, float(s_now))
+        lo = max(p.i_in, int(np.searchsorted(route.s, s_now - self.rear_m)))
+        claim = _Claim(vid, route, p, route.xy[lo:p.i_tail + 1], gap, float(s_now), lo, float(state[3]))
         if gap > 0.0:
             key = self._key(claim)
             self._asked_at.setdefault(key, t)
             self._asking_keys.add(key)
         return claim
 
-    def _in_box(self, junction: int, state: np.ndarray) -> bool:
-        """Whether the vehicle's front bumper or rear axle lies inside the junction's hull."""
-        box = self.boxes[junction]
-        if box is None:
+    def _crosses(self, claim: _Claim, other: _Claim) -> tuple[int, int] | None:
+        """conflict_span of the two claims' paths, or None for a platoon from one entry lane."""
+        return None if claim.same_entry(other) else conflict_span(claim.path, other.path, self.cfg.clearance_m)
+
+    def _crosses_in_time(self, claim: _Claim, other: _Claim) -> bool:
+        """Whether an asking vehicle would reach a conflict with an admitted one before that one's tail clears it
+        (plus headway_s). A standing admitted vehicle is in the way wherever its path meets the claim's.
+        Times: the asker from its speed at full acceleration, the admitted one at its present speed."""
+        where = self._crosses(claim, other)
+        if where is None:
             return False
-        c, s = math.cos(state[2]), math.sin(state[2])
-        points = np.array([[state[0] + self.front_m * c, state[1] + self.front_m * s], [state[0], state[1]]])
-        return bool((box.find_simplex(points) >= 0).any())
+        if other.v < STANDING_SPEED:
+            return True
+        i, j = where
+        reach_m = max(claim.route.s[claim.lo + i] - self.front_m - claim.s_now, 0.0)
+        v, a = max(claim.v, 0.0), self.accel
+        t_reach = (math.sqrt(v * v + 2.0 * a * reach_m) - v) / a
+        t_clear = (other.route.s[other.lo + j] + self.rear_m - other.s_now) / other.v
+        return t_reach < t_clear + self.cfg.headway_s
+
+    def _inside(self, vid: int, p: Passage, route, s_now: float, state: np.ndarray) -> bool:
+        """Whether a vehicle whose front is across the entry of passage p is in the junction by right: admitted
+        there at the last re-plan (whatever its route since), leaving (rear axle past the exit), or in it
+        bodily (rear axle inside the junction nodes' hull)."""
+        admitted = self._admitted.get(vid)
+        if admitted is not None and admitted[1].junction == p.junction:
+            return True
+        if s_now >= route.s[p.i_out]:
+            return True
+        box = self.boxes[p.junction]
+        return box is not None and bool(box.find_simplex(np.asarray(state[:2], float)) >= 0)
 
     def _exit_clear(self, claim: _Claim, admitted: list[_Claim], tree: cKDTree, standing: np.ndarray) -> bool:
         """Whether the exit lane has room for this vehicle and every admitted one bound for the same exit."""

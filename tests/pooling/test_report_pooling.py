@@ -43,3 +43,16 @@ def test_one_fleet_size_plots_against_capacity(tmp_path):
     one = one[one["fleet.size"] == 200]
     section = write_pooling(one, tmp_path)
     assert "plots/pooling.png" in section and (tmp_path / "plots" / "pooling.png").stat().st_size > 0
+
+
+def test_a_demand_grid_keeps_its_levels_apart(tmp_path):
+    two = runs()
+    two = two[two["fleet.size"] == 200].copy()
+    low = two.copy()
+    low["requests.generated.trips_per_hour"], two["requests.generated.trips_per_hour"] = 4000, 8000
+    two["served_within_max_wait_share"] -= 0.3
+    table = pooling_table(pd.concat([low, two]))
+    assert len(table) == 4 and set(table["trips/h"]) == {4000, 8000}
+    served = table.set_index(["trips/h", "capacity"])["served <= max wait (%)"]
+    assert served[(4000, 4)] - served[(8000, 4)] == pytest.approx(30.0)
+    assert "plots/pooling.png" in write_pooling(pd.concat([low, two]), tmp_path)

@@ -111,5 +111,35 @@ def test_a_route_that_starts_in_the_box_does_not_let_a_waiting_vehicle_in(town):
     stop = control.stop_lines(0.0)
     assert np.isinf(stop[0])                      # the crossing car is inside: it goes on
     assert np.isfinite(stop[1])                   # the waiting car is held at its line
-    world.fleet.states[1, 0] = box_xy[:, 0].min() - control.front_m + 1.0   # pushed 1 m into the box: inside
+    world.fleet.states[1, 0] = box_xy[:, 0].min() - control.front_m + 1.0   # its front crept 1 m in: still held
+    assert np.isfinite(control.stop_lines(2.0)[1])
+    world.fleet.states[1, 0] = box_xy[:, 0].min() + 1.0                     # bodily in the box: inside
     assert np.isinf(JunctionControl(world).stop_lines(0.0)[1])
+
+
+def test_a_refused_vehicle_that_overshoots_its_stop_line_is_still_held(town):
+    near = _arms(town, 22.0)
+    world = _World(town, [near["south"], near["west"]], [5.0, 5.0])
+    control = JunctionControl(world)
+    stop = control.stop_lines(0.0)
+    assert np.isinf(stop[0]) and np.isfinite(stop[1])       # the southern car asked first (ties: by gap, id)
+    route = near["west"]
+    (entry,) = [p for p in control.passages(1, route)][:1]
+    s_over = route.s[entry.i_in] - control.front_m + 0.8     # its front 0.8 m past the entry line
+    world.fleet.states[1] = [*route.xy[np.searchsorted(route.s, s_over)], route.heading[0], 0.5]
+    assert np.isfinite(control.stop_lines(2.0)[1])
+
+
+@pytest.mark.parametrize("speed, admitted", [(8.0, True), (2.0, False), (0.0, False)])
+def test_a_crossing_car_already_through_the_conflict_lets_the_next_one_go_in_time(town, speed, admitted):
+    # The western car is in the box, its rear axle 4 m short of the southern car's lane. At 8 m/s its tail clears
+    # that lane before the southern car, starting at rest at its stop line, can reach it; at 2 m/s, or standing,
+    # it does not.
+    west = _route(town, (60.0, 98.0), (160, 98.0), 0.0)
+    south = _route(town, (102.0, 80.0), (102.0, 160), np.pi / 2)
+    world = _World(town, [west, south], [speed, 0.0])
+    world.fleet.states[0, 0] = 98.0
+    world.fleet.progress[0] = int(np.searchsorted(west.s, 38.0))
+    stop = JunctionControl(world).stop_lines(0.0)
+    assert np.isinf(stop[0])
+    assert np.isinf(stop[1]) == admitted
