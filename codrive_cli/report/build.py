@@ -70,7 +70,7 @@ def make_report(results_dir: Path, out: Path | None = None, metrics=None) -> Rep
     table3_section = write_table3(runs, folder)   # when the VLM runs differ in vlm.model or vlm.image
     if table3_section:
         lines += ["", table3_section]
-    pooling_section = write_pooling(runs, folder)   # when runs pool, vary capacity or rebalance
+    pooling_section = write_pooling(runs, folder, results.grid_keys)   # when runs pool, vary capacity or rebalance
     if pooling_section:
         lines += ["", pooling_section]
     if rates:

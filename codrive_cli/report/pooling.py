@@ -23,7 +23,8 @@ import pandas as pd  # noqa: E402
 from codrive_cli.io.atomic import atomic_path, write_text  # noqa: E402
 
 KEYS = ["fleet.size", "dispatcher.name", "fleet.capacity", "rebalancing.name"]
-DEMAND = "requests.generated.trips_per_hour"   # a table key too where a sweep's grid varies it
+HEADERS = {"fleet.size": "vehicles", "dispatcher.name": "dispatcher", "fleet.capacity": "capacity",
+           "rebalancing.name": "rebalancing", "requests.generated.trips_per_hour": "trips/h"}
 COLUMNS = {  # summary key -> (header, scale)
     "served_within_max_wait_share": ("served <= max wait (%)", 100.0),
     "max_wait_missed": ("missed max wait", 1.0),
@@ -48,21 +49,21 @@ def pooled_runs(runs: pd.DataFrame) -> pd.DataFrame:
     return runs[pooled] if pooled.any() else runs.iloc[0:0]
 
 
-def pooling_table(runs: pd.DataFrame) -> pd.DataFrame:
-    """Means over seeds per (fleet size, dispatcher, capacity, rebalancing), scaled for display."""
+def pooling_table(runs: pd.DataFrame, grid_keys=()) -> pd.DataFrame:
+    """Means over seeds per (fleet size, dispatcher, capacity, rebalancing), scaled for display; any other grid key
+    the runs vary (e.g. the demand) leads the row key, so its levels stay apart."""
     runs = runs.copy()
     for key, default in (("fleet.capacity", 1), ("rebalancing.name", "none")):
         runs[key] = runs[key].fillna(default) if key in runs else default
     present = [k for k in COLUMNS if k in runs]
-    keys = ([DEMAND] if DEMAND in runs and runs[DEMAND].nunique() > 1 else []) + KEYS
+    keys = [k for k in grid_keys if k not in KEYS and k in runs and runs[k].nunique() > 1] + KEYS
     grouped = runs.groupby(keys, dropna=False)
     table = grouped[present].mean(numeric_only=True)
     table.insert(0, "runs", grouped.size())
     for key in present:
         table[key] = table[key] * COLUMNS[key][1]
     table = table.rename(columns={k: COLUMNS[k][0] for k in present}).reset_index()
-    return table.rename(columns={"fleet.size": "vehicles", "dispatcher.name": "dispatcher", DEMAND: "trips/h",
-                                 "fleet.capacity": "capacity", "rebalancing.name": "rebalancing"})
+    return table.rename(columns=HEADERS)
 
 
 def plot_pooling(table: pd.DataFrame, path: Path) -> Path | None:
@@ -74,12 +75,12 @@ def plot_pooling(table: pd.DataFrame, path: Path) -> Path | None:
     by_size = table["vehicles"].nunique() > 1
     x, lines = ("vehicles", ["dispatcher", "capacity", "rebalancing"]) if by_size else \
         ("capacity", ["dispatcher", "rebalancing"])
-    if "trips/h" in table:
-        lines = ["trips/h", *lines]
+    varied = list(table.columns[:table.columns.get_loc("vehicles")])   # other grid keys lead the row key
+    lines = [*varied, *lines]
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for key, rows in table.groupby(lines):
         rows = rows.sort_values(x)
-        label = " ".join(f"cap {int(v)}" if name == "capacity" else f"{int(v)}/h" if name == "trips/h" else str(v)
+        label = " ".join(f"cap {int(v)}" if name == "capacity" else f"{v:g} {name}" if name in varied else str(v)
                          for name, v in zip(lines, key))
         axes[0].plot(rows[x], rows[served], marker="o", label=label)
         axes[1].plot(rows[x], rows[wait], marker="o", label=label)
@@ -97,12 +98,13 @@ def plot_pooling(table: pd.DataFrame, path: Path) -> Path | None:
     return path
 
 
-def write_pooling(runs: pd.DataFrame, folder: Path) -> str:
-    """Write pooling.md, pooling.csv and plots/pooling.png under folder; the report section, or "" if no runs."""
+def write_pooling(runs: pd.DataFrame, folder: Path, grid_keys=()) -> str:
+    """Write pooling.md, pooling.csv and plots/pooling.png under folder; the report section, or "" if no runs.
+    grid_keys: the keys the sweeps varied (collect.Results.grid_keys)."""
     chosen = pooled_runs(runs)
     if chosen.empty:
         return ""
-    table = pooling_table(chosen)
+    table = pooling_table(chosen, grid_keys)
     folder = Path(folder)
     markdown = table.to_markdown(index=False, floatfmt=".2f")
     write_text(folder / "pooling.md", markdown + "\n")

@@ -115,7 +115,12 @@ def _locate(route, xy, hint: int, window_m: float) -> int:
 
 def passages_conflict(path_a: np.ndarray, path_b: np.ndarray, clearance_m: float) -> bool:
     """Whether two passage polylines (K, 2), (L, 2) [m] come within clearance_m, other than as a platoon."""
-    return math.dist(path_a[0], path_b[0]) >= SAME_ENTRY_M and conflict_span(path_a, path_b, clearance_m) is not None
+    return not same_entry(path_a[0], path_b[0]) and conflict_span(path_a, path_b, clearance_m) is not None
+
+
+def same_entry(entry_a, entry_b) -> bool:
+    """Whether two passages start on the same entry lane (their entry points (2,) [m] within SAME_ENTRY_M)."""
+    return math.dist(entry_a, entry_b) < SAME_ENTRY_M
 
 
 def conflict_span(path_a: np.ndarray, path_b: np.ndarray, clearance_m: float) -> tuple[int, int] | None:
@@ -139,12 +144,12 @@ class _Claim:
     path: np.ndarray       # (K, 2) the passage polyline still ahead of the rear bumper [m]
     gap_m: float           # distance from the front bumper to the entry [m] (<= 0: inside)
     s_now: float           # the rear axle's arc length along the route [m]
-
     lo: int                # route index of path[0]
     v: float               # speed [m/s]
 
-    def same_entry(self, other: "_Claim") -> bool:
-        return math.dist(self.route.xy[self.passage.i_in], other.route.xy[other.passage.i_in]) < SAME_ENTRY_M
+    @property
+    def entry(self) -> np.ndarray:
+        return self.route.xy[self.passage.i_in]
 
 
 class JunctionControl:
@@ -255,7 +260,9 @@ class JunctionControl:
 
     def _crosses(self, claim: _Claim, other: _Claim) -> tuple[int, int] | None:
         """conflict_span of the two claims' paths, or None for a platoon from one entry lane."""
-        return None if claim.same_entry(other) else conflict_span(claim.path, other.path, self.cfg.clearance_m)
+        if same_entry(claim.entry, other.entry):
+            return None
+        return conflict_span(claim.path, other.path, self.cfg.clearance_m)
 
     def _crosses_in_time(self, claim: _Claim, other: _Claim) -> bool:
         """Whether an asking vehicle would reach a conflict with an admitted one before that one's tail clears it

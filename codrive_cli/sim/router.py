@@ -104,7 +104,9 @@ class Router:
         """Re-route standing vehicles pushed more than off_route_m [m] off their route (an evasive plan, a knot at a
         junction) from where they stand: a bicycle at rest cannot turn onto a lane metres away at a sharp angle,
         and a 2-s tracking plan then prefers to stay put for ever. The new route starts beside the vehicle
-        (attach_ends). Scripted vehicles keep their paths. Each vehicle at most once per `every_s`. Returns how
+        (attach_ends), but only laterally: it starts level with the nearest heading-compatible node, which for a
+        vehicle spun in a junction box can lie metres ahead or behind (seen: 21.5 m, re-routed every 10 s to no
+        avail; open in issue 10). Scripted vehicles keep their paths. Each vehicle at most once per `every_s`. Returns how
         many were re-routed."""
         fleet = self.world.fleet
         standing = np.flatnonzero((np.abs(fleet.states[:, 3]) < 0.5) & (fleet.status != SCRIPTED))

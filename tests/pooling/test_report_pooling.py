@@ -51,8 +51,9 @@ def test_a_demand_grid_keeps_its_levels_apart(tmp_path):
     low = two.copy()
     low["requests.generated.trips_per_hour"], two["requests.generated.trips_per_hour"] = 4000, 8000
     two["served_within_max_wait_share"] -= 0.3
-    table = pooling_table(pd.concat([low, two]))
+    table = pooling_table(pd.concat([low, two]), grid_keys=["requests.generated.trips_per_hour", "fleet.capacity"])
     assert len(table) == 4 and set(table["trips/h"]) == {4000, 8000}
     served = table.set_index(["trips/h", "capacity"])["served <= max wait (%)"]
     assert served[(4000, 4)] - served[(8000, 4)] == pytest.approx(30.0)
-    assert "plots/pooling.png" in write_pooling(pd.concat([low, two]), tmp_path)
+    assert "plots/pooling.png" in write_pooling(pd.concat([low, two]), tmp_path,
+                                                ["requests.generated.trips_per_hour"])
