@@ -100,6 +100,9 @@ class Fleet(Frozen):
         "lane", description="where vehicles stop for pickups, drop-offs and while idle: on the lane centre, as in "
                             "the authors' code (idle vehicles are obstacles), or beside the road, clear of traffic")
     kerb_clearance_m: float = Field(0.4, ge=0, description="gap between a stopped vehicle's side and the lane edge [m]")
+    make_way_after_s: float | None = Field(
+        6.0, gt=0, description="with wait_at: kerb, free vehicles standing in the way of a busy vehicle blocked this "
+                               "long drive on to a kerb place with room (sim/make_way.py); null: they stay")
     capacity: int = Field(1, ge=1, le=20, description="seats per vehicle (pooled dispatchers); 1 as in the paper")
     scripted: tuple[ScriptedVehicle, ...] | None = None
 

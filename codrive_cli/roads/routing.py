@@ -160,3 +160,36 @@ def attach_ends(route: Route, start_xy, goal_xy, ramp_m: float = 15.0, step_m: f
     offset = start_off * (1.0 - _smoothstep(route.s / ramp)) + goal_off * _smoothstep((route.s - route.length + ramp) / ramp)
     points = route.xy + normal * offset[:, None]
     return make_route(points, step_m=step_m, window=5, order=2, nodes=route.nodes)
+
+
+def lead_in(route: Route, pose, start_index: int, ahead_m: float, max_curvature: float,
+            step_m: float = 1.0) -> Route | None:
+    """The rest of `route` reached from a pose beside it: a cubic Bezier from pose (3,) [x m, y m, theta rad]
+    leaving along theta and joining the route ahead_m [m] past start_index along its tangent, then the route on.
+
+    For a vehicle pushed off its route (an evasive plan, a knot in a junction): it drives on from where it stands
+    instead of being sent back to a lane node beside or behind it. None where the joint lies behind the pose, past
+    the route's end, or the curve bends tighter than max_curvature [1/m] (the bicycle's tan(steer_max) / b).
+    """
+    s_join = route.s[start_index] + ahead_m
+    j = int(np.searchsorted(route.s, s_join))
+    if j >= len(route.s) - 1:
+        return None
+    p0, p3 = np.asarray(pose[:2], float), route.xy[j]
+    d0 = np.array([math.cos(pose[2]), math.sin(pose[2])])
+    d3 = np.array([math.cos(route.heading[j]), math.sin(route.heading[j])])
+    chord = float(np.hypot(*(p3 - p0)))
+    if chord < 1e-6 or float(np.dot(p3 - p0, d0)) <= 0.0:
+        return None
+    arm = chord / 3.0
+    p1, p2 = p0 + arm * d0, p3 - arm * d3
+    u = np.linspace(0.0, 1.0, max(8, int(math.ceil(3.0 * chord / step_m))))[:, None]
+    curve = (1 - u) ** 3 * p0 + 3 * (1 - u) ** 2 * u * p1 + 3 * (1 - u) * u ** 2 * p2 + u ** 3 * p3
+    d1 = 3 * ((1 - u) ** 2 * (p1 - p0) + 2 * (1 - u) * u * (p2 - p1) + u ** 2 * (p3 - p2))
+    d2 = 6 * ((1 - u) * (p2 - 2 * p1 + p0) + u * (p3 - 2 * p2 + p1))
+    speed = np.hypot(d1[:, 0], d1[:, 1])
+    curvature = np.abs(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / np.maximum(speed, 1e-9) ** 3
+    if curvature.max() > max_curvature:
+        return None
+    points = np.vstack((curve[:-1], route.xy[j:]))
+    return make_route(points, step_m=step_m, window=5, order=2, nodes=route.nodes)

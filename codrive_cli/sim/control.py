@@ -10,6 +10,7 @@ import numpy as np
 from codrive_cli.planning.base import PlanningProblem
 from codrive_cli.planning.episode_planner import episode_planner
 from codrive_cli.sim.junctions import JunctionControl
+from codrive_cli.sim.make_way import MakeWay
 from codrive_cli.sim.world import World
 
 
@@ -25,6 +26,7 @@ class PlanStage:
                                        lambda t, rec: self._grouping_records.append((t, rec)), fleet=world.fleet,
                                        client=vlm_client)
         self.junctions = JunctionControl(world) if world.scenario.junctions.control == "admission" else None
+        self.make_way = MakeWay(world, router, journal, recorder) if router is not None else None
         self.plan = None
         self.plan_step = 0
         self.times_ms: list[float] = []
@@ -34,6 +36,8 @@ class PlanStage:
         w = self.world
         if self.router is not None:
             self.router.recover(t)
+        if self.make_way is not None:
+            self.make_way(t)
         stop_s = self.junctions.stop_lines(t) if self.junctions is not None else None
         refs = w.fleet.references(t, w.scenario.timing.horizon_steps, w.dt, stop_s)
         problem = PlanningProblem(states=w.fleet.states.copy(), references=refs, vehicle_ids=w.fleet.ids.copy(),

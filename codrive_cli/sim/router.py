@@ -7,16 +7,18 @@ and end beside the stops (kerb stops).
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
 
 from codrive_cli.dispatch.base import SCRIPTED
 from codrive_cli.recording.base import ASSIGNED, WAITING
-from codrive_cli.roads.routing import attach_ends
+from codrive_cli.roads.routing import attach_ends, lead_in
 from codrive_cli.sim.fleet import PICKUP
 from codrive_cli.sim.world import World
 
+REJOIN_AHEAD_M = (6.0, 10.0, 15.0, 22.0)   # where an off-route vehicle may rejoin its route ahead [m]
 PULL_OVER_M = 20.0   # a free vehicle this close to its route's (kerb) end finishes pulling over [m]
 
 
@@ -101,15 +103,20 @@ class Router:
         return 0.5 < route.length - route.s[idx] < PULL_OVER_M
 
     def recover(self, t: float, off_route_m: float = 1.5, every_s: float = 10.0) -> int:
-        """Re-route standing vehicles pushed more than off_route_m [m] off their route (an evasive plan, a knot at a
-        junction) from where they stand: a bicycle at rest cannot turn onto a lane metres away at a sharp angle,
-        and a 2-s tracking plan then prefers to stay put for ever. The new route starts beside the vehicle
-        (attach_ends), but only laterally: it starts level with the nearest heading-compatible node, which for a
-        vehicle spun in a junction box can lie metres ahead or behind (seen: 21.5 m, re-routed every 10 s to no
-        avail; open in issue 10). Scripted vehicles keep their paths. Each vehicle at most once per `every_s`. Returns how
+        """Put standing vehicles pushed more than off_route_m [m] off their route (an evasive plan, a knot at a
+        junction) back on a route they can drive from where they stand: a bicycle at rest cannot turn onto a lane
+        metres away at a sharp angle, and a 2-s tracking plan then prefers to stay put for ever.
+
+        First choice: a curve from the vehicle's pose that rejoins its own route 6-22 m ahead (routing.lead_in),
+        within the bicycle's turning radius. Otherwise a new A* route from where it stands, which starts level with
+        the nearest heading-compatible lane node (attach_ends offsets only laterally): for a vehicle spun in a
+        junction box that node can lie metres behind it (seen: 21.5 m, re-routed every 10 s to no avail), hence
+        the curve first. Scripted vehicles keep their paths. Each vehicle at most once per `every_s`. Returns how
         many were re-routed."""
         fleet = self.world.fleet
         standing = np.flatnonzero((np.abs(fleet.states[:, 3]) < 0.5) & (fleet.status != SCRIPTED))
+        v = self.world.scenario.vehicle
+        max_curvature = math.tan(v.steer_max) / v.wheelbase
         done = 0
         for vid in map(int, standing):
             route = fleet.routes[vid]
@@ -121,11 +128,17 @@ class Router:
             if offset <= off_route_m:
                 continue
             self._recovered[vid] = t
-            new = self.route(vid, route.xy[-1])
+            new, how = None, "rejoins its route"
+            for ahead in REJOIN_AHEAD_M:
+                new = lead_in(route, state, idx, ahead, max_curvature, self.world.scenario.route_step_m)
+                if new is not None:
+                    break
+            if new is None:
+                new, how = self.route(vid, route.xy[-1]), "re-routed from where it stands"
             if new is not None:
                 fleet.set_route(vid, new)
                 turn = abs((state[2] - route.heading[idx] + np.pi) % (2 * np.pi) - np.pi)
-                self.journal.event(t, f"vehicle {vid} re-routed from where it stands ({offset:.1f} m, "
-                                      f"{np.degrees(turn):.0f} deg off its route)", kind="reroute")
+                self.journal.event(t, f"vehicle {vid} {how} ({offset:.1f} m, {np.degrees(turn):.0f} deg off its "
+                                      f"route)", kind="reroute")
                 done += 1
         return done

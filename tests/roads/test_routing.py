@@ -94,3 +94,29 @@ def test_densify_splits_long_segments_evenly():
 
     out = densify(np.array([[0.0, 0.0], [2.5, 0.0], [3.0, 0.0]]), step_m=1.0)
     assert np.allclose(out[:, 0], [0.0, 2.5 / 3, 5.0 / 3, 2.5, 3.0]) and np.allclose(out[:, 1], 0.0)
+
+
+def _curvature(route):
+    d1 = np.gradient(route.xy, route.s, axis=0)
+    d2 = np.gradient(d1, route.s, axis=0)
+    return np.abs(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
+
+
+def test_lead_in_rejoins_the_route_ahead_from_a_pose_beside_it_within_the_turning_radius():
+    from codrive_cli.roads.routing import lead_in
+
+    route = make_route(np.array([[0.0, 0.0], [100.0, 0.0]]), step_m=0.5)
+    pose = np.array([10.0, 2.5, math.radians(-30.0)])   # pushed 2.5 m to the left, turned 30 deg toward the lane
+    max_curvature = math.tan(0.6) / 2.8
+    joined = lead_in(route, pose, start_index=20, ahead_m=15.0, max_curvature=max_curvature, step_m=0.5)
+    assert joined is not None
+    assert joined.xy[0] == pytest.approx(pose[:2], abs=1e-6)
+    assert joined.heading[0] == pytest.approx(pose[2], abs=0.05)      # leaves along the vehicle's heading
+    assert joined.xy[-1] == pytest.approx(route.xy[-1], abs=1e-6)
+    assert np.all(np.diff(joined.xy[:, 0]) > 0)                       # forward all the way, no loop back
+    on_lane = joined.xy[:, 0] >= 10.0 + 15.0 + 1.0
+    assert np.abs(joined.xy[on_lane, 1]).max() < 0.05                 # the rest is the route itself
+    assert _curvature(joined).max() <= 1.05 * max_curvature
+    # a vehicle turned back against the route cannot join it that close, nor can any joint lie past the end
+    assert lead_in(route, np.array([10.0, 2.5, math.radians(150.0)]), 20, 15.0, max_curvature) is None
+    assert lead_in(route, pose, 20, 95.0, max_curvature) is None
