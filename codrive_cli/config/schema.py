@@ -205,6 +205,16 @@ class Junctions(Frozen):
                                                            "ones until it has gone (no starvation) [s]")
 
 
+class Following(Frozen):
+    """Leader-aware references (sim/following.py): each reference speed also brakes, at the comfortable deceleration,
+    for the vehicle ahead on the route, so the planner follows rather than swerves. `none`: the paper's references,
+    which see only the route."""
+    mode: Literal["none", "leader"] = Field("none", description="leader: brake the reference for the vehicle ahead")
+    gap_m: float = Field(2.0, ge=0, description="bumper gap kept to a standing leader [m]")
+    headway_s: float = Field(1.0, ge=0, description="extra gap per m/s of own speed [s]")
+    look_ahead_m: float = Field(40.0, gt=0, description="how far along its route a vehicle looks for a leader [m]")
+
+
 class VLM(Frozen):
     """A vision-language model reached through litellm; the key is read from the environment, never stored."""
 
@@ -292,6 +302,7 @@ class Scenario(Frozen):
     dispatcher: Dispatcher = Dispatcher()
     planner: Planner = Planner()
     junctions: Junctions = Junctions()
+    following: Following = Following()
     vlm: VLM = VLM()
     memory: Memory = Memory()
     metrics: Metrics = Metrics()

@@ -9,6 +9,7 @@ import numpy as np
 
 from codrive_cli.planning.base import PlanningProblem
 from codrive_cli.planning.episode_planner import episode_planner
+from codrive_cli.sim.following import leader_stop_lines
 from codrive_cli.sim.junctions import JunctionControl
 from codrive_cli.sim.make_way import MakeWay
 from codrive_cli.sim.world import World
@@ -39,6 +40,9 @@ class PlanStage:
         if self.make_way is not None:
             self.make_way(t)
         stop_s = self.junctions.stop_lines(t) if self.junctions is not None else None
+        if w.scenario.following.mode == "leader":
+            behind = leader_stop_lines(w.fleet, w.scenario.following, w.scenario.vehicle, t)
+            stop_s = behind if stop_s is None else np.minimum(stop_s, behind)
         refs = w.fleet.references(t, w.scenario.timing.horizon_steps, w.dt, stop_s)
         problem = PlanningProblem(states=w.fleet.states.copy(), references=refs, vehicle_ids=w.fleet.ids.copy(),
                                   dt=w.dt, t=t)
