@@ -57,7 +57,8 @@ class AdmmPlanner:
                                  o.dual_tolerance, o.cost_tolerance, o.violation_tolerance, o.pair_cutoff,
                                  o.relaxation, o.row_activation, bounds.v_min])
         self.iparams = np.array([o.admm_iterations, o.outer_iterations, o.adapt_every, o.large_component,
-                                 o.large_outer_iterations, o.large_admm_iterations], dtype=np.int64)
+                                 o.large_outer_iterations, o.large_admm_iterations, o.stall_iterations],
+                                dtype=np.int64)
 
     def prepare(self, problem: PlanningProblem) -> "Prepared":
         """Steps 1-4 of the module docstring: warm starts, held vehicles, subgraphs and the blocks to solve."""

@@ -56,6 +56,9 @@ class AdmmOptions(TrackingOptions, CollisionOptions):
     large_outer_iterations: int = Field(6, ge=1, le=1000, description="re-linearisation cap of large components "
                                         "(dense queues; what they leave violated the safety net brakes)")
     large_admm_iterations: int = Field(50, ge=1, le=100000, description="ADMM iteration cap of large components")
+    stall_iterations: int = Field(3, ge=0, le=1000, description="stop re-linearising after this many iterations "
+                                  "in a row that do not lower the worst row violation by 5 % while it exceeds "
+                                  "violation_tolerance; 0 = off")
     primal_tolerance: float = Field(1e-3, gt=0, description="stop ADMM when max row residual is below this [m]")
     dual_tolerance: float = Field(1e-3, gt=0, description="... and the max change of the row shares is below this [m]")
     cost_tolerance: float = Field(1e-3, gt=0, description="stop re-linearising when the relative cost change < this")

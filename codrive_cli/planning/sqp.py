@@ -13,7 +13,11 @@ violated pair braking straight ahead (`braking_start`); the better of the two re
      step decreases the merit, sigma grows 4x (a smaller trust region) and the iteration is repeated, and it
      shrinks back towards its option value after full steps;
   5. stop when the relative change of the tracking cost is below `cost_tol` and the worst row violation below
-     `viol_tol` [m], or when no step is accepted from a point whose worst violation is already below `viol_tol`.
+     `viol_tol` [m], or when no step is accepted from a point whose worst violation is already below `viol_tol`,
+     or when the worst violation has stalled: `stall_iterations` outer iterations in a row without lowering the
+     best worst violation so far by 5 % (on Town10HD with 100 vehicles, a start whose plans overlap deeply kept
+     0.84 m of violation through all 12 iterations while the braking start cleared it; a plan stuck at its
+     irreducible few centimetres spent thousands of ADMM iterations on no change).
 
 The acceleration keeps the speed floor a_k >= (v_min - v_k) / dt (dynamics.accel_floor): in the linearised
 problem as a bound on du at the linearisation point's speeds, in the rollouts at the rolled-out speeds (exact).
@@ -23,8 +27,8 @@ keeps its iLQR plan: nothing constrains it, so that plan is already optimal for 
 
 fparams: (12,) [rho, rho_u, sigma, penalty, tol_primal, tol_dual, cost_tol, viol_tol, pair_cutoff, relax,
 row_activation, v_min m/s];
-iparams: (6,) [admm_iterations, outer_iterations, adapt_every, large_component, large_outer_iterations,
-large_admm_iterations] (a component with more than large_component moving vehicles gets the smaller caps). Shapes as in ilqr.py; a subgraph is a contiguous
+iparams: (7,) [admm_iterations, outer_iterations, adapt_every, large_component, large_outer_iterations,
+large_admm_iterations, stall_iterations] (a component with more than large_component moving vehicles gets the smaller caps). Shapes as in ilqr.py; a subgraph is a contiguous
 block of the arrays.
 """
 
@@ -236,6 +240,7 @@ def _relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax,
         outer_iters = min(outer_iters, iparams[4])
         admm_iters = min(admm_iters, iparams[5])
     adapt_every = iparams[2]
+    stall_limit = iparams[6]
     n = states0.shape[0]
     H = controls.shape[1]
     flag = np.zeros((n, n), dtype=np.bool_)
@@ -269,6 +274,8 @@ def _relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax,
     primal = 0.0
     dual = 0.0
     outer = 0
+    best_worst = max(0.0, -min_h)  # the best worst-row violation so far [m], and outer iterations without progress
+    stalled = 0
     for _ in range(outer_iters):
         pair_veh, u = grow_pairs(traj, moving, cutoff, geom, flag, pair_veh, u)
         P = pair_veh.shape[0]
@@ -327,6 +334,9 @@ def _relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax,
         if not accepted:  # the model misled: shrink the trust region and solve again from the same point
             if -min_h < viol_tol and sig > 20.0 * sigma:  # clear already, and two smaller regions failed too
                 break
+            stalled += 1
+            if stall_limit > 0 and stalled >= stall_limit and best_worst >= viol_tol:
+                break
             sig *= 4.0
             if sig > 1e4 * max(sigma, 1.0):
                 break
@@ -348,6 +358,14 @@ def _relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax,
         viol = v_new
         min_h = h_new
         if change < cost_tol * cost and -min_h < viol_tol:
+            break
+        worst = max(0.0, -min_h)
+        if worst < 0.95 * best_worst:
+            best_worst = worst
+            stalled = 0
+        else:
+            stalled += 1
+        if stall_limit > 0 and stalled >= stall_limit and worst >= viol_tol:
             break
     max_row_violation = max(0.0, -min_h)
     return outer, total_admm, primal, dual, max_row_violation, min_h, cost, pair_veh.shape[0], merit

@@ -119,3 +119,36 @@ def test_parked_vehicle_holds_still_and_is_avoided(vehicle, timing, line):
     assert worst >= -1e-3  # every row, braking envelope included
     np.testing.assert_allclose(res.states[0], rollout(refs[0, 0], res.controls[0], 0.1, 2.8), atol=1e-12)
     assert res.states[0, -1, 0] < 30 - 5.9  # stopped (or slowed) behind it: no bumper overlap ahead
+
+
+def _solve_pair_behind_parked(vehicle, timing, line, gap, stall):
+    """A standing vehicle whose reference drives into a car parked `gap` m ahead; solve_group's raw output."""
+    from codrive_cli.planning.sqp import solve_group
+
+    refs = np.stack([line(0, 0, 0.0, 5.0), line(gap, 0, 0.0, 0.0)])
+    states = refs[:, 0].copy()
+    states[0, 3] = 0.0
+    planner = make_planner("admm", {"stall_iterations": stall}, vehicle, timing)
+    alone = make_planner("independent", {}, vehicle, timing).plan(_problem(refs, states))
+    controls, traj, gains = alone.controls.copy(), alone.states.copy(), alone.gains.copy()
+    out = solve_group(states, refs, controls, traj, gains, np.array([True, False]), np.array(planner.options.Q),
+                      np.array(planner.options.R), planner.bounds.umin, planner.bounds.umax, 0.1, 2.8,
+                      planner.geometry, planner.fparams, planner.iparams)
+    return out, traj
+
+
+def test_a_stalled_violation_stops_the_relinearisation_early(vehicle, timing, line):
+    """5.5 m behind a parked car, at rest and unable to reverse, the margin is violated whatever the plan: the
+    loop stops once `stall_iterations` iterations bring no progress, at the plan it would have ended with."""
+    (full, traj_full), (stalled, traj_stalled) = (_solve_pair_behind_parked(vehicle, timing, line, 5.5, s)
+                                                  for s in (0, 3))
+    assert full[4] > 0.5 and abs(stalled[4] - full[4]) < 1e-3    # irreducible, and the same violation
+    assert stalled[0] <= 4 < full[0]
+    np.testing.assert_allclose(traj_stalled, traj_full, atol=1e-3)
+
+
+def test_stall_rule_leaves_a_clearable_pair_alone(vehicle, timing, line):
+    (full, traj_full), (stalled, traj_stalled) = (_solve_pair_behind_parked(vehicle, timing, line, 8.0, s)
+                                                  for s in (0, 3))
+    assert full[4] < 0.02 and full[:2] == stalled[:2]
+    np.testing.assert_array_equal(traj_stalled, traj_full)
