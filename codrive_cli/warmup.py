@@ -5,8 +5,9 @@ package source). `make install` runs `codrive warmup`; `codrive run` and `codriv
 which on a first run compiles before the episode starts, saying so, with its own progress line.
 
 Warming up runs two short episodes (the `independent` and `admm` planners, road-distance dispatch) on the
-embedded town, in a temporary folder, then the pooled dispatchers' kernels; every kernel an ordinary run needs is
-compiled and cached on the way.
+embedded town, in a temporary folder, then one planning cycle of PARALLEL_FROM vehicles (the threaded iLQR batch
+and subgraph solves, which a 3-vehicle episode never reaches: the first 1,000-vehicle city run spent 44 s on
+them), then the pooled dispatchers' kernels; every kernel an ordinary run needs is compiled and cached on the way.
 """
 
 from __future__ import annotations
@@ -38,6 +39,28 @@ def _scenario(planner: str):
                      "planner": {"name": planner}, "output": {"record": False, "save_images": False}})
 
 
+def _plan_in_parallel() -> None:
+    """One `admm` cycle of PARALLEL_FROM vehicles as head-on pairs 200 m apart: many blocks, on threads."""
+    import numpy as np
+
+    from codrive_cli.planning import PlanningProblem, make_planner
+    from codrive_cli.planning.ilqr import PARALLEL_FROM
+
+    sc = _scenario("admm")
+    H = int(round(sc.timing.horizon_s / sc.timing.dt))
+    t = np.arange(H + 1) * sc.timing.dt
+    refs = np.zeros((PARALLEL_FROM, H + 1, 4))
+    for i in range(PARALLEL_FROM):
+        pair, side = divmod(i, 2)
+        heading = np.pi * side
+        refs[i, :, 0] = 200.0 * pair + (30.0 * side) + 8.0 * t * np.cos(heading)
+        refs[i, :, 1] = 0.5 * side
+        refs[i, :, 2] = heading
+        refs[i, :, 3] = 8.0
+    problem = PlanningProblem(refs[:, 0].copy(), refs, np.arange(PARALLEL_FROM), sc.timing.dt)
+    make_planner("admm", {}, sc.vehicle, sc.timing).plan(problem)
+
+
 def warmup(step: Callable[[str], None] | None = None) -> float:
     """Compile and cache the kernels of an ordinary run; returns the seconds it took."""
     from codrive_cli.sim.episode import run_episode
@@ -48,6 +71,9 @@ def warmup(step: Callable[[str], None] | None = None) -> float:
             if step is not None:
                 step(f"{planner} planner")
             run_episode(_scenario(planner), out_dir=Path(tmp), record=False)
+        if step is not None:
+            step("threaded planners")
+        _plan_in_parallel()
         if step is not None:
             step("pooled dispatchers")
         from codrive_cli.pooling.dispatchers import compile_kernels
