@@ -23,6 +23,7 @@ import pyarrow.parquet as pq
 from codrive_cli.io.atomic import atomic_path
 
 PARTS_SUFFIX = ".parts"
+_SEQUENCES = (np.ndarray, list, tuple)   # what append takes as a column of rows (np.ndim is slow per value)
 
 
 class TableStream:
@@ -40,30 +41,47 @@ class TableStream:
         shutil.rmtree(self.parts_dir, ignore_errors=True)
         self.path.unlink(missing_ok=True)
         self.parts_dir.mkdir(parents=True)
+        self._column_set = set(self.columns)
         self._chunks: dict[str, list[np.ndarray]] = {c: [] for c in self.columns}
+        self._rows: list[list] = []   # single rows not yet folded into _chunks
         self._buffered = 0
         self._parts = 0
         self.rows = 0
 
     def append(self, **arrays: Any) -> None:
-        if set(arrays) != set(self.columns):
+        if arrays.keys() != self._column_set:
             raise ValueError(f"expected columns {self.columns}, got {sorted(arrays)}")
-        length = None
-        for name in self.columns:
-            a = np.atleast_1d(np.asarray(arrays[name]))
-            length = len(a) if length is None else length
-            if len(a) != length:
-                raise ValueError(f"column {name} has {len(a)} rows, expected {length}")
-            self._chunks[name].append(a)
-        self._buffered += length or 0
-        self.rows += length or 0
+        values = [arrays[name] for name in self.columns]
+        if not any(isinstance(v, _SEQUENCES) for v in values):   # one row (a step's metrics), folded at the flush
+            self._rows.append(values)
+            length = 1
+        else:
+            columns = [v if isinstance(v, np.ndarray) and v.ndim == 1 else np.atleast_1d(np.asarray(v))
+                       for v in values]
+            length = len(columns[0])
+            for name, a in zip(self.columns, columns):
+                if len(a) != length:
+                    raise ValueError(f"column {name} has {len(a)} rows, expected {length}")
+            self._fold_rows()
+            for name, a in zip(self.columns, columns):
+                self._chunks[name].append(a)
+        self._buffered += length
+        self.rows += length
         if self._buffered >= self.rows_per_part or time.monotonic() - self._last_part > self.part_wall_s:
             self.flush()
+
+    def _fold_rows(self) -> None:
+        """Turn the rows appended one at a time into column arrays, in order."""
+        if self._rows:
+            for name, column in zip(self.columns, zip(*self._rows)):
+                self._chunks[name].append(np.asarray(column))
+            self._rows = []
 
     def flush(self) -> None:
         """Write the buffered rows as the next complete part."""
         if not self._buffered:
             return
+        self._fold_rows()
         table = pa.table({c: np.concatenate(self._chunks[c]) for c in self.columns})
         with atomic_path(self.parts_dir / f"part-{self._parts:06d}.parquet") as tmp:
             pq.write_table(table, tmp)

@@ -14,7 +14,7 @@ import numpy as np
 from codrive_cli.dispatch.base import FREE, TO_DROPOFF, TO_PICKUP
 from codrive_cli.io.stream import TableStream
 from codrive_cli.metrics.boxes import pair_geometry
-from codrive_cli.recording import StepFrame
+from codrive_cli.recording import NullRecorder, StepFrame
 from codrive_cli.recording.base import ARRIVED, UNREACHABLE
 from codrive_cli.sim.world import World
 
@@ -40,6 +40,7 @@ def _selection(spec, n: int) -> np.ndarray:
 class StepLog:
     def __init__(self, world: World, run_dir, recorder, journal):
         self.world, self.recorder, self.journal = world, recorder, journal
+        self.recording = not isinstance(recorder, NullRecorder)   # no rerun frames to build without a recording
         sc = world.scenario
         out, dt, n = sc.output, world.dt, len(world.fleet)
         self.steps = TableStream(run_dir / "steps.parquet", STEP_COLUMNS, rows_per_part=2_000)
@@ -99,7 +100,8 @@ class StepLog:
             mean_wait_s=float(np.mean(t - req.t_spawn[waiting])) if waiting.size else 0.0,
             mean_speed=float(speeds.mean()), min_speed=float(speeds.min()), collisions=float(self.collisions),
             plan_time_ms=plan_ms)
-        self._record(t, k, geo, plan_ms, c)
+        if self.recording:
+            self._record(t, k, geo, plan_ms, c)
 
     def _record(self, t: float, k: int, geo, plan_ms: float, c: dict) -> None:
         """The rerun frame: every vehicle each recording period, the full-rate set in between."""

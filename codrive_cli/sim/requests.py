@@ -89,10 +89,9 @@ class RequestTable:
         self.state[rid], self.t_arrival[rid] = ARRIVED, t
 
     def counts(self) -> dict[str, int]:
-        s = self.state[: self.n_spawned]
-        return {"spawned": self.n_spawned, "waiting": int((s == WAITING).sum()), "assigned": int((s == ASSIGNED).sum()),
-                "onboard": int((s == ONBOARD).sum()), "arrived": int((s == ARRIVED).sum()),
-                "picked": int(((s == ONBOARD) | (s == ARRIVED)).sum())}
+        n = np.bincount(self.state[: self.n_spawned], minlength=UNREACHABLE + 1)   # one pass, every step
+        return {"spawned": self.n_spawned, "waiting": int(n[WAITING]), "assigned": int(n[ASSIGNED]),
+                "onboard": int(n[ONBOARD]), "arrived": int(n[ARRIVED]), "picked": int(n[ONBOARD] + n[ARRIVED])}
 
     def frame(self) -> pd.DataFrame:
         """The per-request table written to requests.parquet (only spawned requests)."""
