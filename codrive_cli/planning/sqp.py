@@ -28,8 +28,8 @@ keeps its iLQR plan: nothing constrains it, so that plan is already optimal for 
 fparams: (12,) [rho, rho_u, sigma, penalty, tol_primal, tol_dual, cost_tol, viol_tol, pair_cutoff, relax,
 row_activation, v_min m/s];
 iparams: (7,) [admm_iterations, outer_iterations, adapt_every, large_component, large_outer_iterations,
-large_admm_iterations, stall_iterations] (a component with more than large_component moving vehicles gets the smaller caps). Shapes as in ilqr.py; a subgraph is a contiguous
-block of the arrays.
+large_admm_iterations, stall_iterations] (a component with more than large_component moving vehicles gets the
+smaller caps). Shapes as in ilqr.py; a subgraph is a contiguous block of the arrays.
 """
 
 from __future__ import annotations

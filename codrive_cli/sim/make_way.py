@@ -10,10 +10,10 @@ spot traps its neighbour for good: on city-1000 after 15 minutes, 40 busy vehicl
 
 A busy vehicle (heading to a pickup or a drop-off) that has stood for `make_way_after_s` away from its stop looks
 along its route ahead: every free, standing vehicle whose collision ellipse (the planner's, margin included) holds
-one of its circles at some point of the next `LOOK_AHEAD_M` is sent on to the kerb place nearest a point `MOVE_ON_M` ahead of it that
-has no standing vehicle within `ROOM_M` (the first of several distances that offers one), and which it can reach
-by road. It stays free (any dispatch takes it
-over); each vehicle moves at most once per `REPEAT_S`.
+one of its circles at some point of the next `LOOK_AHEAD_M` is sent on to the kerb place nearest a point
+`MOVE_ON_M` ahead of it that has no standing vehicle within `ROOM_M` (the first of several distances that offers
+one), and which it can reach by road. It stays free (any dispatch takes it over); each vehicle moves at most once
+per `REPEAT_S`.
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from codrive_cli.dispatch.base import FREE, TO_DROPOFF, TO_PICKUP
+from codrive_cli.planning.collision import geometry_for
 from codrive_cli.planning.options import PLANNER_OPTIONS, CollisionOptions
 
 STANDING_SPEED = 0.5   # [m/s]
@@ -39,9 +40,11 @@ class MakeWay:
         o = PLANNER_OPTIONS[sc.planner.name].model_validate(dict(sc.planner.options or {}))
         if not isinstance(o, CollisionOptions):   # `independent` has no collision model: the authors'
             o = CollisionOptions()
-        self.offsets = np.asarray(o.circle_offsets, float)                              # ego circles [m]
-        self.semi_axes = (1.0 + o.safety_margin) * np.asarray(o.ellipse_semi_axes, float)   # other's ellipse [m]
-        self.centre_m = 0.5 * sc.vehicle.wheelbase if o.ellipse_offset is None else float(o.ellipse_offset)
+        geom = geometry_for(o, sc.vehicle.wheelbase)   # the planner's: [offsets, semi-axes, centre, margin, ...]
+        self.offsets = geom[0:2]                        # ego circles along the heading [m]
+        self.semi_axes = (1.0 + geom[5]) * geom[2:4]    # other's ellipse, margin included [m]
+        self.centre_m = geom[4]                         # its centre ahead of the rear axle [m]
+        self.reach_m = LOOK_AHEAD_M + self.offsets.max() + self.semi_axes[0] + self.centre_m
         n = len(world.fleet)
         self.standing_since = np.zeros(n)
         self.moved_at = np.full(n, -np.inf)
@@ -76,8 +79,7 @@ class MakeWay:
             lo = int(fleet.progress[vid])
             hi = int(np.searchsorted(route.s, route.s[lo] + LOOK_AHEAD_M))
             path = np.column_stack((route.xy[lo:hi + 1], route.heading[lo:hi + 1]))
-            reach = LOOK_AHEAD_M + self.offsets.max() + self.semi_axes[0] + self.centre_m
-            for j in idle_tree.query_ball_point(states[vid, :2], reach):
+            for j in idle_tree.query_ball_point(states[vid, :2], self.reach_m):
                 if self._in_way(path, states[idle[j]]):
                     in_way.add(int(idle[j]))
         if not in_way:
