@@ -193,8 +193,10 @@ class Planner(Frozen):
 
 class Junctions(Frozen):
     """Admission at signal-free junctions (sim/junctions.py): conflicting passages one after another, first come
-    first served, and never into a blocked exit. `none`: every vehicle drives in and the planner negotiates."""
-    control: Literal["none", "admission"] = Field("none", description="none: the paper's free junctions")
+    first served, and never into a blocked exit; `signals` adds demand-actuated two-phase signals in front of it
+    (sim/signals.py). `none`: every vehicle drives in and the planner negotiates."""
+    control: Literal["none", "keep_clear", "admission", "signals"] = Field(
+        "none", description="none: the paper's free junctions")
     clearance_m: float = Field(2.8, gt=0, description="passages whose paths come this close conflict [m]")
     exit_space_m: float = Field(8.0, gt=0, description="room each admitted vehicle needs past the exit [m]")
     approach_margin_m: float = Field(5.0, ge=0, description="ask this far beyond the braking distance [m]")
@@ -203,6 +205,15 @@ class Junctions(Frozen):
                                                      "the next one reaches it [s]")
     reserve_after_s: float = Field(4.0, ge=0, description="a vehicle refused this long holds back later conflicting "
                                                            "ones until it has gone (no starvation) [s]")
+    min_green_s: float = Field(6.0, ge=0, description="signals: a green phase lasts at least this long [s]")
+    max_green_s: float = Field(30.0, gt=0, description="signals: ... and at most this long while the other "
+                                                        "phase waits [s]")
+
+    @model_validator(mode="after")
+    def _greens(self) -> "Junctions":
+        if self.max_green_s < self.min_green_s:
+            raise ValueError(f"max_green_s ({self.max_green_s}) is shorter than min_green_s ({self.min_green_s})")
+        return self
 
 
 class Following(Frozen):

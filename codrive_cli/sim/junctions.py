@@ -21,6 +21,12 @@ admission`):
 - An admission is for driving through: an admitted vehicle that comes to a stand before the entry (in a queue,
   behind a stop) asks again, keeping its place in the order.
 
+`junctions.control: keep_clear` keeps only the box rule and leaves crossing to the planner, as free junctions do:
+a vehicle waits at its line only while its exit lane has no room, or while a vehicle stands inside on a path that
+conflicts with its own (a knot forming there), and nobody reserves. Under free junctions a knot of two grows into
+one of a dozen as the traffic behind drives into it; here it stays two. `signals` (sim/signals.py) puts two-phase
+actuated signals in front of admission.
+
 A vehicle that is not admitted gets a stop line `stop_gap_m` before the junction: its reference speed follows
 the braking envelope sqrt(2 a_dec (s_stop - s)) (sim/reference.py), so the planner only ever negotiates the
 admitted ones. Vehicles ask as soon as the junction is within their braking distance plus one re-plan period,
@@ -44,6 +50,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import Delaunay, QhullError, cKDTree
 
 from codrive_cli.roads.routing import locate_index
+from codrive_cli.sim.signals import SignalTimer, junction_axes
 
 LINK_M = 4.0            # junction nodes this close belong to one junction [m]
 SAME_ENTRY_M = 1.0      # passages whose first points are this close start on the same entry lane [m]
@@ -173,6 +180,13 @@ class JunctionControl:
         self._admitted: dict[int, tuple[object, Passage]] = {}
         self._asked_at: dict[tuple[int, int, int], float] = {}                # (vid, route id, i_in) -> t
         self.holds = 0          # vehicle-cycles held at a stop line
+        self.signals = (SignalTimer(junction_axes(self.labels, net.graph, net.node_heading), self.cfg.min_green_s,
+                                    self.cfg.max_green_s) if self.cfg.control == "signals" else None)
+
+    @property
+    def signal_switches(self) -> int:
+        """Phase changes of all signals so far (0 without signals)."""
+        return self.signals.switches if self.signals is not None else 0
 
     def passages(self, vid: int, route) -> tuple[Passage, ...]:
         cached = self._passages.get(vid)
@@ -207,23 +221,37 @@ class JunctionControl:
             claims.sort(key=lambda c: (self._asked_at[self._key(c)], c.gap_m, c.vid))
             admitted = inside.setdefault(junction, [])
             reserved: list[_Claim] = []    # refused long enough to hold back later conflicting vehicles
+            red = self._red(junction, claims, t) if self.signals is not None else set()
             held = 0
             for claim in claims:
-                clear = not (any(self._crosses_in_time(claim, other) for other in admitted)
-                             or any(self._crosses(claim, other) is not None for other in reserved))
+                if claim.vid in red:      # waits for its green: holds back nobody
+                    held += 1
+                    stop[claim.vid] = self._stop_line(claim)
+                    continue
+                clear = self._way_clear(claim, admitted, reserved)
                 if clear and self._exit_clear(claim, admitted, tree, standing):
                     admitted.append(claim)
                     self._admitted[claim.vid] = (claim.route, claim.passage)
                     continue
                 held += 1
-                stop[claim.vid] = claim.route.s[claim.passage.i_in] - self.front_m - self.cfg.stop_gap_m
+                stop[claim.vid] = self._stop_line(claim)
                 if clear:
                     continue     # waits for exit space only: it holds back nobody
-                if t - self._asked_at[self._key(claim)] >= self.cfg.reserve_after_s:
+                waited_s = t - self._asked_at[self._key(claim)]
+                if self.cfg.control != "keep_clear" and waited_s >= self.cfg.reserve_after_s:
                     reserved.append(claim)
             self.holds += held
         self._asked_at = {key: self._asked_at[key] for key in self._asking_keys}   # forget who no longer asks
         return stop
+
+    def _red(self, junction: int, claims: list[_Claim], t: float) -> set[int]:
+        """Vehicles of `claims` asking on the red phase of `junction`, after actuating its signal."""
+        phase = {c.vid: self.signals.phase(junction, c.route.heading[c.passage.i_in]) for c in claims}
+        green = self.signals.update(junction, set(phase.values()), t)
+        return {vid for vid, p in phase.items() if p != green}
+
+    def _stop_line(self, claim: _Claim) -> float:
+        return claim.route.s[claim.passage.i_in] - self.front_m - self.cfg.stop_gap_m
 
     # --- per vehicle ---------------------------------------------------------------------------------------
     def _claim(self, vid: int, t: float) -> _Claim | None:
@@ -257,6 +285,14 @@ class JunctionControl:
             self._asked_at.setdefault(key, t)
             self._asking_keys.add(key)
         return claim
+
+    def _way_clear(self, claim: _Claim, admitted: list[_Claim], reserved: list[_Claim]) -> bool:
+        """Whether nothing inside keeps the claim out: under keep_clear only a standing vehicle on a conflicting
+        path; under admission any conflicting one in time, and any conflicting reservation."""
+        if self.cfg.control == "keep_clear":
+            return not any(other.v < STANDING_SPEED and self._crosses(claim, other) is not None for other in admitted)
+        return not (any(self._crosses_in_time(claim, other) for other in admitted)
+                    or any(self._crosses(claim, other) is not None for other in reserved))
 
     def _crosses(self, claim: _Claim, other: _Claim) -> tuple[int, int] | None:
         """conflict_span of the two claims' paths, or None for a platoon from one entry lane."""

@@ -1,12 +1,17 @@
-"""Junction admission (sim/junctions.py) on a generated grid town: junction clusters, passage conflicts, first come
-first served, don't block the box, and a closed loop through a busy junction without collisions."""
+"""Junction admission (sim/junctions.py) and signals (sim/signals.py) on a generated grid town: junction clusters,
+passage conflicts, first come first served, don't block the box, signal phases and their actuation, and closed
+loops through busy junctions without collisions."""
 
 import numpy as np
 import pytest
 
+from codrive_cli.config import validate
 from codrive_cli.config.schema import Scenario
 from codrive_cli.roads.default_town import build_grid_town
+from codrive_cli.sim.episode import run_episode
 from codrive_cli.sim.junctions import JunctionControl, junction_labels, passages_conflict, route_passages
+from codrive_cli.sim.signals import approach_phase, junction_axes
+from support import tiny_scenario
 
 SPACING = 100.0   # junctions at 0, 100, 200 m; the one under test at (100, 100)
 
@@ -27,8 +32,8 @@ class _Fleet:
 
 
 class _World:
-    def __init__(self, network, routes, speeds):
-        self.scenario = Scenario(junctions={"control": "admission"})
+    def __init__(self, network, routes, speeds, **junctions):
+        self.scenario = Scenario(junctions={"control": "admission", **junctions})
         self.network, self.fleet = network, _Fleet(routes, speeds)
 
 
@@ -143,3 +148,91 @@ def test_a_crossing_car_already_through_the_conflict_lets_the_next_one_go_in_tim
     stop = JunctionControl(world).stop_lines(0.0)
     assert np.isinf(stop[0])
     assert np.isinf(stop[1]) == admitted
+
+
+def test_signal_axes_follow_the_grid_and_opposite_arms_share_a_phase(town):
+    labels = junction_labels(town.node_xy, town.node_in_junction)
+    for turn in (0.0, 0.3, -0.6):
+        axes = junction_axes(labels, town.graph, town.node_heading + turn)   # as if the town were turned
+        assert len(axes) == 9
+        off = np.angle(np.exp(4j * (axes - turn))) / 4          # the axis modulo a right angle [rad]
+        assert np.abs(off).max() < np.radians(0.5)
+    assert approach_phase(0.05, 0.0) == approach_phase(np.pi - 0.05, 0.0) == 0          # eastbound, westbound
+    assert approach_phase(np.pi / 2, 0.0) == approach_phase(-np.pi / 2 + 0.1, 0.0) == 1  # northbound, southbound
+    assert approach_phase(0.3 + np.pi / 2, 0.3) == 1
+
+
+def _signals(town, routes, speeds, **timing):
+    world = _World(town, routes, speeds, control="signals", **timing)
+    return world, JunctionControl(world)
+
+
+def test_on_red_a_vehicle_waits_even_where_admission_would_let_it_in(town):
+    # The southern car asks alone: admission would let it in at once, but phase 0 (east-west) is green and holds
+    # for min_green_s; then, with nobody asking on phase 0, the signal gaps out and the car goes.
+    arms = _arms(town, 22.0)
+    assert np.isinf(JunctionControl(_World(town, [arms["south"]], [5.0])).stop_lines(0.0)).all()
+    world, control = _signals(town, [arms["south"]], [5.0], min_green_s=6.0)
+    control.signals.green_since[:] = 0.0
+    assert np.isfinite(control.stop_lines(2.0)[0])
+    assert np.isfinite(control.stop_lines(4.0)[0])
+    assert np.isinf(control.stop_lines(6.0)[0])
+    assert control.signal_switches == 1 and control.holds == 2
+
+
+def test_a_green_phase_serves_both_directions_and_ends_at_max_green(town):
+    # All three stand 2 m before their stop lines, so each asks again at every re-plan (an admission lapses when
+    # its vehicle stands before the entry): east-west demand never gaps out, and only max_green_s ends it.
+    arms = _arms(town, 18.0)
+    world, control = _signals(town, [arms["west"], arms["east"], arms["south"]], [0.0, 0.0, 0.0],
+                              min_green_s=2.0, max_green_s=10.0)
+    for t in (0.0, 4.0, 8.0):
+        stop = control.stop_lines(t)
+        assert np.isinf(stop[:2]).all() and np.isfinite(stop[2])
+    stop = control.stop_lines(10.0)
+    assert np.isfinite(stop[:2]).all() and np.isinf(stop[2])
+    assert control.signal_switches == 1
+
+
+def test_max_green_cannot_be_shorter_than_min_green():
+    with pytest.raises(ValueError, match="max_green_s"):
+        Scenario(junctions={"control": "signals", "min_green_s": 10.0, "max_green_s": 5.0})
+
+
+@pytest.mark.parametrize("control", ["keep_clear", "admission", "signals"])
+def test_a_busy_town_with_junction_control_serves_requests_without_collisions(tmp_path, control):
+    sc = validate(tiny_scenario(fleet={"size": 16}, planner={"name": "admm"}, junctions={"control": control},
+                                requests={"model": "paper", "total": 24, "per_period": [6, 10],
+                                          "origin_distance": [40, 400]},
+                                timing={"duration_s": 90.0}))
+    summary = run_episode(sc, out_dir=tmp_path).summary
+    assert summary["collisions"] == 0 and summary["reversing_samples"] == 0
+    assert summary["junction_holds"] > 0 or control == "keep_clear"   # (it stops vehicles only for a knot)
+    assert summary["response_rate"] > 0.5
+    assert (summary["signal_switches"] > 0) == (control == "signals")
+
+
+@pytest.mark.parametrize("speed, admitted", [(8.0, True), (2.0, True), (0.0, False)])
+def test_keep_clear_leaves_moving_crossings_to_the_planner_and_stops_vehicles_only_for_standing_ones(
+        town, speed, admitted):
+    # The same crossing car in the box: under admission the southern car waits for it at 2 m/s; under
+    # keep_clear it waits only while that car stands in its way.
+    west = _route(town, (60.0, 98.0), (160, 98.0), 0.0)
+    south = _route(town, (102.0, 80.0), (102.0, 160), np.pi / 2)
+    world = _World(town, [west, south], [speed, 0.0], control="keep_clear")
+    world.fleet.states[0, 0] = 98.0
+    world.fleet.progress[0] = int(np.searchsorted(west.s, 38.0))
+    control = JunctionControl(world)
+    stop = control.stop_lines(0.0)
+    assert np.isinf(stop[0])
+    assert np.isinf(stop[1]) == admitted
+    world.fleet.states[0, 3] = 0.0
+    for t in (2.0, 4.0, 6.0, 8.0):      # waiting never reserves the junction: the standing car is not held back
+        assert np.isinf(control.stop_lines(t)[0])
+
+
+def test_keep_clear_still_keeps_vehicles_out_of_a_blocked_exit(town):
+    arms = _arms(town, 22.0)
+    exit_queue = _route(town, (120.0, 98.0), (160, 98.0), 0.0)
+    world = _World(town, [arms["west"], exit_queue], [5.0, 0.0], control="keep_clear")
+    assert np.isfinite(JunctionControl(world).stop_lines(0.0)[0])
