@@ -205,6 +205,9 @@ class Junctions(Frozen):
                                                      "the next one reaches it [s]")
     reserve_after_s: float = Field(4.0, ge=0, description="a vehicle refused this long holds back later conflicting "
                                                            "ones until it has gone (no starvation) [s]")
+    detour_after_s: float | None = Field(20.0, gt=0, description="a vehicle kept out of a full exit this long takes "
+                                                                 "another exit with room, and a new route from there "
+                                                                 "[s]; null: it waits")
     min_green_s: float = Field(6.0, ge=0, description="signals: a green phase lasts at least this long [s]")
     max_green_s: float = Field(30.0, gt=0, description="signals: ... and at most this long while the other "
                                                         "phase waits [s]")

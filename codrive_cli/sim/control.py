@@ -26,7 +26,7 @@ class PlanStage:
         self.planner, self.grouping = episode_planner(world.scenario, run_dir, world.network,
                                        lambda t, rec: self._grouping_records.append((t, rec)), fleet=world.fleet,
                                        client=vlm_client)
-        self.junctions = JunctionControl(world) if world.scenario.junctions.control != "none" else None
+        self.junctions = JunctionControl(world, router) if world.scenario.junctions.control != "none" else None
         self.make_way = MakeWay(world, router, journal, recorder) if router is not None else None
         self.plan = None
         self.plan_step = 0

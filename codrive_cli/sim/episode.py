@@ -188,6 +188,7 @@ class Episode:
             "min_speed": self.log.min_speed, "reversing_samples": self.log.reversing_samples,
             "safety_fallbacks": self.planning.safety_fallbacks,
             "junction_holds": self.planning.junctions.holds if self.planning.junctions is not None else 0,
+            "junction_detours": self.planning.junctions.detours if self.planning.junctions is not None else 0,
             "signal_switches": self.planning.junctions.signal_switches if self.planning.junctions is not None else 0,
             "make_way_moves": self.planning.make_way.moves if self.planning.make_way is not None else 0,
             "distance_penalty_mean": float(slots["DP"].mean()) if len(slots) else None,

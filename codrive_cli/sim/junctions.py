@@ -18,6 +18,11 @@ admission`):
 - Don't block the box: a passage is admitted only where its exit lane has room, `exit_space_m` clear of standing
   vehicles for itself and for each admitted vehicle still inside bound for the same exit. A vehicle waiting for
   exit space holds back nobody.
+- Take another exit rather than wait for ever: a vehicle kept out of a full exit for `detour_after_s` is sent
+  through another exit of the junction, from the lane it waits on, whose lane has room, and on from there on a
+  new shortest route to its stop (`junction_detours` in summary.json). Drivers do; and where nobody does,
+  spillback closes rings of full exits round blocks of junctions (city-1000 under keep_clear at 1,500 s: 29 of
+  37 vehicles held at an empty junction faced a full exit, with 302 vehicles queued behind them).
 - An admission is for driving through: an admitted vehicle that comes to a stand before the entry (in a queue,
   behind a stop) asks again, keeping its place in the order.
 
@@ -56,6 +61,7 @@ LINK_M = 4.0            # junction nodes this close belong to one junction [m]
 SAME_ENTRY_M = 1.0      # passages whose first points are this close start on the same entry lane [m]
 STANDING_SPEED = 1.0    # a vehicle slower than this occupies exit space [m/s]
 LANE_HALF_WIDTH_M = 1.6  # a vehicle's rear axle this close to the exit lane's centre line is on it [m]
+MAX_CONNECTOR_NODES = 500  # a junction connector longer than this many nodes is not followed (a malformed map)
 
 
 def junction_labels(node_xy: np.ndarray, in_junction: np.ndarray) -> np.ndarray:
@@ -162,9 +168,9 @@ class _Claim:
 class JunctionControl:
     """Admission at every junction of the world's network (module docstring); `stop_lines` once per re-plan."""
 
-    def __init__(self, world):
+    def __init__(self, world, router=None):
         sc = world.scenario
-        self.world, self.cfg = world, sc.junctions
+        self.world, self.cfg, self.router = world, sc.junctions, router
         net = world.network
         self.labels = junction_labels(net.node_xy, net.node_in_junction)
         self.node_xy = net.node_xy
@@ -180,6 +186,8 @@ class JunctionControl:
         self._admitted: dict[int, tuple[object, Passage]] = {}
         self._asked_at: dict[tuple[int, int, int], float] = {}                # (vid, route id, i_in) -> t
         self.holds = 0          # vehicle-cycles held at a stop line
+        self.detours = 0        # vehicles sent through another exit (detour_after_s)
+        self._exit_wait: dict[tuple[int, int, int], float] = {}   # waiting for exit space since [s]
         self.signals = (SignalTimer(junction_axes(self.labels, net.graph, net.node_heading), self.cfg.min_green_s,
                                     self.cfg.max_green_s) if self.cfg.control == "signals" else None)
 
@@ -201,6 +209,7 @@ class JunctionControl:
         n = len(fleet)
         stop = np.full(n, np.inf)
         self._asking_keys: set = set()
+        exit_waits: dict = {}
         standing = np.abs(fleet.states[:, 3]) < STANDING_SPEED
         inside: dict[int, list[_Claim]] = {}
         asking: dict[int, list[_Claim]] = {}
@@ -235,13 +244,18 @@ class JunctionControl:
                     continue
                 held += 1
                 stop[claim.vid] = self._stop_line(claim)
-                if clear:
-                    continue     # waits for exit space only: it holds back nobody
+                if clear:        # waits for exit space only: it holds back nobody, and may take another exit
+                    key = self._key(claim)
+                    exit_waits[key] = self._exit_wait.get(key, t)
+                    if self._may_detour(exit_waits[key], t) and self._detour(claim, t, tree, standing):
+                        del exit_waits[key]
+                    continue
                 waited_s = t - self._asked_at[self._key(claim)]
                 if self.cfg.control != "keep_clear" and waited_s >= self.cfg.reserve_after_s:
                     reserved.append(claim)
             self.holds += held
         self._asked_at = {key: self._asked_at[key] for key in self._asking_keys}   # forget who no longer asks
+        self._exit_wait = exit_waits
         return stop
 
     def _red(self, junction: int, claims: list[_Claim], t: float) -> set[int]:
@@ -347,6 +361,61 @@ class JunctionControl:
                 if j != claim.vid and standing[j]:
                     return False
         return True
+
+    # --- detours ---------------------------------------------------------------------------------------------
+    def _may_detour(self, since: float, t: float) -> bool:
+        return self.router is not None and self.cfg.detour_after_s is not None and t - since >= self.cfg.detour_after_s
+
+    def _detour(self, claim: _Claim, t: float, tree: cKDTree, standing: np.ndarray) -> bool:
+        """Send a vehicle kept out of a full exit through another exit of the junction that has room (the first,
+        in the lane graph's order, from the lane it waits on), and from there on a new shortest route to its
+        stop. Whether it was re-routed."""
+        route, junction = claim.route, claim.passage.junction
+        nodes = route.nodes
+        in_box = np.flatnonzero(self.labels[nodes] == junction)
+        if not len(in_box):
+            return False
+        k = int(in_box[np.argmin(np.hypot(*(self.node_xy[nodes[in_box]] - route.xy[claim.passage.i_in]).T))])
+        while k > 0 and self.labels[nodes[k - 1]] == junction:
+            k -= 1
+        if k == 0:
+            return False            # its route starts in the box: nothing to turn from
+        graph = self.world.network.graph
+        before = nodes[k - 1]
+        for first in graph.indices[graph.indptr[before]:graph.indptr[before + 1]]:
+            if first == nodes[k] or self.labels[first] != junction:
+                continue
+            through = self._connector(int(first), junction)
+            if through is not None and self._room_after(through[-1], claim.vid, tree, standing) \
+                    and self.router.detour(t, claim.vid, nodes[:k], through):
+                self.detours += 1
+                return True
+        return False
+
+    def _connector(self, first: int, junction: int) -> np.ndarray | None:
+        """Lane-graph nodes from `first` through the junction to the first node past it (None: a dead end)."""
+        graph, path, node = self.world.network.graph, [first], first
+        while self.labels[node] == junction and len(path) < MAX_CONNECTOR_NODES:
+            successors = graph.indices[graph.indptr[node]:graph.indptr[node + 1]]
+            if not len(successors):
+                return None
+            node = int(successors[0])
+            path.append(node)
+        return np.asarray(path, dtype=np.int64) if self.labels[node] != junction else None
+
+    def _room_after(self, exit_node: int, vid: int, tree: cKDTree, standing: np.ndarray) -> bool:
+        """Whether the lane from exit_node on is clear of standing vehicles (other than vid) for exit_space_m."""
+        graph, xy = self.world.network.graph, self.node_xy
+        node, covered, points = exit_node, 0.0, [xy[exit_node]]
+        while covered < self.cfg.exit_space_m:
+            successors = graph.indices[graph.indptr[node]:graph.indptr[node + 1]]
+            if not len(successors):
+                break
+            covered += math.dist(xy[node], xy[successors[0]])
+            node = int(successors[0])
+            points.append(xy[node])
+        near = tree.query_ball_point(np.asarray(points), LANE_HALF_WIDTH_M)
+        return not any(j != vid and standing[j] for found in near for j in found)
 
     @staticmethod
     def _key(claim: _Claim) -> tuple[int, int, int]:

@@ -14,7 +14,7 @@ import numpy as np
 
 from codrive_cli.dispatch.base import SCRIPTED
 from codrive_cli.recording.base import ASSIGNED, WAITING
-from codrive_cli.roads.routing import attach_ends, lead_in
+from codrive_cli.roads.routing import attach_ends, lead_in, make_route
 from codrive_cli.sim.fleet import PICKUP
 from codrive_cli.sim.world import World
 
@@ -87,6 +87,26 @@ class Router:
                                   f"vehicle {vid}; the vehicle holds", kind="unroutable")
         else:
             self.recorder.log_route(t, vid, route.xy, "pickup" if kind == PICKUP else "dropoff")
+
+    def detour(self, t: float, vid: int, behind: np.ndarray, through: np.ndarray) -> bool:
+        """Re-route vehicle vid along its route's nodes `behind` (up to a junction), then the lane-graph nodes
+        `through` (another way through that junction), then the shortest path on to the end of its route.
+        False (nothing changes) when that end cannot be reached from there."""
+        start = time.perf_counter()
+        fleet, net = self.world.fleet, self.world.network
+        route = fleet.routes[vid]
+        rest = net.shortest_path(int(through[-1]), int(route.nodes[-1]))
+        if rest is not None:
+            here = int(np.argmin(np.hypot(*(net.node_xy[behind] - fleet.states[vid, :2]).T)))
+            nodes = np.concatenate((behind[here:], through, rest[1:]))
+            new = make_route(net.node_xy[nodes], step_m=net.interp_step_m, nodes=nodes)
+            new = attach_ends(new, fleet.states[vid, :2], route.xy[-1], step_m=self.world.scenario.route_step_m)
+            fleet.set_route(vid, new)
+            self.recorder.log_route(t, vid, new.xy, "detour")
+            self.journal.event(t, f"vehicle {vid} takes another exit: its own is full", kind="detour")
+        self.time_s += time.perf_counter() - start
+        self.routes += 1
+        return rest is not None
 
     def _pulling_over(self, vid: int) -> bool:
         """Whether a vehicle whose schedule just ended keeps its route to finish pulling over to the kerb.

@@ -236,3 +236,41 @@ def test_keep_clear_still_keeps_vehicles_out_of_a_blocked_exit(town):
     exit_queue = _route(town, (120.0, 98.0), (160, 98.0), 0.0)
     world = _World(town, [arms["west"], exit_queue], [5.0, 0.0], control="keep_clear")
     assert np.isfinite(JunctionControl(world).stop_lines(0.0)[0])
+
+
+def test_a_vehicle_kept_out_of_a_full_exit_takes_another_exit_after_detour_after_s(tmp_path):
+    # On the default town: a car stands at its stop line before a junction it means to cross straight on, and a
+    # car stands just past the far side, in its exit lane. After detour_after_s it gets a new route through another
+    # exit of that junction, still ending at its stop; before that it waits.
+    from codrive_cli.recording import make_recorder
+    from codrive_cli.sim.journal import Journal
+    from codrive_cli.sim.router import Router
+    from codrive_cli.sim.world import build_world
+
+    sc = validate(tiny_scenario(fleet={"size": 2}, junctions={"control": "keep_clear", "detour_after_s": 4.0}))
+    world = build_world(sc)
+    net, fleet = world.network, world.fleet
+    labels = junction_labels(net.node_xy, net.node_in_junction)
+    centre = net.node_xy[labels == 5].mean(axis=0)                     # an inner junction of the 4 x 4 grid
+    east = lambda xy: (abs(np.cos(net.node_heading)) > 0.99) & (np.cos(net.node_heading) > 0) & (
+        np.hypot(*(net.node_xy - xy).T) < 3.0)
+    start_xy = centre + [-20.0, -2.0]
+    goal_xy = centre + [60.0, -2.0]
+    assert east(start_xy).any() and east(goal_xy).any()
+    recorder = make_recorder(False)
+    router = Router(world, Journal(tmp_path, recorder), recorder)
+    fleet.states[:] = [[*start_xy, 0.0, 0.0], [*(centre + [17.0, -2.0]), 0.0, 0.0]]
+    fleet.set_route(0, router.route(0, goal_xy))
+    fleet.set_route(1, None)
+    control = JunctionControl(world, router)
+    (passage,) = [p for p in control.passages(0, fleet.routes[0]) if p.junction == 5]
+    straight_exit = fleet.routes[0].xy[passage.i_out].copy()
+    for t in (0.0, 2.0):
+        assert np.isfinite(control.stop_lines(t)[0])
+    assert control.detours == 0
+    control.stop_lines(4.0)
+    assert control.detours == 1
+    route = fleet.routes[0]
+    detour = [p for p in control.passages(0, route) if p.junction == 5][0]   # (it may come back round the block)
+    assert np.hypot(*(route.xy[detour.i_out] - straight_exit)) > 5.0      # leaves the junction elsewhere
+    assert np.hypot(*(route.xy[-1] - goal_xy)) < 2.0
