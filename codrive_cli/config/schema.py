@@ -192,9 +192,10 @@ class Planner(Frozen):
 
 
 class Junctions(Frozen):
-    """Admission at signal-free junctions (sim/junctions.py): conflicting passages one after another, first come
-    first served, and never into a blocked exit; `signals` adds demand-actuated two-phase signals in front of it
-    (sim/signals.py). `none`: every vehicle drives in and the planner negotiates."""
+    """Junction rules (sim/junctions.py). `none`: every vehicle drives in and the planner negotiates (the paper).
+    `keep_clear`: the planner still negotiates, but nobody enters while its exit has no room or a vehicle stands
+    inside on a conflicting path. `admission`: conflicting passages one after another, first come first served,
+    never into a blocked exit. `signals`: demand-actuated two-phase signals in front of admission (sim/signals.py)."""
     control: Literal["none", "keep_clear", "admission", "signals"] = Field(
         "none", description="none: the paper's free junctions")
     clearance_m: float = Field(2.8, gt=0, description="passages whose paths come this close conflict [m]")

@@ -33,6 +33,7 @@ from codrive_cli.sim.bicycle import step_fleet
 from codrive_cli.sim.control import PlanStage
 from codrive_cli.sim.dispatching import DispatchStage
 from codrive_cli.sim.journal import Journal
+from codrive_cli.sim.junctions import NO_JUNCTION_STATS
 from codrive_cli.sim.rebalancing_stage import PoolingStage
 from codrive_cli.sim.outputs import StepLog
 from codrive_cli.sim.router import Router
@@ -187,9 +188,7 @@ class Episode:
             "min_gap": self.log.min_gap if math.isfinite(self.log.min_gap) else None,
             "min_speed": self.log.min_speed, "reversing_samples": self.log.reversing_samples,
             "safety_fallbacks": self.planning.safety_fallbacks,
-            "junction_holds": self.planning.junctions.holds if self.planning.junctions is not None else 0,
-            "junction_detours": self.planning.junctions.detours if self.planning.junctions is not None else 0,
-            "signal_switches": self.planning.junctions.signal_switches if self.planning.junctions is not None else 0,
+            **(self.planning.junctions.stats() if self.planning.junctions is not None else NO_JUNCTION_STATS),
             "make_way_moves": self.planning.make_way.moves if self.planning.make_way is not None else 0,
             "distance_penalty_mean": float(slots["DP"].mean()) if len(slots) else None,
             "sim_time_s": sim_s, "wall_time_s": self.wall_time_s,

@@ -353,14 +353,7 @@ class JunctionControl:
         s_out = route.s[p.i_out]
         lo = int(np.searchsorted(route.s, s_out - self.front_m))
         hi = int(np.searchsorted(route.s, s_out + need))
-        zone = route.xy[lo:hi + 1]
-        if len(zone) == 0:
-            return True
-        for near in tree.query_ball_point(zone, LANE_HALF_WIDTH_M):
-            for j in near:
-                if j != claim.vid and standing[j]:
-                    return False
-        return True
+        return not _standing_on(route.xy[lo:hi + 1], claim.vid, tree, standing)
 
     # --- detours ---------------------------------------------------------------------------------------------
     def _may_detour(self, since: float, t: float) -> bool:
@@ -392,31 +385,44 @@ class JunctionControl:
                 return True
         return False
 
+    def _next_node(self, node: int) -> int | None:
+        """The node after `node` along its lane (the lane graph's first successor), None at a dead end."""
+        graph = self.world.network.graph
+        successors = graph.indices[graph.indptr[node]:graph.indptr[node + 1]]
+        return int(successors[0]) if len(successors) else None
+
     def _connector(self, first: int, junction: int) -> np.ndarray | None:
         """Lane-graph nodes from `first` through the junction to the first node past it (None: a dead end)."""
-        graph, path, node = self.world.network.graph, [first], first
-        while self.labels[node] == junction and len(path) < MAX_CONNECTOR_NODES:
-            successors = graph.indices[graph.indptr[node]:graph.indptr[node + 1]]
-            if not len(successors):
-                return None
-            node = int(successors[0])
+        path, node = [first], first
+        while node is not None and self.labels[node] == junction and len(path) < MAX_CONNECTOR_NODES:
+            node = self._next_node(node)
             path.append(node)
-        return np.asarray(path, dtype=np.int64) if self.labels[node] != junction else None
+        return np.asarray(path, dtype=np.int64) if node is not None and self.labels[node] != junction else None
 
     def _room_after(self, exit_node: int, vid: int, tree: cKDTree, standing: np.ndarray) -> bool:
         """Whether the lane from exit_node on is clear of standing vehicles (other than vid) for exit_space_m."""
-        graph, xy = self.world.network.graph, self.node_xy
-        node, covered, points = exit_node, 0.0, [xy[exit_node]]
-        while covered < self.cfg.exit_space_m:
-            successors = graph.indices[graph.indptr[node]:graph.indptr[node + 1]]
-            if not len(successors):
-                break
-            covered += math.dist(xy[node], xy[successors[0]])
-            node = int(successors[0])
+        xy, node, covered, points = self.node_xy, exit_node, 0.0, [self.node_xy[exit_node]]
+        while covered < self.cfg.exit_space_m and (after := self._next_node(node)) is not None:
+            covered += math.dist(xy[node], xy[after])
+            node = after
             points.append(xy[node])
-        near = tree.query_ball_point(np.asarray(points), LANE_HALF_WIDTH_M)
-        return not any(j != vid and standing[j] for found in near for j in found)
+        return not _standing_on(np.asarray(points), vid, tree, standing)
+
+    def stats(self) -> dict[str, int]:
+        """The counts summary.json reports."""
+        return {"junction_holds": self.holds, "junction_detours": self.detours,
+                "signal_switches": self.signal_switches}
 
     @staticmethod
     def _key(claim: _Claim) -> tuple[int, int, int]:
         return (claim.vid, id(claim.route), claim.passage.i_in)
+
+
+NO_JUNCTION_STATS = {"junction_holds": 0, "junction_detours": 0, "signal_switches": 0}   # junctions.control: none
+
+
+def _standing_on(points: np.ndarray, vid: int, tree: cKDTree, standing: np.ndarray) -> bool:
+    """Whether a standing vehicle other than vid has its rear axle on the lane through points (K, 2) [m]."""
+    if len(points) == 0:
+        return False
+    return any(j != vid and standing[j] for near in tree.query_ball_point(points, LANE_HALF_WIDTH_M) for j in near)
