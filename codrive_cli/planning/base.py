@@ -22,6 +22,8 @@ class PlanningProblem:
     vehicle_ids: np.ndarray  # (N,) int ids, stable across cycles
     dt: float                # [s]
     t: float = 0.0           # simulation time of the current states [s]
+    stood_s: np.ndarray | None = None   # (N,) [s] how long each vehicle has stood (None: unknown)
+    creeping: np.ndarray | None = None  # (N,) bool: crept in the previous cycle (planning/creep.py)
 
     def __post_init__(self) -> None:
         n = self.states.shape[0]

@@ -35,10 +35,12 @@ from scipy.sparse.csgraph import connected_components
 
 from codrive_cli.planning.base import Bounds, Grouping, PlanningProblem, PlanResult
 from codrive_cli.planning.collision import geometry_for
+from codrive_cli.planning.creep import Creep, creeping_vehicles
 from codrive_cli.planning.grouping import merge_groups, with_rule_net
 from codrive_cli.planning.ilqr import PARALLEL_FROM, solve_tracking
 from codrive_cli.planning.options import AdmmOptions
-from codrive_cli.planning.safety import (brake_into, candidate_pairs, close_mask, held_vehicles, safety_net)
+from codrive_cli.planning.safety import (brake_into, candidate_pairs, close_mask, held_vehicles, pair_min_rows,
+                                         safety_net)
 from codrive_cli.planning.sqp import solve_group, solve_groups
 
 
@@ -52,6 +54,7 @@ class AdmmPlanner:
         self.geometry = geometry_for(options, bounds.wheelbase)
         self.net_geometry = self.geometry.copy()  # the net checks the step rows: the braking envelope's rows are a
         self.net_geometry[7] = 0                  # planning device that flags oncoming cars in adjacent lanes
+        self.box = (vehicle.length, vehicle.width, 0.5 * vehicle.wheelbase)
         o = options
         self.fparams = np.array([o.rho, o.rho_input, o.sigma, o.violation_penalty, o.primal_tolerance,
                                  o.dual_tolerance, o.cost_tolerance, o.violation_tolerance, o.pair_cutoff,
@@ -70,9 +73,29 @@ class AdmmPlanner:
         near = candidate_pairs(states, o.interaction_distance)
         near = near[close_mask(states, near, o.interaction_distance)]
         held = held_vehicles(states, problem.parked(), near, self.geometry, o.hold_speed)
-        brake_into(states, controls, gains, np.flatnonzero(held), False, bnd.umin, bnd.umax, dt, bnd.wheelbase)
+        creep, waiting = self._creepers(problem, states, near)
+        held |= waiting & ~creep
+        brake_into(states, controls, gains, np.flatnonzero(held & ~creep), False, bnd.umin, bnd.umax, dt,
+                   bnd.wheelbase)
+        fixed = held | creep  # creeping vehicles keep their tracking plans, as obstacles for everyone else
         groups = merge_groups(problem.vehicle_ids, self.grouping.groups(problem))
-        return Prepared(refs, controls, states, gains, held, groups, interaction_blocks(groups, near, ~held))
+        return Prepared(refs, controls, states, gains, fixed, creep, groups, interaction_blocks(groups, near, ~fixed))
+
+    def _creepers(self, problem: PlanningProblem, plans: np.ndarray, near: np.ndarray) -> Creep:
+        """Vehicles that creep past standing ones this cycle, and those that wait for them (creep.py; none when
+        creep_after_s is off)."""
+        o = self.options
+        none = np.zeros(problem.size, dtype=bool)
+        if o.creep_after_s is None or problem.stood_s is None or not len(near):
+            return Creep(none, none)
+        eligible = problem.stood_s >= o.creep_after_s
+        if problem.creeping is not None:
+            eligible |= problem.creeping
+        if not eligible.any():
+            return Creep(none, none)
+        violated = near[pair_min_rows(plans, near, self.geometry) < 0.0]
+        return creeping_vehicles(plans, violated, eligible, o.hold_speed, self.box, o.creep_clearance,
+                                 o.brake_decel)
 
     def solve_block(self, problem: PlanningProblem, prep: "Prepared", block: np.ndarray) -> tuple:
         """Solve one block alone (serial) on copies: (controls, states, gains, solve_group's stats) of its rows."""
@@ -91,7 +114,7 @@ class AdmmPlanner:
         o, bnd, dt = self.options, self.bounds, float(problem.dt)
         Q = np.asarray(o.Q, dtype=np.float64)
         R = np.asarray(o.R, dtype=np.float64)
-        refs, controls, states, gains, held, groups, blocks = self.prepare(problem)
+        refs, controls, states, gains, held, creep, groups, blocks = self.prepare(problem)
         t_group = time.perf_counter()
         stats_g = np.zeros((len(blocks), 8))
         if blocks:
@@ -116,7 +139,8 @@ class AdmmPlanner:
             "admm_time_s": t_solve - t_group,
             "groups": len(groups),
             "components": len(blocks),
-            "held": int(held.sum()),
+            "held": int((held & ~creep).sum()),
+            "creeping": [int(i) for i in ids[creep]],
             "max_component_size": max((len(g) for g in blocks), default=0),
             "max_group_size": max((len(g) for g in groups), default=0),
             "outer_iterations": int(stats_g[:, 0].max(initial=0)),
@@ -148,7 +172,8 @@ class Prepared(NamedTuple):
     controls: np.ndarray  # (N, H, 2) iLQR plans, held vehicles braking to rest
     states: np.ndarray    # (N, H+1, 4)
     gains: np.ndarray     # (N, H, 2, 4)
-    held: np.ndarray      # (N,) bool: parked or standing and blocked (fixed obstacles)
+    held: np.ndarray      # (N,) bool: fixed obstacles: parked, standing and blocked, or creeping
+    creep: np.ndarray     # (N,) bool: creeping past standing vehicles on their tracking plans (creep.py)
     groups: list          # index lists of the subgraphs
     blocks: list          # index arrays [members..., obstacle copies...], largest first
 

@@ -76,6 +76,10 @@ class AdmmOptions(TrackingOptions, CollisionOptions):
     safety_net: bool = Field(True, description="brake the vehicles of pairs still violated after planning, and "
                              "union external (VLM) groupings with the rule grouping")
     fallback_tolerance: float = Field(0.05, gt=0, description="row violation [m] beyond which the net brakes")
+    creep_after_s: float | None = Field(None, ge=0, description="a vehicle standing this long [s] whose own plan "
+                                        "is blocked only by standing vehicles edges past them at body clearance "
+                                        "(creep.py); null = off (the paper)")
+    creep_clearance: float = Field(0.5, gt=0, description="box gap [m] a creeping vehicle keeps to standing ones")
 
 
 class CentralizedOptions(TrackingOptions, CollisionOptions):

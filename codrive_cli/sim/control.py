@@ -15,6 +15,9 @@ from codrive_cli.sim.make_way import MakeWay
 from codrive_cli.sim.world import World
 
 
+STILL_SPEED = 0.5  # [m/s] slower than this a vehicle stands (the planner's default hold speed)
+
+
 def _wrap(angle: np.ndarray) -> np.ndarray:
     return (angle + np.pi) % (2 * np.pi) - np.pi
 
@@ -32,6 +35,10 @@ class PlanStage:
         self.plan_step = 0
         self.times_ms: list[float] = []
         self.safety_fallbacks = 0
+        n = len(world.fleet.states)
+        self.still_since = np.zeros(n)         # [s] when each vehicle last moved (planning/creep.py)
+        self.creeping = np.zeros(n, dtype=bool)
+        self.creeps = 0                        # vehicles that started to creep past standing ones
 
     def replan(self, t: float, k: int) -> None:
         w = self.world
@@ -44,10 +51,19 @@ class PlanStage:
             behind = leader_stop_lines(w.fleet, w.scenario.following, w.scenario.vehicle, t)
             stop_s = behind if stop_s is None else np.minimum(stop_s, behind)
         refs = w.fleet.references(t, w.scenario.timing.horizon_steps, w.dt, stop_s)
+        moving = np.abs(w.fleet.states[:, 3]) >= STILL_SPEED
+        self.still_since[moving] = t
         problem = PlanningProblem(states=w.fleet.states.copy(), references=refs, vehicle_ids=w.fleet.ids.copy(),
-                                  dt=w.dt, t=t)
+                                  dt=w.dt, t=t, stood_s=t - self.still_since, creeping=self.creeping)
         start = time.perf_counter()
         self.plan = self.planner.plan(problem)
+        creeping = np.isin(w.fleet.ids, self.plan.stats.get("creeping", ()))
+        started = np.flatnonzero(creeping & ~self.creeping)
+        if len(started):
+            self.creeps += len(started)
+            self.journal.event(t, f"vehicles {w.fleet.ids[started].tolist()} creep past standing vehicles that "
+                                  "lock them in", kind="creep")
+        self.creeping = creeping
         self.times_ms.append(1e3 * (time.perf_counter() - start))
         self.plan_step = k
         for rt, rec in self._grouping_records:

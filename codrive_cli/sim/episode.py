@@ -188,6 +188,7 @@ class Episode:
             "min_gap": self.log.min_gap if math.isfinite(self.log.min_gap) else None,
             "min_speed": self.log.min_speed, "reversing_samples": self.log.reversing_samples,
             "safety_fallbacks": self.planning.safety_fallbacks,
+            "creeps": self.planning.creeps,
             **(self.planning.junctions.stats() if self.planning.junctions is not None else NO_JUNCTION_STATS),
             "make_way_moves": self.planning.make_way.moves if self.planning.make_way is not None else 0,
             "distance_penalty_mean": float(slots["DP"].mean()) if len(slots) else None,

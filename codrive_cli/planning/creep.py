@@ -1,0 +1,82 @@
+"""Locked vehicles creep past standing ones at body clearance (AdmmOptions.creep_after_s; off by default).
+
+Why. The collision rows keep every other vehicle outside the authors' ellipse round each vehicle (about 10 x 5.7 m
+with the margin), whatever the speed. Two or three vehicles that brake to a stand inside a junction box, each in
+another's ellipse, are then locked for good: forward-only, none has a plan that clears the others' ellipses, even
+while they stand still. On `city-1000` such a knot of three (a left turn met by a straight and an opposing car,
+all braking in the box) stood from 690 s to the end of the hour and its queues spread to five junctions. Yet the
+turning car's own plan cleared both standing bodies by 0.7 m: a driver would edge past at walking pace.
+
+Rule. A vehicle may creep once it has stood (|v| below the planner's hold speed) for `creep_after_s`, or while it
+crept in the previous cycle, if
+  - its own tracking plan (the iLQR warm start) moves it,
+  - every pair that plan violates is with a standing vehicle (a moving one is left to the cooperative solve),
+  - no partner creeps this cycle (candidates are taken in index order), and
+  - the plan, extended by braking straight to rest at `brake_decel` from its end, keeps `creep_clearance` [m]
+    between the vehicle boxes against each partner's current pose.
+A creeping vehicle keeps its tracking plan and becomes a fixed obstacle for everyone else, as held vehicles are,
+and its standing partners hold still for the cycle (planned around it, a partner whose rows against it start
+violated could move into it: that is how the first version collided, 5 times in 900 s of `city-1000`). So the
+pairs between a creeping vehicle and its partners are the only rows it violates, their bodies stay
+`creep_clearance` apart, and everyone else plans around its moving body with the usual rows.
+
+Arrays: traj (N, H+1, 4) [x m, y m, theta rad, v m/s]; pairs (P, 2) int vehicle indices.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from codrive_cli.metrics.boxes import _corners, box_gap
+
+MOVES_M = 0.5  # [m] a tracking plan shorter than this does not count as moving
+
+
+@njit(cache=True)
+def plan_clearance(plan, pose, length, width, offset, brake_decel):
+    """Smallest box gap [m] between a plan (H+1, 4) and a vehicle standing at pose (4,), the plan extended by
+    braking straight to rest at brake_decel [m/s^2] from its last state (0 when the boxes overlap)."""
+    mine = np.empty((4, 2))
+    other = np.empty((4, 2))
+    _corners(pose[0], pose[1], pose[2], length, width, offset, other)
+    best = np.inf
+    for k in range(plan.shape[0]):
+        _corners(plan[k, 0], plan[k, 1], plan[k, 2], length, width, offset, mine)
+        best = min(best, box_gap(mine, other))
+    x, y, th, v = plan[-1, 0], plan[-1, 1], plan[-1, 2], max(plan[-1, 3], 0.0)
+    stop = v * v / (2.0 * brake_decel) if brake_decel > 0 else 0.0
+    for m in range(1, 5):
+        s = stop * m / 4.0
+        _corners(x + s * math.cos(th), y + s * math.sin(th), th, length, width, offset, mine)
+        best = min(best, box_gap(mine, other))
+    return best
+
+
+class Creep(NamedTuple):
+    moving: np.ndarray   # (N,) bool: vehicles that creep on their tracking plans this cycle
+    waiting: np.ndarray  # (N,) bool: their standing partners, which hold still while they pass
+
+
+def creeping_vehicles(traj: np.ndarray, violated: np.ndarray, eligible: np.ndarray, hold_speed: float,
+                      box: tuple[float, float, float], clearance: float, brake_decel: float) -> Creep:
+    """The vehicles that creep this cycle and the partners that wait for them (module docstring).
+
+    traj: tracking plans; violated: (P, 2) pairs whose plans violate the collision rows; eligible: (N,) bool
+    (stood long enough, or crept last cycle); box: vehicle (length, width, centre offset ahead of the rear axle) [m].
+    """
+    creep = np.zeros(len(traj), dtype=bool)
+    waiting = np.zeros(len(traj), dtype=bool)
+    standing = np.abs(traj[:, 0, 3]) < hold_speed
+    moves = np.hypot(*(traj[:, -1, :2] - traj[:, 0, :2]).T) > MOVES_M
+    for c in np.flatnonzero(eligible & moves):
+        partners = np.concatenate([violated[violated[:, 0] == c, 1], violated[violated[:, 1] == c, 0]])
+        if not len(partners) or waiting[c] or not standing[partners].all() or creep[partners].any():
+            continue
+        if all(plan_clearance(traj[c], traj[p, 0], *box, brake_decel) >= clearance for p in partners):
+            creep[c] = True
+            waiting[partners] = True
+    return Creep(creep, waiting)

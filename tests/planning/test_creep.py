@@ -1,0 +1,92 @@
+"""Locked vehicles creep past standing ones at body clearance (planning/creep.py, AdmmOptions.creep_after_s)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from codrive_cli.metrics.boxes import pair_geometry
+from codrive_cli.planning import PlanningProblem, make_planner
+from codrive_cli.planning.creep import creeping_vehicles, plan_clearance
+from codrive_cli.sim.bicycle import step_fleet
+
+BOX = (4.7, 1.8, 1.4)  # length, width, centre ahead of the rear axle [m] (the conftest vehicle)
+
+
+def _standing(x, y, heading=0.0, H=20):
+    return np.tile([x, y, heading, 0.0], (H + 1, 1))
+
+
+def test_plan_clearance_of_a_plan_passing_beside_a_standing_car_is_the_lateral_gap(line):
+    plan = line(-10.0, 0.0, 0.0, 10.0)                 # 0 -> 20 m along y = 0, past a car at x = 5
+    for offset in (2.5, 3.0, 4.0):
+        gap = plan_clearance(plan, np.array([5.0, offset, 0.0, 0.0]), *BOX, 0.0)
+        assert np.isclose(gap, offset - BOX[1])         # side by side: centre offset less one width
+
+
+def test_plan_clearance_counts_the_braking_distance_past_the_plan_end():
+    plan = _standing(0.0, 0.0)
+    plan[:, 3] = 4.0                                    # ends at 4 m/s: 2 m to brake at 4 m/s^2
+    ahead = np.array([10.0, 0.0, 0.0, 0.0])
+    nose_to_tail = 10.0 - BOX[0]
+    assert np.isclose(plan_clearance(plan, ahead, *BOX, 0.0), nose_to_tail)
+    assert np.isclose(plan_clearance(plan, ahead, *BOX, 4.0), nose_to_tail - 2.0)
+
+
+def _passing(line):
+    """Vehicle 0 stands and would drive past vehicle 1, standing 2.9 m to its left: bodies 1.1 m apart."""
+    return np.stack([line(0.0, 0.0, 0.0, 3.0), _standing(6.0, 2.9)])
+
+
+def test_a_blocked_standing_vehicle_creeps_only_when_eligible_and_clear(line):
+    traj = _passing(line)
+    traj[0, 0, 3] = 0.0
+    violated = np.array([[0, 1]])
+    args = (0.5, BOX, 0.5, 4.0)
+    creep = creeping_vehicles(traj, violated, np.array([True, False]), *args)
+    assert creep.moving.tolist() == [True, False] and creep.waiting.tolist() == [False, True]
+    assert not creeping_vehicles(traj, violated, np.array([False, False]), *args).moving.any()   # not stood long
+    assert not creeping_vehicles(traj, violated, np.array([True, False]), 0.5, BOX, 1.5, 4.0).moving.any()
+    moving = traj.copy()
+    moving[1, :, 3] = 2.0                               # its partner moves: left to the cooperative solve
+    assert not creeping_vehicles(moving, violated, np.array([True, False]), *args).moving.any()
+    into = traj.copy()
+    into[1] = _standing(6.0, 0.0)                       # its plan runs into the car ahead
+    assert not creeping_vehicles(into, violated, np.array([True, False]), *args).moving.any()
+    both = creeping_vehicles(traj, violated, np.array([True, True]), *args)
+    assert both.moving.tolist() == [True, False]        # partners never creep together
+
+
+def _drive(planner, states, refs_of, cycles, dt=0.1, H=20):
+    """Closed loop: plan, apply each plan's controls with its gains for H steps; returns the states at each step."""
+    still_since = np.zeros(len(states))
+    creeping = np.zeros(len(states), dtype=bool)
+    log = [states.copy()]
+    for c in range(cycles):
+        t = c * H * dt
+        still_since[np.abs(states[:, 3]) >= 0.5] = t
+        plan = planner.plan(PlanningProblem(states.copy(), refs_of(states), np.arange(len(states)), dt, t,
+                                            stood_s=t - still_since, creeping=creeping))
+        creeping = np.isin(np.arange(len(states)), plan.stats["creeping"])
+        for k in range(H):
+            err = states - plan.states[:, k]
+            err[:, 2] = (err[:, 2] + np.pi) % (2 * np.pi) - np.pi
+            u = plan.controls[:, k] + np.einsum("nij,nj->ni", plan.gains[:, k], err)
+            states = step_fleet(states, u, dt, 2.8, 0.0)
+            log.append(states.copy())
+    return np.array(log)
+
+
+def test_a_vehicle_locked_beside_a_standing_car_creeps_past_it_and_never_touches_it(vehicle, timing, line):
+    """Without creep the ellipse holds vehicle 0 behind the standing car for ever; with it, 0 edges past."""
+    def refs_of(states):
+        ahead = line(states[0, 0], 0.0, 0.0, 3.0)
+        return np.stack([ahead, _standing(6.0, 2.9)])
+
+    start = np.array([[0.0, 0.0, 0.0, 0.0], [6.0, 2.9, 0.0, 0.0]])
+    locked = _drive(make_planner("admm", {}, vehicle, timing), start, refs_of, 6)
+    assert locked[-1, 0, 0] < 1.0
+    freed = _drive(make_planner("admm", {"creep_after_s": 4.0}, vehicle, timing), start, refs_of, 6)
+    assert freed[-1, 0, 0] > 15.0                        # past the car by the end
+    assert freed[:, 0, 0].min() >= -1e-9 and (np.diff(freed[:, 0, 0]) >= -1e-9).all()   # forward only
+    gaps = [pair_geometry(s, *BOX).min_gap for s in freed]
+    assert min(gaps) >= 0.5 - 1e-6
