@@ -93,8 +93,8 @@ class AdmmPlanner:
             eligible |= problem.creeping
         if not eligible.any():
             return Creep(none, none)
-        violated = near[pair_min_rows(plans, near, self.geometry) < 0.0]
-        return creeping_vehicles(plans, violated, eligible, o.hold_speed, self.box, o.creep_clearance,
+        violated = pair_min_rows(plans, near, self.geometry) < 0.0
+        return creeping_vehicles(plans, near, violated, eligible, o.hold_speed, self.box, o.creep_clearance,
                                  o.brake_decel)
 
     def solve_block(self, problem: PlanningProblem, prep: "Prepared", block: np.ndarray) -> tuple:

@@ -13,7 +13,9 @@ crept in the previous cycle, if
   - every pair that plan violates is with a standing vehicle (a moving one is left to the cooperative solve),
   - no partner creeps this cycle (candidates are taken in index order), and
   - the plan, extended by braking straight to rest at `brake_decel` from its end, keeps `creep_clearance` [m]
-    between the vehicle boxes against each partner's current pose.
+    between the vehicle boxes against the current pose of every standing vehicle near it, partner or not (a
+    standing vehicle whose own plan moves may yet be held still this cycle: judged by its plan, such cars were
+    driven into 14 times in the first 24 minutes of `city-1000`).
 A creeping vehicle keeps its tracking plan and becomes a fixed obstacle for everyone else, as held vehicles are,
 and its standing partners hold still for the cycle (planned around it, a partner whose rows against it start
 violated could move into it: that is how the first version collided, 5 times in 900 s of `city-1000`). So the
@@ -61,22 +63,27 @@ class Creep(NamedTuple):
     waiting: np.ndarray  # (N,) bool: their standing partners, which hold still while they pass
 
 
-def creeping_vehicles(traj: np.ndarray, violated: np.ndarray, eligible: np.ndarray, hold_speed: float,
-                      box: tuple[float, float, float], clearance: float, brake_decel: float) -> Creep:
+def creeping_vehicles(traj: np.ndarray, near: np.ndarray, violated: np.ndarray, eligible: np.ndarray,
+                      hold_speed: float, box: tuple[float, float, float], clearance: float,
+                      brake_decel: float) -> Creep:
     """The vehicles that creep this cycle and the partners that wait for them (module docstring).
 
-    traj: tracking plans; violated: (P, 2) pairs whose plans violate the collision rows; eligible: (N,) bool
-    (stood long enough, or crept last cycle); box: vehicle (length, width, centre offset ahead of the rear axle) [m].
+    traj: tracking plans; near: (P, 2) pairs whose plans come close; violated: (P,) bool, those whose plans violate
+    the collision rows; eligible: (N,) bool (stood long enough, or crept last cycle); box: vehicle (length, width,
+    centre offset ahead of the rear axle) [m].
     """
     creep = np.zeros(len(traj), dtype=bool)
     waiting = np.zeros(len(traj), dtype=bool)
     standing = np.abs(traj[:, 0, 3]) < hold_speed
     moves = np.hypot(*(traj[:, -1, :2] - traj[:, 0, :2]).T) > MOVES_M
     for c in np.flatnonzero(eligible & moves):
-        partners = np.concatenate([violated[violated[:, 0] == c, 1], violated[violated[:, 1] == c, 0]])
+        first, second = near[:, 0] == c, near[:, 1] == c
+        partners = np.concatenate([near[first & violated, 1], near[second & violated, 0]])
         if not len(partners) or waiting[c] or not standing[partners].all() or creep[partners].any():
             continue
-        if all(plan_clearance(traj[c], traj[p, 0], *box, brake_decel) >= clearance for p in partners):
+        neighbours = np.concatenate([near[first, 1], near[second, 0]])
+        if all(plan_clearance(traj[c], traj[p, 0], *box, brake_decel) >= clearance
+               for p in neighbours[standing[neighbours]]):
             creep[c] = True
             waiting[partners] = True
     return Creep(creep, waiting)

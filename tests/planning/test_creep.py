@@ -40,20 +40,32 @@ def _passing(line):
 def test_a_blocked_standing_vehicle_creeps_only_when_eligible_and_clear(line):
     traj = _passing(line)
     traj[0, 0, 3] = 0.0
-    violated = np.array([[0, 1]])
+    near, violated = np.array([[0, 1]]), np.array([True])
     args = (0.5, BOX, 0.5, 4.0)
-    creep = creeping_vehicles(traj, violated, np.array([True, False]), *args)
+    creep = creeping_vehicles(traj, near, violated, np.array([True, False]), *args)
     assert creep.moving.tolist() == [True, False] and creep.waiting.tolist() == [False, True]
-    assert not creeping_vehicles(traj, violated, np.array([False, False]), *args).moving.any()   # not stood long
-    assert not creeping_vehicles(traj, violated, np.array([True, False]), 0.5, BOX, 1.5, 4.0).moving.any()
+    assert not creeping_vehicles(traj, near, violated, np.array([False, False]), *args).moving.any()   # not stood long
+    assert not creeping_vehicles(traj, near, violated, np.array([True, False]), 0.5, BOX, 1.5, 4.0).moving.any()
     moving = traj.copy()
     moving[1, :, 3] = 2.0                               # its partner moves: left to the cooperative solve
-    assert not creeping_vehicles(moving, violated, np.array([True, False]), *args).moving.any()
+    assert not creeping_vehicles(moving, near, violated, np.array([True, False]), *args).moving.any()
     into = traj.copy()
     into[1] = _standing(6.0, 0.0)                       # its plan runs into the car ahead
-    assert not creeping_vehicles(into, violated, np.array([True, False]), *args).moving.any()
-    both = creeping_vehicles(traj, violated, np.array([True, True]), *args)
+    assert not creeping_vehicles(into, near, violated, np.array([True, False]), *args).moving.any()
+    both = creeping_vehicles(traj, near, violated, np.array([True, True]), *args)
     assert both.moving.tolist() == [True, False]        # partners never creep together
+
+
+def test_no_creep_into_a_standing_car_whose_own_plan_drives_off(line):
+    """Vehicle 2 stands in the way but plans to leave: it may yet be held still, so its pose is what counts."""
+    traj = np.concatenate([_passing(line), line(8.5, 0.0, 0.0, 10.0)[None]])
+    traj[:, 0, 3] = 0.0
+    near, violated = np.array([[0, 1], [0, 2]]), np.array([True, False])
+    eligible = np.array([True, False, False])
+    assert not creeping_vehicles(traj, near, violated, eligible, 0.5, BOX, 0.5, 4.0).moving.any()
+    traj[2] = _standing(30.0, 0.0)                      # further on, out of the way
+    assert creeping_vehicles(traj, near, violated, eligible, 0.5, BOX, 0.5, 4.0).moving.tolist() == [True, False,
+                                                                                                      False]
 
 
 def _drive(planner, states, refs_of, cycles, dt=0.1, H=20):
