@@ -1,12 +1,13 @@
 """`admm`: cooperative planning per collision-risk subgraph (DESIGN §2).
 
-Every cycle: (1) each vehicle's box-DDP iLQR plan (ilqr.py) as the warm start; (2) held vehicles (safety.py):
-parked ones, and standing ones whose own plan is blocked, hold still as fixed obstacles; (3) subgraphs from the
+Every cycle: (1) each vehicle's box-DDP iLQR plan (ilqr.py) as the warm start; (2) held vehicles (safety.py): parked
+ones, and standing ones whose own plan is blocked, hold still as fixed obstacles, but a vehicle locked by standing
+ones for `creep_after_s` may edge past them on its own plan, a fixed obstacle too (creep.py); (3) subgraphs from the
 grouping, merged by union-find, singletons kept (these are what PlanResult.groups reports); (4) each subgraph's
-moving vehicles are split into the connected components of their interaction graph, linking vehicles whose
-warm-start plans come within `interaction_distance` at the same step; obstacles never link two vehicles, but each
-component carries a copy of every obstacle near one of its members (whatever its subgraph); (5) every component
-with a moving vehicle and a neighbour is solved by the re-linearisation loop of sqp.py, whose inner solver is the
+moving vehicles are split into the connected components of their interaction graph, linking vehicles whose warm-
+start plans come within `interaction_distance` at the same step; obstacles never link two vehicles, but each
+component carries a copy of every obstacle near one of its members (whatever its subgraph); (5) every component with
+a moving vehicle and a neighbour is solved by the re-linearisation loop of sqp.py, whose inner solver is the
 decentralised dual consensus ADMM of admm.py; (6) the safety net checks every close pair of the whole plan and
 brakes the vehicles of pairs still violated (safety.py), reported in stats["safety_fallbacks"] (vehicle ids) and
 stats["safety_fallback_reason"].

@@ -1,6 +1,6 @@
 # 1,000 cooperative taxis for one hour on the builtin city district (104 lane-km, multi-lane arterials), with
-# generated demand that keeps most of the fleet busy. The city-scale target: >= 1x real time on 2 cores, 0
-# collisions, flat memory (benchmarks/bench_city.py).
+# generated demand at what the district delivers for the hour (3,600 trips/h saturates it by about 1,500 s).
+# The city-scale target: >= 1x real time on 2 cores, 0 collisions, flat memory (benchmarks/bench_city.py).
 name: city-1000
 map: builtin:city
 seed: 0
@@ -10,7 +10,7 @@ fleet:
 requests:
   model: generated
   generated:
-    trips_per_hour: 3600        # flat profile: 1 trip/s, about what the district delivers (6,000 saturates it)
+    trips_per_hour: 2000        # flat profile: ~0.56 trips/s, what the district delivers for the hour (README)
     profile: flat
     cell_m: 250.0
     trip_length_m: 1500.0
@@ -25,8 +25,15 @@ dispatcher:
   name: distance_first
   radius_m: 1500.0              # candidate vehicles within 1.5 km of a request ...
   max_candidates: 20            # ... the 20 nearest: dispatch stays linear in the fleet
+junctions:
+  control: keep_clear           # the planner negotiates crossings, but nobody enters a full exit or
+                                # meets a car standing inside on its path
+following:
+  mode: leader                  # references brake for the car ahead: queues stay single file
 planner:
   name: admm
+  options:
+    creep_after_s: 4.0          # a car locked by standing ones edges past them at body clearance
 output:
   dir: results
   record: true

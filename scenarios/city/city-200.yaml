@@ -25,8 +25,15 @@ dispatcher:
   name: distance_first
   radius_m: 1500.0              # candidate vehicles within 1.5 km of a request ...
   max_candidates: 20            # ... the 20 nearest: dispatch stays linear in the fleet
+junctions:
+  control: keep_clear           # the planner negotiates crossings, but nobody enters a full exit or
+                                # meets a car standing inside on its path
+following:
+  mode: leader                  # references brake for the car ahead: queues stay single file
 planner:
   name: admm
+  options:
+    creep_after_s: 4.0          # a car locked by standing ones edges past them at body clearance
 output:
   dir: results
   record: true
