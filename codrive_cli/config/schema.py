@@ -209,8 +209,6 @@ class Junctions(Frozen):
     detour_after_s: float | None = Field(20.0, gt=0, description="a vehicle kept out of a full exit this long takes "
                                                                  "another exit with room, and a new route from there "
                                                                  "[s]; null: it waits")
-    yield_head_on: bool = Field(False, description="keep_clear: also wait for a vehicle inside from the opposite "
-                                "arm on a conflicting path (a left turn and the oncoming traffic), moving or not")
     min_green_s: float = Field(6.0, ge=0, description="signals: a green phase lasts at least this long [s]")
     max_green_s: float = Field(30.0, gt=0, description="signals: ... and at most this long while the other "
                                                         "phase waits [s]")

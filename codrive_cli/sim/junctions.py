@@ -29,13 +29,8 @@ admission`):
 `junctions.control: keep_clear` keeps only the box rule and leaves crossing to the planner, as free junctions do:
 a vehicle waits at its line only while its exit lane has no room, or while a vehicle stands inside on a path that
 conflicts with its own (a knot forming there), and nobody reserves. Under free junctions a knot of two grows into
-one of a dozen as the traffic behind drives into it; here it stays two. With `yield_head_on` it also waits while a
-vehicle inside, moving or not, comes from the opposite arm on a conflicting path (entry headings more than
-HEAD_ON_DEG apart: a left turn and the oncoming traffic, or two opposing left turns). A crossing conflict the planner solves
-by letting one car brake; a head-on one it solved by braking both, nose to nose in the box, where forward-only
-cars stay locked for good (city-1000, 2,000 trips/h: such a pair of opposing left turns at the district's centre
-held 49 vehicles by 1,500 s and 80 round the next junction by the end of the hour). `signals` (sim/signals.py)
-puts two-phase actuated signals in front of admission.
+one of a dozen as the traffic behind drives into it; here it stays two. `signals` (sim/signals.py) puts two-phase
+actuated signals in front of admission.
 
 A vehicle that is not admitted gets a stop line `stop_gap_m` before the junction: its reference speed follows
 the braking envelope sqrt(2 a_dec (s_stop - s)) (sim/reference.py), so the planner only ever negotiates the
@@ -65,7 +60,6 @@ from codrive_cli.sim.signals import SignalTimer, junction_axes
 LINK_M = 4.0            # junction nodes this close belong to one junction [m]
 SAME_ENTRY_M = 1.0      # passages whose first points are this close start on the same entry lane [m]
 STANDING_SPEED = 1.0    # a vehicle slower than this occupies exit space [m/s]
-HEAD_ON_DEG = 135.0     # conflicting passages entering this far apart in heading come from opposite arms
 LANE_HALF_WIDTH_M = 1.6  # a vehicle's rear axle this close to the exit lane's centre line is on it [m]
 MAX_CONNECTOR_NODES = 500  # a junction connector longer than this many nodes is not followed (a malformed map)
 
@@ -310,22 +304,9 @@ class JunctionControl:
         """Whether nothing inside keeps the claim out: under keep_clear only a standing vehicle on a conflicting
         path; under admission any conflicting one in time, and any conflicting reservation."""
         if self.cfg.control == "keep_clear":
-            return not any(self._keeps_out(claim, other) for other in admitted)
+            return not any(other.v < STANDING_SPEED and self._crosses(claim, other) is not None for other in admitted)
         return not (any(self._crosses_in_time(claim, other) for other in admitted)
                     or any(self._crosses(claim, other) is not None for other in reserved))
-
-    def _keeps_out(self, claim: _Claim, other: _Claim) -> bool:
-        """keep_clear: whether `other`, inside, conflicts with the claim standing or (yield_head_on) from the
-        opposite arm."""
-        where = self._crosses(claim, other)
-        if where is None:
-            return False
-        if other.v < STANDING_SPEED:
-            return True
-        if not self.cfg.yield_head_on:
-            return False
-        turn = claim.route.heading[claim.passage.i_in] - other.route.heading[other.passage.i_in]
-        return abs((turn + math.pi) % (2.0 * math.pi) - math.pi) > math.radians(HEAD_ON_DEG)
 
     def _crosses(self, claim: _Claim, other: _Claim) -> tuple[int, int] | None:
         """conflict_span of the two claims' paths, or None for a platoon from one entry lane."""

@@ -274,22 +274,3 @@ def test_a_vehicle_kept_out_of_a_full_exit_takes_another_exit_after_detour_after
     detour = [p for p in control.passages(0, route) if p.junction == 5][0]   # (it may come back round the block)
     assert np.hypot(*(route.xy[detour.i_out] - straight_exit)) > 5.0      # leaves the junction elsewhere
     assert np.hypot(*(route.xy[-1] - goal_xy)) < 2.0
-
-
-@pytest.mark.parametrize("yield_head_on", [False, True])
-def test_keep_clear_with_yield_head_on_holds_a_left_turn_for_the_oncoming_car_only(town, yield_head_on):
-    # A car from the east turns left across the box while a car from the west, already admitted and moving,
-    # comes on: head-on, the turn waits (with yield_head_on). A car crossing from the south does not hold it.
-    from_west = _route(town, (60.0, 98.0), (160, 98.0), 0.0)
-    east_left = _route(town, (122.0, 102.0), (98.0, 40.0), np.pi)
-    world = _World(town, [from_west, east_left], [8.0, 5.0], control="keep_clear", yield_head_on=yield_head_on)
-    world.fleet.states[0, 0] = 92.0
-    world.fleet.progress[0] = int(np.searchsorted(from_west.s, 32.0))
-    stop = JunctionControl(world).stop_lines(0.0)
-    assert np.isinf(stop[0])
-    assert np.isfinite(stop[1]) == yield_head_on
-    from_south = _route(town, (102.0, 60.0), (102.0, 160), np.pi / 2)
-    world = _World(town, [from_south, east_left], [8.0, 5.0], control="keep_clear", yield_head_on=yield_head_on)
-    world.fleet.states[0, 1] = 92.0
-    world.fleet.progress[0] = int(np.searchsorted(from_south.s, 32.0))
-    assert np.isinf(JunctionControl(world).stop_lines(0.0)).all()
