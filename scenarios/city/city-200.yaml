@@ -1,5 +1,5 @@
 # 200 cooperative taxis for one hour on the builtin city district (104 lane-km, multi-lane arterials), with
-# generated demand that keeps most of the fleet busy. Target: >= 5x real time on 2 cores, 0
+# generated demand that keeps about half the fleet busy. Target: >= 5x real time on 2 cores, 0
 # collisions, flat memory (benchmarks/bench_city.py).
 name: city-200
 map: builtin:city
@@ -10,7 +10,7 @@ fleet:
 requests:
   model: generated
   generated:
-    trips_per_hour: 1200        # flat profile: ~0.33 trips/s, most of the fleet busy, none saturated
+    trips_per_hour: 1200        # flat profile: ~0.33 trips/s, 70-110 of the 200 busy, none saturated
     profile: flat
     cell_m: 250.0
     trip_length_m: 1500.0
