@@ -13,6 +13,7 @@ from typing import Any, Protocol
 import numpy as np
 
 PARKED_SPEED = 0.1  # [m/s] a vehicle with a zero-speed reference slower than this is parked
+STANDING_SPEED = 0.5  # [m/s] slower than this a vehicle stands: stood_s, and the admm planner's default hold speed
 
 
 @dataclass(frozen=True)
@@ -22,7 +23,7 @@ class PlanningProblem:
     vehicle_ids: np.ndarray  # (N,) int ids, stable across cycles
     dt: float                # [s]
     t: float = 0.0           # simulation time of the current states [s]
-    stood_s: np.ndarray | None = None   # (N,) [s] how long each vehicle has stood (None: unknown)
+    stood_s: np.ndarray | None = None   # (N,) [s] how long each has been below STANDING_SPEED (None: unknown)
     creeping: np.ndarray | None = None  # (N,) bool: crept in the previous cycle (planning/creep.py)
 
     def __post_init__(self) -> None:

@@ -73,16 +73,17 @@ class AdmmPlanner:
         controls, states, gains = warm.controls, warm.states, warm.gains
         near = candidate_pairs(states, o.interaction_distance)
         near = near[close_mask(states, near, o.interaction_distance)]
-        held = held_vehicles(states, problem.parked(), near, self.geometry, o.hold_speed)
-        creep, waiting = self._creepers(problem, states, near)
-        held |= waiting & ~creep
-        brake_into(states, controls, gains, np.flatnonzero(held & ~creep), False, bnd.umin, bnd.umax, dt,
-                   bnd.wheelbase)
+        violated = pair_min_rows(states, near, self.geometry) < 0.0
+        held = held_vehicles(states, problem.parked(), near, violated, o.hold_speed)
+        creep, waiting = self._creepers(problem, states, near, violated)
+        held = (held | waiting) & ~creep
+        brake_into(states, controls, gains, np.flatnonzero(held), False, bnd.umin, bnd.umax, dt, bnd.wheelbase)
         fixed = held | creep  # creeping vehicles keep their tracking plans, as obstacles for everyone else
         groups = merge_groups(problem.vehicle_ids, self.grouping.groups(problem))
         return Prepared(refs, controls, states, gains, fixed, creep, groups, interaction_blocks(groups, near, ~fixed))
 
-    def _creepers(self, problem: PlanningProblem, plans: np.ndarray, near: np.ndarray) -> Creep:
+    def _creepers(self, problem: PlanningProblem, plans: np.ndarray, near: np.ndarray,
+                  violated: np.ndarray) -> Creep:
         """Vehicles that creep past standing ones this cycle, and those that wait for them (creep.py; none when
         creep_after_s is off)."""
         o = self.options
@@ -94,7 +95,6 @@ class AdmmPlanner:
             eligible |= problem.creeping
         if not eligible.any():
             return Creep(none, none)
-        violated = pair_min_rows(plans, near, self.geometry) < 0.0
         return creeping_vehicles(plans, near, violated, eligible, o.hold_speed, self.box, o.creep_clearance,
                                  o.brake_decel)
 

@@ -10,6 +10,8 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from codrive_cli.planning.base import STANDING_SPEED
+
 
 class _Options(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -71,7 +73,7 @@ class AdmmOptions(TrackingOptions, CollisionOptions):
         20.0, gt=0, description="a subgraph is solved per component of warm-start plans this close at one step [m] "
         "(pairs across components are checked by the safety net)")
     parallel: Literal["threads", "serial"] = Field("threads", description="solve subgraphs on all cores or one")
-    hold_speed: float = Field(0.5, ge=0, description="a vehicle slower than this [m/s] whose own plan is blocked "
+    hold_speed: float = Field(STANDING_SPEED, ge=0, description="a vehicle slower than this [m/s] whose own plan is blocked "
                               "holds still as an obstacle for the cycle (safety.py); 0 = only parked ones")
     safety_net: bool = Field(True, description="brake the vehicles of pairs still violated after planning, and "
                              "union external (VLM) groupings with the rule grouping")

@@ -101,14 +101,17 @@ def brake_into(traj, controls, gains, index, keep_steering, umin, umax, dt, b):
         gains[i] = 0.0
 
 
-def held_vehicles(traj: np.ndarray, parked: np.ndarray, pairs: np.ndarray, geom: np.ndarray,
+def held_vehicles(traj: np.ndarray, parked: np.ndarray, pairs: np.ndarray, violated: np.ndarray,
                   hold_speed: float) -> np.ndarray:
-    """(N,) bool: parked, or standing with a violated pair in the plans `traj` (module docstring; ties by index)."""
+    """(N,) bool: parked, or standing with a violated pair in the plans `traj` (module docstring; ties by index).
+
+    pairs: (P, 2) close pairs; violated: (P,) bool, those whose plans violate the collision rows (pair_min_rows < 0).
+    """
     held = parked.copy()
     if len(pairs) == 0:
         return held
     standing = np.abs(traj[:, 0, 3]) < hold_speed
-    bad = pairs[pair_min_rows(traj, pairs, geom) < 0.0]
+    bad = pairs[violated]
     i, j = bad[:, 0], bad[:, 1]  # i < j
     held[i[standing[i] & ~standing[j]]] = True            # blocked by a vehicle that is moving
     held[j[standing[j] & ~standing[i]]] = True

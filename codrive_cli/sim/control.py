@@ -7,15 +7,12 @@ import time
 
 import numpy as np
 
-from codrive_cli.planning.base import PlanningProblem
+from codrive_cli.planning.base import STANDING_SPEED, PlanningProblem
 from codrive_cli.planning.episode_planner import episode_planner
 from codrive_cli.sim.following import leader_stop_lines
 from codrive_cli.sim.junctions import JunctionControl
 from codrive_cli.sim.make_way import MakeWay
 from codrive_cli.sim.world import World
-
-
-STILL_SPEED = 0.5  # [m/s] slower than this a vehicle stands (the planner's default hold speed)
 
 
 def _wrap(angle: np.ndarray) -> np.ndarray:
@@ -51,7 +48,7 @@ class PlanStage:
             behind = leader_stop_lines(w.fleet, w.scenario.following, w.scenario.vehicle, t)
             stop_s = behind if stop_s is None else np.minimum(stop_s, behind)
         refs = w.fleet.references(t, w.scenario.timing.horizon_steps, w.dt, stop_s)
-        moving = np.abs(w.fleet.states[:, 3]) >= STILL_SPEED
+        moving = np.abs(w.fleet.states[:, 3]) >= STANDING_SPEED
         self.still_since[moving] = t
         problem = PlanningProblem(states=w.fleet.states.copy(), references=refs, vehicle_ids=w.fleet.ids.copy(),
                                   dt=w.dt, t=t, stood_s=t - self.still_since, creeping=self.creeping)
