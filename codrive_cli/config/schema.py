@@ -209,6 +209,8 @@ class Junctions(Frozen):
     detour_after_s: float | None = Field(20.0, gt=0, description="a vehicle kept out of a full exit this long takes "
                                                                  "another exit with room, and a new route from there "
                                                                  "[s]; null: it waits")
+    head_on_apart: bool = Field(True, description="keep_clear: also wait while a vehicle inside, moving or not, "
+                                "meets the path head on (two opposing left turns whose paths come within clearance_m)")
     min_green_s: float = Field(6.0, ge=0, description="signals: a green phase lasts at least this long [s]")
     max_green_s: float = Field(30.0, gt=0, description="signals: ... and at most this long while the other "
                                                         "phase waits [s]")

@@ -25,6 +25,8 @@ class PlanningProblem:
     t: float = 0.0           # simulation time of the current states [s]
     stood_s: np.ndarray | None = None   # (N,) [s] how long each has been below STANDING_SPEED (None: unknown)
     creeping: np.ndarray | None = None  # (N,) bool: crept in the previous cycle (planning/creep.py)
+    reversed_m: np.ndarray | None = None       # (N,) [m] backed off so far in the present lock (planning/backoff.py)
+    since_backoff_s: np.ndarray | None = None  # (N,) [s] since each last backed off (inf: never)
 
     def __post_init__(self) -> None:
         n = self.states.shape[0]

@@ -36,6 +36,7 @@ from scipy.sparse.csgraph import connected_components
 
 from codrive_cli.planning.base import Bounds, Grouping, PlanningProblem, PlanResult
 from codrive_cli.planning.collision import geometry_for
+from codrive_cli.planning.backoff import Backoff, BackoffParams, backing_vehicles, no_backoff
 from codrive_cli.planning.creep import Creep, creeping_vehicles
 from codrive_cli.planning.grouping import merge_groups, with_rule_net
 from codrive_cli.planning.ilqr import PARALLEL_FROM, solve_tracking
@@ -76,11 +77,29 @@ class AdmmPlanner:
         violated = pair_min_rows(states, near, self.geometry) < 0.0
         held = held_vehicles(states, problem.parked(), near, violated, o.hold_speed)
         creep, waiting = self._creepers(problem, states, near, violated)
-        held = (held | waiting) & ~creep
+        back = self._backers(problem, states, near, violated, creep | waiting)
+        backing = np.zeros(problem.size, dtype=bool)
+        backing[back.vehicles] = True
+        held = (held | waiting | back.waiting) & ~creep & ~backing
         brake_into(states, controls, gains, np.flatnonzero(held), False, bnd.umin, bnd.umax, dt, bnd.wheelbase)
-        fixed = held | creep  # creeping vehicles keep their tracking plans, as obstacles for everyone else
+        states[back.vehicles], controls[back.vehicles], gains[back.vehicles] = back.states, back.controls, 0.0
+        fixed = held | creep | backing  # creeping and backing vehicles keep their plans, obstacles for everyone else
         groups = merge_groups(problem.vehicle_ids, self.grouping.groups(problem))
-        return Prepared(refs, controls, states, gains, fixed, creep, groups, interaction_blocks(groups, near, ~fixed))
+        return Prepared(refs, controls, states, gains, fixed, creep, back, groups,
+                        interaction_blocks(groups, near, ~fixed))
+
+    def _backers(self, problem: PlanningProblem, plans: np.ndarray, near: np.ndarray, violated: np.ndarray,
+                 busy: np.ndarray) -> Backoff:
+        """Vehicles that back off to let a locked partner through this cycle (backoff.py; none when
+        backoff_after_s is off)."""
+        o, bnd = self.options, self.bounds
+        if o.backoff_after_s is None or problem.stood_s is None or not len(near):
+            return no_backoff(problem.size, problem.horizon)
+        eligible = problem.stood_s >= o.backoff_after_s
+        reversed_m = problem.reversed_m if problem.reversed_m is not None else np.zeros(problem.size)
+        params = BackoffParams(o.backoff_m - reversed_m, o.backoff_speed, o.backoff_accel, o.creep_clearance,
+                               o.brake_decel, float(problem.dt), bnd.wheelbase)
+        return backing_vehicles(plans, near, violated, eligible, busy, o.hold_speed, self.box, params)
 
     def _creepers(self, problem: PlanningProblem, plans: np.ndarray, near: np.ndarray,
                   violated: np.ndarray) -> Creep:
@@ -93,6 +112,8 @@ class AdmmPlanner:
         eligible = problem.stood_s >= o.creep_after_s
         if problem.creeping is not None:
             eligible |= problem.creeping
+        if problem.since_backoff_s is not None:
+            eligible &= problem.since_backoff_s >= o.backoff_yield_s   # who made room lets the other go first
         if not eligible.any():
             return Creep(none, none)
         return creeping_vehicles(plans, near, violated, eligible, o.hold_speed, self.box, o.creep_clearance,
@@ -115,7 +136,7 @@ class AdmmPlanner:
         o, bnd, dt = self.options, self.bounds, float(problem.dt)
         Q = np.asarray(o.Q, dtype=np.float64)
         R = np.asarray(o.R, dtype=np.float64)
-        refs, controls, states, gains, held, creep, groups, blocks = self.prepare(problem)
+        refs, controls, states, gains, held, creep, back, groups, blocks = self.prepare(problem)
         t_group = time.perf_counter()
         stats_g = np.zeros((len(blocks), 8))
         if blocks:
@@ -140,8 +161,10 @@ class AdmmPlanner:
             "admm_time_s": t_solve - t_group,
             "groups": len(groups),
             "components": len(blocks),
-            "held": int((held & ~creep).sum()),
+            "held": int(held.sum()) - int(creep.sum()) - len(back.vehicles),
             "creeping": [int(i) for i in ids[creep]],
+            "backing": [int(i) for i in ids[back.vehicles]],
+            "backing_m": [round(float(d), 3) for d in back.distance],
             "max_component_size": max((len(g) for g in blocks), default=0),
             "max_group_size": max((len(g) for g in groups), default=0),
             "outer_iterations": int(stats_g[:, 0].max(initial=0)),
@@ -173,8 +196,9 @@ class Prepared(NamedTuple):
     controls: np.ndarray  # (N, H, 2) iLQR plans, held vehicles braking to rest
     states: np.ndarray    # (N, H+1, 4)
     gains: np.ndarray     # (N, H, 2, 4)
-    held: np.ndarray      # (N,) bool: fixed obstacles: parked, standing and blocked, or creeping
+    held: np.ndarray      # (N,) bool: fixed obstacles: parked, standing and blocked, creeping or backing off
     creep: np.ndarray     # (N,) bool: creeping past standing vehicles on their tracking plans (creep.py)
+    back: Backoff         # vehicles backing off to let a locked partner through (backoff.py)
     groups: list          # index lists of the subgraphs
     blocks: list          # index arrays [members..., obstacle copies...], largest first
 

@@ -82,6 +82,14 @@ class AdmmOptions(TrackingOptions, CollisionOptions):
                                         "is blocked only by standing vehicles edges past them at body clearance "
                                         "(creep.py); null = off (the paper)")
     creep_clearance: float = Field(0.5, gt=0, description="box gap [m] a creeping vehicle keeps to standing ones")
+    backoff_after_s: float | None = Field(None, ge=0, description="a vehicle standing this long [s] whose body "
+                                          "blocks a locked partner backs off straight to let it through "
+                                          "(backoff.py); null = off: no vehicle reverses (the paper)")
+    backoff_m: float = Field(5.0, gt=0, description="most a vehicle reverses per lock [m]")
+    backoff_speed: float = Field(1.0, gt=0, description="top reversing speed [m/s]")
+    backoff_accel: float = Field(1.0, gt=0, description="acceleration and braking while reversing [m/s^2]")
+    backoff_yield_s: float = Field(6.0, ge=0, description="after backing off a vehicle may not creep for this "
+                                   "long [s], so the one it made room for goes first")
 
 
 class CentralizedOptions(TrackingOptions, CollisionOptions):

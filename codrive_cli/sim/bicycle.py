@@ -24,17 +24,23 @@ def step_state(x, y, theta, v, delta, a, dt, b):
     return x + f * math.cos(theta), y + f * math.sin(theta), theta + math.asin(g / b), v + dt * a
 
 
-@njit(cache=True)
 def step_fleet(states, controls, dt, wheelbase, v_min=0.0):
     """Advance every vehicle one step.
 
     states: (N, 4) [x m, y m, theta rad, v m/s]; controls: (N, 2) [delta rad, a m/s^2] -> (N, 4) next states.
     The acceleration is raised to (v_min - v) / dt where it would take the speed below v_min [m/s] (a vehicle
-    brakes to a stop, it does not reverse, unless v_min < 0); the planners respect the same bound.
+    brakes to a stop, it does not reverse, unless v_min < 0); the planners respect the same bound. v_min: a
+    scalar or (N,) per vehicle (a vehicle backing off out of a lock, planning/backoff.py).
     """
+    floor = np.broadcast_to(np.asarray(v_min, dtype=np.float64), (states.shape[0],))
+    return _step_fleet(states, controls, float(dt), float(wheelbase), np.ascontiguousarray(floor))
+
+
+@njit(cache=True)
+def _step_fleet(states, controls, dt, wheelbase, v_min):
     out = np.empty_like(states)
     for i in range(states.shape[0]):
-        a = max(controls[i, 1], (v_min - states[i, 3]) / dt)
+        a = max(controls[i, 1], (v_min[i] - states[i, 3]) / dt)
         x, y, th, v = step_state(states[i, 0], states[i, 1], states[i, 2], states[i, 3],
                                  controls[i, 0], a, dt, wheelbase)
         out[i, 0] = x

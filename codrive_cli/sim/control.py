@@ -36,6 +36,11 @@ class PlanStage:
         self.still_since = np.zeros(n)         # [s] when each vehicle last moved (planning/creep.py)
         self.creeping = np.zeros(n, dtype=bool)
         self.creeps = 0                        # vehicles that started to creep past standing ones
+        self.reversed_m = np.zeros(n)          # [m] backed off in the present lock (planning/backoff.py)
+        self.backed_at = np.full(n, -np.inf)   # [s] when each last backed off
+        self.backoffs = 0                      # back-offs started (a vehicle backing over several cycles: once)
+        self.backing = np.zeros(n, dtype=bool)
+        self.speed_floor = np.full(n, world.scenario.vehicle.v_min)  # [m/s] per vehicle, for the simulation step
 
     def replan(self, t: float, k: int) -> None:
         w = self.world
@@ -50,8 +55,10 @@ class PlanStage:
         refs = w.fleet.references(t, w.scenario.timing.horizon_steps, w.dt, stop_s)
         moving = np.abs(w.fleet.states[:, 3]) >= STANDING_SPEED
         self.still_since[moving] = t
+        self.reversed_m[w.fleet.states[:, 3] >= STANDING_SPEED] = 0.0   # it drives on: a new lock counts afresh
         problem = PlanningProblem(states=w.fleet.states.copy(), references=refs, vehicle_ids=w.fleet.ids.copy(),
-                                  dt=w.dt, t=t, stood_s=t - self.still_since, creeping=self.creeping)
+                                  dt=w.dt, t=t, stood_s=t - self.still_since, creeping=self.creeping,
+                                  reversed_m=self.reversed_m.copy(), since_backoff_s=t - self.backed_at)
         start = time.perf_counter()
         self.plan = self.planner.plan(problem)
         creeping = np.isin(w.fleet.ids, self.plan.stats.get("creeping", ()))
@@ -61,6 +68,7 @@ class PlanStage:
             self.journal.event(t, f"vehicles {w.fleet.ids[started].tolist()} creep past standing vehicles that "
                                   "lock them in", kind="creep")
         self.creeping = creeping
+        self._note_backoffs(t)
         self.times_ms.append(1e3 * (time.perf_counter() - start))
         self.plan_step = k
         for rt, rec in self._grouping_records:
@@ -73,6 +81,24 @@ class PlanStage:
             self.journal.event(t, f"safety fallback (braking plan) for vehicles {sorted(map(int, fallbacks))}: "
                                   f"{reason}", kind="safety_fallback")
         self.recorder.log_plan(t, problem.vehicle_ids, self.plan.states, self.plan.groups, self.plan.stats)
+
+    def _note_backoffs(self, t: float) -> None:
+        """Book the plan's back-offs: distance per lock, journal, and the speed floor that lets them reverse."""
+        w = self.world
+        backing = np.isin(w.fleet.ids, self.plan.stats.get("backing", ()))
+        index = np.flatnonzero(backing)
+        if len(index):
+            order = {vid: d for vid, d in zip(self.plan.stats["backing"], self.plan.stats["backing_m"])}
+            self.reversed_m[index] += [order[int(vid)] for vid in w.fleet.ids[index]]
+            self.backed_at[index] = t
+            started = np.flatnonzero(backing & ~self.backing)
+            if len(started):
+                self.backoffs += len(started)
+                self.journal.event(t, f"vehicles {w.fleet.ids[started].tolist()} back off to let a locked vehicle "
+                                      "through", kind="backoff")
+        self.backing = backing
+        self.speed_floor[:] = w.scenario.vehicle.v_min   # a reverse plan may go as slow as it plans, no slower
+        self.speed_floor[index] = np.minimum(w.scenario.vehicle.v_min, self.plan.states[index, :, 3].min(axis=1) - 0.1)
 
     def controls(self, k: int) -> np.ndarray:
         """(N, 2) [delta rad, a m/s^2] for step k."""

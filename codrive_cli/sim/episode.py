@@ -97,7 +97,7 @@ class Episode:
 
     def _loop(self) -> int:
         w, timing = self.world, self.sc.timing
-        fleet, dt, wheelbase, v_min = w.fleet, w.dt, self.sc.vehicle.wheelbase, self.sc.vehicle.v_min
+        fleet, dt, wheelbase = w.fleet, w.dt, self.sc.vehicle.wheelbase
         n_steps = timing.steps(timing.duration_s)
         dispatch_every, replan_every = timing.steps(timing.dispatch_period_s), timing.replan_steps
         report_every = max(1, timing.steps(1.0))
@@ -118,7 +118,7 @@ class Episode:
                 self.planning.replan(t, k)
             previous, controls = fleet.states, self.planning.controls(k)
             t2 = clock()
-            fleet.states = step_fleet(previous, controls, dt, wheelbase, v_min)
+            fleet.states = step_fleet(previous, controls, dt, wheelbase, self.planning.speed_floor)
             self.log.trajectory(k, previous, controls)
             moved = np.hypot(*(fleet.states[:, :2] - previous[:, :2]).T)
             fleet.odometer += moved
@@ -188,7 +188,7 @@ class Episode:
             "min_gap": self.log.min_gap if math.isfinite(self.log.min_gap) else None,
             "min_speed": self.log.min_speed, "reversing_samples": self.log.reversing_samples,
             "safety_fallbacks": self.planning.safety_fallbacks,
-            "creeps": self.planning.creeps,
+            "creeps": self.planning.creeps, "backoffs": self.planning.backoffs,
             **(self.planning.junctions.stats() if self.planning.junctions is not None else NO_JUNCTION_STATS),
             "make_way_moves": self.planning.make_way.moves if self.planning.make_way is not None else 0,
             "distance_penalty_mean": float(slots["DP"].mean()) if len(slots) else None,

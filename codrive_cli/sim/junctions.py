@@ -60,6 +60,7 @@ from codrive_cli.sim.signals import SignalTimer, junction_axes
 LINK_M = 4.0            # junction nodes this close belong to one junction [m]
 SAME_ENTRY_M = 1.0      # passages whose first points are this close start on the same entry lane [m]
 STANDING_SPEED = 1.0    # a vehicle slower than this occupies exit space [m/s]
+HEAD_ON_DEG = 135.0     # passages whose headings at their closest approach differ this much meet head on
 LANE_HALF_WIDTH_M = 1.6  # a vehicle's rear axle this close to the exit lane's centre line is on it [m]
 MAX_CONNECTOR_NODES = 500  # a junction connector longer than this many nodes is not followed (a malformed map)
 
@@ -145,6 +146,15 @@ def conflict_span(path_a: np.ndarray, path_b: np.ndarray, clearance_m: float) ->
     if not close.any():
         return None
     return int(np.flatnonzero(close.any(axis=1))[0]), int(np.flatnonzero(close.any(axis=0))[-1])
+
+
+def head_on(a: "_Claim", b: "_Claim") -> bool:
+    """Whether two passages meet head on: at their paths' closest approach the headings are more than HEAD_ON_DEG
+    apart (two opposing left turns), rather than crossing or merging."""
+    d2 = ((a.path[:, None, :] - b.path[None, :, :]) ** 2).sum(axis=2)
+    i, j = np.unravel_index(int(np.argmin(d2)), d2.shape)
+    turn = a.route.heading[a.lo + i] - b.route.heading[b.lo + j]
+    return abs((turn + math.pi) % (2.0 * math.pi) - math.pi) > math.radians(HEAD_ON_DEG)
 
 
 @dataclass
@@ -304,9 +314,15 @@ class JunctionControl:
         """Whether nothing inside keeps the claim out: under keep_clear only a standing vehicle on a conflicting
         path; under admission any conflicting one in time, and any conflicting reservation."""
         if self.cfg.control == "keep_clear":
-            return not any(other.v < STANDING_SPEED and self._crosses(claim, other) is not None for other in admitted)
+            return not any(self._keeps_out(claim, other) for other in admitted)
         return not (any(self._crosses_in_time(claim, other) for other in admitted)
                     or any(self._crosses(claim, other) is not None for other in reserved))
+
+    def _keeps_out(self, claim: _Claim, other: _Claim) -> bool:
+        """keep_clear: whether `other`, inside, conflicts with the claim while standing, or head on (moving or not)."""
+        if self._crosses(claim, other) is None:
+            return False
+        return other.v < STANDING_SPEED or (self.cfg.head_on_apart and head_on(claim, other))
 
     def _crosses(self, claim: _Claim, other: _Claim) -> tuple[int, int] | None:
         """conflict_span of the two claims' paths, or None for a platoon from one entry lane."""

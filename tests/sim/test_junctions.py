@@ -274,3 +274,44 @@ def test_a_vehicle_kept_out_of_a_full_exit_takes_another_exit_after_detour_after
     detour = [p for p in control.passages(0, route) if p.junction == 5][0]   # (it may come back round the block)
     assert np.hypot(*(route.xy[detour.i_out] - straight_exit)) > 5.0      # leaves the junction elsewhere
     assert np.hypot(*(route.xy[-1] - goal_xy)) < 2.0
+
+
+@pytest.mark.parametrize("head_on_apart", [False, True])
+def test_keep_clear_keeps_a_passage_out_while_one_inside_meets_its_path_head_on(town, head_on_apart):
+    # A car from the west drives straight through the box; a car from the east turning left (south) would meet its
+    # path head on, the two headings 139 deg apart where the paths cross: with head_on_apart it waits at its line.
+    # A car from the south crossing the same path at right angles is not held: the planner lets one brake.
+    from_west = _route(town, (60.0, 98.0), (160, 98.0), 0.0)
+    east_left = _route(town, (122.0, 102.0), (98.0, 40.0), np.pi)
+    world = _World(town, [from_west, east_left], [8.0, 5.0], control="keep_clear", head_on_apart=head_on_apart)
+    world.fleet.states[0, 0] = 92.0
+    world.fleet.progress[0] = int(np.searchsorted(from_west.s, 32.0))
+    stop = JunctionControl(world).stop_lines(0.0)
+    assert np.isinf(stop[0])
+    assert np.isfinite(stop[1]) == head_on_apart
+    from_south = _route(town, (102.0, 78.0), (102.0, 160), np.pi / 2)
+    world = _World(town, [from_west, from_south], [8.0, 5.0], control="keep_clear", head_on_apart=head_on_apart)
+    world.fleet.states[0, 0] = 92.0
+    world.fleet.progress[0] = int(np.searchsorted(from_west.s, 32.0))
+    assert np.isinf(JunctionControl(world).stop_lines(0.0)).all()
+
+
+def test_head_on_is_judged_where_the_paths_meet_not_by_the_arms(town):
+    # Two straight passages from neighbouring arms conflict at right angles: not head on. A straight and the
+    # opposing left turn meet head on, whichever asks.
+    from codrive_cli.sim.junctions import _Claim, head_on
+
+    labels = junction_labels(town.node_xy, town.node_in_junction)
+
+    def claim(start, goal, heading):
+        route = _route(town, start, goal, heading)
+        (p,) = [p for p in route_passages(route, labels, town.node_xy, 4.7)
+                if np.hypot(*(route.xy[p.i_in] - 100.0)) < 20.0]
+        return _Claim(0, route, p, route.xy[p.i_in:p.i_tail + 1], 1.0, 0.0, p.i_in, 0.0)
+
+    south_straight = claim((102.0, 70.0), (102.0, 160.0), np.pi / 2)
+    east_left = claim((130.0, 102.0), (98.0, 30.0), np.pi)       # westbound, turns left to the south
+    west_straight = claim((70.0, 98.0), (160.0, 98.0), 0.0)
+    assert passages_conflict(west_straight.path, south_straight.path, 2.8)
+    assert not head_on(west_straight, south_straight)
+    assert head_on(west_straight, east_left) and head_on(east_left, west_straight)

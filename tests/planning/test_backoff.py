@@ -1,0 +1,150 @@
+"""Locked vehicles back off to let another through (planning/backoff.py, AdmmOptions.backoff_after_s)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from codrive_cli.metrics.boxes import pair_geometry
+from codrive_cli.planning import PlanningProblem, make_planner
+from codrive_cli.planning.backoff import BackoffParams, backing_vehicles, cycle_reach_m, reverse_plan
+from codrive_cli.sim.bicycle import step_fleet
+
+BOX = (4.7, 1.8, 1.4)  # length, width, centre ahead of the rear axle [m] (the conftest vehicle)
+H, DT, WHEELBASE = 20, 0.1, 2.8
+
+
+@pytest.mark.parametrize("distance", [0.3, 0.6, 0.85])
+def test_a_reverse_plan_goes_straight_back_rest_to_rest_within_its_limits(distance):
+    speed, accel = 1.0, 1.0
+    assert distance <= cycle_reach_m(speed, accel, H * DT)
+    states, controls = reverse_plan(np.array([5.0, 2.0, 0.3, 0.0]), distance, speed, accel, DT, H, WHEELBASE)
+    back = np.hypot(states[-1, 0] - 5.0, states[-1, 1] - 2.0)
+    assert back == pytest.approx(distance, abs=0.05)
+    assert np.allclose(states[:, 2], 0.3) and (controls[:, 0] == 0.0).all()          # straight
+    ahead = (states[-1, 0] - 5.0) * np.cos(0.3) + (states[-1, 1] - 2.0) * np.sin(0.3)
+    assert ahead < 0.0                                                                 # backwards
+    assert states[:, 3].min() >= -speed - 1e-9 and np.abs(controls[:, 1]).max() <= accel + 1e-9
+    assert abs(states[-1, 3]) < 1e-9                                                   # stands at the end
+
+
+def test_cycle_reach_is_the_trapezoid_and_the_triangle_less_a_margin():
+    assert cycle_reach_m(1.0, 1.0, 2.0) == pytest.approx(0.9 * 1.0 * (2.0 - 1.0))     # 1 s up, 1 s down
+    assert cycle_reach_m(5.0, 1.0, 2.0) == pytest.approx(0.9 * 1.0 * 2.0 ** 2 / 4.0)  # never at top speed
+
+
+def _arc_then_straight(x, y, heading, radius, n=400, ds=0.1):
+    """(n, 3) [x, y, theta] path: a left quarter circle of radius [m] from the pose, then straight on."""
+    cx, cy = x - radius * np.sin(heading), y + radius * np.cos(heading)
+    quarter = radius * np.pi / 2
+    out = []
+    for s in np.arange(n) * ds:
+        a = heading + min(s, quarter) / radius
+        px, py = cx + radius * np.sin(a), cy - radius * np.cos(a)
+        e = max(s - quarter, 0.0)
+        out.append([px + e * np.cos(a), py + e * np.sin(a), a])
+    return np.array(out), ds
+
+
+def _follow(path, ds, state, top_speed, accel=2.0):
+    """(H+1, 4) reference along path from its point nearest to state, speeding up from the state's speed."""
+    i = int(np.argmin(np.hypot(*(path[:, :2] - state[:2]).T)))
+    out, s, v = np.empty((H + 1, 4)), i * ds, max(state[3], 0.0)
+    for k in range(H + 1):
+        out[k] = [*path[min(int(round(s / ds)), len(path) - 1)], v]
+        s, v = s + v * DT, min(top_speed, v + accel * DT)
+    return out
+
+
+# Vehicle 0 drives east along y = 0; vehicle 1 faces it 1.4 m nose to nose, 0.2 m to the side, and turns left
+# (south) across vehicle 0's nose. Each body is in the other's way, so neither can creep.
+STRAIGHT = _arc_then_straight(0.0, 0.0, 0.0, 1e6)
+TURN = _arc_then_straight(8.9, 0.2, np.pi, 5.0)
+START = np.array([[0.0, 0.0, 0.0, 0.0], [8.9, 0.2, np.pi, 0.0]])
+
+
+def _refs(states):
+    return np.stack([_follow(*STRAIGHT, states[0], 3.0), _follow(*TURN, states[1], 3.0)])
+
+
+def _drive(planner, cycles):
+    """Closed loop as the plan stage runs it: stood_s, creeping, the distance reversed per lock and the time since
+    the last back-off carried from cycle to cycle; the planned reverse speeds let through by the step."""
+    n, states = len(START), START.copy()
+    still, creeping = np.zeros(n), np.zeros(n, dtype=bool)
+    reversed_m, backed_at = np.zeros(n), np.full(n, -np.inf)
+    log, backed = [states.copy()], []
+    for c in range(cycles):
+        t = c * H * DT
+        still[np.abs(states[:, 3]) >= 0.5] = t
+        reversed_m[states[:, 3] >= 0.5] = 0.0
+        plan = planner.plan(PlanningProblem(states.copy(), _refs(states), np.arange(n), DT, t, stood_s=t - still,
+                                            creeping=creeping, reversed_m=reversed_m.copy(),
+                                            since_backoff_s=t - backed_at))
+        creeping = np.isin(np.arange(n), plan.stats["creeping"])
+        backing = np.array(plan.stats["backing"], dtype=np.int64)
+        reversed_m[backing] += plan.stats["backing_m"]
+        backed_at[backing] = t
+        backed += plan.stats["backing"]
+        floor = np.zeros(n)
+        floor[backing] = plan.states[backing, :, 3].min(axis=1) - 0.1
+        for k in range(H):
+            err = states - plan.states[:, k]
+            err[:, 2] = (err[:, 2] + np.pi) % (2 * np.pi) - np.pi
+            states = step_fleet(states, plan.controls[:, k] + np.einsum("nij,nj->ni", plan.gains[:, k], err), DT,
+                                WHEELBASE, floor)
+            log.append(states.copy())
+    return np.array(log), backed
+
+
+def test_two_vehicles_locked_nose_to_nose_stay_locked_with_creep_alone(vehicle, timing):
+    log, backed = _drive(make_planner("admm", {"creep_after_s": 4.0, "R": (0.5, 0.1)}, vehicle, timing), 12)
+    assert np.abs(log[-1, :, :2] - START[:, :2]).max() < 0.1 and not backed
+    assert log[:, :, 3].min() >= 0.0
+
+
+def test_one_of_two_locked_vehicles_backs_off_the_other_passes_and_both_go_on(vehicle, timing):
+    options = {"creep_after_s": 4.0, "backoff_after_s": 6.0, "backoff_m": 5.0, "R": (0.5, 0.1)}
+    log, backed = _drive(make_planner("admm", options, vehicle, timing), 14)
+    assert set(backed) == {0}                                      # the first in index order with room behind
+    assert -5.0 - 1e-6 <= log[:, 0, 0].min() < -1.0               # it reversed, no further than backoff_m
+    assert log[:, 0, 3].min() >= -1.0 - 1e-6                       # no faster than backoff_speed
+    assert log[:, 1, 3].min() >= 0.0                               # the other never reverses
+    assert log[-1, 1, 1] < -10.0 and log[-1, 0, 0] > 10.0          # through the turn, and on past the spot
+    assert min(pair_geometry(s, *BOX).min_gap for s in log) >= 0.5 - 1e-6
+
+
+def _locked_pair():
+    """Tracking plans of the nose-to-nose pair: 0 stands, 1's plan drives into 0's body."""
+    traj = np.zeros((2, H + 1, 4))
+    traj[0] = START[0]
+    traj[1] = START[1]
+    traj[1, :, 0] = np.linspace(8.9, 5.5, H + 1)
+    traj[1, :, 1] = np.linspace(0.2, -1.0, H + 1)
+    traj[1, :, 2] = np.linspace(np.pi, np.pi + 0.5, H + 1)
+    traj[1, 1:, 3] = 1.5
+    return traj
+
+
+def _params(room):
+    return BackoffParams(np.asarray(room, float), 1.0, 1.0, 0.5, 4.0, DT, WHEELBASE)
+
+
+def test_backing_off_needs_eligibility_room_behind_and_a_partner_it_frees():
+    traj = _locked_pair()
+    near, violated = np.array([[0, 1]]), np.array([True])
+    busy = np.zeros(2, dtype=bool)
+    eligible = np.array([True, False])
+    back = backing_vehicles(traj, near, violated, eligible, busy, 0.5, BOX, _params([5.0, 5.0]))
+    assert back.vehicles.tolist() == [0] and back.waiting.tolist() == [False, True]
+    assert 0.0 < back.distance[0] <= cycle_reach_m(1.0, 1.0, H * DT) + 1e-9
+    assert (back.states[0, :, 3] <= 1e-12).all()
+    assert not len(backing_vehicles(traj, near, violated, np.zeros(2, bool), busy, 0.5, BOX,
+                                    _params([5.0, 5.0])).vehicles)                     # not stood long enough
+    assert not len(backing_vehicles(traj, near, violated, eligible, busy, 0.5, BOX, _params([0.2, 5.0])).vehicles)
+    assert not len(backing_vehicles(traj, near, violated, eligible, np.array([False, True]), 0.5, BOX,
+                                    _params([5.0, 5.0])).vehicles)                     # its partner creeps
+    behind = np.concatenate([traj, np.tile([-6.0, 0.0, 0.0, 0.0], (1, H + 1, 1))])      # a car 0.6 m behind it
+    near3 = np.array([[0, 1], [0, 2]])
+    assert not len(backing_vehicles(behind, near3, np.array([True, False]), np.array([True, False, False]),
+                                    np.zeros(3, bool), 0.5, BOX, _params([5.0, 5.0, 5.0])).vehicles)
