@@ -193,13 +193,14 @@ class Planner(Frozen):
 
 class Junctions(Frozen):
     """Junction rules (sim/junctions.py). `none`: every vehicle drives in and the planner negotiates (the paper).
-    `keep_clear`: the planner still negotiates, but nobody enters while its exit has no room or a vehicle stands
-    inside on a conflicting path. `admission`: conflicting passages one after another, first come first served,
+    `keep_clear`: the planner still negotiates, but nobody enters while its exit has no room, a vehicle stands
+    inside on a conflicting path, or (head_on_apart) one inside meets its path head on. `admission`: conflicting passages one after another, first come first served,
     never into a blocked exit. `signals`: demand-actuated two-phase signals in front of admission (sim/signals.py)."""
     control: Literal["none", "keep_clear", "admission", "signals"] = Field(
         "none", description="none: the paper's free junctions")
     clearance_m: float = Field(2.8, gt=0, description="passages whose paths come this close conflict [m]")
     exit_space_m: float = Field(8.0, gt=0, description="room each admitted vehicle needs past the exit [m]")
+    exit_speed: float = Field(1.0, gt=0, description="a vehicle slower than this occupies exit space [m/s]")
     approach_margin_m: float = Field(5.0, ge=0, description="ask this far beyond the braking distance [m]")
     stop_gap_m: float = Field(1.0, ge=0, description="a refused vehicle stops this far before the entry [m]")
     headway_s: float = Field(1.5, ge=0, description="an admitted vehicle's tail clears a crossing this long before "

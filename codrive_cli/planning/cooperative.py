@@ -2,8 +2,9 @@
 
 Every cycle: (1) each vehicle's box-DDP iLQR plan (ilqr.py) as the warm start; (2) held vehicles (safety.py): parked
 ones, and standing ones whose own plan is blocked, hold still as fixed obstacles, but a vehicle locked by standing
-ones for `creep_after_s` may edge past them on its own plan, a fixed obstacle too (creep.py); (3) subgraphs from the
-grouping, merged by union-find, singletons kept (these are what PlanResult.groups reports); (4) each subgraph's
+ones for `creep_after_s` may edge past them on its own plan, a fixed obstacle too (creep.py), and one whose body
+blocks a locked partner for `backoff_after_s` may back off straight to let it through (backoff.py); (3) subgraphs
+from the grouping, merged by union-find, singletons kept (these are what PlanResult.groups reports); (4) each subgraph's
 moving vehicles are split into the connected components of their interaction graph, linking vehicles whose warm-
 start plans come within `interaction_distance` at the same step; obstacles never link two vehicles, but each
 component carries a copy of every obstacle near one of its members (whatever its subgraph); (5) every component with
@@ -37,7 +38,7 @@ from scipy.sparse.csgraph import connected_components
 from codrive_cli.planning.base import Bounds, Grouping, PlanningProblem, PlanResult
 from codrive_cli.planning.collision import geometry_for
 from codrive_cli.planning.backoff import Backoff, BackoffParams, backing_vehicles, no_backoff
-from codrive_cli.planning.creep import Creep, creeping_vehicles
+from codrive_cli.planning.creep import CREEP_LOOKAHEAD_M, Creep, creeping_vehicles, pursuit_plan
 from codrive_cli.planning.grouping import merge_groups, with_rule_net
 from codrive_cli.planning.ilqr import PARALLEL_FROM, solve_tracking
 from codrive_cli.planning.options import AdmmOptions
@@ -76,13 +77,16 @@ class AdmmPlanner:
         near = near[close_mask(states, near, o.interaction_distance)]
         violated = pair_min_rows(states, near, self.geometry) < 0.0
         held = held_vehicles(states, problem.parked(), near, violated, o.hold_speed)
-        creep, waiting = self._creepers(problem, states, near, violated)
+        creep, waiting, creep_states, creep_controls = self._creepers(problem, refs, states, controls, near,
+                                                                      violated)
         back = self._backers(problem, states, near, violated, creep | waiting)
         backing = np.zeros(problem.size, dtype=bool)
         backing[back.vehicles] = True
         held = (held | waiting | back.waiting) & ~creep & ~backing
         brake_into(states, controls, gains, np.flatnonzero(held), False, bnd.umin, bnd.umax, dt, bnd.wheelbase)
         states[back.vehicles], controls[back.vehicles], gains[back.vehicles] = back.states, back.controls, 0.0
+        states[creep], controls[creep] = creep_states[creep], creep_controls[creep]
+        gains[creep] = 0.0
         fixed = held | creep | backing  # creeping and backing vehicles keep their plans, obstacles for everyone else
         groups = merge_groups(problem.vehicle_ids, self.grouping.groups(problem))
         return Prepared(refs, controls, states, gains, fixed, creep, back, groups,
@@ -101,23 +105,30 @@ class AdmmPlanner:
                                o.brake_decel, float(problem.dt), bnd.wheelbase)
         return backing_vehicles(plans, near, violated, eligible, busy, o.hold_speed, self.box, params)
 
-    def _creepers(self, problem: PlanningProblem, plans: np.ndarray, near: np.ndarray,
-                  violated: np.ndarray) -> Creep:
+    def _creepers(self, problem: PlanningProblem, refs: np.ndarray, plans: np.ndarray, controls: np.ndarray,
+                  near: np.ndarray, violated: np.ndarray) -> Creep:
         """Vehicles that creep past standing ones this cycle, and those that wait for them (creep.py; none when
         creep_after_s is off)."""
         o = self.options
         none = np.zeros(problem.size, dtype=bool)
         if o.creep_after_s is None or problem.stood_s is None or not len(near):
-            return Creep(none, none)
+            return Creep(none, none, plans, controls)
         eligible = problem.stood_s >= o.creep_after_s
         if problem.creeping is not None:
             eligible |= problem.creeping
         if problem.since_backoff_s is not None:
             eligible &= problem.since_backoff_s >= o.backoff_yield_s   # who made room lets the other go first
         if not eligible.any():
-            return Creep(none, none)
-        return creeping_vehicles(plans, near, violated, eligible, o.hold_speed, self.box, o.creep_clearance,
-                                 o.brake_decel)
+            return Creep(none, none, plans, controls)
+        if o.creep_plan == "pursuit":     # the candidates' own plans follow their paths round the junction
+            plans, controls = plans.copy(), controls.copy()
+            bnd = self.bounds
+            for c in np.flatnonzero(eligible):
+                plans[c], controls[c] = pursuit_plan(plans[c, 0], refs[c], o.creep_speed, o.creep_accel,
+                                                     float(problem.dt), bnd.wheelbase, float(bnd.umax[0]),
+                                                     CREEP_LOOKAHEAD_M)
+        return creeping_vehicles(plans, controls, near, violated, eligible, o.hold_speed, self.box,
+                                 o.creep_clearance, o.brake_decel)
 
     def solve_block(self, problem: PlanningProblem, prep: "Prepared", block: np.ndarray) -> tuple:
         """Solve one block alone (serial) on copies: (controls, states, gains, solve_group's stats) of its rows."""

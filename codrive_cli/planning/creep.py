@@ -34,8 +34,10 @@ import numpy as np
 from numba import njit
 
 from codrive_cli.metrics.boxes import _corners, box_gap
+from codrive_cli.sim.bicycle import step_state
 
-MOVES_M = 0.5  # [m] a tracking plan shorter than this does not count as moving
+MOVES_M = 0.5            # [m] a plan shorter than this does not count as moving
+CREEP_LOOKAHEAD_M = 3.0  # [m] pure pursuit's look-ahead for a creeping vehicle
 
 
 @njit(cache=True)
@@ -58,19 +60,55 @@ def plan_clearance(plan, pose, length, width, offset, brake_decel):
     return best
 
 
+@njit(cache=True)
+def pursuit_plan(state, ref, top_speed, accel, dt, wheelbase, steer_max, lookahead_m):
+    """A creeping vehicle's own plan: pure pursuit of its reference path from state (4,) over the H steps of ref
+    (H+1, 4), at the reference speed capped at top_speed [m/s], speeding up at accel [m/s^2] and braking as the
+    reference does. The target is the first reference point lookahead_m [m] away (else the last one). Unlike the
+    tracking plan, whose steering weight keeps a car at rest from turning onto a curve within one 2-s plan, it
+    follows the path round a junction at walking pace. Returns (states (H+1, 4), controls (H, 2) [delta, a])."""
+    H = ref.shape[0] - 1
+    states = np.empty((H + 1, 4))
+    controls = np.zeros((H, 2))
+    states[0] = state
+    for k in range(H):
+        x, y, th, v = states[k, 0], states[k, 1], states[k, 2], states[k, 3]
+        j = k + 1
+        while j < H and math.hypot(ref[j, 0] - x, ref[j, 1] - y) < lookahead_m:
+            j += 1
+        dx, dy = ref[j, 0] - x, ref[j, 1] - y
+        dist = math.hypot(dx, dy)
+        alpha = math.atan2(dy, dx) - th
+        alpha = (alpha + math.pi) % (2.0 * math.pi) - math.pi
+        target = min(top_speed, max(ref[k + 1, 3], 0.0))
+        if abs(alpha) > 0.5 * math.pi or dist < 0.2:
+            target = 0.0                          # the path lies behind: stand
+        delta = math.atan2(2.0 * wheelbase * math.sin(alpha), max(dist, 1e-6))
+        delta = min(max(delta, -steer_max), steer_max)
+        a = min(max((target - v) / dt, -4.0 * accel), accel)
+        a = max(a, -v / dt)                       # forward only: brake to a stand, never reverse
+        controls[k, 0], controls[k, 1] = delta, a
+        x1, y1, t1, v1 = step_state(x, y, th, v, delta, a, dt, wheelbase)
+        states[k + 1, 0], states[k + 1, 1], states[k + 1, 2], states[k + 1, 3] = x1, y1, t1, v1
+    return states, controls
+
+
 class Creep(NamedTuple):
-    moving: np.ndarray   # (N,) bool: vehicles that creep on their tracking plans this cycle
-    waiting: np.ndarray  # (N,) bool: their standing partners, which hold still while they pass
+    moving: np.ndarray    # (N,) bool: vehicles that creep on their own plans this cycle
+    waiting: np.ndarray   # (N,) bool: their standing partners, which hold still while they pass
+    states: np.ndarray    # (N, H+1, 4) the plans judged (the candidates' own plans in their rows)
+    controls: np.ndarray  # (N, H, 2)
 
 
-def creeping_vehicles(traj: np.ndarray, near: np.ndarray, violated: np.ndarray, eligible: np.ndarray,
-                      hold_speed: float, box: tuple[float, float, float], clearance: float,
+def creeping_vehicles(traj: np.ndarray, controls: np.ndarray, near: np.ndarray, violated: np.ndarray,
+                      eligible: np.ndarray, hold_speed: float, box: tuple[float, float, float], clearance: float,
                       brake_decel: float) -> Creep:
     """The vehicles that creep this cycle and the partners that wait for them (module docstring).
 
-    traj: tracking plans; near: (P, 2) pairs whose plans come close; violated: (P,) bool, those whose plans violate
-    the collision rows; eligible: (N,) bool (stood long enough, or crept last cycle); box: vehicle (length, width,
-    centre offset ahead of the rear axle) [m].
+    traj: plans (a candidate's own plan in its row), controls: (N, H, 2) theirs; near: (P, 2) pairs whose tracking
+    plans come close; violated: (P,) bool, those whose tracking plans violate the collision rows; eligible: (N,)
+    bool (stood long enough, or crept last cycle); box: vehicle (length, width, centre offset ahead of the rear
+    axle) [m].
     """
     creep = np.zeros(len(traj), dtype=bool)
     waiting = np.zeros(len(traj), dtype=bool)
@@ -86,4 +124,4 @@ def creeping_vehicles(traj: np.ndarray, near: np.ndarray, violated: np.ndarray, 
                for p in neighbours[standing[neighbours]]):
             creep[c] = True
             waiting[partners] = True
-    return Creep(creep, waiting)
+    return Creep(creep, waiting, traj, controls)

@@ -82,6 +82,10 @@ class AdmmOptions(TrackingOptions, CollisionOptions):
                                         "is blocked only by standing vehicles edges past them at body clearance "
                                         "(creep.py); null = off (the paper)")
     creep_clearance: float = Field(0.5, gt=0, description="box gap [m] a creeping vehicle keeps to standing ones")
+    creep_plan: Literal["pursuit", "tracking"] = Field("pursuit", description="what a creeping vehicle drives: "
+                                                      "pure pursuit of its path, or its tracking plan (creep.py)")
+    creep_speed: float = Field(2.0, gt=0, description="pursuit: top creeping speed [m/s]")
+    creep_accel: float = Field(1.0, gt=0, description="pursuit: creeping acceleration [m/s^2]")
     backoff_after_s: float | None = Field(None, ge=0, description="a vehicle standing this long [s] whose body "
                                           "blocks a locked partner backs off straight to let it through "
                                           "(backoff.py); null = off: no vehicle reverses (the paper)")

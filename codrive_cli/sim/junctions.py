@@ -29,7 +29,13 @@ admission`):
 `junctions.control: keep_clear` keeps only the box rule and leaves crossing to the planner, as free junctions do:
 a vehicle waits at its line only while its exit lane has no room, or while a vehicle stands inside on a path that
 conflicts with its own (a knot forming there), and nobody reserves. Under free junctions a knot of two grows into
-one of a dozen as the traffic behind drives into it; here it stays two. `signals` (sim/signals.py) puts two-phase
+one of a dozen as the traffic behind drives into it; here it stays two. With `head_on_apart` it also waits while a
+vehicle inside, moving or not, meets its path head on: where the two paths come closest, their headings differ by
+more than HEAD_ON_DEG (a straight and the opposing left turn, which crosses the oncoming lane at a shallow angle). A
+crossing at right angles the planner solves by letting one car brake; where two cars approach each other, braking
+both leaves them nose to nose in the box, each body in the other's way, and forward-only cars stay locked. Over the
+city-1000 hour (2,000 trips/h) it delivered 1,580 trips against 1,288 (README). An earlier rule that held every
+conflicting passage from the opposite arm, merges included, was measured worse. `signals` (sim/signals.py) puts two-phase
 actuated signals in front of admission.
 
 A vehicle that is not admitted gets a stop line `stop_gap_m` before the junction: its reference speed follows
@@ -59,7 +65,7 @@ from codrive_cli.sim.signals import SignalTimer, junction_axes
 
 LINK_M = 4.0            # junction nodes this close belong to one junction [m]
 SAME_ENTRY_M = 1.0      # passages whose first points are this close start on the same entry lane [m]
-STANDING_SPEED = 1.0    # a vehicle slower than this occupies exit space [m/s]
+STANDING_SPEED = 1.0    # a vehicle slower than this stands: in the way inside a junction [m/s]
 HEAD_ON_DEG = 135.0     # passages whose headings at their closest approach differ this much meet head on
 LANE_HALF_WIDTH_M = 1.6  # a vehicle's rear axle this close to the exit lane's centre line is on it [m]
 MAX_CONNECTOR_NODES = 500  # a junction connector longer than this many nodes is not followed (a malformed map)
@@ -221,6 +227,7 @@ class JunctionControl:
         self._asking_keys: set = set()
         exit_waits: dict = {}
         standing = np.abs(fleet.states[:, 3]) < STANDING_SPEED
+        in_exit = np.abs(fleet.states[:, 3]) < self.cfg.exit_speed   # occupies exit space
         inside: dict[int, list[_Claim]] = {}
         asking: dict[int, list[_Claim]] = {}
         for vid in range(n):
@@ -248,7 +255,7 @@ class JunctionControl:
                     stop[claim.vid] = self._stop_line(claim)
                     continue
                 clear = self._way_clear(claim, admitted, reserved)
-                if clear and self._exit_clear(claim, admitted, tree, standing):
+                if clear and self._exit_clear(claim, admitted, tree, in_exit):
                     admitted.append(claim)
                     self._admitted[claim.vid] = (claim.route, claim.passage)
                     continue
@@ -257,7 +264,7 @@ class JunctionControl:
                 if clear:        # waits for exit space only: it holds back nobody, and may take another exit
                     key = self._key(claim)
                     exit_waits[key] = self._exit_wait.get(key, t)
-                    if self._may_detour(exit_waits[key], t) and self._detour(claim, t, tree, standing):
+                    if self._may_detour(exit_waits[key], t) and self._detour(claim, t, tree, in_exit):
                         del exit_waits[key]
                     continue
                 waited_s = t - self._asked_at[self._key(claim)]
@@ -358,7 +365,7 @@ class JunctionControl:
         box = self.boxes[p.junction]
         return box is not None and bool(box.find_simplex(np.asarray(state[:2], float)) >= 0)
 
-    def _exit_clear(self, claim: _Claim, admitted: list[_Claim], tree: cKDTree, standing: np.ndarray) -> bool:
+    def _exit_clear(self, claim: _Claim, admitted: list[_Claim], tree: cKDTree, occupied: np.ndarray) -> bool:
         """Whether the exit lane has room for this vehicle and every admitted one bound for the same exit."""
         route, p = claim.route, claim.passage
         exit_xy = route.xy[p.i_out]
@@ -369,13 +376,13 @@ class JunctionControl:
         s_out = route.s[p.i_out]
         lo = int(np.searchsorted(route.s, s_out - self.front_m))
         hi = int(np.searchsorted(route.s, s_out + need))
-        return not _standing_on(route.xy[lo:hi + 1], claim.vid, tree, standing)
+        return not _occupied_on(route.xy[lo:hi + 1], claim.vid, tree, occupied)
 
     # --- detours ---------------------------------------------------------------------------------------------
     def _may_detour(self, since: float, t: float) -> bool:
         return self.router is not None and self.cfg.detour_after_s is not None and t - since >= self.cfg.detour_after_s
 
-    def _detour(self, claim: _Claim, t: float, tree: cKDTree, standing: np.ndarray) -> bool:
+    def _detour(self, claim: _Claim, t: float, tree: cKDTree, occupied: np.ndarray) -> bool:
         """Send a vehicle kept out of a full exit through another exit of the junction that has room (the first,
         in the lane graph's order, from the lane it waits on), and from there on a new shortest route to its
         stop. Whether it was re-routed."""
@@ -395,7 +402,7 @@ class JunctionControl:
             if first == nodes[k] or self.labels[first] != junction:
                 continue
             through = self._connector(int(first), junction)
-            if through is not None and self._room_after(through[-1], claim.vid, tree, standing) \
+            if through is not None and self._room_after(through[-1], claim.vid, tree, occupied) \
                     and self.router.detour(t, claim.vid, nodes[:k], through):
                 self.detours += 1
                 return True
@@ -415,14 +422,14 @@ class JunctionControl:
             path.append(node)
         return np.asarray(path, dtype=np.int64) if node is not None and self.labels[node] != junction else None
 
-    def _room_after(self, exit_node: int, vid: int, tree: cKDTree, standing: np.ndarray) -> bool:
-        """Whether the lane from exit_node on is clear of standing vehicles (other than vid) for exit_space_m."""
+    def _room_after(self, exit_node: int, vid: int, tree: cKDTree, occupied: np.ndarray) -> bool:
+        """Whether the lane from exit_node on is clear of vehicles occupying it (other than vid) for exit_space_m."""
         xy, node, covered, points = self.node_xy, exit_node, 0.0, [self.node_xy[exit_node]]
         while covered < self.cfg.exit_space_m and (after := self._next_node(node)) is not None:
             covered += math.dist(xy[node], xy[after])
             node = after
             points.append(xy[node])
-        return not _standing_on(np.asarray(points), vid, tree, standing)
+        return not _occupied_on(np.asarray(points), vid, tree, occupied)
 
     def stats(self) -> dict[str, int]:
         """The counts summary.json reports."""
@@ -437,8 +444,8 @@ class JunctionControl:
 NO_JUNCTION_STATS = {"junction_holds": 0, "junction_detours": 0, "signal_switches": 0}   # junctions.control: none
 
 
-def _standing_on(points: np.ndarray, vid: int, tree: cKDTree, standing: np.ndarray) -> bool:
-    """Whether a standing vehicle other than vid has its rear axle on the lane through points (K, 2) [m]."""
+def _occupied_on(points: np.ndarray, vid: int, tree: cKDTree, occupied: np.ndarray) -> bool:
+    """Whether an occupying vehicle other than vid has its rear axle on the lane through points (K, 2) [m]."""
     if len(points) == 0:
         return False
-    return any(j != vid and standing[j] for near in tree.query_ball_point(points, LANE_HALF_WIDTH_M) for j in near)
+    return any(j != vid and occupied[j] for near in tree.query_ball_point(points, LANE_HALF_WIDTH_M) for j in near)

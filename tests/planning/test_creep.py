@@ -12,6 +12,10 @@ from codrive_cli.sim.bicycle import step_fleet
 BOX = (4.7, 1.8, 1.4)  # length, width, centre ahead of the rear axle [m] (the conftest vehicle)
 
 
+def _controls(traj):
+    return np.zeros((traj.shape[0], traj.shape[1] - 1, 2))
+
+
 def _standing(x, y, heading=0.0, H=20):
     return np.tile([x, y, heading, 0.0], (H + 1, 1))
 
@@ -42,17 +46,19 @@ def test_a_blocked_standing_vehicle_creeps_only_when_eligible_and_clear(line):
     traj[0, 0, 3] = 0.0
     near, violated = np.array([[0, 1]]), np.array([True])
     args = (0.5, BOX, 0.5, 4.0)
-    creep = creeping_vehicles(traj, near, violated, np.array([True, False]), *args)
+    creep = creeping_vehicles(traj, _controls(traj), near, violated, np.array([True, False]), *args)
     assert creep.moving.tolist() == [True, False] and creep.waiting.tolist() == [False, True]
-    assert not creeping_vehicles(traj, near, violated, np.array([False, False]), *args).moving.any()   # not stood long
-    assert not creeping_vehicles(traj, near, violated, np.array([True, False]), 0.5, BOX, 1.5, 4.0).moving.any()
+    assert not creeping_vehicles(traj, _controls(traj), near, violated, np.array([False, False]),
+                                 *args).moving.any()                                    # not stood long
+    assert not creeping_vehicles(traj, _controls(traj), near, violated, np.array([True, False]), 0.5, BOX, 1.5,
+                                 4.0).moving.any()
     moving = traj.copy()
     moving[1, :, 3] = 2.0                               # its partner moves: left to the cooperative solve
-    assert not creeping_vehicles(moving, near, violated, np.array([True, False]), *args).moving.any()
+    assert not creeping_vehicles(moving, _controls(moving), near, violated, np.array([True, False]), *args).moving.any()
     into = traj.copy()
     into[1] = _standing(6.0, 0.0)                       # its plan runs into the car ahead
-    assert not creeping_vehicles(into, near, violated, np.array([True, False]), *args).moving.any()
-    both = creeping_vehicles(traj, near, violated, np.array([True, True]), *args)
+    assert not creeping_vehicles(into, _controls(into), near, violated, np.array([True, False]), *args).moving.any()
+    both = creeping_vehicles(traj, _controls(traj), near, violated, np.array([True, True]), *args)
     assert both.moving.tolist() == [True, False]        # partners never creep together
 
 
@@ -62,10 +68,10 @@ def test_no_creep_into_a_standing_car_whose_own_plan_drives_off(line):
     traj[:, 0, 3] = 0.0
     near, violated = np.array([[0, 1], [0, 2]]), np.array([True, False])
     eligible = np.array([True, False, False])
-    assert not creeping_vehicles(traj, near, violated, eligible, 0.5, BOX, 0.5, 4.0).moving.any()
+    assert not creeping_vehicles(traj, _controls(traj), near, violated, eligible, 0.5, BOX, 0.5, 4.0).moving.any()
     traj[2] = _standing(30.0, 0.0)                      # further on, out of the way
-    assert creeping_vehicles(traj, near, violated, eligible, 0.5, BOX, 0.5, 4.0).moving.tolist() == [True, False,
-                                                                                                      False]
+    assert creeping_vehicles(traj, _controls(traj), near, violated, eligible, 0.5, BOX, 0.5,
+                             4.0).moving.tolist() == [True, False, False]
 
 
 def _drive(planner, states, refs_of, cycles, dt=0.1, H=20):
@@ -102,3 +108,23 @@ def test_a_vehicle_locked_beside_a_standing_car_creeps_past_it_and_never_touches
     assert freed[:, 0, 0].min() >= -1e-9 and (np.diff(freed[:, 0, 0]) >= -1e-9).all()   # forward only
     gaps = [pair_geometry(s, *BOX).min_gap for s in freed]
     assert min(gaps) >= 0.5 - 1e-6
+
+
+def test_pursuit_follows_a_curved_path_from_rest_where_the_tracking_plan_barely_turns(vehicle, timing):
+    from codrive_cli.planning.creep import CREEP_LOOKAHEAD_M, pursuit_plan
+    from codrive_cli.planning.ilqr import solve_tracking
+
+    radius, H, dt = 8.0, 20, 0.1
+    s = np.minimum(np.arange(H + 1) * dt, 1.0) * np.arange(H + 1) * dt * 2.0 + 0.5   # a ramp to 2 m/s from rest
+    angle = s / radius
+    ref = np.column_stack([radius * np.sin(angle), radius * (1 - np.cos(angle)), angle,
+                           np.minimum(np.arange(H + 1) * dt * 2.0, 2.0)])
+    state = np.array([0.0, 0.0, 0.0, 0.0])
+    states, controls = pursuit_plan(state, ref, 2.0, 1.0, dt, 2.8, 0.6, CREEP_LOOKAHEAD_M)
+    off_path = np.abs(np.hypot(states[:, 0], states[:, 1] - radius) - radius)
+    assert off_path.max() < 0.15 and states[-1, 2] > 0.15                   # on the circle, turning with it
+    assert states[:, 3].max() <= 2.0 + 1e-9 and states[:, 3].min() >= 0.0
+    assert np.abs(controls[:, 0]).max() <= 0.6
+    tracked = solve_tracking(state[None], ref[None], (1.0, 1.0, 0.0, 0.1), (10.0, 0.1), np.array([-0.6, -5.0]),
+                             np.array([0.6, 3.0]), dt, 2.8).states[0]
+    assert tracked[-1, 2] < 0.5 * states[-1, 2]                           # the paper's steering weight
