@@ -61,13 +61,9 @@ class PlanStage:
                                   reversed_m=self.reversed_m.copy(), since_backoff_s=t - self.backed_at)
         start = time.perf_counter()
         self.plan = self.planner.plan(problem)
-        creeping = np.isin(w.fleet.ids, self.plan.stats.get("creeping", ()))
-        started = np.flatnonzero(creeping & ~self.creeping)
-        if len(started):
-            self.creeps += len(started)
-            self.journal.event(t, f"vehicles {w.fleet.ids[started].tolist()} creep past standing vehicles that "
-                                  "lock them in", kind="creep")
-        self.creeping = creeping
+        self.creeping, started = self._starts(t, "creeping", self.creeping,
+                                              "creep past standing vehicles that lock them in", "creep")
+        self.creeps += started
         self._note_backoffs(t)
         self.times_ms.append(1e3 * (time.perf_counter() - start))
         self.plan_step = k
@@ -85,20 +81,26 @@ class PlanStage:
     def _note_backoffs(self, t: float) -> None:
         """Book the plan's back-offs: distance per lock, journal, and the speed floor that lets them reverse."""
         w = self.world
-        backing = np.isin(w.fleet.ids, self.plan.stats.get("backing", ()))
-        index = np.flatnonzero(backing)
+        self.backing, started = self._starts(t, "backing", self.backing, "back off to let a locked vehicle through",
+                                             "backoff")
+        self.backoffs += started
+        index = np.flatnonzero(self.backing)
         if len(index):
-            order = {vid: d for vid, d in zip(self.plan.stats["backing"], self.plan.stats["backing_m"])}
-            self.reversed_m[index] += [order[int(vid)] for vid in w.fleet.ids[index]]
+            distance = dict(zip(self.plan.stats["backing"], self.plan.stats["backing_m"]))
+            self.reversed_m[index] += [distance[int(vid)] for vid in w.fleet.ids[index]]
             self.backed_at[index] = t
-            started = np.flatnonzero(backing & ~self.backing)
-            if len(started):
-                self.backoffs += len(started)
-                self.journal.event(t, f"vehicles {w.fleet.ids[started].tolist()} back off to let a locked vehicle "
-                                      "through", kind="backoff")
-        self.backing = backing
         self.speed_floor[:] = w.scenario.vehicle.v_min   # a reverse plan may go as slow as it plans, no slower
         self.speed_floor[index] = np.minimum(w.scenario.vehicle.v_min, self.plan.states[index, :, 3].min(axis=1) - 0.1)
+
+    def _starts(self, t: float, stat: str, before: np.ndarray, what: str, kind: str) -> tuple[np.ndarray, int]:
+        """(N,) bool: the vehicles the plan lists under stats[stat]; and how many of them `before` did not hold,
+        journalled as one `kind` event."""
+        ids = self.world.fleet.ids
+        now = np.isin(ids, self.plan.stats.get(stat, ()))
+        started = np.flatnonzero(now & ~before)
+        if len(started):
+            self.journal.event(t, f"vehicles {ids[started].tolist()} {what}", kind=kind)
+        return now, len(started)
 
     def controls(self, k: int) -> np.ndarray:
         """(N, 2) [delta rad, a m/s^2] for step k."""
