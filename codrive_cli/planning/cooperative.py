@@ -99,7 +99,7 @@ class AdmmPlanner:
         o, bnd = self.options, self.bounds
         if o.backoff_after_s is None or problem.stood_s is None or not len(near):
             return no_backoff(problem.size, problem.horizon)
-        eligible = problem.stood_s >= o.backoff_after_s
+        eligible = (problem.stood_s >= o.backoff_after_s) & locked(problem.size, near, violated)
         reversed_m = problem.reversed_m if problem.reversed_m is not None else np.zeros(problem.size)
         params = BackoffParams(o.backoff_m - reversed_m, o.backoff_speed, o.backoff_accel, o.creep_clearance,
                                o.brake_decel, float(problem.dt), bnd.wheelbase)
@@ -118,6 +118,7 @@ class AdmmPlanner:
             eligible |= problem.creeping
         if problem.since_backoff_s is not None:
             eligible &= problem.since_backoff_s >= o.backoff_yield_s   # who made room lets the other go first
+        eligible &= locked(problem.size, near, violated)   # (idle taxis at the kerb have stood long enough too)
         if not eligible.any():
             return Creep(none, none, plans, controls)
         if o.creep_plan == "pursuit":     # the candidates' own plans follow their paths round the junction
@@ -198,6 +199,13 @@ class AdmmPlanner:
         stats["cost"] = float((Q * dz ** 2).sum() + (R * controls ** 2).sum())
         stats["solve_time_s"] = time.perf_counter() - t0
         return PlanResult(controls, states, gains, tuple(tuple(int(ids[m]) for m in g) for g in groups), stats)
+
+
+def locked(n: int, near: np.ndarray, violated: np.ndarray) -> np.ndarray:
+    """(n,) bool: vehicles in at least one pair whose plans violate the collision rows."""
+    out = np.zeros(n, dtype=bool)
+    out[near[violated].ravel()] = True
+    return out
 
 
 class Prepared(NamedTuple):
