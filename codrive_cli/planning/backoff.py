@@ -9,9 +9,10 @@ A driver backs up a few metres.
 Rule. A vehicle that has stood for `backoff_after_s` backs off straight (steering 0) when
   - it neither creeps nor waits for a creeping vehicle, and no vehicle near it creeps or backs off this cycle;
   - every pair its own tracking plan violates is with a standing vehicle (it is locked);
-  - one of those partners p has a tracking plan that moves, blocked by the vehicle's body (box gap below
-    `creep_clearance` to its pose), that clears it, and every other standing vehicle near p, once the vehicle stands
-    d metres further back, with d no more than what is left of `backoff_m` for this lock;
+  - one of those partners p has a plan that moves (its creep plan where it may creep, else its tracking plan),
+    blocked by the vehicle's body (box gap below `creep_clearance` to its pose), that clears it, and every other
+    standing vehicle near p, once the vehicle stands d metres further back, with d no more than what is left of
+    `backoff_m` for this lock, and the whole straight way back keeps `creep_clearance` to the standing vehicles;
   - its reverse plan (rest to rest within the horizon, at most `backoff_speed` at `backoff_accel`, this cycle's
     share of d) keeps `creep_clearance` to every near vehicle: to the pose of a standing one, to the tracking plan of
     a moving one step by step.
@@ -136,6 +137,10 @@ def backing_vehicles(traj: np.ndarray, near: np.ndarray, violated: np.ndarray, e
         d = _distance_freeing(traj, near, c, partners[moves[partners]], standing, box, params)
         if d is None:
             continue
+        whole = _straight_back(traj[c, 0], d)         # the whole way back, over as many cycles as it takes
+        if not all(plan_clearance(whole, traj[q, 0], *box, 0.0) >= params.clearance
+                   for q in neighbours[standing[neighbours]]):
+            continue
         plan, u = reverse_plan(traj[c, 0], min(d, reach), params.speed, params.accel, params.dt, H, params.wheelbase)
         if not all(_clear(plan, traj, q, standing[q], box) >= params.clearance for q in neighbours):
             continue
@@ -149,6 +154,13 @@ def backing_vehicles(traj: np.ndarray, near: np.ndarray, violated: np.ndarray, e
         return no_backoff(n, H)
     return Backoff(np.array(chosen, dtype=np.int64), np.array(plans), np.array(controls), np.array(distances),
                    waiting & ~backing)
+
+
+def _straight_back(pose: np.ndarray, distance: float) -> np.ndarray:
+    """(K, 4) standing poses every BACK_STEP_M along the straight line back from pose (4,) to distance [m]."""
+    d = np.append(np.arange(0.0, distance, BACK_STEP_M), distance)
+    x, y, th = pose[:3]
+    return np.column_stack([x - d * math.cos(th), y - d * math.sin(th), np.full(len(d), th), np.zeros(len(d))])
 
 
 def _neighbours(pairs: np.ndarray, c: int) -> np.ndarray:

@@ -79,7 +79,7 @@ class AdmmPlanner:
         held = held_vehicles(states, problem.parked(), near, violated, o.hold_speed)
         creep, waiting, creep_states, creep_controls = self._creepers(problem, refs, states, controls, near,
                                                                       violated)
-        back = self._backers(problem, states, near, violated, creep | waiting)
+        back = self._backers(problem, creep_states, near, violated, creep | waiting)   # partners: as they'd creep
         backing = np.zeros(problem.size, dtype=bool)
         backing[back.vehicles] = True
         held = (held | waiting | back.waiting) & ~creep & ~backing
