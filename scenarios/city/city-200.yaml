@@ -27,13 +27,14 @@ dispatcher:
   max_candidates: 20            # ... the 20 nearest: dispatch stays linear in the fleet
 junctions:
   control: keep_clear           # the planner negotiates crossings, but nobody enters a full exit or
-                                # meets a car standing inside on its path
+                                # meets a car standing inside on its path, or one inside head on
 following:
   mode: leader                  # references brake for the car ahead: queues stay single file
 planner:
   name: admm
   options:
     creep_after_s: 4.0          # a car locked by standing ones edges past them at body clearance
+    backoff_after_s: 10.0       # one whose body blocks a locked car backs off up to 5 m (the only reversing)
 output:
   dir: results
   record: true
