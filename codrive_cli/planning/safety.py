@@ -162,13 +162,18 @@ def safety_net(traj: np.ndarray, controls: np.ndarray, gains: np.ndarray, fixed:
             if not options:
                 continue
             local = np.flatnonzero(np.isin(pairs[:, 0], (i, j)) | np.isin(pairs[:, 1], (i, j)))
-            best, best_h, best_plan = None, h[local].min(), None
+            mine = int(np.flatnonzero(local == p)[0])
+            # An option must not lower the worst row over the pairs near i and j, and must raise this pair's row:
+            # judged by the worst row alone, a follower was left driving into a vehicle the net had braked,
+            # because a third pair of that vehicle stayed the worst either way (city-1000 at 3,000 trips/h).
+            best, best_key, best_plan = None, (h[local].min(), h[p]), None
             for option in options:
                 t, c, g = traj.copy(), controls.copy(), gains.copy()  # (small N per call: a handful of pairs)
                 brake_into(t, c, g, np.asarray(option, dtype=np.int64), True, umin, umax, dt, b)
-                value = pair_min_rows(t, pairs[local], geom).min()
-                if value > best_h + 1e-9:
-                    best, best_h, best_plan = option, value, (t, c, g)
+                rows = pair_min_rows(t, pairs[local], geom)
+                key = (rows.min(), rows[mine])
+                if key[0] >= best_key[0] - 1e-9 and key[1] > best_key[1] + 1e-9 or key[0] > best_key[0] + 1e-9:
+                    best, best_key, best_plan = option, key, (t, c, g)
             if best is None:
                 continue
             for v in best:

@@ -113,3 +113,33 @@ def test_of_two_standing_queued_vehicles_the_follower_holds_whatever_their_indic
     moved = np.hypot(*(plan.states[:, -1, :2] - plan.states[:, 0, :2]).T)
     assert moved[leader_index] > 1.0
     assert moved[1 - leader_index] < 1e-9
+
+
+def test_the_net_brakes_a_follower_into_a_braked_vehicle_even_while_a_worse_pair_remains():
+    """A brakes for a standing car X already in its ellipse (a pair braking cannot clear); B, standing behind A,
+    planned to follow it off. Braking A puts B's plan into A: B must brake too, although the A-X pair stays the
+    worst row near them either way."""
+    from codrive_cli.planning.collision import geometry_for
+    from codrive_cli.planning.options import AdmmOptions
+    from codrive_cli.planning.safety import pair_min_rows, safety_net
+
+    dt, H = 0.1, 20
+    k = np.arange(H + 1) * dt
+
+    def plan(x0, y0, v0, a, v_top):
+        v = np.minimum(v0 + a * k, v_top)
+        x = x0 + np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * dt)])
+        return np.column_stack([x, np.full(H + 1, y0), np.zeros(H + 1), v])
+
+    traj = np.stack([plan(15.0, 2.2, 0.0, 0.0, 0.0),     # X stands
+                     plan(12.0, 0.0, 3.0, 0.0, 3.0),     # A drives on past X
+                     plan(5.0, 0.0, 0.0, 3.0, 3.0)])     # B sets off behind A
+    controls, gains = np.zeros((3, H, 2)), np.zeros((3, H, 2, 4))
+    controls[2, :, 1] = np.where(traj[2, 1:, 3] < 3.0, 3.0, 0.0)
+    geom = geometry_for(AdmmOptions(), 2.8)
+    fixed = np.array([True, False, False])
+    net = safety_net(traj, controls, gains, fixed, geom, 30.0, 0.05, np.array([-0.6, -5.0]), np.array([0.6, 3.0]),
+                     dt, 2.8)
+    assert sorted(net["fallback"].tolist()) == [1, 2]
+    assert pair_min_rows(traj, np.array([[1, 2]]), geom)[0] > -0.05       # B no longer drives into A
+    assert pair_min_rows(traj, np.array([[0, 1]]), geom)[0] < -0.05       # (A-X: already violated at the start)
