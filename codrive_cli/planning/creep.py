@@ -11,7 +11,8 @@ Rule. A vehicle may creep once it has stood (|v| below the planner's hold speed)
 crept in the previous cycle, if
   - its own tracking plan (the iLQR warm start) moves it,
   - every pair that plan violates is with a standing vehicle (a moving one is left to the cooperative solve),
-  - no partner creeps this cycle (candidates are taken in index order), and
+  - no vehicle near it creeps this cycle (candidates are taken in index order; judged against each other's
+    poses, two standing side by side once crept into each other on plans steering towards their paths), and
   - the plan, extended by braking straight to rest at `brake_decel` from its end, keeps `creep_clearance` [m]
     between the vehicle boxes against the current pose of every standing vehicle near it, partner or not (a
     standing vehicle whose own plan moves may yet be held still this cycle: judged by its plan, such cars were
@@ -117,9 +118,11 @@ def creeping_vehicles(traj: np.ndarray, controls: np.ndarray, near: np.ndarray, 
     for c in np.flatnonzero(eligible & moves):
         first, second = near[:, 0] == c, near[:, 1] == c
         partners = np.concatenate([near[first & violated, 1], near[second & violated, 0]])
-        if not len(partners) or waiting[c] or not standing[partners].all() or creep[partners].any():
+        if not len(partners) or waiting[c] or not standing[partners].all():
             continue
         neighbours = np.concatenate([near[first, 1], near[second, 0]])
+        if creep[neighbours].any():    # one creeper per neighbourhood: two side by side, each judged against the
+            continue                   # other's pose, steered into each other (city-1000, 3,000 trips/h)
         if all(plan_clearance(traj[c], traj[p, 0], *box, brake_decel) >= clearance
                for p in neighbours[standing[neighbours]]):
             creep[c] = True

@@ -128,3 +128,21 @@ def test_pursuit_follows_a_curved_path_from_rest_where_the_tracking_plan_barely_
     tracked = solve_tracking(state[None], ref[None], (1.0, 1.0, 0.0, 0.1), (10.0, 0.1), np.array([-0.6, -5.0]),
                              np.array([0.6, 3.0]), dt, 2.8).states[0]
     assert tracked[-1, 2] < 0.5 * states[-1, 2]                           # the paper's steering weight
+
+
+def test_two_standing_neighbours_never_creep_in_the_same_cycle(line):
+    """0 and 1 stand side by side, each locked by a standing car ahead of it, and their own plans converge: judged
+    against each other's poses both would pass, so only the first in index order creeps."""
+    H = 20
+    traj = np.stack([line(0.0, 0.0, 0.0, 2.0), line(0.0, 3.6, 0.0, 2.0), _standing(6.0, -2.9), _standing(6.0, 6.5)])
+    traj[:, 0, 3] = 0.0
+    traj[0, :, 1] = np.linspace(0.0, 0.9, H + 1)            # 0 drifts towards 1, 1 towards 0
+    traj[1, :, 1] = np.linspace(3.6, 2.7, H + 1)
+    near = np.array([[0, 1], [0, 2], [1, 3]])
+    violated = np.array([False, True, True])
+    eligible = np.array([True, True, False, False])
+    creep = creeping_vehicles(traj, _controls(traj), near, violated, eligible, 0.5, BOX, 0.5, 4.0)
+    assert creep.moving.tolist() == [True, False, False, False]
+    apart = np.array([[0, 2], [1, 3]])                      # far enough apart not to be neighbours: both creep
+    creep = creeping_vehicles(traj, _controls(traj), apart, np.array([True, True]), eligible, 0.5, BOX, 0.5, 4.0)
+    assert creep.moving.tolist() == [True, True, False, False]
