@@ -133,6 +133,23 @@ def _longitudinal(states: np.ndarray, others: np.ndarray) -> np.ndarray:
     return d[:, 0] * np.cos(states[:, 2]) + d[:, 1] * np.sin(states[:, 2])
 
 
+def _with_followers(option, traj, controls, gains, pairs, h, settled, geom, tolerance, umin, umax, dt, b):
+    """Brake `option` on copies of the plans, then, once, also the free vehicles whose pairs with it that braking
+    puts into violation. Returns (vehicles braked, plans (traj, controls, gains), indices of their pairs)."""
+    option = list(option)
+    t, c, g = traj.copy(), controls.copy(), gains.copy()  # (small N per call: a handful of pairs)
+    brake_into(t, c, g, np.asarray(option, dtype=np.int64), True, umin, umax, dt, b)
+    local = np.flatnonzero(np.isin(pairs[:, 0], option) | np.isin(pairs[:, 1], option))
+    rows = pair_min_rows(t, pairs[local], geom)
+    worse = local[(rows < -tolerance) & (rows < h[local] - 1e-9)]
+    more = sorted({int(v) for v in pairs[worse].ravel() if v not in option and not settled[v]})
+    if more:
+        brake_into(t, c, g, np.asarray(more, dtype=np.int64), True, umin, umax, dt, b)
+        option += more
+        local = np.flatnonzero(np.isin(pairs[:, 0], option) | np.isin(pairs[:, 1], option))
+    return option, t, c, g, local
+
+
 def safety_net(traj: np.ndarray, controls: np.ndarray, gains: np.ndarray, fixed: np.ndarray, geom: np.ndarray,
                cutoff: float, tolerance: float, umin: np.ndarray, umax: np.ndarray, dt: float, b: float,
                max_rounds: int = 4) -> dict:
@@ -161,25 +178,28 @@ def safety_net(traj: np.ndarray, controls: np.ndarray, gains: np.ndarray, fixed:
             options = [[v] for v in free] + ([free] if len(free) == 2 else [])
             if not options:
                 continue
-            local = np.flatnonzero(np.isin(pairs[:, 0], (i, j)) | np.isin(pairs[:, 1], (i, j)))
-            mine = int(np.flatnonzero(local == p)[0])
-            # An option must not lower the worst row over the pairs near i and j, and must raise this pair's row:
-            # judged by the worst row alone, a follower was left driving into a vehicle the net had braked,
-            # because a third pair of that vehicle stayed the worst either way (city-1000 at 3,000 trips/h).
-            best, best_key, best_plan = None, (h[local].min(), h[p]), None
+            # An option must raise this pair's row without lowering the worst row over the pairs of the vehicles it
+            # brakes: judged by the worst row alone, a follower was left driving into a vehicle the net had braked,
+            # because a third pair of that vehicle stayed the worst either way. And a vehicle whose braking would
+            # put a free follower into violation brakes with that follower, rather than drive on into the car
+            # ahead of it (both seen in city-1000 at 3,000 trips/h).
+            best, best_key, best_plan = None, None, None
             for option in options:
-                t, c, g = traj.copy(), controls.copy(), gains.copy()  # (small N per call: a handful of pairs)
-                brake_into(t, c, g, np.asarray(option, dtype=np.int64), True, umin, umax, dt, b)
+                option, t, c, g, local = _with_followers(option, traj, controls, gains, pairs, h, fixed | braking,
+                                                         geom, tolerance, umin, umax, dt, b)
                 rows = pair_min_rows(t, pairs[local], geom)
-                key = (rows.min(), rows[mine])
-                if key[0] >= best_key[0] - 1e-9 and key[1] > best_key[1] + 1e-9 or key[0] > best_key[0] + 1e-9:
-                    best, best_key, best_plan = option, key, (t, c, g)
+                before = (h[local].min(), h[p])
+                key = (rows.min(), rows[int(np.flatnonzero(local == p)[0])])
+                if not (key[0] >= before[0] - 1e-9 and key[1] > before[1] + 1e-9 or key[0] > before[0] + 1e-9):
+                    continue
+                if best_key is None or key > best_key:
+                    best, best_key, best_plan, best_local = option, key, (t, c, g), local
             if best is None:
                 continue
             for v in best:
                 traj[v], controls[v], gains[v] = best_plan[0][v], best_plan[1][v], best_plan[2][v]
                 braking[v] = True
-            h[local] = pair_min_rows(traj, pairs[local], geom)
+            h[best_local] = pair_min_rows(traj, pairs[best_local], geom)
             changed = True
         if not changed:
             break

@@ -143,3 +143,31 @@ def test_the_net_brakes_a_follower_into_a_braked_vehicle_even_while_a_worse_pair
     assert sorted(net["fallback"].tolist()) == [1, 2]
     assert pair_min_rows(traj, np.array([[1, 2]]), geom)[0] > -0.05       # B no longer drives into A
     assert pair_min_rows(traj, np.array([[0, 1]]), geom)[0] < -0.05       # (A-X: already violated at the start)
+
+
+def test_a_vehicle_whose_braking_would_put_its_follower_into_it_brakes_with_the_follower():
+    """A drives at 2 m/s into a standing car C; F follows A, slowing from 6 to 2 m/s. Braking A alone would put F's
+    plan into A (worse than the A-C pair), so braking A alone was refused and A drove into C. Now A and F brake."""
+    from codrive_cli.planning.collision import geometry_for
+    from codrive_cli.planning.options import AdmmOptions
+    from codrive_cli.planning.safety import pair_min_rows, safety_net
+
+    dt, H = 0.1, 20
+    k = np.arange(H + 1) * dt
+
+    def plan(x0, v0, a, v_end):
+        v = np.clip(v0 + a * k, min(v0, v_end), max(v0, v_end))
+        x = x0 + np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * dt)])
+        return np.column_stack([x, np.zeros(H + 1), np.zeros(H + 1), v])
+
+    traj = np.stack([plan(19.0, 0.0, 0.0, 0.0), plan(10.0, 2.0, 0.0, 2.0), plan(-1.0, 6.0, -2.0, 2.0)])
+    controls, gains = np.zeros((3, H, 2)), np.zeros((3, H, 2, 4))
+    controls[2, :, 1] = np.where(traj[2, 1:, 3] > 2.0, -2.0, 0.0)
+    geom = geometry_for(AdmmOptions(), 2.8)
+    pairs = np.array([[0, 1], [1, 2]])
+    before = pair_min_rows(traj, pairs, geom)
+    assert before[0] < -2.0 and before[1] > 0.0                          # A into C; F clear of A as planned
+    net = safety_net(traj, controls, gains, np.array([True, False, False]), geom, 30.0, 0.05,
+                     np.array([-0.6, -5.0]), np.array([0.6, 3.0]), dt, 2.8)
+    assert sorted(net["fallback"].tolist()) == [1, 2]
+    assert pair_min_rows(traj, pairs, geom).min() > 0.0
