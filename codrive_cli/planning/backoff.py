@@ -32,7 +32,7 @@ import numpy as np
 from numba import njit
 
 from codrive_cli.metrics.boxes import _corners, box_gap
-from codrive_cli.planning.creep import MOVES_M, plan_clearance
+from codrive_cli.planning.creep import MOVES_M, neighbours_of, plan_clearance
 from codrive_cli.sim.bicycle import step_state
 
 BACK_STEP_M = 0.25  # [m] resolution of the distance searched for
@@ -128,9 +128,10 @@ def backing_vehicles(traj: np.ndarray, near: np.ndarray, violated: np.ndarray, e
     waiting = np.zeros(n, dtype=bool)
     backing = np.zeros(n, dtype=bool)
     chosen, plans, controls, distances = [], [], [], []
+    bad = near[violated]
     for c in np.flatnonzero(eligible & standing & ~busy & (params.room_m >= BACK_STEP_M)):
-        neighbours = _neighbours(near, c)
-        partners = _neighbours(near[violated], c)
+        neighbours = neighbours_of(near, c)
+        partners = neighbours_of(bad, c)
         if (waiting[c] or not len(partners) or not standing[partners].all() or busy[neighbours].any()
                 or backing[neighbours].any()):
             continue
@@ -163,10 +164,6 @@ def _straight_back(pose: np.ndarray, distance: float) -> np.ndarray:
     return np.column_stack([x - d * math.cos(th), y - d * math.sin(th), np.full(len(d), th), np.zeros(len(d))])
 
 
-def _neighbours(pairs: np.ndarray, c: int) -> np.ndarray:
-    return np.concatenate([pairs[pairs[:, 0] == c, 1], pairs[pairs[:, 1] == c, 0]])
-
-
 def _clear(plan: np.ndarray, traj: np.ndarray, q: int, standing: bool, box: tuple[float, float, float]) -> float:
     if standing:
         return plan_clearance(plan, traj[q, 0], *box, 0.0)
@@ -175,14 +172,14 @@ def _clear(plan: np.ndarray, traj: np.ndarray, q: int, standing: bool, box: tupl
 
 def _distance_freeing(traj: np.ndarray, near: np.ndarray, c: int, blocked: np.ndarray, standing: np.ndarray,
                       box: tuple[float, float, float], params: BackoffParams) -> float | None:
-    """Shortest reverse [m] of vehicle c (within its room) after which the tracking plan of one of the partners
-    `blocked` clears c and every other standing vehicle near that partner; None if there is none."""
+    """Shortest reverse [m] of vehicle c (within its room) after which the plan of one of the partners `blocked`
+    (the one it would creep on) clears c and every other standing vehicle near that partner; None if none does."""
     x, y, th = traj[c, 0, :3]
     back = np.arange(BACK_STEP_M, params.room_m[c] + 1e-9, BACK_STEP_M)
     for p in blocked:
         if plan_clearance(traj[p], traj[c, 0], *box, params.brake_decel) >= params.clearance:
             continue                      # c is not in p's way
-        others = [q for q in _neighbours(near, p) if q != c and standing[q]]
+        others = [q for q in neighbours_of(near, p) if q != c and standing[q]]
         if any(plan_clearance(traj[p], traj[q, 0], *box, params.brake_decel) < params.clearance for q in others):
             continue                      # something else keeps p in: backing off would not free it
         for d in back:

@@ -94,6 +94,11 @@ def pursuit_plan(state, ref, top_speed, accel, dt, wheelbase, steer_max, lookahe
     return states, controls
 
 
+def neighbours_of(pairs: np.ndarray, c: int) -> np.ndarray:
+    """Indices paired with vehicle c in pairs (P, 2)."""
+    return np.concatenate([pairs[pairs[:, 0] == c, 1], pairs[pairs[:, 1] == c, 0]])
+
+
 class Creep(NamedTuple):
     moving: np.ndarray    # (N,) bool: vehicles that creep on their own plans this cycle
     waiting: np.ndarray   # (N,) bool: their standing partners, which hold still while they pass
@@ -115,12 +120,12 @@ def creeping_vehicles(traj: np.ndarray, controls: np.ndarray, near: np.ndarray, 
     waiting = np.zeros(len(traj), dtype=bool)
     standing = np.abs(traj[:, 0, 3]) < hold_speed
     moves = np.hypot(*(traj[:, -1, :2] - traj[:, 0, :2]).T) > MOVES_M
+    bad = near[violated]
     for c in np.flatnonzero(eligible & moves):
-        first, second = near[:, 0] == c, near[:, 1] == c
-        partners = np.concatenate([near[first & violated, 1], near[second & violated, 0]])
+        partners = neighbours_of(bad, c)
         if not len(partners) or waiting[c] or not standing[partners].all():
             continue
-        neighbours = np.concatenate([near[first, 1], near[second, 0]])
+        neighbours = neighbours_of(near, c)
         if creep[neighbours].any():    # one creeper per neighbourhood: two side by side, each judged against the
             continue                   # other's pose, steered into each other (city-1000, 3,000 trips/h)
         if all(plan_clearance(traj[c], traj[p, 0], *box, brake_decel) >= clearance

@@ -89,8 +89,9 @@ class PlanStage:
             distance = dict(zip(self.plan.stats["backing"], self.plan.stats["backing_m"]))
             self.reversed_m[index] += [distance[int(vid)] for vid in w.fleet.ids[index]]
             self.backed_at[index] = t
-        self.speed_floor[:] = w.scenario.vehicle.v_min   # a reverse plan may go as slow as it plans, no slower
-        self.speed_floor[index] = np.minimum(w.scenario.vehicle.v_min, self.plan.states[index, :, 3].min(axis=1) - 0.1)
+        floor = w.scenario.vehicle.v_min       # a reverse plan may go as slow as it plans, no slower
+        self.speed_floor[:] = floor
+        self.speed_floor[index] = np.minimum(floor, self.plan.states[index, :, 3].min(axis=1) - 0.1)
 
     def _starts(self, t: float, stat: str, before: np.ndarray, what: str, kind: str) -> tuple[np.ndarray, int]:
         """(N,) bool: the vehicles the plan lists under stats[stat]; and how many of them `before` did not hold,
