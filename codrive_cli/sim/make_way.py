@@ -12,8 +12,11 @@ A busy vehicle (heading to a pickup or a drop-off) that has stood for `make_way_
 along its route ahead: every free, standing vehicle whose collision ellipse (the planner's, margin included) holds
 one of its circles at some point of the next `LOOK_AHEAD_M` is sent on to the kerb place nearest a point
 `MOVE_ON_M` ahead of it that has no standing vehicle within `ROOM_M` (the first of several distances that offers
-one), and which it can reach by road. It stays free (any dispatch takes it over); each vehicle moves at most once
-per `REPEAT_S`.
+one, among the places within `PLACE_SEARCH_M` of each point, nearest first), and which it can reach by road. Where idle taxis fill
+every such place (city-1000: about 750 of them wait at the kerb, and the places 40-160 m ahead of a blocking taxi
+all had a neighbour within 12 m, so it stayed and a queue of 25 grew behind it), it takes the first place whose own
+spot is free (nobody standing within `SPOT_M`). It stays free (any dispatch takes it over); each vehicle moves at
+most once per `REPEAT_S`.
 """
 
 from __future__ import annotations
@@ -29,6 +32,8 @@ STANDING_SPEED = 0.5   # [m/s]
 LOOK_AHEAD_M = 14.0    # a blocked vehicle's route looked along, from its rear axle [m]
 MOVE_ON_M = (40.0, 60.0, 80.0, 100.0, 130.0, 160.0)   # a vehicle making way heads for the kerb this far ahead [m]
 ROOM_M = 12.0          # a kerb place with no standing vehicle this close leaves room to pull out [m]
+SPOT_M = 6.0           # ... and one with none this close is free to stop at (the fallback) [m]
+PLACE_SEARCH_M = 10.0  # kerb places this close to each point ahead are tried, nearest first [m]
 REPEAT_S = 20.0        # a vehicle makes way at most once per this long [s]
 
 
@@ -111,12 +116,17 @@ class MakeWay:
         return bool(((lon / self.semi_axes[0]) ** 2 + (lat / self.semi_axes[1]) ** 2 < 1.0).any())
 
     def _room_ahead(self, state: np.ndarray, standing_tree: cKDTree) -> np.ndarray | None:
-        """The kerb place nearest a point MOVE_ON_M ahead of `state` (the first distance that works) with no
-        standing vehicle within ROOM_M, or None."""
+        """The kerb place nearest a point MOVE_ON_M ahead of `state` (the first distance that works, places within
+        PLACE_SEARCH_M of it) with no standing vehicle within ROOM_M, else the first with none within SPOT_M, or
+        None."""
         places = self.world.places.xy
         heading = np.array([np.cos(state[2]), np.sin(state[2])])
-        _, nearest = self.places_tree.query(state[:2] + np.multiply.outer(MOVE_ON_M, heading))
-        for k in map(int, nearest):
-            if not standing_tree.query_ball_point(places[k], ROOM_M):
-                return places[k]
+        candidates = []
+        for point in state[:2] + np.multiply.outer(MOVE_ON_M, heading):
+            near = np.asarray(self.places_tree.query_ball_point(point, PLACE_SEARCH_M), dtype=np.int64)
+            candidates.extend(near[np.argsort(np.hypot(*(places[near] - point).T), kind="stable")].tolist())
+        for room in (ROOM_M, SPOT_M):
+            for c in candidates:
+                if not standing_tree.query_ball_point(places[c], room):
+                    return places[c]
         return None

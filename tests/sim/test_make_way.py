@@ -7,7 +7,7 @@ import pytest
 from codrive_cli.config.schema import Scenario
 from codrive_cli.dispatch.base import FREE, TO_PICKUP
 from codrive_cli.sim.journal import Journal
-from codrive_cli.sim.make_way import ROOM_M, MakeWay
+from codrive_cli.sim.make_way import ROOM_M, SPOT_M, MakeWay
 from codrive_cli.sim.router import Router
 from codrive_cli.sim.world import build_world
 from codrive_cli.recording import make_recorder
@@ -80,3 +80,21 @@ def test_make_way_is_off_with_null_or_on_the_lane(tmp_path):
         _busy_at_kerb(world, router, 40.0, 130.0)
         _place(world, 1, (49.0, KERB_Y), 0.0)
         assert not stage.active and stage(0.0) == 0 and stage(30.0) == 0
+
+
+def test_where_idle_taxis_fill_every_kerb_place_ahead_it_moves_on_to_a_free_spot_between_two(tmp_path):
+    sc = Scenario(map="builtin:grid-3x3", fleet={"size": 32, "wait_at": "kerb", "make_way_after_s": 4.0},
+                  requests={"model": "none"}, output={"dir": str(tmp_path), "record": False})
+    world = build_world(sc)
+    stage, router = _stage(world, tmp_path)
+    _busy_at_kerb(world, router, 40.0, 130.0)
+    _place(world, 1, (49.0, KERB_Y), 0.0)                 # in the busy one's way, as above
+    xs = 56.0 + 16.0 * np.arange(15)                      # idle taxis every 16 m on both kerbs ahead: no place
+    for k, x in enumerate(xs):                            # has 12 m of room, those midway have 8 m to each
+        _place(world, 2 + k, (x, KERB_Y), 0.0)
+        _place(world, 17 + k, (x, -KERB_Y), np.pi)
+    assert stage(4.0) == 1
+    end = world.fleet.routes[1].xy[-1]
+    others = np.hypot(*(np.delete(world.fleet.states[:, :2], 1, axis=0) - end).T)
+    assert SPOT_M <= others.min() < ROOM_M               # a free spot, though without the full room
+    assert np.hypot(*(end - (49.0, KERB_Y))) > 30.0
