@@ -3,10 +3,12 @@
 With the authors' weights (Q = 1, 1, 0, 0.1 on x, y, theta, v; R = 10, 0.1 on steering, acceleration) a car at
 rest barely steers within a 2-s plan (steering is dear, and at low speed it moves the car little), then catches
 up with its reference at full lock and speed: on city-1000 taxis hopping 18 m along the kerb ended pointing off
-the road, and 15-16 an hour stood off their routes for good. The city weights track heading and speed too and
-make steering ten times cheaper. Here one vehicle drives two routes of those episodes through the planner it
-would get, the references and the exact bicycle: an 18 m kerb hop from a crooked standstill, and a tight right
-turn entered at 10 m/s.
+the road, and 15-16 an hour stood off their routes for good. The city weights track heading (20) and speed (2)
+too, and keep the paper's steering price: making steering cheaper instead (R = 1) turned cars onto the kerb hop
+as well, but at 10 m/s answered half a metre of lateral error with twice the paper's steering, and on city-1000
+4 % more of the samples above 7 m/s were at full lock. Here one vehicle drives routes of those episodes through the
+planner it would get, the references and the exact bicycle: an 18 m kerb hop from a crooked standstill, a tight
+right turn entered at 10 m/s, and a straight road at 10 m/s from 0.5 m beside it.
 """
 
 from pathlib import Path
@@ -49,14 +51,15 @@ def right_turn():
 
 
 def closed_loop(route, start, options, scenario, seconds=14.0):
-    """Worst distance [m] from the route and worst speed above its cap [m/s] over the drive."""
+    """Worst distance [m] from the route, worst speed above its cap [m/s] and largest |steering| [rad] above
+    7 m/s over the drive."""
     vehicle, timing = scenario.vehicle, scenario.timing
     xy, heading, s = _resampled(route)
     cap = speed_caps(s, heading, vehicle.v_ref, vehicle.lateral_accel_max, vehicle.decel_comfort)
     planner = make_planner("admm", options, vehicle, timing)
     dt, H = timing.dt, timing.horizon_steps
     every = int(round(timing.replan_s / dt))
-    state, off, over = start.astype(float), 0.0, 0.0
+    state, off, over, steer = start.astype(float), 0.0, 0.0, 0.0
     for k in range(int(seconds / dt)):
         i = int(np.argmin(np.hypot(*(xy - state[:2]).T)))
         off = max(off, float(np.hypot(*(xy[i] - state[:2]))))
@@ -72,8 +75,10 @@ def closed_loop(route, start, options, scenario, seconds=14.0):
         error[2] = (error[2] + np.pi) % (2 * np.pi) - np.pi
         u = plan.controls[0, j] + plan.gains[0, j] @ error
         u = np.clip(u, [-vehicle.steer_max, vehicle.accel_min], [vehicle.steer_max, vehicle.accel_max])
+        if state[3] > 7.0:
+            steer = max(steer, abs(float(u[0])))
         state = step_fleet(state[None], u[None], dt, vehicle.wheelbase)[0]
-    return off, over
+    return off, over, steer
 
 
 @pytest.fixture(scope="module")
@@ -83,11 +88,23 @@ def city():
 
 def test_the_city_weights_keep_a_kerb_hop_and_a_fast_turn_on_their_paths_where_the_papers_do_not(city):
     paper = {k: v for k, v in city.planner.options.items() if k not in ("Q", "R")}
+    ours = dict(city.planner.options)
     for route, start in (kerb_hop(), right_turn()):
-        off_city, over_city = closed_loop(route, start, dict(city.planner.options), city)
-        off_paper, over_paper = closed_loop(route, start, paper, city)
-        assert off_city < 0.5 * off_paper and over_city < 0.6 * over_paper
-    off, over = closed_loop(*kerb_hop(), dict(city.planner.options), city)
-    assert off < 1.3 and over < 1.0          # within the lane's slack of the hop, near its curve speeds
-    off, over = closed_loop(*right_turn(), dict(city.planner.options), city)
-    assert off < 0.6 and over < 0.6
+        off_city, over_city, _ = closed_loop(route, start, ours, city)
+        off_paper, over_paper, _ = closed_loop(route, start, paper, city)
+        assert off_city < 0.6 * off_paper and over_city < 0.6 * over_paper
+    off, over, _ = closed_loop(*kerb_hop(), ours, city)
+    assert off < 1.7 and over < 1.0          # within the lane's slack of the hop, near its curve speeds
+    off, over, _ = closed_loop(*right_turn(), ours, city)
+    assert off < 0.7 and over < 0.6
+
+
+def test_the_city_weights_steer_no_harder_than_the_papers_at_speed(city):
+    straight = np.column_stack((np.linspace(0.0, 200.0, 201), np.zeros(201)))
+    beside = np.array([0.0, 0.5, 0.0, 10.0])
+    paper = {k: v for k, v in city.planner.options.items() if k not in ("Q", "R")}
+    *_, steer_city = closed_loop(straight, beside, dict(city.planner.options), city, seconds=6.0)
+    *_, steer_paper = closed_loop(straight, beside, paper, city, seconds=6.0)
+    cheap_steering = {**dict(city.planner.options), "R": (1.0, 0.1)}
+    *_, steer_cheap = closed_loop(straight, beside, cheap_steering, city, seconds=6.0)
+    assert steer_city <= steer_paper + 1e-3 and steer_paper < 0.7 * steer_cheap
