@@ -1,5 +1,6 @@
 # 1,000 cooperative taxis for one hour on the builtin city district (104 lane-km, multi-lane arterials), with
-# generated demand at what the district delivers for the hour (3,600 trips/h saturates it by about 1,500 s).
+# generated demand near what the district delivers: 3,000 trips/h keeps 440-620 of the taxis busy by the end of
+# the hour without locking it (3,600 trips/h puts all 1,000 to work by 3,300 s and slows the district; README).
 # The city-scale target: >= 1x real time on 2 cores, 0 collisions, flat memory (benchmarks/bench_city.py).
 name: city-1000
 map: builtin:city
@@ -10,7 +11,7 @@ fleet:
 requests:
   model: generated
   generated:
-    trips_per_hour: 2000        # flat profile: ~0.56 trips/s, what the district delivers for the hour (README)
+    trips_per_hour: 3000        # flat profile: ~0.83 trips/s (2,000 trips/h: both seeds keep up, ~250 busy)
     profile: flat
     cell_m: 250.0
     trip_length_m: 1500.0
