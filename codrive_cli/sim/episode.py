@@ -195,7 +195,7 @@ class Episode:
             "sim_time_s": sim_s, "wall_time_s": self.wall_time_s,
             "realtime_factor": sim_s / self.wall_time_s if self.wall_time_s > 0 else None,
             **{f"wall_{name}_s": seconds for name, seconds in self.stage_s.items()},
-            "routes_computed": self.router.routes,
+            "routes_computed": self.router.routes, "off_route_recoveries": self.router.recoveries,
             "vkt_km": vkt / 1e3,
             "empty_km_share": float(fleet.empty_odometer.sum() / vkt) if vkt > 0 else 0.0,
             "dispatch_calls": counts["decisions"],

@@ -28,6 +28,7 @@ class Router:
         self.time_s = 0.0          # wall time spent routing [s]
         self.routes = 0
         self._recovered: dict[int, float] = {}   # vehicle -> last re-route from where it stood [s]
+        self.recoveries = 0        # standing vehicles put back on a route from off it (recover)
 
     def stop_xy(self, rid: int, kind: int) -> np.ndarray:
         req = self.world.requests
@@ -161,4 +162,5 @@ class Router:
                 self.journal.event(t, f"vehicle {vid} {how} ({offset:.1f} m, {np.degrees(turn):.0f} deg off its "
                                       f"route)", kind="reroute")
                 done += 1
+        self.recoveries += done
         return done
