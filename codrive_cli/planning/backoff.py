@@ -157,11 +157,15 @@ def backing_vehicles(traj: np.ndarray, near: np.ndarray, violated: np.ndarray, e
                    waiting & ~backing)
 
 
-def _straight_back(pose: np.ndarray, distance: float) -> np.ndarray:
-    """(K, 4) standing poses every BACK_STEP_M along the straight line back from pose (4,) to distance [m]."""
-    d = np.append(np.arange(0.0, distance, BACK_STEP_M), distance)
+def _backed(pose: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """(K, 4) standing poses d (K,) [m] straight back from pose (4,)."""
     x, y, th = pose[:3]
     return np.column_stack([x - d * math.cos(th), y - d * math.sin(th), np.full(len(d), th), np.zeros(len(d))])
+
+
+def _straight_back(pose: np.ndarray, distance: float) -> np.ndarray:
+    """(K, 4) standing poses every BACK_STEP_M along the straight line back from pose (4,) to distance [m]."""
+    return _backed(pose, np.append(np.arange(0.0, distance, BACK_STEP_M), distance))
 
 
 def _clear(plan: np.ndarray, traj: np.ndarray, q: int, standing: bool, box: tuple[float, float, float]) -> float:
@@ -174,16 +178,15 @@ def _distance_freeing(traj: np.ndarray, near: np.ndarray, c: int, blocked: np.nd
                       box: tuple[float, float, float], params: BackoffParams) -> float | None:
     """Shortest reverse [m] of vehicle c (within its room) after which the plan of one of the partners `blocked`
     (the one it would creep on) clears c and every other standing vehicle near that partner; None if none does."""
-    x, y, th = traj[c, 0, :3]
     back = np.arange(BACK_STEP_M, params.room_m[c] + 1e-9, BACK_STEP_M)
+    poses = _backed(traj[c, 0], back)
     for p in blocked:
         if plan_clearance(traj[p], traj[c, 0], *box, params.brake_decel) >= params.clearance:
             continue                      # c is not in p's way
         others = [q for q in neighbours_of(near, p) if q != c and standing[q]]
         if any(plan_clearance(traj[p], traj[q, 0], *box, params.brake_decel) < params.clearance for q in others):
             continue                      # something else keeps p in: backing off would not free it
-        for d in back:
-            pose = np.array([x - d * math.cos(th), y - d * math.sin(th), th, 0.0])
+        for d, pose in zip(back, poses):
             if plan_clearance(traj[p], pose, *box, params.brake_decel) >= params.clearance:
                 return float(d)
     return None

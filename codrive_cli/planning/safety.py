@@ -190,7 +190,9 @@ def safety_net(traj: np.ndarray, controls: np.ndarray, gains: np.ndarray, fixed:
                 rows = pair_min_rows(t, pairs[local], geom)
                 before = (h[local].min(), h[p])
                 key = (rows.min(), rows[int(np.flatnonzero(local == p)[0])])
-                if not (key[0] >= before[0] - 1e-9 and key[1] > before[1] + 1e-9 or key[0] > before[0] + 1e-9):
+                raises_pair = key[1] > before[1] + 1e-9 and key[0] >= before[0] - 1e-9
+                raises_worst = key[0] > before[0] + 1e-9
+                if not (raises_pair or raises_worst):
                     continue
                 if best_key is None or key > best_key:
                     best, best_key, best_plan, best_local = option, key, (t, c, g), local

@@ -12,11 +12,11 @@ A busy vehicle (heading to a pickup or a drop-off) that has stood for `make_way_
 along its route ahead: every free, standing vehicle whose collision ellipse (the planner's, margin included) holds
 one of its circles at some point of the next `LOOK_AHEAD_M` is sent on to the kerb place nearest a point
 `MOVE_ON_M` ahead of it that has no standing vehicle within `ROOM_M` (the first of several distances that offers
-one, among the places within `PLACE_SEARCH_M` of each point, nearest first), and which it can reach by road. Where idle taxis fill
-every such place (city-1000: about 750 of them wait at the kerb, and the places 40-160 m ahead of a blocking taxi
-all had a neighbour within 12 m, so it stayed and a queue of 25 grew behind it), it takes the first place whose own
-spot is free (nobody standing within `SPOT_M`). It stays free (any dispatch takes it over); each vehicle moves at
-most once per `REPEAT_S`.
+one, among the places within `PLACE_SEARCH_M` of each point, nearest first), and which it can reach by road.
+Where idle taxis fill every such place (city-1000: about 750 of them wait at the kerb, and the places 40-160 m
+ahead of a blocking taxi all had a neighbour within 12 m, so it stayed and a queue of 25 grew behind it), it takes
+the first place whose own spot is free (nobody standing within `SPOT_M`). It stays free (any dispatch takes it
+over); each vehicle moves at most once per `REPEAT_S`.
 """
 
 from __future__ import annotations
@@ -121,12 +121,14 @@ class MakeWay:
         None."""
         places = self.world.places.xy
         heading = np.array([np.cos(state[2]), np.sin(state[2])])
+        points = state[:2] + np.multiply.outer(MOVE_ON_M, heading)
         candidates = []
-        for point in state[:2] + np.multiply.outer(MOVE_ON_M, heading):
-            near = np.asarray(self.places_tree.query_ball_point(point, PLACE_SEARCH_M), dtype=np.int64)
-            candidates.extend(near[np.argsort(np.hypot(*(places[near] - point).T), kind="stable")].tolist())
+        for point, near in zip(points, self.places_tree.query_ball_point(points, PLACE_SEARCH_M)):
+            near = np.asarray(near, dtype=np.int64)
+            candidates.append(near[np.argsort(np.hypot(*(places[near] - point).T), kind="stable")])
+        candidates = np.concatenate(candidates)
         for room in (ROOM_M, SPOT_M):
-            for c in candidates:
-                if not standing_tree.query_ball_point(places[c], room):
-                    return places[c]
+            free = np.flatnonzero(standing_tree.query_ball_point(places[candidates], room, return_length=True) == 0)
+            if len(free):
+                return places[candidates[free[0]]]
         return None
