@@ -83,6 +83,16 @@ class VehicleParams(Frozen):
     v_min: float = Field(0.0, le=0, description="speed floor [m/s]: 0 = no reversing; < 0 allows reversing down to it")
     decel_comfort: float = Field(2.0, gt=0, description="deceleration used to shape stops in references [m/s^2]")
     lateral_accel_max: float = Field(3.0, gt=0, description="caps reference speed in curves [m/s^2]")
+    lateral_grip: float | None = Field(None, gt=0, description="the tyres' lateral acceleration limit [m/s^2]: "
+                                       "planner and plant bound the steering at speed v to atan(b grip / v^2); "
+                                       "null = steer_max at any speed (the paper)")
+
+    @model_validator(mode="after")
+    def _grip_above_curve_cap(self):
+        if self.lateral_grip is not None and self.lateral_grip < self.lateral_accel_max:
+            raise ValueError(f"lateral_grip ({self.lateral_grip}) is below lateral_accel_max "
+                             f"({self.lateral_accel_max}): the references' curves could not be driven")
+        return self
 
 
 class ScriptedVehicle(Frozen):

@@ -12,10 +12,12 @@ Rule. A vehicle that has stood for `backoff_after_s` backs off straight (steerin
   - one of those partners p has a plan that moves (its creep plan where it may creep, else its tracking plan),
     blocked by the vehicle's body (box gap below `creep_clearance` to its pose), that clears it, and every other
     standing vehicle near p, once the vehicle stands d metres further back, with d no more than what is left of
-    `backoff_m` for this lock, and the whole straight way back keeps `creep_clearance` to the standing vehicles;
+    `backoff_m` for this lock, and the whole straight way back keeps `creep_clearance` to the standing vehicles
+    (see below);
   - its reverse plan (rest to rest within the horizon, at most `backoff_speed` at `backoff_accel`, this cycle's
     share of d) keeps `creep_clearance` to every near vehicle: to the pose of a standing one, to the tracking plan of
-    a moving one step by step.
+    a moving one step by step. Towards a standing vehicle it already stands closer to than that (knots brake to
+    rest a few decimetres apart), the way back need only come no closer than it is.
 Like a creeping vehicle it is a fixed obstacle for everyone else, and the standing vehicles near it hold still for
 the cycle. It may not creep itself for `backoff_yield_s`, so that p goes first (p may creep from the next cycle on).
 The distance reversed per lock is bounded by `backoff_m`; the count starts again once the vehicle drives on.
@@ -36,6 +38,7 @@ from codrive_cli.planning.creep import MOVES_M, neighbours_of, plan_clearance
 from codrive_cli.sim.bicycle import step_state
 
 BACK_STEP_M = 0.25  # [m] resolution of the distance searched for
+ROOM_TOLERANCE_M = 1e-6  # [m] a reverse plan's first pose is the vehicle's present one: its gap, to rounding
 
 
 class BackoffParams(NamedTuple):
@@ -138,12 +141,19 @@ def backing_vehicles(traj: np.ndarray, near: np.ndarray, violated: np.ndarray, e
         d = _distance_freeing(traj, near, c, partners[moves[partners]], standing, box, params)
         if d is None:
             continue
-        whole = _straight_back(traj[c, 0], d)         # the whole way back, over as many cycles as it takes
-        if not all(plan_clearance(whole, traj[q, 0], *box, 0.0) >= params.clearance
-                   for q in neighbours[standing[neighbours]]):
+        # the whole way back, over as many cycles as it takes, and this cycle's share of it come no closer to a
+        # standing neighbour than `clearance`, or than the vehicle stands now: backing away from a car it stopped
+        # 0.4 m from is what frees them (a three-car knot in a box stood for the rest of an hour when it was not)
+        standing_near = neighbours[standing[neighbours]]
+        room = [min(params.clearance, plan_clearance(traj[c, :1], traj[q, 0], *box, 0.0)) - ROOM_TOLERANCE_M
+                for q in standing_near]
+        whole = _straight_back(traj[c, 0], d)
+        if not all(plan_clearance(whole, traj[q, 0], *box, 0.0) >= r for q, r in zip(standing_near, room)):
             continue
         plan, u = reverse_plan(traj[c, 0], min(d, reach), params.speed, params.accel, params.dt, H, params.wheelbase)
-        if not all(_clear(plan, traj, q, standing[q], box) >= params.clearance for q in neighbours):
+        if not all(plan_clearance(plan, traj[q, 0], *box, 0.0) >= r for q, r in zip(standing_near, room)):
+            continue
+        if not all(sweep_clearance(plan, traj[q], *box) >= params.clearance for q in neighbours[~standing[neighbours]]):
             continue
         backing[c] = True
         waiting[neighbours[standing[neighbours]]] = True
@@ -166,12 +176,6 @@ def _backed(pose: np.ndarray, d: np.ndarray) -> np.ndarray:
 def _straight_back(pose: np.ndarray, distance: float) -> np.ndarray:
     """(K, 4) standing poses every BACK_STEP_M along the straight line back from pose (4,) to distance [m]."""
     return _backed(pose, np.append(np.arange(0.0, distance, BACK_STEP_M), distance))
-
-
-def _clear(plan: np.ndarray, traj: np.ndarray, q: int, standing: bool, box: tuple[float, float, float]) -> float:
-    if standing:
-        return plan_clearance(plan, traj[q, 0], *box, 0.0)
-    return sweep_clearance(plan, traj[q], *box)
 
 
 def _distance_freeing(traj: np.ndarray, near: np.ndarray, c: int, blocked: np.ndarray, standing: np.ndarray,

@@ -80,21 +80,24 @@ class Grouping(Protocol):
 
 @dataclass(frozen=True)
 class Bounds:
-    """Input box, speed floor and wheelbase, from the scenario's vehicle parameters.
+    """Input box, speed floor, grip and wheelbase, from the scenario's vehicle parameters.
 
-    The speed floor makes the acceleration bound state-dependent: a_k >= (v_min - v_k) / dt (no reversing at 0).
+    The speed floor makes the acceleration bound state-dependent: a_k >= (v_min - v_k) / dt (no reversing at 0);
+    the grip the steering bound: |delta_k| <= atan(b grip / v_k^2) (dynamics.steer_limit; inf: steer_max).
     """
 
     wheelbase: float
     umin: np.ndarray  # (2,) [-steer_max rad, accel_min m/s^2]
     umax: np.ndarray  # (2,) [steer_max rad, accel_max m/s^2]
     v_min: float = 0.0  # [m/s]
+    grip: float = np.inf  # [m/s^2] most lateral acceleration
 
     @classmethod
     def from_vehicle(cls, vehicle: Any) -> "Bounds":
+        grip = getattr(vehicle, "lateral_grip", None)
         return cls(float(vehicle.wheelbase), np.array([-vehicle.steer_max, vehicle.accel_min], dtype=np.float64),
                    np.array([vehicle.steer_max, vehicle.accel_max], dtype=np.float64),
-                   float(getattr(vehicle, "v_min", 0.0)))
+                   float(getattr(vehicle, "v_min", 0.0)), np.inf if grip is None else float(grip))
 
 
 def make_planner(name: str, options: Any, vehicle: Any, timing: Any, grouping: Grouping | None = None) -> Planner:

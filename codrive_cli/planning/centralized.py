@@ -132,9 +132,10 @@ def _model(ca, H, dt, b, Q, R, geom):
 
 
 def solve_ocp(states, refs, controls0, traj0, moving, Q, R, umin, umax, dt, b, geom, max_iter=500, tol=1e-6,
-              pair_cutoff=30.0, v_min=0.0):
+              pair_cutoff=30.0, v_min=0.0, grip=np.inf):
     """Nonlinear OCP of one subgraph from a warm start (arrays as in ilqr.py); rows for every pair whose warm
-    start comes within pair_cutoff [m]; speeds v_k >= v_min [m/s] for k >= 1 (the planners' speed floor).
+    start comes within pair_cutoff [m]; speeds v_k >= v_min [m/s] for k >= 1 (the planners' speed floor); lateral
+    acceleration |v_k^2 tan(delta_k) / b| <= grip [m/s^2] when finite (the planners' steering bound).
     Returns (controls, states, solve_time_s, success)."""
     from codrive_cli.planning.sqp import _close
 
@@ -150,6 +151,8 @@ def solve_ocp(states, refs, controls0, traj0, moving, Q, R, umin, umax, dt, b, g
         opti.subject_to(opti.bounded(ca.repmat(ca.DM(umin).T, H, 1), U[i], ca.repmat(ca.DM(umax).T, H, 1)))
         if states[i, 3] >= v_min:  # (a vehicle already below the floor may not reach it within one step)
             opti.subject_to(Z[i][1:, 3] >= v_min)
+        if np.isfinite(grip):
+            opti.subject_to(opti.bounded(-grip * b, Z[i][:-1, 3] ** 2 * ca.tan(U[i][:, 0]), grip * b))
         for k in range(H):
             opti.subject_to(Z[i][k + 1, :].T == step(Z[i][k, :].T, U[i][k, :].T))
         err = Z[i][1:, :] - ca.DM(refs[i, 1:])
@@ -193,7 +196,7 @@ class CentralizedPlanner:
         o, bnd = self.options, self.bounds
         refs = problem.unwrapped_references()
         warm = solve_tracking(problem.states, refs, o.Q, o.R, bnd.umin, bnd.umax, problem.dt, bnd.wheelbase,
-                              o.max_iterations, o.tolerance, v_min=bnd.v_min)
+                              o.max_iterations, o.tolerance, v_min=bnd.v_min, grip=bnd.grip)
         moving = ~problem.parked()
         groups = merge_groups(problem.vehicle_ids, self.grouping.groups(problem))
         controls, states = warm.controls.copy(), warm.states.copy()
@@ -204,7 +207,7 @@ class CentralizedPlanner:
             c, _, elapsed, ok = solve_ocp(problem.states[g], refs[g], warm.controls[g], warm.states[g], moving[g],
                                           np.asarray(o.Q), np.asarray(o.R), bnd.umin, bnd.umax, problem.dt,
                                           bnd.wheelbase, self.geometry, o.ipopt_max_iter, o.ipopt_tol,
-                                          o.pair_cutoff, bnd.v_min)
+                                          o.pair_cutoff, bnd.v_min, bnd.grip)
             ipopt_s += elapsed
             failures += not ok
             own = moving[g]  # obstacle copies keep their plans

@@ -61,7 +61,7 @@ class AdmmPlanner:
         o = options
         self.fparams = np.array([o.rho, o.rho_input, o.sigma, o.violation_penalty, o.primal_tolerance,
                                  o.dual_tolerance, o.cost_tolerance, o.violation_tolerance, o.pair_cutoff,
-                                 o.relaxation, o.row_activation, bounds.v_min])
+                                 o.relaxation, o.row_activation, bounds.v_min, bounds.grip])
         self.iparams = np.array([o.admm_iterations, o.outer_iterations, o.adapt_every, o.large_component,
                                  o.large_outer_iterations, o.large_admm_iterations, o.stall_iterations],
                                 dtype=np.int64)
@@ -71,7 +71,8 @@ class AdmmPlanner:
         o, bnd, dt = self.options, self.bounds, float(problem.dt)
         refs = problem.unwrapped_references()
         warm = solve_tracking(problem.states, refs, o.Q, o.R, bnd.umin, bnd.umax, dt, bnd.wheelbase,
-                              o.max_iterations, o.tolerance, v_min=bnd.v_min, parallel=o.parallel == "threads")
+                              o.max_iterations, o.tolerance, v_min=bnd.v_min, parallel=o.parallel == "threads",
+                              grip=bnd.grip)
         controls, states, gains = warm.controls, warm.states, warm.gains
         near = candidate_pairs(states, o.interaction_distance)
         near = near[close_mask(states, near, o.interaction_distance)]

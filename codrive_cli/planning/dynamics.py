@@ -54,6 +54,25 @@ def accel_floor(v, v_min, dt, amin, amax):
     return min(max(amin, (v_min - v) / dt), amax)
 
 
+@njit(cache=True, inline="always")
+def steer_limit(v, steer_max, grip, b):
+    """Largest admissible |delta| [rad] at speed v [m/s]: steer_max, lowered so that the lateral acceleration
+    v^2 tan(delta) / b of the kinematic bicycle (wheelbase b [m]) stays within the tyres' grip [m/s^2] (inf: no
+    limit). At 10 m/s a grip of 7 m/s^2 allows 0.19 rad; at walking pace steer_max holds."""
+    v2 = v * v
+    if v2 * math.tan(steer_max) <= grip * b:
+        return steer_max
+    return math.atan(grip * b / v2)
+
+
+def steer_limits(v: np.ndarray, steer_max: float, grip: float | None, b: float) -> np.ndarray:
+    """steer_limit for an array of speeds v [m/s] (grip None: steer_max everywhere)."""
+    if grip is None:
+        return np.full(np.shape(v), steer_max)
+    with np.errstate(divide="ignore"):
+        return np.minimum(steer_max, np.arctan(grip * b / np.square(v)))
+
+
 @njit(cache=True)
 def linearize(states, controls, dt, b, A, B):
     """Jacobians along one trajectory. states: (H+1, 4), controls: (H, 2) -> writes A (H, 4, 4), B (H, 4, 2)."""

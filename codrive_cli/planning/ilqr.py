@@ -8,6 +8,9 @@ Speed floor: the acceleration is bounded below by a_k >= (v_min - v_k) / dt (dyn
 ends at v_min (0: no reversing); the backward pass takes this bound at the current trajectory's speeds, the forward
 pass at the rolled-out ones, so every returned plan keeps v >= v_min.
 
+Grip: likewise the steering bound falls with speed, |delta_k| <= atan(b grip / v_k^2) (dynamics.steer_limit), so
+the lateral acceleration v^2 tan(delta) / b stays within the tyres' grip (inf: steer_max at any speed, the paper).
+
 Input bounds: box-DDP (Tassa, Mansard & Todorov 2014). At every step of the backward pass the 2-D box QP
     min_du 1/2 du' Quu du + Qu' du,  u_min - u_k <= du <= u_max - u_k
 is solved exactly (interior point, else the best of the four edge minimisers), and the feedback gains act on the
@@ -28,7 +31,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
-from codrive_cli.planning.dynamics import accel_floor, linearize
+from codrive_cli.planning.dynamics import accel_floor, linearize, steer_limit
 from codrive_cli.sim.bicycle import step_state
 
 
@@ -86,7 +89,7 @@ def box_qp2(H00, H01, H11, g0, g1, lo0, hi0, lo1, hi1):
 
 
 @njit(cache=True)
-def backward_pass(states, controls, ref, Q, R, A, B, umin, umax, v_min, dt, mu, kff, K):
+def backward_pass(states, controls, ref, Q, R, A, B, umin, umax, v_min, grip, dt, b, mu, kff, K):
     """Box-DDP backward sweep; writes kff (H, 2), K (H, 2, 4). Returns the expected decrease terms (d1, d2)."""
     H = controls.shape[0]
     Vx = np.empty(4)
@@ -142,7 +145,9 @@ def backward_pass(states, controls, ref, Q, R, A, B, umin, umax, v_min, dt, mu, 
                 for l in range(4):
                     s += Bk[l, c] * VA[l, j]
                 Qux[c, j] = s
-        d0, d1, f0, f1 = box_qp2(h00, h01, h11, qu0, qu1, umin[0] - controls[k, 0], umax[0] - controls[k, 0],
+        v = states[k, 3]
+        d0, d1, f0, f1 = box_qp2(h00, h01, h11, qu0, qu1, -steer_limit(v, -umin[0], grip, b) - controls[k, 0],
+                                 steer_limit(v, umax[0], grip, b) - controls[k, 0],
                                  accel_floor(states[k, 3], v_min, dt, umin[1], umax[1]) - controls[k, 1],
                                  umax[1] - controls[k, 1])
         kff[k, 0] = d0
@@ -183,7 +188,7 @@ def backward_pass(states, controls, ref, Q, R, A, B, umin, umax, v_min, dt, mu, 
 
 
 @njit(cache=True)
-def forward_pass(states, controls, kff, K, alpha, umin, umax, v_min, dt, b, new_states, new_controls):
+def forward_pass(states, controls, kff, K, alpha, umin, umax, v_min, grip, dt, b, new_states, new_controls):
     """Closed-loop rollout u = u_k + alpha kff_k + K_k (z - z_k), clamped to the box and the speed floor; writes
     new_states, new_controls. With alpha = 0 and K = 0 it projects `controls` onto the bounds."""
     H = controls.shape[0]
@@ -194,8 +199,12 @@ def forward_pass(states, controls, kff, K, alpha, umin, umax, v_min, dt, b, new_
             u = controls[k, c] + alpha * kff[k, c]
             for i in range(4):
                 u += K[k, c, i] * (new_states[k, i] - states[k, i])
-            lo = umin[c] if c == 0 else accel_floor(new_states[k, 3], v_min, dt, umin[1], umax[1])
-            new_controls[k, c] = min(max(u, lo), umax[c])
+            v = new_states[k, 3]
+            if c == 0:
+                lo, hi = -steer_limit(v, -umin[0], grip, b), steer_limit(v, umax[0], grip, b)
+            else:
+                lo, hi = accel_floor(v, v_min, dt, umin[1], umax[1]), umax[1]
+            new_controls[k, c] = min(max(u, lo), hi)
         x, y, th, v = step_state(new_states[k, 0], new_states[k, 1], new_states[k, 2], new_states[k, 3],
                                  new_controls[k, 0], new_controls[k, 1], dt, b)
         new_states[k + 1, 0] = x
@@ -205,7 +214,7 @@ def forward_pass(states, controls, kff, K, alpha, umin, umax, v_min, dt, b, new_
 
 
 @njit(cache=True)
-def ilqr_solve(state, ref, controls, Q, R, umin, umax, v_min, dt, b, max_iter, tol, states_out, K_out):
+def ilqr_solve(state, ref, controls, Q, R, umin, umax, v_min, grip, dt, b, max_iter, tol, states_out, K_out):
     """iLQR for one vehicle from the initial guess `controls` (H, 2), updated in place.
 
     Writes the final rollout into states_out (H+1, 4) and gains into K_out (H, 2, 4). Returns (cost, iterations).
@@ -220,21 +229,23 @@ def ilqr_solve(state, ref, controls, Q, R, umin, umax, v_min, dt, b, max_iter, t
         states_out[:, i] = state[i]
     kff[:] = 0.0
     K_out[:] = 0.0
-    forward_pass(states_out, controls, kff, K_out, 0.0, umin, umax, v_min, dt, b, new_states, controls)
+    forward_pass(states_out, controls, kff, K_out, 0.0, umin, umax, v_min, grip, dt, b, new_states, controls)
     states_out[:] = new_states
     cost = tracking_cost(states_out, controls, ref, Q, R)
     mu = 0.0
     iters = 0
     for _ in range(max_iter):
         linearize(states_out, controls, dt, b, A, B)
-        exp1, exp2 = backward_pass(states_out, controls, ref, Q, R, A, B, umin, umax, v_min, dt, mu, kff, K_out)
+        exp1, exp2 = backward_pass(states_out, controls, ref, Q, R, A, B, umin, umax, v_min, grip, dt, b, mu, kff,
+                                   K_out)
         if -exp1 < tol * (cost + 1e-12):  # predicted decrease negligible: stationary for the box QP
             break
         accepted = False
         alpha = 1.0
         new_cost = cost
         for _ls in range(9):
-            forward_pass(states_out, controls, kff, K_out, alpha, umin, umax, v_min, dt, b, new_states, new_controls)
+            forward_pass(states_out, controls, kff, K_out, alpha, umin, umax, v_min, grip, dt, b, new_states,
+                         new_controls)
             new_cost = tracking_cost(new_states, new_controls, ref, Q, R)
             if new_cost < cost:
                 accepted = True
@@ -254,12 +265,12 @@ def ilqr_solve(state, ref, controls, Q, R, umin, umax, v_min, dt, b, max_iter, t
         if done:
             break
     linearize(states_out, controls, dt, b, A, B)
-    backward_pass(states_out, controls, ref, Q, R, A, B, umin, umax, v_min, dt, 0.0, kff, K_out)
+    backward_pass(states_out, controls, ref, Q, R, A, B, umin, umax, v_min, grip, dt, b, 0.0, kff, K_out)
     return cost, iters
 
 
 @njit(cache=True, parallel=True)
-def ilqr_batch(states, refs, init_controls, Q, R, umin, umax, v_min, dt, b, max_iter, tol):
+def ilqr_batch(states, refs, init_controls, Q, R, umin, umax, v_min, grip, dt, b, max_iter, tol):
     """iLQR for N independent vehicles in parallel. Shapes in the module docstring; init_controls (N, H, 2)."""
     N = states.shape[0]
     H = refs.shape[1] - 1
@@ -269,7 +280,7 @@ def ilqr_batch(states, refs, init_controls, Q, R, umin, umax, v_min, dt, b, max_
     cost = np.empty(N)
     iters = np.empty(N, dtype=np.int64)
     for n in prange(N):
-        c, it = ilqr_solve(states[n], refs[n], controls[n], Q, R, umin, umax, v_min, dt, b, max_iter, tol,
+        c, it = ilqr_solve(states[n], refs[n], controls[n], Q, R, umin, umax, v_min, grip, dt, b, max_iter, tol,
                            out_states[n], gains[n])
         cost[n] = c
         iters[n] = it
@@ -277,7 +288,7 @@ def ilqr_batch(states, refs, init_controls, Q, R, umin, umax, v_min, dt, b, max_
 
 
 @njit(cache=True)
-def ilqr_serial(states, refs, init_controls, Q, R, umin, umax, v_min, dt, b, max_iter, tol):
+def ilqr_serial(states, refs, init_controls, Q, R, umin, umax, v_min, grip, dt, b, max_iter, tol):
     """ilqr_batch on one thread (small fleets: a parallel launch costs more than it saves, and much more on
     shared cores)."""
     N = states.shape[0]
@@ -288,7 +299,7 @@ def ilqr_serial(states, refs, init_controls, Q, R, umin, umax, v_min, dt, b, max
     cost = np.empty(N)
     iters = np.empty(N, dtype=np.int64)
     for n in range(N):
-        c, it = ilqr_solve(states[n], refs[n], controls[n], Q, R, umin, umax, v_min, dt, b, max_iter, tol,
+        c, it = ilqr_solve(states[n], refs[n], controls[n], Q, R, umin, umax, v_min, grip, dt, b, max_iter, tol,
                            out_states[n], gains[n])
         cost[n] = c
         iters[n] = it
@@ -299,15 +310,17 @@ PARALLEL_FROM = 64  # vehicles; below this the batch runs on one thread
 
 
 def solve_tracking(states, refs, Q, R, umin, umax, dt, b, max_iter=30, tol=1e-6, init_controls=None,
-                   v_min=0.0, parallel=True) -> ILQRResult:
-    """Typed entry point: see the module docstring for shapes; init_controls default zeros; v_min [m/s];
-    parallel: threads from PARALLEL_FROM vehicles on."""
+                   v_min=0.0, parallel=True, grip=np.inf) -> ILQRResult:
+    """Typed entry point: see the module docstring for shapes; init_controls default zeros; v_min [m/s]; grip
+    [m/s^2]: the steering bound falls with speed (dynamics.steer_limit); parallel: threads from PARALLEL_FROM
+    vehicles on."""
     N, H1, _ = refs.shape
     if init_controls is None:
         init_controls = np.zeros((N, H1 - 1, 2))
     batch = ilqr_batch if parallel and N >= PARALLEL_FROM else ilqr_serial
     out = batch(np.ascontiguousarray(states, dtype=np.float64), np.ascontiguousarray(refs, dtype=np.float64),
                      np.ascontiguousarray(init_controls, dtype=np.float64), np.asarray(Q, float), np.asarray(R, float),
-                     np.asarray(umin, float), np.asarray(umax, float), float(v_min), float(dt), float(b), int(max_iter),
+                     np.asarray(umin, float), np.asarray(umax, float), float(v_min), float(grip), float(dt), float(b),
+                     int(max_iter),
                      float(tol))
     return ILQRResult(*out)

@@ -19,14 +19,15 @@ violated pair braking straight ahead (`braking_start`); the better of the two re
      0.84 m of violation through all 12 iterations while the braking start cleared it; a plan stuck at its
      irreducible few centimetres spent thousands of ADMM iterations on no change).
 
-The acceleration keeps the speed floor a_k >= (v_min - v_k) / dt (dynamics.accel_floor): in the linearised
-problem as a bound on du at the linearisation point's speeds, in the rollouts at the rolled-out speeds (exact).
+The acceleration keeps the speed floor a_k >= (v_min - v_k) / dt (dynamics.accel_floor), and the steering the
+grip limit |delta_k| <= atan(b grip / v_k^2) (dynamics.steer_limit): in the linearised problem as bounds on du at
+the linearisation point's speeds, in the rollouts at the rolled-out speeds (exact).
 
 Parked vehicles (moving = False) keep their trajectory and act as obstacles. A moving vehicle that has no pair
 keeps its iLQR plan: nothing constrains it, so that plan is already optimal for the joint problem.
 
-fparams: (12,) [rho, rho_u, sigma, penalty, tol_primal, tol_dual, cost_tol, viol_tol, pair_cutoff, relax,
-row_activation, v_min m/s];
+fparams: (13,) [rho, rho_u, sigma, penalty, tol_primal, tol_dual, cost_tol, viol_tol, pair_cutoff, relax,
+row_activation, v_min m/s, grip m/s^2 (inf: none)];
 iparams: (7,) [admm_iterations, outer_iterations, adapt_every, large_component, large_outer_iterations,
 large_admm_iterations, stall_iterations] (a component with more than large_component moving vehicles gets the
 smaller caps). Shapes as in ilqr.py; a subgraph is a contiguous block of the arrays.
@@ -41,7 +42,7 @@ from numba import njit, prange
 
 from codrive_cli.planning.admm import admm_solve, build_adjacency
 from codrive_cli.planning.collision import n_blocks, pair_rows_into, pair_values
-from codrive_cli.planning.dynamics import accel_floor, linearize
+from codrive_cli.planning.dynamics import accel_floor, linearize, steer_limit
 from codrive_cli.planning.ilqr import tracking_cost
 from codrive_cli.sim.bicycle import step_state
 
@@ -157,11 +158,14 @@ def grow_pairs(traj, moving, cutoff, geom, flag, pair_veh, u):
 
 
 @njit(cache=True)
-def linearize_group(traj, controls, refs, Q, R, umin, umax, v_min, dt, b, A, B, w, r, lo, hi):
+def linearize_group(traj, controls, refs, Q, R, umin, umax, v_min, grip, dt, b, A, B, w, r, lo, hi):
     """Quadratic model of every vehicle's tracking problem around (traj, controls).
 
     Writes A (n, H, 4, 4), B (n, H, 4, 2), state gradient w (n, H+1, 4), control gradient r (n, H, 2) and the
-    bounds lo, hi (n, H, 2) on du (the acceleration's at the speed floor of the linearisation point). The Hessians are constant: diag(2 Q) (+ 2 sigma, by the caller) and diag(2 R).
+    bounds lo, hi (n, H, 2) on du: the acceleration's at the speed floor, the steering's at the grip limit
+    (dynamics.steer_limit), both at the linearisation point's speed and widened to keep du = 0 admissible (the
+    rollout clamps to the exact bounds). The Hessians are constant: diag(2 Q) (+ 2 sigma, by the caller) and
+    diag(2 R).
     """
     n = traj.shape[0]
     H = controls.shape[1]
@@ -175,7 +179,10 @@ def linearize_group(traj, controls, refs, Q, R, umin, umax, v_min, dt, b, A, B, 
                 r[i, k, c] = 2.0 * R[c] * controls[i, k, c]
                 lo[i, k, c] = umin[c] - controls[i, k, c]
                 hi[i, k, c] = umax[c] - controls[i, k, c]
-            lo[i, k, 1] = min(accel_floor(traj[i, k, 3], v_min, dt, umin[1], umax[1]) - controls[i, k, 1], 0.0)
+            v = traj[i, k, 3]
+            lo[i, k, 0] = min(-steer_limit(v, -umin[0], grip, b) - controls[i, k, 0], 0.0)
+            hi[i, k, 0] = max(steer_limit(v, umax[0], grip, b) - controls[i, k, 0], 0.0)
+            lo[i, k, 1] = min(accel_floor(v, v_min, dt, umin[1], umax[1]) - controls[i, k, 1], 0.0)
 
 
 @njit(cache=True)
@@ -231,9 +238,9 @@ def _relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax,
 
     Returns (outer_iterations, admm_iterations, primal [m], dual [m], violation [m], min_h [m], cost, pairs, merit).
     """
-    rho, rho_u, sigma, penalty, tol_p, tol_d, cost_tol, viol_tol, cutoff, relax, activation, v_min = (
+    rho, rho_u, sigma, penalty, tol_p, tol_d, cost_tol, viol_tol, cutoff, relax, activation, v_min, grip = (
         fparams[0], fparams[1], fparams[2], fparams[3], fparams[4], fparams[5], fparams[6], fparams[7], fparams[8],
-        fparams[9], fparams[10], fparams[11])
+        fparams[9], fparams[10], fparams[11], fparams[12])
     admm_iters = iparams[0]
     outer_iters = iparams[1]
     if moving.sum() > iparams[3]:
@@ -282,7 +289,7 @@ def _relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax,
         if P == 0:
             break
         outer += 1
-        linearize_group(traj, controls, refs, Q, R, umin, umax, v_min, dt, b, A, B, w, r, lo, hi)
+        linearize_group(traj, controls, refs, Q, R, umin, umax, v_min, grip, dt, b, A, B, w, r, lo, hi)
         w_in[:] = 0.0
         coef = np.empty((P, 2, NB, 4, 4))
         beta = np.empty((P, NB, 4))
@@ -310,8 +317,13 @@ def _relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax,
                             v = controls[i, k, c] + alpha * du[i, k, c]
                             for a in range(4):
                                 v += K[i, k, c, a] * (new_traj[i, k, a] - traj[i, k, a] - alpha * dz[i, k, a])
-                            lo_c = umin[c] if c == 0 else accel_floor(new_traj[i, k, 3], v_min, dt, umin[1], umax[1])
-                            new_controls[i, k, c] = min(max(v, lo_c), umax[c])
+                            speed = new_traj[i, k, 3]
+                            if c == 0:
+                                lo_c = -steer_limit(speed, -umin[0], grip, b)
+                                hi_c = steer_limit(speed, umax[0], grip, b)
+                            else:
+                                lo_c, hi_c = accel_floor(speed, v_min, dt, umin[1], umax[1]), umax[1]
+                            new_controls[i, k, c] = min(max(v, lo_c), hi_c)
                         else:
                             new_controls[i, k, c] = controls[i, k, c]
                     if stepped:
@@ -444,14 +456,14 @@ class LinearizedOCP(NamedTuple):
 
 
 def linearized_ocp(traj, controls, refs, moving, Q, R, sigma, umin, umax, dt, b, geom, cutoff,
-                   activation=np.inf, v_min=-np.inf) -> LinearizedOCP:
+                   activation=np.inf, v_min=-np.inf, grip=np.inf) -> LinearizedOCP:
     """Build the subproblem solve_group would pose at (traj (n, H+1, 4), controls (n, H, 2))."""
     n, H = controls.shape[:2]
     A, B = np.empty((n, H, 4, 4)), np.empty((n, H, 4, 2))
     w, r = np.empty((n, H + 1, 4)), np.empty((n, H, 2))
     lo, hi = np.empty((n, H, 2)), np.empty((n, H, 2))
     Q, R = np.asarray(Q, float), np.asarray(R, float)
-    linearize_group(traj, controls, refs, Q, R, np.asarray(umin, float), np.asarray(umax, float), v_min, dt, b,
+    linearize_group(traj, controls, refs, Q, R, np.asarray(umin, float), np.asarray(umax, float), v_min, grip, dt, b,
                     A, B, w, r, lo, hi)
     pair_veh, _ = grow_pairs(traj, moving, cutoff, geom, np.zeros((n, n), dtype=np.bool_), np.empty((0, 2), np.int64),
                              np.zeros((0, 2, n_blocks(geom, H), 4)))

@@ -8,6 +8,7 @@ import time
 import numpy as np
 
 from codrive_cli.planning.base import STANDING_SPEED, PlanningProblem
+from codrive_cli.planning.dynamics import steer_limits
 from codrive_cli.planning.episode_planner import episode_planner
 from codrive_cli.sim.following import leader_stop_lines
 from codrive_cli.sim.junctions import JunctionControl
@@ -111,6 +112,7 @@ class PlanStage:
         error[:, 2] = _wrap(error[:, 2])
         u = plan.controls[:, j] + np.einsum("nij,nj->ni", plan.gains[:, j], error)
         v = self.world.scenario.vehicle
-        u[:, 0] = np.clip(u[:, 0], -v.steer_max, v.steer_max)
+        steer = steer_limits(self.world.fleet.states[:, 3], v.steer_max, v.lateral_grip, v.wheelbase)
+        u[:, 0] = np.clip(u[:, 0], -steer, steer)   # the tyres' grip, as the planner assumed
         u[:, 1] = np.clip(u[:, 1], v.accel_min, v.accel_max)
         return u

@@ -30,6 +30,7 @@ def test_paper_settings_have_the_papers_fleet_and_request_counts():
     ({"planner": {"name": "teleport"}}, "planner", "unknown planner 'teleport'"),
     ({"requests": {"per_period": [3, 1]}}, "requests.per_period", "low <= high"),
     ({"vlm": {"api_key_env": "sk-abc-123"}}, "vlm.api_key_env", "NAME of an environment variable"),
+    ({"vehicle": {"lateral_grip": 2.0}}, "vehicle", "below lateral_accel_max"),
 ])
 def test_invalid_fields_are_named(write_scenario, patch, field, reason):
     with pytest.raises(ScenarioError) as err:

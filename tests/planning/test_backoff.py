@@ -148,3 +148,21 @@ def test_backing_off_needs_eligibility_room_behind_and_a_partner_it_frees():
     near3 = np.array([[0, 1], [0, 2]])
     assert not len(backing_vehicles(behind, near3, np.array([True, False]), np.array([True, False, False]),
                                     np.zeros(3, bool), 0.5, BOX, _params([5.0, 5.0, 5.0])).vehicles)
+
+
+def test_a_vehicle_standing_close_beside_another_may_still_back_away_along_it():
+    """Knots brake to rest a few decimetres apart. A car standing 0.3 m beside vehicle 0, parallel to it, is no
+    closer all the way back: vehicle 0 backs off all the same (it did not while the way back had to keep 0.5 m
+    to everyone, and a three-car knot in a junction box stood for the rest of an hour)."""
+    traj, gap = _locked_pair(), 0.3
+    beside = np.tile([0.0, -(1.8 + gap), 0.0, 0.0], (1, H + 1, 1))
+    traj3 = np.concatenate([traj, beside])
+    near3, violated3 = np.array([[0, 1], [0, 2]]), np.array([True, False])
+    back = backing_vehicles(traj3, near3, violated3, np.array([True, False, False]), np.zeros(3, bool), 0.5, BOX,
+                            _params([5.0, 5.0, 5.0]))
+    assert back.vehicles.tolist() == [0] and back.distance[0] > 0.0
+    gaps = [pair_geometry(np.stack([s, beside[0, 0]]), *BOX).min_gap for s in back.states[0]]
+    assert min(gaps) >= gap - 1e-6                                  # never closer than it stood
+    behind = np.concatenate([traj, np.tile([-4.7 - 0.3, 0.0, 0.0, 0.0], (1, H + 1, 1))])   # 0.3 m behind it
+    assert not len(backing_vehicles(behind, near3, violated3, np.array([True, False, False]), np.zeros(3, bool),
+                                    0.5, BOX, _params([5.0, 5.0, 5.0])).vehicles)      # backing would close it

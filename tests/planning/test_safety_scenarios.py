@@ -41,3 +41,14 @@ def test_cooperative_planning_is_collision_free_and_dynamically_consistent(name,
     for k in range(len(data) - 1):
         np.testing.assert_allclose(data[k + 1, :, :4], step_fleet(data[k, :, :4], data[k, :, 4:], 0.1, 2.8),
                                    rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_cooperative_planning_within_the_grip_is_collision_free(name, tmp_path):
+    """Without a grip limit the evasive manoeuvres of these scenarios reach 8-30 m/s^2 of lateral acceleration;
+    with vehicle.lateral_grip = 4 m/s^2 the executed steps keep it, and nobody collides."""
+    scenario = load_scenario(SAFETY / f"{name}.yaml", ["planner.name=admm", "vehicle.lateral_grip=4.0"])
+    result = run_episode(scenario, out_dir=tmp_path, record=False)
+    assert result.summary["collisions"] == 0 and result.summary["min_gap"] > 0.05
+    traj = pd.read_parquet(result.run_dir / "trajectories.parquet")
+    assert (traj.v ** 2 * np.abs(np.tan(traj.delta)) / 2.8).max() <= 4.0 + 1e-9
