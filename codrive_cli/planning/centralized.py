@@ -12,7 +12,7 @@ import time
 import numpy as np
 
 from codrive_cli.planning.base import Bounds, Grouping, PlanningProblem, PlanResult
-from codrive_cli.planning.collision import geometry_for
+from codrive_cli.planning.collision import geometry_for, normal_shifts
 from codrive_cli.planning.cooperative import interaction_blocks
 from codrive_cli.planning.grouping import merge_groups, with_rule_net
 from codrive_cli.planning.ilqr import solve_tracking
@@ -79,11 +79,12 @@ def _row(ca, zi, zj, o, e, geom):
     return a * (ca.sqrt((lon / a) ** 2 + (lat / b) ** 2 + 1e-12) - 1.0 - margin)
 
 
-def _separating_row(ca, ze, zo, o, se, so, geom):
-    """Braking row (collision._separating_row): beyond the inflated ellipse's tangent line facing the circle."""
+def _separating_row(ca, ze, zo, o, se, so, ne, no, geom):
+    """Braking row (collision._separating_row): beyond the inflated ellipse's tangent line facing the circle in
+    the configuration moved ne, no forward (collision.normal_shifts)."""
     a, b, e, margin = geom[2], geom[3], geom[4], geom[5]
     ce, sne, co, sno = ca.cos(ze[2]), ca.sin(ze[2]), ca.cos(zo[2]), ca.sin(zo[2])
-    dx, dy = ze[0] + o * ce - zo[0] - e * co, ze[1] + o * sne - zo[1] - e * sno
+    dx, dy = ze[0] + (o + ne) * ce - zo[0] - (e + no) * co, ze[1] + (o + ne) * sne - zo[1] - (e + no) * sno
     lon, lat = co * dx + sno * dy, -sno * dx + co * dy
     g_lon, g_lat = lon / a ** 2, lat / b ** 2  # level-set gradient in the owner frame (up to a positive factor)
     gx, gy = co * g_lon - sno * g_lat, sno * g_lon + co * g_lat
@@ -101,8 +102,9 @@ def _braking(ca, v, tau, decel):
     return ca.if_else(v > decel * tau, v * tau - 0.5 * decel * tau ** 2, v ** 2 / (2 * decel))
 
 
-def _pair_rows(ca, Zi, Zj, geom, t_stop):
-    """All rows of a pair (collision.pair_rows_into); t_stop [s] fixes the braking times, as the linearisation does."""
+def _pair_rows(ca, Zi, Zj, geom, t_stop, shifts):
+    """All rows of a pair (collision.pair_rows_into); t_stop [s] fixes the braking times and shifts (4, 2) [m] the
+    separating normals (collision.normal_shifts), as the linearisation does."""
     H = Zi.shape[0] - 1
     e = geom[4]
     rows = []
@@ -113,9 +115,9 @@ def _pair_rows(ca, Zi, Zj, geom, t_stop):
     for m in range(1, samples + 1):
         tau = m * t_stop / samples
         si, sj = _braking(ca, Zi[H, 3], tau, geom[6]), _braking(ca, Zj[H, 3], tau, geom[6])
-        for o in geom[:2]:
-            rows += [_separating_row(ca, Zi[H, :], Zj[H, :], o, si, sj, geom),
-                     _separating_row(ca, Zj[H, :], Zi[H, :], o, sj, si, geom)]
+        for q, o in enumerate(geom[:2]):
+            rows += [_separating_row(ca, Zi[H, :], Zj[H, :], o, si, sj, shifts[q, 0], shifts[q, 1], geom),
+                     _separating_row(ca, Zj[H, :], Zi[H, :], o, sj, si, shifts[2 + q, 0], shifts[2 + q, 1], geom)]
     return ca.vertcat(*rows)
 
 
@@ -127,7 +129,8 @@ def _model(ca, H, dt, b, Q, R, geom):
     step = ca.Function("step", [z, u], [ca.vertcat(z[0] + f * ca.cos(z[2]), z[1] + f * ca.sin(z[2]),
                                                    z[2] + ca.asin(g / b), z[3] + dt * u[1])])
     zi, zj, t_stop = ca.SX.sym("zi", H + 1, 4), ca.SX.sym("zj", H + 1, 4), ca.SX.sym("t_stop")
-    rows = ca.Function("rows", [zi, zj, t_stop], [_pair_rows(ca, zi, zj, geom, t_stop)])
+    shifts = ca.SX.sym("shifts", 4, 2)
+    rows = ca.Function("rows", [zi, zj, t_stop, shifts], [_pair_rows(ca, zi, zj, geom, t_stop, shifts)])
     return step, rows
 
 
@@ -163,7 +166,8 @@ def solve_ocp(states, refs, controls0, traj0, moving, Q, R, umin, umax, dt, b, g
         for j in range(i + 1, n):
             if (moving[i] or moving[j]) and _close(traj0[i], traj0[j], pair_cutoff):
                 t_stop = max(traj0[i, -1, 3], traj0[j, -1, 3], 0.0) / geom[6] if geom[7] > 0 else 0.0
-                opti.subject_to(rows(Z[i], Z[j], t_stop) >= 0)
+                shifts = normal_shifts(traj0[i], traj0[j], geom, t_stop)
+                opti.subject_to(rows(Z[i], Z[j], t_stop, ca.DM(shifts)) >= 0)
     opti.minimize(obj)
     _ipopt(opti, max_iter, tol)
     t0 = time.perf_counter()

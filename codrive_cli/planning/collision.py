@@ -24,10 +24,24 @@ Gauss-Newton), h = n . (c_o(tau) - q(tau)) - (1 + margin) sqrt((a n_lon)^2 + (b 
 centre must stay beyond the tangent line of the inflated ellipse that faces it. Same-speed followers are not
 affected (both shift alike) and a parked vehicle stays put (v = 0).
 
+Normal at the closest approach (`brake_normal: closest`, geom[8] = 1). The terminal normal is conservative for a
+vehicle that would brake past another alongside: a car at 10 m/s whose plan ends 5 m short of a taxi parked at
+the kerb (3.05 m to the side, 1.25 m of box gap) has the taxi ahead-right at tau = 0, so the normal points mostly
+along its path, and braking straight on crosses the tangent line although it never comes within the ellipse; the
+planner answered by swerving away from every parked car it passed (up to 1.3 m, at the grip limit). Any one
+normal shared by a row's samples certifies a straight braking path past a parked vehicle between the samples too
+(the segments between them lie in the same half-plane), so the choice is how conservative it is. When the braking
+paths' closest approach (golden section over tau) clears the inflated ellipse, the row takes the normal there:
+abeam a parked car it points across the road, and braking past is no conflict. Otherwise it takes the terminal
+one, which never points through the obstacle. (The ellipse test at each sample instead let braking vehicles
+"escape" forward through obstacles: 1 collision in the first 350 s of `city-1000` on each of two seeds.) The
+normals are fixed at the linearisation point, with the braking times (normal_shifts).
+
 The norm is convex in c_o - q_j (and the braking rows are half-planes), so for fixed headings and speeds each
 linearised row is an inner approximation.
 
-geom: (8,) [offset_front m, offset_rear m, a m, b m, e m, margin -, d_brake m/s^2, M (0: no envelope)];
+geom: (9,) [offset_front m, offset_rear m, a m, b m, e m, margin -, d_brake m/s^2, M (0: no envelope),
+normals (0: terminal, 1: closest approach)];
 trajectories (H+1, 4) [x, y, theta, v].
 """
 
@@ -39,11 +53,12 @@ import numpy as np
 from numba import njit
 
 
-def make_geometry(offsets, semi_axes, ellipse_offset, margin, brake_decel=0.0, brake_samples=0) -> np.ndarray:
-    """Pack the collision model into the (8,) array the kernels take."""
+def make_geometry(offsets, semi_axes, ellipse_offset, margin, brake_decel=0.0, brake_samples=0,
+                  brake_normal="terminal") -> np.ndarray:
+    """Pack the collision model into the (9,) array the kernels take."""
     samples = brake_samples if brake_decel > 0 else 0
     return np.array([offsets[0], offsets[1], semi_axes[0], semi_axes[1], ellipse_offset, margin, brake_decel,
-                     samples], dtype=np.float64)
+                     samples, 1.0 if brake_normal == "closest" else 0.0], dtype=np.float64)
 
 
 @njit(cache=True)
@@ -115,18 +130,19 @@ def stopping_time(zi, zj, geom):
 
 
 @njit(cache=True, inline="always")
-def _separating_row(ze, zo, o, se, dse, so, dso, geom):
+def _separating_row(ze, zo, o, se, dse, so, dso, ne, no, geom):
     """Braking row of ego circle o (ego ze moved se forward) against the owner's ellipse (zo moved so forward).
 
-    The normal is the ellipse level-set gradient of the unshifted configuration. Returns (h, gradient w.r.t. ze
-    (4), gradient w.r.t. zo (4)) with the normal held fixed.
+    The normal is the ellipse level-set gradient of the configuration with the ego moved ne and the owner no
+    forward (0, 0: the terminal one; normal_shifts). Returns (h, gradient w.r.t. ze (4), gradient w.r.t. zo (4))
+    with the normal held fixed.
     """
     a = geom[2]
     b = geom[3]
     e = geom[4]
     ce, sne = math.cos(ze[2]), math.sin(ze[2])
     co, sno = math.cos(zo[2]), math.sin(zo[2])
-    g = circle_vs_ellipse(ze[0], ze[1], ze[2], zo[0], zo[1], zo[2], o, e, geom)
+    g = circle_vs_ellipse(ze[0], ze[1], ze[2], zo[0], zo[1], zo[2], o + ne, e + no, geom)
     norm = math.sqrt(g[1] * g[1] + g[2] * g[2])
     nx, ny = (g[1] / norm, g[2] / norm) if norm > 1e-12 else (co, sno)
     n_lon = co * nx + sno * ny
@@ -144,8 +160,53 @@ def _separating_row(ze, zo, o, se, dse, so, dso, geom):
     return h, nx, ny, ge_t, ge_v, -nx, -ny, go_t, go_v
 
 
+CLOSEST_ITERATIONS = 30  # golden-section steps for the closest approach of a braking path (t_stop / 1e6)
+
+
 @njit(cache=True, inline="always")
-def _block_row(zi, zj, k, r, H, geom, t_stop):
+def _braked_row(ze, zo, o, tau, geom):
+    """Step-row value h [m] of ego circle o against the owner's ellipse once both braked for tau [s], and the
+    distances [m] they moved."""
+    se = _braking(ze[3], tau, geom[6])[0]
+    so = _braking(zo[3], tau, geom[6])[0]
+    return circle_vs_ellipse(ze[0], ze[1], ze[2], zo[0], zo[1], zo[2], o + se, geom[4] + so, geom)[0], se, so
+
+
+@njit(cache=True)
+def normal_shifts(zi, zj, geom, t_stop):
+    """(4, 2) [ego, owner] distances [m] moved forward in the configuration whose ellipse normal each braking row
+    r takes (ego i for rows 0, 1, ego j for rows 2, 3): (0, 0), the terminal one; with closest-approach normals
+    (geom[8]) the closest approach of the braking paths to the ellipse (golden section over [0, t_stop]), where
+    it clears the ellipse."""
+    out = np.zeros((4, 2))
+    if geom[8] <= 0.0 or geom[7] <= 0 or t_stop <= 0.0:
+        return out
+    H = zi.shape[0] - 1
+    ratio = 0.5 * (math.sqrt(5.0) - 1.0)
+    for r in range(4):
+        ze, zo = (zi[H], zj[H]) if r < 2 else (zj[H], zi[H])
+        o = geom[r % 2]
+        lo, hi = 0.0, t_stop
+        for _ in range(CLOSEST_ITERATIONS):
+            a = hi - ratio * (hi - lo)
+            b = lo + ratio * (hi - lo)
+            if _braked_row(ze, zo, o, a, geom)[0] < _braked_row(ze, zo, o, b, geom)[0]:
+                hi = b
+            else:
+                lo = a
+        best, se, so = _braked_row(ze, zo, o, 0.5 * (lo + hi), geom)
+        for tau in (0.0, t_stop):          # the closest approach may be at either end
+            h, e0, e1 = _braked_row(ze, zo, o, tau, geom)
+            if h < best:
+                best, se, so = h, e0, e1
+        if best > 0.0:
+            out[r, 0] = se
+            out[r, 1] = so
+    return out
+
+
+@njit(cache=True, inline="always")
+def _block_row(zi, zj, k, r, H, geom, t_stop, shifts):
     """Row r of block k: (h, gradient w.r.t. zi (4 values), gradient w.r.t. zj (4 values))."""
     if k < H:
         return _row(zi[k + 1], zj[k + 1], r, geom)
@@ -155,29 +216,32 @@ def _block_row(zi, zj, k, r, H, geom, t_stop):
     sj, dsj = _braking(zj[H, 3], tau, decel)
     o = geom[r % 2]
     if r < 2:
-        return _separating_row(zi[H], zj[H], o, si, dsi, sj, dsj, geom)
-    h, b0, b1, b2, b3, a0, a1, a2, a3 = _separating_row(zj[H], zi[H], o, sj, dsj, si, dsi, geom)
+        return _separating_row(zi[H], zj[H], o, si, dsi, sj, dsj, shifts[r, 0], shifts[r, 1], geom)
+    h, b0, b1, b2, b3, a0, a1, a2, a3 = _separating_row(zj[H], zi[H], o, sj, dsj, si, dsi, shifts[r, 0],
+                                                        shifts[r, 1], geom)
     return h, a0, a1, a2, a3, b0, b1, b2, b3
 
 
 @njit(cache=True)
 def pair_rows_into(zi, zj, geom, coef_i, coef_j, bound):
-    """Linearise every row of pair (i, j) (braking times from the linearisation point, then held fixed).
+    """Linearise every row of pair (i, j) (braking times and separating normals from the linearisation point,
+    then held fixed).
 
     zi, zj: (H+1, 4) trajectories. Writes coef_i, coef_j (H+M, 4, 4) (row gradients w.r.t. the state of the
     block's step, min(k + 1, H)) and bound (H+M, 4) = -h, so that the linearised rows read
     coef_i . dz_i + coef_j . dz_j >= bound.
     """
-    rows_at_braking_time(zi, zj, geom, stopping_time(zi, zj, geom), coef_i, coef_j, bound)
+    t_stop = stopping_time(zi, zj, geom)
+    rows_at_braking_time(zi, zj, geom, t_stop, normal_shifts(zi, zj, geom, t_stop), coef_i, coef_j, bound)
 
 
 @njit(cache=True)
-def rows_at_braking_time(zi, zj, geom, t_stop, coef_i, coef_j, bound):
-    """pair_rows_into with the braking times tau_m = m t_stop / M given."""
+def rows_at_braking_time(zi, zj, geom, t_stop, shifts, coef_i, coef_j, bound):
+    """pair_rows_into with the braking times tau_m = m t_stop / M and the normals' shifts (4, 2) given."""
     H = zi.shape[0] - 1
     for k in range(coef_i.shape[0]):
         for r in range(4):
-            h, a0, a1, a2, a3, b0, b1, b2, b3 = _block_row(zi, zj, k, r, H, geom, t_stop)
+            h, a0, a1, a2, a3, b0, b1, b2, b3 = _block_row(zi, zj, k, r, H, geom, t_stop, shifts)
             coef_i[k, r, 0] = a0
             coef_i[k, r, 1] = a1
             coef_i[k, r, 2] = a2
@@ -196,9 +260,10 @@ def pair_values(zi, zj, geom):
     best = np.inf
     total = 0.0
     t_stop = stopping_time(zi, zj, geom)
+    shifts = normal_shifts(zi, zj, geom, t_stop)
     for k in range(H + int(geom[7])):
         for r in range(4):
-            h = _block_row(zi, zj, k, r, H, geom, t_stop)[0]
+            h = _block_row(zi, zj, k, r, H, geom, t_stop, shifts)[0]
             best = min(best, h)
             if h < 0.0:
                 total -= h
@@ -209,4 +274,5 @@ def geometry_for(options, wheelbase: float):
     """The collision geometry a planner's options describe (AdmmOptions or CentralizedOptions)."""
     o = options
     offset = o.ellipse_offset if o.ellipse_offset is not None else 0.5 * wheelbase
-    return make_geometry(o.circle_offsets, o.ellipse_semi_axes, offset, o.safety_margin, o.brake_decel, o.brake_samples)
+    return make_geometry(o.circle_offsets, o.ellipse_semi_axes, offset, o.safety_margin, o.brake_decel, o.brake_samples,
+                         o.brake_normal)

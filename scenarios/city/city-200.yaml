@@ -4,6 +4,9 @@
 name: city-200
 map: builtin:city
 seed: 0
+vehicle:
+  lateral_grip: 7.0             # tyres' limit [m/s^2]: no steering beyond atan(b grip / v^2) at speed (0.19 rad at
+                                # 10 m/s); without it evasive plans pulled up to 37 m/s^2 (README)
 fleet:
   size: 200
   wait_at: kerb                 # idle taxis and waiting passengers beside the road, clear of traffic

@@ -3,12 +3,14 @@
 import numpy as np
 import pytest
 
-from codrive_cli.planning.collision import (circle_vs_ellipse, make_geometry, pair_rows_into, pair_values,
-                                            rows_at_braking_time, stopping_time)
+from codrive_cli.planning.collision import (_braking, circle_vs_ellipse, make_geometry, normal_shifts,
+                                            pair_rows_into, pair_values, rows_at_braking_time, stopping_time)
 
 A_LONG, B_LAT, MARGIN = 4.275, 2.375, 0.1
 GEOM = make_geometry((2.68, -0.28), (A_LONG, B_LAT), 1.4, MARGIN)
 BRAKING = make_geometry((2.68, -0.28), (A_LONG, B_LAT), 1.4, MARGIN, brake_decel=4.0, brake_samples=5)
+PER_SAMPLE = make_geometry((2.68, -0.28), (A_LONG, B_LAT), 1.4, MARGIN, brake_decel=4.0, brake_samples=5,
+                           brake_normal="closest")
 
 
 @pytest.mark.parametrize("heading", [0.0, 0.7, -2.0])
@@ -45,7 +47,7 @@ def _trajectories(rng, H=6):
     return zi, zj
 
 
-@pytest.mark.parametrize("geom", [GEOM, BRAKING])
+@pytest.mark.parametrize("geom", [GEOM, BRAKING, PER_SAMPLE])
 def test_row_gradients_match_differences(geom):
     """Step rows: the exact gradient. Braking rows: exact in the speeds (braking times fixed); their separating
     normal is frozen (Gauss-Newton), so in positions the two sides' gradients are opposite unit vectors."""
@@ -56,6 +58,7 @@ def test_row_gradients_match_differences(geom):
     for _ in range(5):
         zi, zj = _trajectories(rng, H)
         t_stop = stopping_time(zi, zj, geom)
+        shifts = normal_shifts(zi, zj, geom, t_stop)
         ci, cj, beta = np.empty((nb, 4, 4)), np.empty((nb, 4, 4)), np.empty((nb, 4))
         pair_rows_into(zi, zj, geom, ci, cj, beta)
         scratch = np.empty((nb, 4, 4))
@@ -68,7 +71,7 @@ def test_row_gradients_match_differences(geom):
                         z = [zi.copy(), zj.copy()]
                         z[side][step, c] += sign * eps
                         b = np.empty((nb, 4))
-                        rows_at_braking_time(z[0], z[1], geom, t_stop, scratch, scratch.copy(), b)
+                        rows_at_braking_time(z[0], z[1], geom, t_stop, shifts, scratch, scratch.copy(), b)
                         bounds.append(b[k])
                     np.testing.assert_allclose(coef[k, :, c], -(bounds[0] - bounds[1]) / (2 * eps), atol=1e-5)
             if k >= H:
@@ -76,21 +79,60 @@ def test_row_gradients_match_differences(geom):
                 np.testing.assert_allclose(np.hypot(ci[k, :, 0], ci[k, :, 1]), 1.0, atol=1e-12)
 
 
-def test_braking_rows_stop_a_follower_behind_a_parked_vehicle():
+@pytest.mark.parametrize("geom", [BRAKING, PER_SAMPLE])
+def test_braking_rows_stop_a_follower_behind_a_parked_vehicle(geom):
     """Behind a parked car: the braking rows are violated when the stopping distance reaches the car, and
     lowering the terminal speed is what helps (no escape through the obstacle)."""
     H = 2
     zi = np.array([[0.0, 0, 0, 10], [1.0, 0, 0, 10], [2.0, 0, 0, 10]])
     zj = np.array([[14.0, 0, 0, 0]] * 3)  # parked 12 m ahead of i's terminal rear axle
-    nb = H + int(BRAKING[7])
+    nb = H + int(geom[7])
     ci, cj, beta = np.empty((nb, 4, 4)), np.empty((nb, 4, 4)), np.empty((nb, 4))
-    pair_rows_into(zi, zj, BRAKING, ci, cj, beta)
+    pair_rows_into(zi, zj, geom, ci, cj, beta)
     assert np.all(beta[:H] < 0)       # the steps themselves are clear
     assert beta[H:].max() > 0         # braking from 10 m/s at 4 m/s^2 takes 12.5 m: too far
     violated = beta[H:] > 0
     assert np.all(ci[H:, :, 3][violated] < 0)  # slower is safer, for every violated braking row
-    h, _ = pair_values(np.array([[0.0, 0, 0, 10], [1.0, 0, 0, 10], [2.0, 0, 0, 4.0]]), zj, BRAKING)
+    h, _ = pair_values(np.array([[0.0, 0, 0, 10], [1.0, 0, 0, 10], [2.0, 0, 0, 4.0]]), zj, geom)
     assert h > 0                      # from 4 m/s the car stops in 2 m: clear
+
+
+def test_per_sample_braking_rows_let_a_car_brake_past_one_parked_alongside():
+    """A car at 10 m/s whose plan ends 5 m short of a car parked 3.05 m to its side (1.25 m of box gap) would
+    brake past it clear of its ellipse: per-sample normals see that; the terminal normal flags it."""
+    H = 2
+    zi = np.array([[31.0, 0, 0, 10], [33.0, 0, 0, 10], [35.0, 0, 0, 10]])
+    zj = np.array([[40.0, -3.05, 0, 0]] * 3)
+    wide = make_geometry((2.68, -0.28), (A_LONG, B_LAT), 1.4, 0.2, brake_decel=4.0, brake_samples=5)
+    sample = make_geometry((2.68, -0.28), (A_LONG, B_LAT), 1.4, 0.2, brake_decel=4.0, brake_samples=5,
+                           brake_normal="closest")
+    assert pair_values(zi, zj, wide)[0] < -1.0
+    assert pair_values(zi, zj, sample)[0] > 0.0
+
+
+@pytest.mark.parametrize("geom", [BRAKING, PER_SAMPLE])
+def test_clear_braking_rows_certify_braking_past_a_parked_vehicle(geom):
+    """Every row >= 0 with a parked vehicle j: i braking straight on from its terminal state stays outside j's
+    inflated ellipse at every time, not only at the samples (brute force over sampled configurations)."""
+    rng = np.random.default_rng(6)
+    H, certified = 1, 0
+    nb = H + int(geom[7])
+    for _ in range(3000):
+        zi, zj = _trajectories(rng, H)
+        zj[:, 3] = 0.0
+        zj[1] = zj[0]
+        t_stop = stopping_time(zi, zj, geom)
+        ci, cj, beta = np.empty((nb, 4, 4)), np.empty((nb, 4, 4)), np.empty((nb, 4))
+        pair_rows_into(zi, zj, geom, ci, cj, beta)
+        if beta.max() > 0:               # the step rows hold the terminal state outside, the braking rows the rest
+            continue
+        certified += 1
+        for tau in np.linspace(0.0, t_stop, 200):
+            s = [_braking(v, tau, geom[6])[0] for v in (zi[H, 3], zj[H, 3])]
+            for ego, other, se, so in ((zi, zj, s[0], s[1]), (zj, zi, s[1], s[0])):
+                for o in geom[:2]:
+                    assert circle_vs_ellipse(*ego[H, :3], *other[H, :3], o + se, 1.4 + so, geom)[0] >= -1e-9
+    assert certified > 300
 
 
 def test_linearised_row_is_an_inner_approximation_for_translations():
