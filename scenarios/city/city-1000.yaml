@@ -1,6 +1,6 @@
 # 1,000 cooperative taxis for one hour on the builtin city district (104 lane-km, multi-lane arterials), with
-# generated demand near what the district delivers: 3,000 trips/h keeps 440-620 of the taxis busy by the end of
-# the hour without locking it (3,600 trips/h puts all 1,000 to work by 3,300 s and slows the district; README).
+# generated demand the district keeps up with: 3,000 trips/h keeps 240-400 of the taxis busy; it carries 4,000
+# trips/h too (400-480 busy at the end), and falls behind, with collisions, at 5,000-6,000 (README).
 # The city-scale target: >= 1x real time on 2 cores, 0 collisions, flat memory (benchmarks/bench_city.py).
 name: city-1000
 map: builtin:city
@@ -14,7 +14,7 @@ fleet:
 requests:
   model: generated
   generated:
-    trips_per_hour: 3000        # flat profile: ~0.83 trips/s (2,000 trips/h: both seeds keep up, ~250 busy)
+    trips_per_hour: 3000        # flat profile: ~0.83 trips/s (4,000 trips/h is kept up with too; README)
     profile: flat
     cell_m: 250.0
     trip_length_m: 1500.0
