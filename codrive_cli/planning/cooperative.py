@@ -90,9 +90,26 @@ class AdmmPlanner:
         states[creep], controls[creep] = creep_states[creep], creep_controls[creep]
         gains[creep] = 0.0
         fixed = held | creep | backing  # creeping and backing vehicles keep their plans, obstacles for everyone else
-        groups = merge_groups(problem.vehicle_ids, self.grouping.groups(problem))
+        groups = self.grouping.groups(problem)
+        if o.group_conflicts:
+            conflicts = self._conflicts(problem, states)
+            groups = [*groups, *problem.vehicle_ids[conflicts].tolist()]
+            near = np.concatenate([near, conflicts])   # and in one component
+        groups = merge_groups(problem.vehicle_ids, groups)
         return Prepared(refs, controls, states, gains, fixed, creep, back, groups,
                         interaction_blocks(groups, near, ~fixed))
+
+    def _conflicts(self, problem: PlanningProblem, plans: np.ndarray) -> np.ndarray:
+        """(C, 2) pairs of moving vehicles whose tracking plans (N, H+1, 4) violate their collision rows, braking
+        envelope included: solved together whatever the rule grouping says (group_conflicts). The rule links two
+        cars closing head on at 10 m/s only within 60 m, where their envelopes (12.5 m each) can no longer be met:
+        on `city-1000` at 5,000-6,000 trips/h two such pairs, solved apart, collided."""
+        o = self.options
+        pairs = candidate_pairs(plans, o.pair_cutoff, o.brake_decel)
+        pairs = pairs[close_mask(plans, pairs, o.pair_cutoff, o.brake_decel)]
+        moving = ~problem.parked()
+        pairs = pairs[moving[pairs[:, 0]] & moving[pairs[:, 1]]]
+        return pairs[pair_min_rows(plans, pairs, self.geometry) < 0.0]
 
     def _backers(self, problem: PlanningProblem, plans: np.ndarray, near: np.ndarray, violated: np.ndarray,
                  busy: np.ndarray) -> Backoff:

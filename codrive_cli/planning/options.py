@@ -75,6 +75,9 @@ class AdmmOptions(TrackingOptions, CollisionOptions):
     violation_penalty: float = Field(1e4, gt=0, description="exact l1 penalty M per metre of row violation")
     pair_cutoff: float = Field(15.0, gt=0, description="pairs get collision rows once within this distance [m]")
     row_activation: float = Field(5.0, gt=0, description="rows clearer than this at the linearisation are off [m]")
+    group_conflicts: bool = Field(False, description="two moving vehicles whose tracking plans violate their "
+                                  "collision rows (braking envelope included) share a subgraph, whatever the rule "
+                                  "grouping says")
     interaction_distance: float = Field(
         20.0, gt=0, description="a subgraph is solved per component of warm-start plans this close at one step [m] "
         "(pairs across components are checked by the safety net)")

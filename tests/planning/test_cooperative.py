@@ -152,3 +152,21 @@ def test_stall_rule_leaves_a_clearable_pair_alone(vehicle, timing, line):
                                                   for s in (0, 3))
     assert full[4] < 0.02 and full[:2] == stalled[:2]
     np.testing.assert_array_equal(traj_stalled, traj_full)
+
+
+@pytest.mark.parametrize("group_conflicts", [False, True])
+def test_plans_in_conflict_are_solved_together_whatever_the_rule_grouping(vehicle, timing, group_conflicts):
+    """Two cars at 10 m/s head on in one lane, 65 m apart: the authors' rule links them only within 60 m (20 m
+    each per horizon, plus 20), but their plans end 25 m apart, too close to stop from 10 m/s each. Solved apart,
+    the plans keep violating the braking envelope; with group_conflicts they share a subgraph and brake."""
+    from conftest import straight_reference
+
+    refs = np.stack([straight_reference(0.0, 0.0, 0.0, 10.0), straight_reference(65.0, 0.0, np.pi, 10.0)])
+    planner = make_planner("admm", {"group_conflicts": group_conflicts}, vehicle, timing)
+    plan = planner.plan(PlanningProblem(states=refs[:, 0].copy(), references=refs, vehicle_ids=np.arange(2),
+                                        dt=0.1))
+    worst = pair_values(plan.states[0], plan.states[1], planner.geometry)[0]
+    if group_conflicts:
+        assert plan.stats["groups"] == 1 and worst > -0.05
+    else:
+        assert plan.stats["groups"] == 2 and worst < -5.0
