@@ -1,6 +1,6 @@
 # 1,000 cooperative taxis for one hour on the builtin city district (104 lane-km, multi-lane arterials), with
 # generated demand the district keeps up with: 3,000 trips/h keeps 240-400 of the taxis busy; it carries 4,000
-# trips/h too (400-480 busy at the end), and falls behind, with collisions, at 5,000-6,000 (README).
+# trips/h too (400-480 busy at the end), and falls behind at 6,000 (README).
 # The city-scale target: >= 1x real time on 2 cores, 0 collisions, flat memory (benchmarks/bench_city.py).
 name: city-1000
 map: builtin:city
@@ -40,6 +40,7 @@ planner:
     Q: [1.0, 1.0, 20.0, 2.0]    # tracking weights on [x, y, theta, v]: heading and speed too (the paper: 1, 1, 0,
                                 # 0.1; R as the paper's), so cars turn onto kerb hops and curves on time (README)
     brake_normal: closest       # braking past a taxi parked at the kerb is no conflict: no swerving past it
+    group_conflicts: true       # cars whose plans conflict are solved together, whatever the rule grouping says
     creep_after_s: 4.0          # a car locked by standing ones edges past them at body clearance
     backoff_after_s: 10.0       # one whose body blocks a locked car backs off up to 5 m (the only reversing)
 output:
