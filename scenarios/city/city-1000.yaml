@@ -1,6 +1,6 @@
 # 1,000 cooperative taxis for one hour on the builtin city district (104 lane-km, multi-lane arterials), with
-# generated demand the district keeps up with: 3,000 trips/h keeps 240-400 of the taxis busy; it carries 4,000
-# trips/h too (400-480 busy at the end), and falls behind at 6,000 (README).
+# generated demand the district keeps up with: 3,000 trips/h keeps 240-400 of the taxis busy; measured without
+# group_conflicts it carried 4,000 trips/h too (400-480 busy at the end), and fell behind at 6,000 (README).
 # The city-scale target: >= 1x real time on 2 cores, 0 collisions, flat memory (benchmarks/bench_city.py).
 name: city-1000
 map: builtin:city
