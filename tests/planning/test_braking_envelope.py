@@ -6,15 +6,14 @@ import pytest
 
 from codrive_cli.planning import PlanningProblem, make_planner
 from codrive_cli.sim.bicycle import step_fleet
-from conftest import TIMING, VEHICLE
 
 H, DT = 20, 0.1
 
 
-def _drive(options, parked, seconds=8.0):
+def _drive(vehicle, timing, options, parked, seconds=8.0):
     """One car from (0, 0) east at 10 m/s along y = 0, re-planned every 2 s round standing cars `parked` (K, 4);
     returns its executed states (steps, 4)."""
-    planner = make_planner("admm", options, VEHICLE, TIMING)
+    planner = make_planner("admm", options, vehicle, timing)
     parked = np.asarray(parked, float)
     state, log = np.array([0.0, 0.0, 0.0, 10.0]), []
     for k in range(int(seconds / DT)):
@@ -30,7 +29,7 @@ def _drive(options, parked, seconds=8.0):
         error = state - plan.states[0, j]
         u = np.clip(plan.controls[0, j] + plan.gains[0, j] @ error, [-0.6, -5.0], [0.6, 3.0])
         log.append(state)
-        state = step_fleet(state[None], u[None], DT, VEHICLE.wheelbase)[0]
+        state = step_fleet(state[None], u[None], DT, vehicle.wheelbase)[0]
     return np.array(log)
 
 
@@ -38,8 +37,8 @@ KERB = [[40.0 + 7.0 * m, -3.05, 0.0, 0.0] for m in range(3)]   # three taxis at 
 
 
 @pytest.mark.parametrize("normal, swerve", [("terminal", True), ("closest", False)])
-def test_passing_taxis_parked_at_the_kerb(normal, swerve):
-    log = _drive({"brake_normal": normal}, KERB)
+def test_passing_taxis_parked_at_the_kerb(normal, swerve, vehicle, timing):
+    log = _drive(vehicle, timing, {"brake_normal": normal}, KERB)
     assert log[:, 3].min() > 9.5                                     # never brakes: nothing is in its way
     if swerve:
         assert np.abs(log[:, 1]).max() > 0.3                         # the terminal normal sees a conflict
@@ -48,7 +47,7 @@ def test_passing_taxis_parked_at_the_kerb(normal, swerve):
 
 
 @pytest.mark.parametrize("normal", ["terminal", "closest"])
-def test_a_car_parked_in_the_lane_is_stopped_for(normal):
-    log = _drive({"brake_normal": normal}, [[45.0, 0.0, 0.0, 0.0]], seconds=10.0)
-    front = log[:, 0] + VEHICLE.wheelbase + 0.95                      # front bumper (rear axle + b + overhang)
+def test_a_car_parked_in_the_lane_is_stopped_for(normal, vehicle, timing):
+    log = _drive(vehicle, timing, {"brake_normal": normal}, [[45.0, 0.0, 0.0, 0.0]], seconds=10.0)
+    front = log[:, 0] + vehicle.wheelbase + 0.95                      # front bumper (rear axle + b + overhang)
     assert front.max() < 45.0 - 0.95 and abs(log[-1, 3]) < 0.1       # stops behind the parked car's rear

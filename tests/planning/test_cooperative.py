@@ -159,9 +159,10 @@ def test_plans_in_conflict_are_solved_together_whatever_the_rule_grouping(vehicl
     """Two cars at 10 m/s head on in one lane, 65 m apart: the authors' rule links them only within 60 m (20 m
     each per horizon, plus 20), but their plans end 25 m apart, too close to stop from 10 m/s each. Solved apart,
     the plans keep violating the braking envelope; with group_conflicts they share a subgraph and brake."""
-    from conftest import straight_reference
-
-    refs = np.stack([straight_reference(0.0, 0.0, 0.0, 10.0), straight_reference(65.0, 0.0, np.pi, 10.0)])
+    t = np.arange(21) * 0.1
+    refs = np.zeros((2, 21, 4))
+    refs[0, :, 0], refs[0, :, 3] = 10.0 * t, 10.0                      # east from x = 0
+    refs[1, :, 0], refs[1, :, 2], refs[1, :, 3] = 65.0 - 10.0 * t, np.pi, 10.0   # west from x = 65 m
     planner = make_planner("admm", {"group_conflicts": group_conflicts}, vehicle, timing)
     plan = planner.plan(PlanningProblem(states=refs[:, 0].copy(), references=refs, vehicle_ids=np.arange(2),
                                         dt=0.1))

@@ -11,7 +11,6 @@ from codrive_cli.planning.dynamics import steer_limit, steer_limits
 from codrive_cli.planning.ilqr import solve_tracking
 from codrive_cli.planning.collision import geometry_for
 from codrive_cli.sim.bicycle import rollout
-from conftest import TIMING, VEHICLE, straight_reference
 
 Q = np.array([1.0, 1.0, 0.0, 0.1])
 R = np.array([10.0, 0.1])
@@ -36,21 +35,15 @@ def test_steer_limit_puts_the_lateral_acceleration_at_the_grip():
     np.testing.assert_array_equal(steer_limits(speeds, 0.6, None, B), 0.6)
 
 
-def _lane_change():
-    """A vehicle at 10 m/s, 3.5 m to the right of its reference lane."""
-    ref = straight_reference(0.0, 3.5, 0.0, 10.0)
-    return np.array([0.0, 0.0, 0.0, 10.0]), ref
-
-
-def test_ilqr_plans_within_the_grip_and_at_the_bounded_optimum():
-    state, ref = _lane_change()
+def test_ilqr_plans_within_the_grip_and_at_the_bounded_optimum(line, vehicle, timing):
+    state, ref = np.array([0.0, 0.0, 0.0, 10.0]), line(0.0, 3.5, 0.0, 10.0)   # 3.5 m right of its lane
     free = solve_tracking(state[None], ref[None], Q, R, UMIN, UMAX, 0.1, B, max_iter=100, tol=1e-12)
     assert lateral_accel(free.states, free.controls).max() > 8.0      # the steering box alone: over 0.8 g
     held = solve_tracking(state[None], ref[None], Q, R, UMIN, UMAX, 0.1, B, max_iter=100, tol=1e-12, grip=4.0)
     assert lateral_accel(held.states, held.controls).max() <= 4.0 + 1e-9
     np.testing.assert_allclose(held.states[0], rollout(state, held.controls[0], 0.1, B), atol=1e-12)
     # the same problem by IPOPT, with the grip as a nonlinear constraint: iLQR is no worse than its tolerance
-    geom = geometry_for(make_planner("admm", {}, VEHICLE, TIMING).options, B)
+    geom = geometry_for(make_planner("admm", {}, vehicle, timing).options, B)
     controls, states, _, ok = solve_ocp(state[None], ref[None], held.controls.copy(), held.states.copy(),
                                         np.array([True]), Q, R, UMIN, UMAX, 0.1, B, geom, grip=4.0)
     assert ok and lateral_accel(states, controls).max() <= 4.0 + 1e-6
@@ -60,11 +53,12 @@ def test_ilqr_plans_within_the_grip_and_at_the_bounded_optimum():
 
 
 @pytest.mark.parametrize("grip", [None, 4.0])
-def test_cooperative_plans_keep_the_grip(grip):
+def test_cooperative_plans_keep_the_grip(grip, line, vehicle, timing):
     """A car at 10 m/s meets a car standing half in its lane 25 m ahead: the cooperative plan swerves round it."""
-    vehicle = VEHICLE if grip is None else type(VEHICLE)(**{**vars(VEHICLE), "lateral_grip": grip})
-    planner = make_planner("admm", {}, vehicle, TIMING)
-    refs = np.stack([straight_reference(0.0, 0.0, 0.0, 10.0), straight_reference(25.0, 1.2, 0.0, 0.0)])
+    if grip is not None:
+        vehicle = type(vehicle)(**{**vars(vehicle), "lateral_grip": grip})
+    planner = make_planner("admm", {}, vehicle, timing)
+    refs = np.stack([line(0.0, 0.0, 0.0, 10.0), line(25.0, 1.2, 0.0, 0.0)])
     states = refs[:, 0].copy()
     plan = planner.plan(PlanningProblem(states=states, references=refs, vehicle_ids=np.arange(2), dt=0.1))
     lateral = lateral_accel(plan.states[0], plan.controls[0]).max()
