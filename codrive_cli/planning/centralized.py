@@ -190,8 +190,7 @@ class CentralizedPlanner:
     def __init__(self, options: CentralizedOptions, bounds: Bounds, vehicle, timing, grouping: Grouping | None = None):
         self.options = options
         self.bounds = bounds
-        self.grouping = with_rule_net(grouping, timing, options.safety_net,
-                                      options.brake_decel if options.group_stopping else 0.0)
+        self.grouping = with_rule_net(grouping, timing, options.safety_net)
         self.geometry = geometry_for(options, bounds.wheelbase)
 
     def plan(self, problem: PlanningProblem) -> PlanResult:

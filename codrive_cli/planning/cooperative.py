@@ -53,8 +53,7 @@ class AdmmPlanner:
     def __init__(self, options: AdmmOptions, bounds: Bounds, vehicle, timing, grouping: Grouping | None = None):
         self.options = options
         self.bounds = bounds
-        self.grouping = with_rule_net(grouping, timing, options.safety_net,
-                                      options.brake_decel if options.group_stopping else 0.0)
+        self.grouping = with_rule_net(grouping, timing, options.safety_net)
         self.geometry = geometry_for(options, bounds.wheelbase)
         self.net_geometry = self.geometry.copy()  # the net checks the step rows: the braking envelope's rows are a
         self.net_geometry[7] = 0                  # planning device that flags oncoming cars in adjacent lanes

@@ -5,17 +5,13 @@ Rule (authors' code, DESIGN §2): vehicles i, j are linked when their Manhattan 
     safe = (v_i + v_j) * dt * T_n,    with T_n = 10 T_p steps (T_p = horizon [s]; 20 steps = 2 s at dt = 0.1 s),
 i.e. the distance each can cover within one horizon. We add `margin_m` (default 20 m)
 because the rule compares rear-axle points while the collision model reaches ~4.7 m from the other's centre, and
-speeds are floored at `min_speed` so a vehicle about to start still links to its close neighbours. With
-`stopping_decel` > 0 (AdmmOptions.group_stopping) vehicles of different directions are also credited with their
-stopping distances v^2 / (2 d): the braking envelope asks that a pair can stop clear from its plans' ends, and two
-cars closing head on at 10 m/s, 60 m apart, were linked only once their envelopes (12.5 m each) could no longer
-be met (`city-1000` at 6,000 trips/h: a car pushed off the road in a knot drove the wrong way into one).
+speeds are floored at `min_speed` so a vehicle about to start still links to its close neighbours.
 Subgraphs are the connected components. Pairs come from a k-d tree query in the L1 metric (memory linear in N).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Iterable, Sequence
 
 import numpy as np
@@ -78,7 +74,6 @@ class RuleGrouping:
     steps_per_horizon_s: float = 10.0  # T_n = 10 T_p
     margin_m: float = 20.0
     min_speed: float = 1.0  # [m/s]
-    stopping_decel: float = 0.0  # [m/s^2]; > 0: different directions also credit stopping distances
 
     def reach(self, speed: np.ndarray) -> np.ndarray:
         """Distance [m] a vehicle at `speed` is credited with: v dt T_n."""
@@ -90,8 +85,7 @@ class RuleGrouping:
         reach = self.reach(problem.states[:, 3])
         if len(pos) < 2:
             return np.empty((0, 2), dtype=np.int64)
-        stop = problem.states[:, 3] ** 2 / (2.0 * self.stopping_decel) if self.stopping_decel > 0 else 0.0
-        radius = 2.0 * (reach + stop).max() + self.margin_m
+        radius = 2.0 * reach.max() + self.margin_m
         pairs = cKDTree(pos).query_pairs(radius, p=1, output_type="ndarray")
         if len(pairs) == 0:
             return np.empty((0, 2), dtype=np.int64)
@@ -99,11 +93,7 @@ class RuleGrouping:
         dist = np.abs(pos[i] - pos[j]).sum(axis=1)
         dtheta = np.angle(np.exp(1j * (problem.states[i, 2] - problem.states[j, 2])))
         same = np.abs(dtheta) < np.pi / 4
-        apart = reach[i] + reach[j]
-        if self.stopping_decel > 0:
-            speed = problem.states[:, 3]
-            apart = apart + (speed[i] ** 2 + speed[j] ** 2) / (2.0 * self.stopping_decel)
-        safe = np.where(same, np.maximum(reach[i], reach[j]), apart) + self.margin_m
+        safe = np.where(same, np.maximum(reach[i], reach[j]), reach[i] + reach[j]) + self.margin_m
         keep = dist < safe
         return np.sort(pairs[keep], axis=1)
 
@@ -133,13 +123,10 @@ class UnionOf:
         return [g for part in self.parts for g in part.groups(problem)]
 
 
-def with_rule_net(grouping: Grouping | None, timing, enabled: bool = True, stopping_decel: float = 0.0) -> Grouping:
+def with_rule_net(grouping: Grouping | None, timing, enabled: bool = True) -> Grouping:
     """The planner's grouping: the rule by default; an external grouping (the VLM's) unioned with the rule as a
-    safety net unless `enabled` is False (a pair the VLM leaves apart is still coupled when the rule links it).
-    stopping_decel [m/s^2]: the rule's (RuleGrouping.stopping_decel)."""
-    rule = RuleGrouping(horizon_s=float(timing.horizon_s), dt=float(timing.dt), stopping_decel=stopping_decel)
-    if isinstance(grouping, RuleGrouping):
-        return replace(grouping, stopping_decel=stopping_decel)
+    safety net unless `enabled` is False (a pair the VLM leaves apart is still coupled when the rule links it)."""
+    rule = RuleGrouping(horizon_s=float(timing.horizon_s), dt=float(timing.dt))
     if grouping is None:
         return rule
     if not enabled or isinstance(grouping, (RuleGrouping, SingleGroup, UnionOf)):

@@ -41,8 +41,6 @@ class CollisionOptions(_Options):
                                  "misses oblique box overlaps (tests/planning/test_collision.py)")
     brake_decel: float = Field(4.0, ge=0, description="braking envelope of the terminal state [m/s^2]; 0 = off")
     brake_samples: int = Field(5, ge=0, le=50, description="braking times checked by the envelope; 0 = off")
-    group_stopping: bool = Field(False, description="the rule grouping also credits vehicles of different "
-                                 "directions with their stopping distances at brake_decel (planning/grouping.py)")
     brake_normal: Literal["terminal", "closest"] = Field(
         "terminal", description="the envelope's separating lines: normal to the ellipse at the terminal states, or "
         "at the braking paths' closest approach when that clears it (braking past a car parked alongside is then "

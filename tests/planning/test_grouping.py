@@ -68,22 +68,3 @@ def test_chains_form_one_subgraph_and_external_groupings_merge():
     assert merge_groups(problem.vehicle_ids, UnionOf((RULE, Vlm())).groups(problem)) == [[0, 1, 2, 3]]
     assert merge_groups(problem.vehicle_ids, Vlm().groups(problem)) == [[0], [1], [2, 3]]
 
-
-def test_stopping_distances_link_vehicles_closing_head_on_before_their_envelopes_cannot_be_met():
-    """Two cars at 10 m/s, 70 m apart head on: the authors' rule links them from 60 m (20 m each within one
-    horizon, plus the margin); with stopping_decel 4 m/s^2 also their 12.5-m stops count, so they link at 70 m.
-    Cars one behind the other are judged as before (both brake)."""
-    from codrive_cli.planning.grouping import RuleGrouping
-
-    head_on = np.array([[0.0, 0.0, 0.0, 10.0], [70.0, 0.0, np.pi, 10.0]])
-    follow = np.array([[0.0, 0.0, 0.0, 10.0], [50.0, 0.0, 0.0, 10.0]])
-
-    def linked(rule, states):
-        problem = PlanningProblem(states=states, references=np.repeat(states[:, None], 21, axis=1),
-                                  vehicle_ids=np.arange(2), dt=0.1)
-        return len(rule.edges(problem)) == 1
-
-    plain, stopping = RuleGrouping(), RuleGrouping(stopping_decel=4.0)
-    assert not linked(plain, head_on) and linked(stopping, head_on)
-    assert not linked(plain, follow) and not linked(stopping, follow)
-    assert linked(plain, np.array([[0.0, 0.0, 0.0, 10.0], [55.0, 0.0, np.pi, 10.0]]))   # 55 m: by the rule too
