@@ -22,12 +22,15 @@ BUILTIN_PREFIX = "builtin:"
 OSM_PREFIX = "osm:"
 log = logging.getLogger(__name__)
 _GRID = re.compile(r"grid-(\d+)x(\d+)")
+_CITY = re.compile(r"city-(\d+)")
 _MAX_GRID = 20
+_CITY_SIZES = (4, 24)
 
 
 def builtin_names() -> list[str]:
     """Documented builtin map specs."""
-    return [f"{BUILTIN_PREFIX}default", f"{BUILTIN_PREFIX}city", f"{BUILTIN_PREFIX}grid-RxC (R, C in 2..{_MAX_GRID})"]
+    return [f"{BUILTIN_PREFIX}default", f"{BUILTIN_PREFIX}city", f"{BUILTIN_PREFIX}city-N (N in {_CITY_SIZES[0]}..{_CITY_SIZES[1]})",
+            f"{BUILTIN_PREFIX}grid-RxC (R, C in 2..{_MAX_GRID})"]
 
 
 def _build_builtin(name: str, step: float) -> RoadNetwork:
@@ -35,6 +38,9 @@ def _build_builtin(name: str, step: float) -> RoadNetwork:
         return build_grid_town(4, 4, step=step, name=f"{BUILTIN_PREFIX}default")
     if name == "city":
         return build_city_district(step=step)
+    city = _CITY.fullmatch(name)
+    if city and _CITY_SIZES[0] <= int(city[1]) <= _CITY_SIZES[1]:
+        return build_city_district(step=step, name=f"{BUILTIN_PREFIX}{name}", junctions=int(city[1]))
     grid = _GRID.fullmatch(name)
     if grid:
         rows, cols = int(grid[1]), int(grid[2])

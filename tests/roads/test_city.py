@@ -55,3 +55,26 @@ def test_a_fleet_that_does_not_fit_names_fleet_size_and_the_capacity():
     with pytest.raises(FleetDoesNotFit, match=expected):
         check_fleet_fits(5000, kerb, 9.4, town.name)
     assert check_fleet_fits(capacity, kerb, 9.4, town.name) == capacity
+
+
+@pytest.mark.parametrize("spec,junctions", [("builtin:city-4", 4), ("builtin:city-7", 7)])
+def test_city_n_is_the_district_with_n_junctions_a_side(spec, junctions):
+    net = load_network(spec)
+    x0, y0, x1, y1 = net.bounds
+    assert net.name == spec
+    assert x1 - x0 == pytest.approx(200 * (junctions - 1) + 2 * 1.75, abs=0.1)
+    assert connected_components(net.graph, directed=True, connection="strong")[0] == 1
+    assert np.any(net.lanes_to_right(net.spawn_nodes()) == 1)  # it has its arterials
+
+
+def test_city_n_grows_with_n_and_city_10_is_the_district(city):
+    assert load_network("builtin:city-10").total_lane_length_m == pytest.approx(city.total_lane_length_m)
+    assert load_network("builtin:city-7").total_lane_length_m < city.total_lane_length_m
+
+
+@pytest.mark.parametrize("spec", ["builtin:city-3", "builtin:city-25", "builtin:city-x"])
+def test_city_n_out_of_range_is_a_map_error_naming_the_sizes(spec):
+    from codrive_cli.roads.network import MapError
+
+    with pytest.raises(MapError, match=r"city-N \(N in 4\.\.24\)"):
+        load_network(spec)
