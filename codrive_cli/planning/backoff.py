@@ -19,7 +19,8 @@ Rule. A vehicle that has stood for `backoff_after_s` backs off straight (steerin
     a moving one step by step. Towards a standing vehicle it already stands closer to than that (knots brake to
     rest a few decimetres apart), the way back need only come no closer than it is.
 Like a creeping vehicle it is a fixed obstacle for everyone else, and the standing vehicles near it hold still for
-the cycle. It may not creep itself for `backoff_yield_s`, so that p goes first (p may creep from the next cycle on).
+the cycle. It then stands for `backoff_yield_s`, neither driving on nor creeping, so that p goes first (p may
+creep from the next cycle on; cooperative.py).
 The distance reversed per lock is bounded by `backoff_m`; the count starts again once the vehicle drives on.
 
 Arrays: traj (N, H+1, 4) [x m, y m, theta rad, v m/s]; pairs (P, 2) int vehicle indices.

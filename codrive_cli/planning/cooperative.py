@@ -83,7 +83,7 @@ class AdmmPlanner:
         back = self._backers(problem, creep_states, near, violated, creep | waiting)   # partners: as they'd creep
         backing = np.zeros(problem.size, dtype=bool)
         backing[back.vehicles] = True
-        held = (held | waiting | back.waiting) & ~creep & ~backing
+        held = (held | waiting | back.waiting | self._yielding(problem)) & ~creep & ~backing
         brake_into(states, controls, gains, np.flatnonzero(held), False, bnd.umin, bnd.umax, dt, bnd.wheelbase)
         states[back.vehicles], controls[back.vehicles], gains[back.vehicles] = back.states, back.controls, 0.0
         states[creep], controls[creep] = creep_states[creep], creep_controls[creep]
@@ -122,6 +122,14 @@ class AdmmPlanner:
         params = BackoffParams(o.backoff_m - reversed_m, o.backoff_speed, o.backoff_accel, o.creep_clearance,
                                o.brake_decel, float(problem.dt), bnd.wheelbase)
         return backing_vehicles(plans, near, violated, eligible, busy, o.hold_speed, self.box, params)
+
+    def _yielding(self, problem: PlanningProblem) -> np.ndarray:
+        """(N,) bool: vehicles that backed off less than backoff_yield_s ago and stand still meanwhile, so that the
+        partner they made room for goes first. Driving on at once, they came back into the lock before it moved: on
+        a 1,000-vehicle district at 5,500 trips/h such pairs stood for good, and queues grew round them."""
+        if problem.since_backoff_s is None:
+            return np.zeros(problem.size, dtype=bool)
+        return problem.since_backoff_s < self.options.backoff_yield_s
 
     def _creepers(self, problem: PlanningProblem, refs: np.ndarray, plans: np.ndarray, controls: np.ndarray,
                   near: np.ndarray, violated: np.ndarray) -> Creep:

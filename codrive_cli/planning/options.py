@@ -99,8 +99,8 @@ class AdmmOptions(TrackingOptions, CollisionOptions):
     backoff_m: float = Field(5.0, gt=0, description="most a vehicle reverses per lock [m]")
     backoff_speed: float = Field(1.0, gt=0, description="top reversing speed [m/s]")
     backoff_accel: float = Field(2.0, gt=0, description="acceleration and braking while reversing [m/s^2]")
-    backoff_yield_s: float = Field(6.0, ge=0, description="after backing off a vehicle may not creep for this "
-                                   "long [s], so the one it made room for goes first")
+    backoff_yield_s: float = Field(6.0, ge=0, description="after backing off a vehicle stands for this long "
+                                   "[s] (it may neither drive on nor creep), so the one it made room for goes first")
 
 
 class CentralizedOptions(TrackingOptions, CollisionOptions):

@@ -166,3 +166,19 @@ def test_a_vehicle_standing_close_beside_another_may_still_back_away_along_it():
     behind = np.concatenate([traj, np.tile([-4.7 - 0.3, 0.0, 0.0, 0.0], (1, H + 1, 1))])   # 0.3 m behind it
     assert not len(backing_vehicles(behind, near3, violated3, np.array([True, False, False]), np.zeros(3, bool),
                                     0.5, BOX, _params([5.0, 5.0, 5.0])).vehicles)      # backing would close it
+
+
+@pytest.mark.parametrize("since_s,stands", [(2.0, True), (5.9, True), (6.1, False), (np.inf, False)])
+def test_a_vehicle_that_backed_off_stands_for_the_yield_before_driving_on(vehicle, timing, since_s, stands):
+    """The partner goes first: within backoff_yield_s of its back-off the vehicle neither drives on nor creeps,
+    though its road ahead is clear."""
+    options = {"creep_after_s": 4.0, "backoff_after_s": 6.0, "backoff_yield_s": 6.0}
+    planner = make_planner("admm", options, vehicle, timing)
+    states = np.array([[0.0, 0.0, 0.0, 0.0], [-40.0, 3.5, 0.0, 0.0]])
+    refs = np.stack([_follow(*STRAIGHT, states[0], 3.0), _follow(*STRAIGHT, states[1], 3.0)])
+    refs[1, :, 1] = 3.5
+    plan = planner.plan(PlanningProblem(states, refs, np.arange(2), DT, 100.0, stood_s=np.array([since_s, 0.0]),
+                                        creeping=np.zeros(2, dtype=bool), reversed_m=np.array([2.0, 0.0]),
+                                        since_backoff_s=np.array([since_s, np.inf])))
+    assert (np.abs(plan.states[0, -1, 0]) < 1e-6) == stands
+    assert plan.states[1, -1, 0] > -40.0 + 1.0        # the other vehicle drives
