@@ -3,7 +3,7 @@
 # group_conflicts it carried 4,000 trips/h too (400-480 busy at the end), and fell behind at 6,000 (README).
 # The city-scale target: >= 1x real time on 2 cores, 0 collisions, flat memory (benchmarks/bench_city.py).
 name: city-1000
-map: builtin:city
+map: builtin:city-13          # 13 x 13 junctions, 2.4 km square, 182 lane-km: room for trips of city length
 seed: 0
 vehicle:
   lateral_grip: 7.0             # tyres' limit [m/s^2]: no steering beyond atan(b grip / v^2) at speed (0.19 rad at
@@ -14,10 +14,10 @@ fleet:
 requests:
   model: generated
   generated:
-    trips_per_hour: 3000        # flat profile: ~0.83 trips/s (4,000 trips/h is kept up with too; README)
+    trips_per_hour: 5000        # flat profile: ~1.4 trips/s, about half the fleet busy (README)
     profile: flat
     cell_m: 250.0
-    trip_length_m: 1500.0
+    trip_length_m: 2500.0       # drawn median about 1.4 km on this map (the district's edges cut the long ones)
     trip_length_sigma: 0.5
     min_trip_m: 300.0
     hotspots: 6
@@ -42,7 +42,8 @@ planner:
     brake_normal: closest       # braking past a taxi parked at the kerb is no conflict: no swerving past it
     group_conflicts: true       # cars whose plans conflict are solved together, whatever the rule grouping says
     creep_after_s: 4.0          # a car locked by standing ones edges past them at body clearance
-    backoff_after_s: 10.0       # one whose body blocks a locked car backs off up to 5 m (the only reversing)
+    backoff_after_s: 10.0       # one whose body blocks a locked car backs off (the only reversing) ...
+    backoff_m: 10.0             # ... up to 10 m per lock, then stands 6 s so that the other goes first
 output:
   dir: results
   record: true
