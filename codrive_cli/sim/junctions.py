@@ -28,7 +28,7 @@ admission`):
 
 `junctions.control: keep_clear` keeps only the box rule and leaves crossing to the planner, as free junctions do:
 a vehicle waits at its line only while its exit lane has no room, or while a vehicle stands inside on a path that
-conflicts with its own, or with its body on its path (a knot forming there), and nobody reserves. Under free junctions a knot of two grows into
+conflicts with its own (a knot forming there), and nobody reserves. Under free junctions a knot of two grows into
 one of a dozen as the traffic behind drives into it; here it stays two. With `head_on_apart` it also waits while a
 vehicle inside, moving or not, meets its path head on: where the two paths come closest, their headings differ by
 more than HEAD_ON_DEG (a straight and the opposing left turn, which crosses the oncoming lane at a shallow angle). A
@@ -66,7 +66,6 @@ from codrive_cli.sim.signals import SignalTimer, junction_axes
 LINK_M = 4.0            # junction nodes this close belong to one junction [m]
 SAME_ENTRY_M = 1.0      # passages whose first points are this close start on the same entry lane [m]
 STANDING_SPEED = 1.0    # a vehicle slower than this stands: in the way inside a junction [m/s]
-BODY_SAMPLES = 5        # points along a standing body tested against a path
 HEAD_ON_DEG = 135.0     # passages whose headings at their closest approach differ this much meet head on
 LANE_HALF_WIDTH_M = 1.6  # a vehicle's rear axle this close to the exit lane's centre line is on it [m]
 MAX_CONNECTOR_NODES = 500  # a junction connector longer than this many nodes is not followed (a malformed map)
@@ -327,24 +326,10 @@ class JunctionControl:
                     or any(self._crosses(claim, other) is not None for other in reserved))
 
     def _keeps_out(self, claim: _Claim, other: _Claim) -> bool:
-        """keep_clear: whether `other`, inside, conflicts with the claim while standing (its path or its body on the
-        claim's path), or head on (moving or not). The body counts too: one pushed off its path in a knot (on
-        city-13 at 5,000 trips/h, a left turn standing across the box at 135 deg) still blocks whoever drives in,
-        though the rest of its own path no longer meets theirs."""
-        if same_entry(claim.entry, other.entry):
+        """keep_clear: whether `other`, inside, conflicts with the claim while standing, or head on (moving or not)."""
+        if self._crosses(claim, other) is None:
             return False
-        standing = other.v < STANDING_SPEED
-        if standing and conflict_span(claim.path, self._body_line(other.vid), self.cfg.clearance_m) is not None:
-            return True
-        if conflict_span(claim.path, other.path, self.cfg.clearance_m) is None:
-            return False
-        return standing or (self.cfg.head_on_apart and head_on(claim, other))
-
-    def _body_line(self, vid: int) -> np.ndarray:
-        """(BODY_SAMPLES, 2) points along the vehicle's centre line, rear bumper to front bumper [m]."""
-        x, y, theta = self.world.fleet.states[vid, :3]
-        along = np.linspace(-self.rear_m, self.front_m, BODY_SAMPLES)
-        return np.column_stack((x + along * math.cos(theta), y + along * math.sin(theta)))
+        return other.v < STANDING_SPEED or (self.cfg.head_on_apart and head_on(claim, other))
 
     def _crosses(self, claim: _Claim, other: _Claim) -> tuple[int, int] | None:
         """conflict_span of the two claims' paths, or None for a platoon from one entry lane."""

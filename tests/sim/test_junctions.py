@@ -315,19 +315,3 @@ def test_head_on_is_judged_where_the_paths_meet_not_by_the_arms(town):
     assert passages_conflict(west_straight.path, south_straight.path, 2.8)
     assert not head_on(west_straight, south_straight)
     assert head_on(west_straight, east_left) and head_on(east_left, west_straight)
-
-
-@pytest.mark.parametrize("pose, held", [((101.0, 100.0, 0.75 * np.pi), True), (None, False)])
-def test_keep_clear_keeps_a_passage_out_while_a_body_stands_across_its_path(town, pose, held):
-    # A car from the south turning right (east) stands in the box. On its path it is no conflict for a car from
-    # the east driving straight on to the west; pushed off its path, standing across the box at 135 deg, its body
-    # lies over that car's path, though the rest of its own path still does not meet it: then the car waits.
-    right_turn = _route(town, (102.0, 70.0), (160.0, 98.0), np.pi / 2)
-    from_east = _route(town, (130.0, 102.0), (40.0, 102.0), np.pi)
-    world = _World(town, [right_turn, from_east], [0.0, 5.0], control="keep_clear")
-    k = int(np.searchsorted(right_turn.s, 27.0))             # in the box, at the start of the turn
-    world.fleet.states[0] = [*right_turn.xy[k], right_turn.heading[k], 0.0] if pose is None else [*pose, 0.0]
-    world.fleet.progress[0] = k
-    stop = JunctionControl(world).stop_lines(0.0)
-    assert np.isinf(stop[0])
-    assert np.isfinite(stop[1]) == held
