@@ -1,6 +1,6 @@
-# 1,000 cooperative taxis for one hour on the builtin city district (104 lane-km, multi-lane arterials), with
-# generated demand the district keeps up with: 3,000 trips/h keeps 240-400 of the taxis busy; measured without
-# group_conflicts it carried 4,000 trips/h too (400-480 busy at the end), and fell behind at 6,000 (README).
+# 1,000 cooperative taxis for one hour on a 13 x 13 city district (182 lane-km, multi-lane arterials), with
+# generated demand at about the district's capacity: 5,000 trips/h keeps about half the fleet busy (mean 430-580
+# over the hour; seed 1 keeps up all hour, seed 0 falls behind in the last 20 minutes; README).
 # The city-scale target: >= 1x real time on 2 cores, 0 collisions, flat memory (benchmarks/bench_city.py).
 name: city-1000
 map: builtin:city-13          # 13 x 13 junctions, 2.4 km square, 182 lane-km: room for trips of city length
