@@ -78,12 +78,13 @@ class AdmmPlanner:
         near = near[close_mask(states, near, o.interaction_distance)]
         violated = pair_min_rows(states, near, self.geometry) < 0.0
         held = held_vehicles(states, problem.parked(), near, violated, o.hold_speed)
+        yielding = self._yielding(problem)
         creep, waiting, creep_states, creep_controls = self._creepers(problem, refs, states, controls, near,
-                                                                      violated)
+                                                                      violated, yielding)
         back = self._backers(problem, creep_states, near, violated, creep | waiting)   # partners: as they'd creep
         backing = np.zeros(problem.size, dtype=bool)
         backing[back.vehicles] = True
-        held = (held | waiting | back.waiting | self._yielding(problem)) & ~creep & ~backing
+        held = (held | waiting | back.waiting | yielding) & ~creep & ~backing
         brake_into(states, controls, gains, np.flatnonzero(held), False, bnd.umin, bnd.umax, dt, bnd.wheelbase)
         states[back.vehicles], controls[back.vehicles], gains[back.vehicles] = back.states, back.controls, 0.0
         states[creep], controls[creep] = creep_states[creep], creep_controls[creep]
@@ -132,7 +133,7 @@ class AdmmPlanner:
         return problem.since_backoff_s < self.options.backoff_yield_s
 
     def _creepers(self, problem: PlanningProblem, refs: np.ndarray, plans: np.ndarray, controls: np.ndarray,
-                  near: np.ndarray, violated: np.ndarray) -> Creep:
+                  near: np.ndarray, violated: np.ndarray, yielding: np.ndarray) -> Creep:
         """Vehicles that creep past standing ones this cycle, and those that wait for them (creep.py; none when
         creep_after_s is off)."""
         o = self.options
@@ -142,8 +143,7 @@ class AdmmPlanner:
         eligible = problem.stood_s >= o.creep_after_s
         if problem.creeping is not None:
             eligible |= problem.creeping
-        if problem.since_backoff_s is not None:
-            eligible &= problem.since_backoff_s >= o.backoff_yield_s   # who made room lets the other go first
+        eligible &= ~yielding   # who made room lets the other go first
         eligible &= locked(problem.size, near, violated)   # (idle taxis at the kerb have stood long enough too)
         if not eligible.any():
             return Creep(none, none, plans, controls)

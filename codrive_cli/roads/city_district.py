@@ -4,7 +4,7 @@ A 10 x 10 grid of signal-free junctions 200 m apart (1.8 km x 1.8 km), built by 
 (roads/default_town.py): every third junction row and column (1, 4, 7) is an arterial with 2 lanes per
 direction, the other streets have one lane per direction. About 110 lane-km, 57 km of kerb on the rightmost
 lanes clear of junctions (several thousand 8 m kerb places), and strongly connected (no U-turns needed).
-`builtin:city-N` is the same district with N x N junctions (N = 14: 2.6 km square, about twice the lane-km), for
+`builtin:city-N` is the same district with N x N junctions (N = 13: 2.4 km square, 182 lane-km; `city-1000`), for
 longer trips at the same density of kerb stops.
 """
 

@@ -70,7 +70,8 @@ def resolve_osm(spec: str):
 
 
 def load_network(spec: str, *, interp_step_m: float = 1.0) -> RoadNetwork:
-    """The lane graph for `spec`: "builtin:default", "builtin:grid-RxC", "osm:<source>" or a path to an .xodr file.
+    """The lane graph for `spec`: "builtin:default", "builtin:city", "builtin:city-N", "builtin:grid-RxC",
+    "osm:<source>" or a path to an .xodr file.
 
     interp_step_m: maximum node spacing along lanes [m]. Raises MapError for an unknown builtin name, a
     missing / unreadable / non-OpenDRIVE file or an OSM source that cannot be imported, with the reason.
