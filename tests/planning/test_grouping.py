@@ -67,4 +67,3 @@ def test_chains_form_one_subgraph_and_external_groupings_merge():
 
     assert merge_groups(problem.vehicle_ids, UnionOf((RULE, Vlm())).groups(problem)) == [[0, 1, 2, 3]]
     assert merge_groups(problem.vehicle_ids, Vlm().groups(problem)) == [[0], [1], [2, 3]]
-
