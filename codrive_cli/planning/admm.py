@@ -33,7 +33,7 @@ neighbour messages v_{p,j} of step 2. The stopping test takes the max of the per
 deployment a max-consensus over the same graph).
 
 Arrays (one subgraph, n vehicles, P pairs, 4 rows per pair and step, horizon H):
-  A (n, H, 4, 4), B (n, H, 4, 2); Wd (4,) diagonal state Hessian; w (n, H+1, 4) state gradient;
+  A (n, H, 4, 4), B (n, H, 4, 2); W (n, H+1, 4, 4) state Hessians (row 0 unused); w (n, H+1, 4) state gradient;
   Rd (2,) diagonal control Hessian; r (n, H, 2) control gradient; lo, hi (n, H, 2) bounds on du;
   moving (n,) bool (parked vehicles have dz = 0 and send 0);
   pair_veh (P, 2); coef (P, 2, NB, 4, 4) row gradients per side (block k acts on step min(k+1, H));
@@ -73,8 +73,8 @@ def build_adjacency(pair_veh, n):
 
 
 @njit(cache=True)
-def _factor_all(A, B, Wd, Rd, active, coef, beta, adj_start, adj_pair, adj_side, rho, rho_u, K, Quu_inv):
-    """Per vehicle: factor W_k = diag(Wd) + rho sum_rows c c', R = diag(Rd) + rho_u I (lqr.lqr_factor_into)."""
+def _factor_all(A, B, W, Rd, active, coef, beta, adj_start, adj_pair, adj_side, rho, rho_u, K, Quu_inv):
+    """Per vehicle: factor W_k + rho sum_rows c c', R = diag(Rd) + rho_u I (lqr.lqr_factor_into)."""
     n = A.shape[0]
     H = A.shape[1]
     Wk = np.zeros((H + 1, 4, 4))
@@ -85,10 +85,8 @@ def _factor_all(A, B, Wd, Rd, active, coef, beta, adj_start, adj_pair, adj_side,
     for i in range(n):
         if not active[i]:
             continue
-        Wk[:] = 0.0
-        for k in range(1, H + 1):
-            for c in range(4):
-                Wk[k, c, c] = Wd[c]
+        Wk[:] = W[i]
+        Wk[0] = 0.0
         for e in range(adj_start[i], adj_start[i + 1]):
             p = adj_pair[e]
             s = adj_side[e]
@@ -104,7 +102,7 @@ def _factor_all(A, B, Wd, Rd, active, coef, beta, adj_start, adj_pair, adj_side,
 
 
 @njit(cache=True)
-def admm_solve(A, B, Wd, w, Rd, r, lo, hi, moving, pair_veh, coef, beta, adj_start, adj_pair, adj_side,
+def admm_solve(A, B, W, w, Rd, r, lo, hi, moving, pair_veh, coef, beta, adj_start, adj_pair, adj_side,
                y, u, w_in, m_in, rho, rho_u, penalty, relax, adapt_every, max_iter, tol_primal, tol_dual,
                du, dz, K, history):
     """Run ADMM from the given state (y, u, w_in, m_in, updated in place); write du, dz, K (n, H, 2, 4).
@@ -125,7 +123,7 @@ def admm_solve(A, B, Wd, w, Rd, r, lo, hi, moving, pair_veh, coef, beta, adj_sta
         dz[i] = 0.0
         K[i] = 0.0
     Quu_inv = np.empty((n, H, 2, 2))
-    _factor_all(A, B, Wd, Rd, active, coef, beta, adj_start, adj_pair, adj_side, rho, rho_u, K, Quu_inv)
+    _factor_all(A, B, W, Rd, active, coef, beta, adj_start, adj_pair, adj_side, rho, rho_u, K, Quu_inv)
     wl = np.empty((H + 1, 4))
     rl = np.empty((H, 2))
     kff = np.empty((H, 2))
@@ -231,5 +229,5 @@ def admm_solve(A, B, Wd, w, Rd, r, lo, hi, moving, pair_veh, coef, beta, adj_sta
                     for k in range(H):
                         for c in range(2):
                             m_in[i, k, c] /= scale
-                _factor_all(A, B, Wd, Rd, active, coef, beta, adj_start, adj_pair, adj_side, rho, rho_u, K, Quu_inv)
+                _factor_all(A, B, W, Rd, active, coef, beta, adj_start, adj_pair, adj_side, rho, rho_u, K, Quu_inv)
     return iters, rho

@@ -49,7 +49,8 @@ def solve_lq(ocp, max_iter: int = 500, tol: float = 1e-10) -> tuple[np.ndarray, 
                 rows.append((ca.DM(ocp.A[i, k]) @ rows[-1].T + ca.DM(ocp.B[i, k]) @ du[i][k, :].T).T)
             opti.subject_to(opti.bounded(ca.DM(ocp.lo[i]), du[i], ca.DM(ocp.hi[i])))
             Z = ca.vertcat(*rows[1:])
-            obj += ca.sum1(ca.sum2(0.5 * Z ** 2 @ ca.diag(ca.DM(ocp.Wd)) + ca.DM(ocp.w[i, 1:]) * Z))
+            obj += sum(0.5 * Z[k - 1, :] @ ca.DM(ocp.W[i, k]) @ Z[k - 1, :].T for k in range(1, H + 1))
+            obj += ca.sum1(ca.sum2(ca.DM(ocp.w[i, 1:]) * Z))
             obj += ca.sum1(ca.sum2(0.5 * du[i] ** 2 @ ca.diag(ca.DM(ocp.Rd)) + ca.DM(ocp.r[i]) * du[i]))
         else:
             rows += [ca.DM.zeros(1, 4)] * H
@@ -135,10 +136,11 @@ def _model(ca, H, dt, b, Q, R, geom):
 
 
 def solve_ocp(states, refs, controls0, traj0, moving, Q, R, umin, umax, dt, b, geom, max_iter=500, tol=1e-6,
-              pair_cutoff=30.0, v_min=0.0, grip=np.inf):
+              pair_cutoff=30.0, v_min=0.0, grip=np.inf, path_frame=False):
     """Nonlinear OCP of one subgraph from a warm start (arrays as in ilqr.py); rows for every pair whose warm
     start comes within pair_cutoff [m]; speeds v_k >= v_min [m/s] for k >= 1 (the planners' speed floor); lateral
-    acceleration |v_k^2 tan(delta_k) / b| <= grip [m/s^2] when finite (the planners' steering bound).
+    acceleration |v_k^2 tan(delta_k) / b| <= grip [m/s^2] when finite (the planners' steering bound); path_frame:
+    Q's position weights along and across the reference heading (ilqr.py).
     Returns (controls, states, solve_time_s, success)."""
     from codrive_cli.planning.sqp import _close
 
@@ -159,7 +161,11 @@ def solve_ocp(states, refs, controls0, traj0, moving, Q, R, umin, umax, dt, b, g
         for k in range(H):
             opti.subject_to(Z[i][k + 1, :].T == step(Z[i][k, :].T, U[i][k, :].T))
         err = Z[i][1:, :] - ca.DM(refs[i, 1:])
-        obj += ca.sum1(err ** 2 @ ca.DM(Q)) + ca.sum1(U[i] ** 2 @ ca.DM(R))
+        heading = refs[i, 1:, 2] if path_frame else np.zeros(H)
+        c, s = ca.DM(np.cos(heading)), ca.DM(np.sin(heading))
+        along, across = c * err[:, 0] + s * err[:, 1], c * err[:, 1] - s * err[:, 0]
+        obj += (Q[0] * ca.sumsqr(along) + Q[1] * ca.sumsqr(across) + ca.sum1(err[:, 2:] ** 2 @ ca.DM(Q[2:]))
+                + ca.sum1(U[i] ** 2 @ ca.DM(R)))
         opti.set_initial(U[i], controls0[i])
         opti.set_initial(Z[i], traj0[i])
     for i in range(n):
@@ -200,7 +206,8 @@ class CentralizedPlanner:
         o, bnd = self.options, self.bounds
         refs = problem.unwrapped_references()
         warm = solve_tracking(problem.states, refs, o.Q, o.R, bnd.umin, bnd.umax, problem.dt, bnd.wheelbase,
-                              o.max_iterations, o.tolerance, v_min=bnd.v_min, grip=bnd.grip)
+                              o.max_iterations, o.tolerance, v_min=bnd.v_min, grip=bnd.grip,
+                              path_frame=o.path_frame)
         moving = ~problem.parked()
         groups = merge_groups(problem.vehicle_ids, self.grouping.groups(problem))
         controls, states = warm.controls.copy(), warm.states.copy()
@@ -211,7 +218,7 @@ class CentralizedPlanner:
             c, _, elapsed, ok = solve_ocp(problem.states[g], refs[g], warm.controls[g], warm.states[g], moving[g],
                                           np.asarray(o.Q), np.asarray(o.R), bnd.umin, bnd.umax, problem.dt,
                                           bnd.wheelbase, self.geometry, o.ipopt_max_iter, o.ipopt_tol,
-                                          o.pair_cutoff, bnd.v_min, bnd.grip)
+                                          o.pair_cutoff, bnd.v_min, bnd.grip, o.path_frame)
             ipopt_s += elapsed
             failures += not ok
             own = moving[g]  # obstacle copies keep their plans

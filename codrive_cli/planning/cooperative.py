@@ -40,7 +40,7 @@ from codrive_cli.planning.collision import geometry_for
 from codrive_cli.planning.backoff import Backoff, BackoffParams, backing_vehicles, no_backoff
 from codrive_cli.planning.creep import CREEP_LOOKAHEAD_M, Creep, creeping_vehicles, pursuit_plan
 from codrive_cli.planning.grouping import merge_groups, with_rule_net
-from codrive_cli.planning.ilqr import PARALLEL_FROM, solve_tracking
+from codrive_cli.planning.ilqr import PARALLEL_FROM, solve_tracking, tracking_costs
 from codrive_cli.planning.options import AdmmOptions
 from codrive_cli.planning.safety import (brake_into, candidate_pairs, close_mask, held_vehicles, pair_min_rows,
                                          safety_net)
@@ -63,8 +63,8 @@ class AdmmPlanner:
                                  o.dual_tolerance, o.cost_tolerance, o.violation_tolerance, o.pair_cutoff,
                                  o.relaxation, o.row_activation, bounds.v_min, bounds.grip])
         self.iparams = np.array([o.admm_iterations, o.outer_iterations, o.adapt_every, o.large_component,
-                                 o.large_outer_iterations, o.large_admm_iterations, o.stall_iterations],
-                                dtype=np.int64)
+                                 o.large_outer_iterations, o.large_admm_iterations, o.stall_iterations,
+                                 int(o.path_frame)], dtype=np.int64)
 
     def prepare(self, problem: PlanningProblem) -> "Prepared":
         """Steps 1-4 of the module docstring: warm starts, held vehicles, subgraphs and the blocks to solve."""
@@ -72,7 +72,7 @@ class AdmmPlanner:
         refs = problem.unwrapped_references()
         warm = solve_tracking(problem.states, refs, o.Q, o.R, bnd.umin, bnd.umax, dt, bnd.wheelbase,
                               o.max_iterations, o.tolerance, v_min=bnd.v_min, parallel=o.parallel == "threads",
-                              grip=bnd.grip)
+                              grip=bnd.grip, path_frame=o.path_frame)
         controls, states, gains = warm.controls, warm.states, warm.gains
         near = candidate_pairs(states, o.interaction_distance)
         near = near[close_mask(states, near, o.interaction_distance)]
@@ -221,8 +221,7 @@ class AdmmPlanner:
                 f" ({net['unresolved']} pairs still violated)" if len(net["fallback"]) else "")
             stats["net_min_row_m"] = net["worst_after"]
             stats["max_violation_m"] = max(stats["max_violation_m"], -min(net["worst_after"], 0.0))
-        dz = states[:, 1:] - refs[:, 1:]
-        stats["cost"] = float((Q * dz ** 2).sum() + (R * controls ** 2).sum())
+        stats["cost"] = float(tracking_costs(states, controls, refs, Q, R, o.path_frame).sum())
         stats["solve_time_s"] = time.perf_counter() - t0
         return PlanResult(controls, states, gains, tuple(tuple(int(ids[m]) for m in g) for g in groups), stats)
 

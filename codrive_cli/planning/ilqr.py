@@ -1,8 +1,11 @@
 """Box-constrained iLQR (box-DDP) tracking one reference per vehicle, batched over vehicles with `prange`.
 
 Cost of one vehicle (authors' form, no 1/2):
-    J = sum_{k=1..H} (z_k - zref_k)' Q (z_k - zref_k) + sum_{k=0..H-1} u_k' R u_k
-with Q = diag(Q), R = diag(R), subject to the exact bicycle and u_min <= u_k <= u_max.
+    J = sum_{k=1..H} (z_k - zref_k)' Q_k (z_k - zref_k) + sum_{k=0..H-1} u_k' R u_k
+with R = diag(R), subject to the exact bicycle and u_min <= u_k <= u_max. Q_k = diag(Q) in the world frame (the
+authors'); in the path frame (`path_frame`) the position block is Rot(th)' diag(Q[0], Q[1]) Rot(th) at the
+reference heading th = zref_k[2], so that Q[0] weighs the error along the path (lagging behind, as a yielding car
+does) and Q[1] the error across it (leaving the lane); `position_weights`.
 
 Speed floor: the acceleration is bounded below by a_k >= (v_min - v_k) / dt (dynamics.accel_floor), so braking
 ends at v_min (0: no reversing); the backward pass takes this bound at the current trajectory's speeds, the forward
@@ -43,15 +46,62 @@ class ILQRResult(NamedTuple):
     iterations: np.ndarray  # (N,) accepted iLQR steps
 
 
+@njit(cache=True, inline="always")
+def position_weights(Q, heading, path_frame):
+    """(qxx, qxy, qyy): the position block of Q_k at reference heading [rad]; diag(Q[0], Q[1]) in the world frame."""
+    if not path_frame:
+        return Q[0], 0.0, Q[1]
+    c = np.cos(heading)
+    s = np.sin(heading)
+    return Q[0] * c * c + Q[1] * s * s, (Q[0] - Q[1]) * c * s, Q[0] * s * s + Q[1] * c * c
+
+
+@njit(cache=True, inline="always")
+def state_cost(z, zref, Q, path_frame):
+    """(z - zref)' Q_k (z - zref) of one step. z, zref (4,)."""
+    qxx, qxy, qyy = position_weights(Q, zref[2], path_frame)
+    ex = z[0] - zref[0]
+    ey = z[1] - zref[1]
+    return (qxx * ex * ex + 2.0 * qxy * ex * ey + qyy * ey * ey + Q[2] * (z[2] - zref[2]) ** 2
+            + Q[3] * (z[3] - zref[3]) ** 2)
+
+
+@njit(cache=True, inline="always")
+def add_state_cost(z, zref, Q, path_frame, grad, hess, sigma):
+    """Add the gradient (4,) and Hessian (4, 4) of state_cost, plus sigma on the Hessian's diagonal (a proximal
+    term), to grad and hess."""
+    qxx, qxy, qyy = position_weights(Q, zref[2], path_frame)
+    ex = z[0] - zref[0]
+    ey = z[1] - zref[1]
+    grad[0] += 2.0 * (qxx * ex + qxy * ey)
+    grad[1] += 2.0 * (qxy * ex + qyy * ey)
+    grad[2] += 2.0 * Q[2] * (z[2] - zref[2])
+    grad[3] += 2.0 * Q[3] * (z[3] - zref[3])
+    hess[0, 0] += 2.0 * qxx + sigma
+    hess[0, 1] += 2.0 * qxy
+    hess[1, 0] += 2.0 * qxy
+    hess[1, 1] += 2.0 * qyy + sigma
+    hess[2, 2] += 2.0 * Q[2] + sigma
+    hess[3, 3] += 2.0 * Q[3] + sigma
+
+
 @njit(cache=True)
-def tracking_cost(states, controls, ref, Q, R):
+def tracking_cost(states, controls, ref, Q, R, path_frame):
     """J of one vehicle. states (H+1, 4), controls (H, 2), ref (H+1, 4), Q (4,), R (2,)."""
     c = 0.0
     for k in range(controls.shape[0]):
-        c += R[0] * controls[k, 0] ** 2 + R[1] * controls[k, 1] ** 2
-        for i in range(4):
-            c += Q[i] * (states[k + 1, i] - ref[k + 1, i]) ** 2
+        c += R[0] * controls[k, 0] ** 2 + R[1] * controls[k, 1] ** 2 + state_cost(states[k + 1], ref[k + 1], Q,
+                                                                                  path_frame)
     return c
+
+
+@njit(cache=True)
+def tracking_costs(states, controls, refs, Q, R, path_frame):
+    """(N,) J of every vehicle. states (N, H+1, 4), controls (N, H, 2), refs (N, H+1, 4)."""
+    out = np.empty(states.shape[0])
+    for n in range(states.shape[0]):
+        out[n] = tracking_cost(states[n], controls[n], refs[n], Q, R, path_frame)
+    return out
 
 
 @njit(cache=True, inline="always")
@@ -89,7 +139,7 @@ def box_qp2(H00, H01, H11, g0, g1, lo0, hi0, lo1, hi1):
 
 
 @njit(cache=True)
-def backward_pass(states, controls, ref, Q, R, A, B, umin, umax, v_min, grip, dt, b, mu, kff, K):
+def backward_pass(states, controls, ref, Q, R, path_frame, A, B, umin, umax, v_min, grip, dt, b, mu, kff, K):
     """Box-DDP backward sweep; writes kff (H, 2), K (H, 2, 4). Returns the expected decrease terms (d1, d2)."""
     H = controls.shape[0]
     Vx = np.empty(4)
@@ -99,9 +149,8 @@ def backward_pass(states, controls, ref, Q, R, A, B, umin, umax, v_min, grip, dt
     Qx = np.empty(4)
     Qxx = np.empty((4, 4))
     Qux = np.empty((2, 4))
-    for i in range(4):
-        Vx[i] = 2.0 * Q[i] * (states[H, i] - ref[H, i])
-        Vxx[i, i] = 2.0 * Q[i]
+    Vx[:] = 0.0
+    add_state_cost(states[H], ref[H], Q, path_frame, Vx, Vxx, 0.0)
     exp1 = 0.0
     exp2 = 0.0
     for k in range(H - 1, -1, -1):
@@ -181,9 +230,7 @@ def backward_pass(states, controls, ref, Q, R, A, B, umin, umax, v_min, grip, dt
                 Vxx[i, j] = m
                 Vxx[j, i] = m
         if k > 0:
-            for i in range(4):
-                Vx[i] += 2.0 * Q[i] * (states[k, i] - ref[k, i])
-                Vxx[i, i] += 2.0 * Q[i]
+            add_state_cost(states[k], ref[k], Q, path_frame, Vx, Vxx, 0.0)
     return exp1, exp2
 
 
@@ -214,7 +261,7 @@ def forward_pass(states, controls, kff, K, alpha, umin, umax, v_min, grip, dt, b
 
 
 @njit(cache=True)
-def ilqr_solve(state, ref, controls, Q, R, umin, umax, v_min, grip, dt, b, max_iter, tol, states_out, K_out):
+def ilqr_solve(state, ref, controls, Q, R, path_frame, umin, umax, v_min, grip, dt, b, max_iter, tol, states_out, K_out):
     """iLQR for one vehicle from the initial guess `controls` (H, 2), updated in place.
 
     Writes the final rollout into states_out (H+1, 4) and gains into K_out (H, 2, 4). Returns (cost, iterations).
@@ -231,12 +278,12 @@ def ilqr_solve(state, ref, controls, Q, R, umin, umax, v_min, grip, dt, b, max_i
     K_out[:] = 0.0
     forward_pass(states_out, controls, kff, K_out, 0.0, umin, umax, v_min, grip, dt, b, new_states, controls)
     states_out[:] = new_states
-    cost = tracking_cost(states_out, controls, ref, Q, R)
+    cost = tracking_cost(states_out, controls, ref, Q, R, path_frame)
     mu = 0.0
     iters = 0
     for _ in range(max_iter):
         linearize(states_out, controls, dt, b, A, B)
-        exp1, exp2 = backward_pass(states_out, controls, ref, Q, R, A, B, umin, umax, v_min, grip, dt, b, mu, kff,
+        exp1, exp2 = backward_pass(states_out, controls, ref, Q, R, path_frame, A, B, umin, umax, v_min, grip, dt, b, mu, kff,
                                    K_out)
         if -exp1 < tol * (cost + 1e-12):  # predicted decrease negligible: stationary for the box QP
             break
@@ -246,7 +293,7 @@ def ilqr_solve(state, ref, controls, Q, R, umin, umax, v_min, grip, dt, b, max_i
         for _ls in range(9):
             forward_pass(states_out, controls, kff, K_out, alpha, umin, umax, v_min, grip, dt, b, new_states,
                          new_controls)
-            new_cost = tracking_cost(new_states, new_controls, ref, Q, R)
+            new_cost = tracking_cost(new_states, new_controls, ref, Q, R, path_frame)
             if new_cost < cost:
                 accepted = True
                 break
@@ -265,12 +312,12 @@ def ilqr_solve(state, ref, controls, Q, R, umin, umax, v_min, grip, dt, b, max_i
         if done:
             break
     linearize(states_out, controls, dt, b, A, B)
-    backward_pass(states_out, controls, ref, Q, R, A, B, umin, umax, v_min, grip, dt, b, 0.0, kff, K_out)
+    backward_pass(states_out, controls, ref, Q, R, path_frame, A, B, umin, umax, v_min, grip, dt, b, 0.0, kff, K_out)
     return cost, iters
 
 
 @njit(cache=True, parallel=True)
-def ilqr_batch(states, refs, init_controls, Q, R, umin, umax, v_min, grip, dt, b, max_iter, tol):
+def ilqr_batch(states, refs, init_controls, Q, R, path_frame, umin, umax, v_min, grip, dt, b, max_iter, tol):
     """iLQR for N independent vehicles in parallel. Shapes in the module docstring; init_controls (N, H, 2)."""
     N = states.shape[0]
     H = refs.shape[1] - 1
@@ -280,7 +327,7 @@ def ilqr_batch(states, refs, init_controls, Q, R, umin, umax, v_min, grip, dt, b
     cost = np.empty(N)
     iters = np.empty(N, dtype=np.int64)
     for n in prange(N):
-        c, it = ilqr_solve(states[n], refs[n], controls[n], Q, R, umin, umax, v_min, grip, dt, b, max_iter, tol,
+        c, it = ilqr_solve(states[n], refs[n], controls[n], Q, R, path_frame, umin, umax, v_min, grip, dt, b, max_iter, tol,
                            out_states[n], gains[n])
         cost[n] = c
         iters[n] = it
@@ -288,7 +335,7 @@ def ilqr_batch(states, refs, init_controls, Q, R, umin, umax, v_min, grip, dt, b
 
 
 @njit(cache=True)
-def ilqr_serial(states, refs, init_controls, Q, R, umin, umax, v_min, grip, dt, b, max_iter, tol):
+def ilqr_serial(states, refs, init_controls, Q, R, path_frame, umin, umax, v_min, grip, dt, b, max_iter, tol):
     """ilqr_batch on one thread (small fleets: a parallel launch costs more than it saves, and much more on
     shared cores)."""
     N = states.shape[0]
@@ -299,7 +346,7 @@ def ilqr_serial(states, refs, init_controls, Q, R, umin, umax, v_min, grip, dt, 
     cost = np.empty(N)
     iters = np.empty(N, dtype=np.int64)
     for n in range(N):
-        c, it = ilqr_solve(states[n], refs[n], controls[n], Q, R, umin, umax, v_min, grip, dt, b, max_iter, tol,
+        c, it = ilqr_solve(states[n], refs[n], controls[n], Q, R, path_frame, umin, umax, v_min, grip, dt, b, max_iter, tol,
                            out_states[n], gains[n])
         cost[n] = c
         iters[n] = it
@@ -310,17 +357,17 @@ PARALLEL_FROM = 64  # vehicles; below this the batch runs on one thread
 
 
 def solve_tracking(states, refs, Q, R, umin, umax, dt, b, max_iter=30, tol=1e-6, init_controls=None,
-                   v_min=0.0, parallel=True, grip=np.inf) -> ILQRResult:
+                   v_min=0.0, parallel=True, grip=np.inf, path_frame=False) -> ILQRResult:
     """Typed entry point: see the module docstring for shapes; init_controls default zeros; v_min [m/s]; grip
     [m/s^2]: the steering bound falls with speed (dynamics.steer_limit); parallel: threads from PARALLEL_FROM
-    vehicles on."""
+    vehicles on; path_frame: Q's position weights along and across the reference heading."""
     N, H1, _ = refs.shape
     if init_controls is None:
         init_controls = np.zeros((N, H1 - 1, 2))
     batch = ilqr_batch if parallel and N >= PARALLEL_FROM else ilqr_serial
     out = batch(np.ascontiguousarray(states, dtype=np.float64), np.ascontiguousarray(refs, dtype=np.float64),
                      np.ascontiguousarray(init_controls, dtype=np.float64), np.asarray(Q, float), np.asarray(R, float),
-                     np.asarray(umin, float), np.asarray(umax, float), float(v_min), float(grip), float(dt), float(b),
+                     bool(path_frame), np.asarray(umin, float), np.asarray(umax, float), float(v_min), float(grip), float(dt), float(b),
                      int(max_iter),
                      float(tol))
     return ILQRResult(*out)

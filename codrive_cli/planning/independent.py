@@ -23,7 +23,7 @@ class IndependentPlanner:
         result = solve_tracking(problem.states, problem.unwrapped_references(), self.options.Q, self.options.R,
                                 self.bounds.umin, self.bounds.umax, problem.dt, self.bounds.wheelbase,
                                 self.options.max_iterations, self.options.tolerance, v_min=self.bounds.v_min,
-                                grip=self.bounds.grip)
+                                grip=self.bounds.grip, path_frame=self.options.path_frame)
         groups = tuple((int(i),) for i in problem.vehicle_ids)
         stats = {"iterations": int(result.iterations.max(initial=0)), "cost": float(result.cost.sum()),
                  "solve_time_s": time.perf_counter() - t0}

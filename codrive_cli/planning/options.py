@@ -20,10 +20,19 @@ class _Options(BaseModel):
 class TrackingOptions(_Options):
     """Tracking cost and the per-vehicle iLQR."""
 
-    Q: tuple[float, float, float, float] = Field((1.0, 1.0, 0.0, 0.1), description="diag weights on [x, y, theta, v]")
+    Q: tuple[float, float, float, float] = Field((1.0, 1.0, 0.0, 0.1), description="diag weights on [x, y, theta, v]"
+                                                 " (with tracking_frame 'path': [along, across, theta, v])")
+    tracking_frame: Literal["world", "path"] = Field(
+        "world", description="frame of Q's position weights: world x and y (the authors'), or along and across the "
+        "reference heading, where an across weight above the along one makes falling behind (yielding) cheaper "
+        "than leaving the lane (ilqr.py)")
     R: tuple[float, float] = Field((10.0, 0.1), description="diag weights on [delta, a]")
     max_iterations: int = Field(30, ge=1, le=1000, description="iLQR iteration cap per vehicle")
     tolerance: float = Field(1e-6, gt=0, description="stop when the relative cost decrease is below this")
+
+    @property
+    def path_frame(self) -> bool:
+        return self.tracking_frame == "path"
 
 
 class IndependentOptions(TrackingOptions):

@@ -28,9 +28,9 @@ keeps its iLQR plan: nothing constrains it, so that plan is already optimal for 
 
 fparams: (13,) [rho, rho_u, sigma, penalty, tol_primal, tol_dual, cost_tol, viol_tol, pair_cutoff, relax,
 row_activation, v_min m/s, grip m/s^2 (inf: none)];
-iparams: (7,) [admm_iterations, outer_iterations, adapt_every, large_component, large_outer_iterations,
-large_admm_iterations, stall_iterations] (a component with more than large_component moving vehicles gets the
-smaller caps). Shapes as in ilqr.py; a subgraph is a contiguous block of the arrays.
+iparams: (8,) [admm_iterations, outer_iterations, adapt_every, large_component, large_outer_iterations,
+large_admm_iterations, stall_iterations, path_frame] (a component with more than large_component moving vehicles
+gets the smaller caps; path_frame 1: Q's position weights along and across the reference heading, ilqr.py). Shapes as in ilqr.py; a subgraph is a contiguous block of the arrays.
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ from numba import njit, prange
 from codrive_cli.planning.admm import admm_solve, build_adjacency
 from codrive_cli.planning.collision import n_blocks, pair_rows_into, pair_values
 from codrive_cli.planning.dynamics import accel_floor, linearize, steer_limit
-from codrive_cli.planning.ilqr import tracking_cost
+from codrive_cli.planning.ilqr import add_state_cost, tracking_cost
 from codrive_cli.sim.bicycle import step_state
 
 
@@ -70,12 +70,12 @@ def _close_braking(zi, zj, cutoff, geom):
 
 
 @njit(cache=True)
-def merit_terms(traj, controls, refs, moving, Q, R, geom, cutoff):
+def merit_terms(traj, controls, refs, moving, Q, R, path_frame, geom, cutoff):
     """(total tracking cost, total violation [m], min row value [m]) of a subgraph's trajectories (n, H+1, 4)."""
     n = traj.shape[0]
     cost = 0.0
     for i in range(n):
-        cost += tracking_cost(traj[i], controls[i], refs[i], Q, R)
+        cost += tracking_cost(traj[i], controls[i], refs[i], Q, R, path_frame)
     viol = 0.0
     min_h = np.inf
     for i in range(n):
@@ -158,22 +158,23 @@ def grow_pairs(traj, moving, cutoff, geom, flag, pair_veh, u):
 
 
 @njit(cache=True)
-def linearize_group(traj, controls, refs, Q, R, umin, umax, v_min, grip, dt, b, A, B, w, r, lo, hi):
+def linearize_group(traj, controls, refs, Q, R, path_frame, umin, umax, v_min, grip, dt, b, A, B, w, r, lo, hi):
     """Quadratic model of every vehicle's tracking problem around (traj, controls).
 
     Writes A (n, H, 4, 4), B (n, H, 4, 2), state gradient w (n, H+1, 4), control gradient r (n, H, 2) and the
     bounds lo, hi (n, H, 2) on du: the acceleration's at the speed floor, the steering's at the grip limit
     (dynamics.steer_limit), both at the linearisation point's speed and widened to keep du = 0 admissible (the
-    rollout clamps to the exact bounds). The Hessians are constant: diag(2 Q) (+ 2 sigma, by the caller) and
-    diag(2 R).
+    rollout clamps to the exact bounds). The Hessians do not depend on the linearisation point: those of
+    `state_hessians_into` and diag(2 R).
     """
     n = traj.shape[0]
     H = controls.shape[1]
+    hess = np.zeros((4, 4))  # (the Hessian part is state_hessians_into's)
     for i in range(n):
         linearize(traj[i], controls[i], dt, b, A[i], B[i])
         for k in range(H + 1):
-            for c in range(4):
-                w[i, k, c] = 2.0 * Q[c] * (traj[i, k, c] - refs[i, k, c])
+            w[i, k] = 0.0
+            add_state_cost(traj[i, k], refs[i, k], Q, path_frame, w[i, k], hess, 0.0)
         for k in range(H):
             for c in range(2):
                 r[i, k, c] = 2.0 * R[c] * controls[i, k, c]
@@ -183,6 +184,16 @@ def linearize_group(traj, controls, refs, Q, R, umin, umax, v_min, grip, dt, b, 
             lo[i, k, 0] = min(-steer_limit(v, -umin[0], grip, b) - controls[i, k, 0], 0.0)
             hi[i, k, 0] = max(steer_limit(v, umax[0], grip, b) - controls[i, k, 0], 0.0)
             lo[i, k, 1] = min(accel_floor(v, v_min, dt, umin[1], umax[1]) - controls[i, k, 1], 0.0)
+
+
+@njit(cache=True)
+def state_hessians_into(refs, Q, path_frame, sigma, W):
+    """W (n, H+1, 4, 4): the tracking cost's state Hessians at the references (n, H+1, 4) plus 2 sigma I."""
+    g = np.zeros(4)
+    for i in range(refs.shape[0]):
+        for k in range(refs.shape[1]):
+            W[i, k] = 0.0
+            add_state_cost(refs[i, k], refs[i, k], Q, path_frame, g, W[i, k], 2.0 * sigma)
 
 
 @njit(cache=True)
@@ -248,6 +259,7 @@ def _relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax,
         admm_iters = min(admm_iters, iparams[5])
     adapt_every = iparams[2]
     stall_limit = iparams[6]
+    path_frame = iparams[7] != 0
     n = states0.shape[0]
     H = controls.shape[1]
     flag = np.zeros((n, n), dtype=np.bool_)
@@ -256,11 +268,10 @@ def _relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax,
     u = np.zeros((0, 2, NB, 4))
     A = np.empty((n, H, 4, 4))
     B = np.empty((n, H, 4, 2))
-    Wd = np.empty(4)
+    W = np.empty((n, H + 1, 4, 4))
     Rd = np.empty(2)
     sig = sigma  # proximal weight, grown when no step is accepted (trust region)
-    for c in range(4):
-        Wd[c] = 2.0 * Q[c] + 2.0 * sig
+    state_hessians_into(refs, Q, path_frame, sig, W)
     Rd[0] = 2.0 * R[0]
     Rd[1] = 2.0 * R[1]
     w = np.empty((n, H + 1, 4))
@@ -275,7 +286,7 @@ def _relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax,
     history = np.empty((admm_iters, 3))
     new_traj = np.empty((n, H + 1, 4))
     new_controls = np.empty((n, H, 2))
-    cost, viol, min_h = merit_terms(traj, controls, refs, moving, Q, R, geom, cutoff)
+    cost, viol, min_h = merit_terms(traj, controls, refs, moving, Q, R, path_frame, geom, cutoff)
     merit = cost + penalty * viol
     total_admm = 0
     primal = 0.0
@@ -289,7 +300,7 @@ def _relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax,
         if P == 0:
             break
         outer += 1
-        linearize_group(traj, controls, refs, Q, R, umin, umax, v_min, grip, dt, b, A, B, w, r, lo, hi)
+        linearize_group(traj, controls, refs, Q, R, path_frame, umin, umax, v_min, grip, dt, b, A, B, w, r, lo, hi)
         w_in[:] = 0.0
         coef = np.empty((P, 2, NB, 4, 4))
         beta = np.empty((P, NB, 4))
@@ -297,7 +308,7 @@ def _relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax,
         adj_start, adj_pair, adj_side = build_adjacency(pair_veh, n)
         y = np.zeros((P, 2, NB, 4))
         rho_prev = rho
-        its, rho = admm_solve(A, B, Wd, w, Rd, r, lo, hi, moving, pair_veh, coef, beta, adj_start, adj_pair,
+        its, rho = admm_solve(A, B, W, w, Rd, r, lo, hi, moving, pair_veh, coef, beta, adj_start, adj_pair,
                               adj_side, y, u, w_in, m_in, rho, rho_u, penalty, relax, adapt_every, admm_iters, tol_p,
                               tol_d, du, dz, K, history)
         rho_u *= rho / rho_prev  # the adapted penalties carry over with the scaled multipliers
@@ -337,7 +348,7 @@ def _relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax,
                     else:
                         for c in range(4):
                             new_traj[i, k + 1, c] = traj[i, k + 1, c]
-            c_new, v_new, h_new = merit_terms(new_traj, new_controls, refs, moving, Q, R, geom, cutoff)
+            c_new, v_new, h_new = merit_terms(new_traj, new_controls, refs, moving, Q, R, path_frame, geom, cutoff)
             m_new = c_new + penalty * v_new
             if m_new < merit:
                 accepted = True
@@ -352,13 +363,11 @@ def _relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax,
             sig *= 4.0
             if sig > 1e4 * max(sigma, 1.0):
                 break
-            for c in range(4):
-                Wd[c] = 2.0 * Q[c] + 2.0 * sig
+            state_hessians_into(refs, Q, path_frame, sig, W)
             continue
         if alpha == 1.0 and sig > sigma:  # full steps again: widen it back
             sig = max(sigma, 0.5 * sig)
-            for c in range(4):
-                Wd[c] = 2.0 * Q[c] + 2.0 * sig
+            state_hessians_into(refs, Q, path_frame, sig, W)
         for i in range(n):
             if moving[i] and adj_start[i + 1] > adj_start[i]:
                 traj[i] = new_traj[i]
@@ -395,7 +404,8 @@ def solve_group(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, 
     Returns (outer_iterations, admm_iterations, primal [m], dual [m], violation [m], min_h [m], cost, pairs).
     """
     cutoff = fparams[8]
-    viol = merit_terms(traj, controls, refs, moving, Q, R, geom, cutoff)[1]
+    path_frame = iparams[7] != 0
+    viol = merit_terms(traj, controls, refs, moving, Q, R, path_frame, geom, cutoff)[1]
     alt_traj = np.empty_like(traj)
     alt_controls = np.empty_like(controls)
     braking = viol > 0.0 and braking_start(traj, controls, moving, umin, umax, dt, b, geom, cutoff, alt_traj,
@@ -443,7 +453,7 @@ class LinearizedOCP(NamedTuple):
 
     A: np.ndarray
     B: np.ndarray
-    Wd: np.ndarray
+    W: np.ndarray
     w: np.ndarray
     Rd: np.ndarray
     r: np.ndarray
@@ -456,27 +466,30 @@ class LinearizedOCP(NamedTuple):
 
 
 def linearized_ocp(traj, controls, refs, moving, Q, R, sigma, umin, umax, dt, b, geom, cutoff,
-                   activation=np.inf, v_min=-np.inf, grip=np.inf) -> LinearizedOCP:
+                   activation=np.inf, v_min=-np.inf, grip=np.inf, path_frame=False) -> LinearizedOCP:
     """Build the subproblem solve_group would pose at (traj (n, H+1, 4), controls (n, H, 2))."""
     n, H = controls.shape[:2]
     A, B = np.empty((n, H, 4, 4)), np.empty((n, H, 4, 2))
     w, r = np.empty((n, H + 1, 4)), np.empty((n, H, 2))
     lo, hi = np.empty((n, H, 2)), np.empty((n, H, 2))
     Q, R = np.asarray(Q, float), np.asarray(R, float)
-    linearize_group(traj, controls, refs, Q, R, np.asarray(umin, float), np.asarray(umax, float), v_min, grip, dt, b,
+    linearize_group(traj, controls, refs, Q, R, bool(path_frame), np.asarray(umin, float), np.asarray(umax, float), v_min, grip, dt, b,
                     A, B, w, r, lo, hi)
     pair_veh, _ = grow_pairs(traj, moving, cutoff, geom, np.zeros((n, n), dtype=np.bool_), np.empty((0, 2), np.int64),
                              np.zeros((0, 2, n_blocks(geom, H), 4)))
     nb = n_blocks(geom, H)
     coef, beta = np.empty((len(pair_veh), 2, nb, 4, 4)), np.empty((len(pair_veh), nb, 4))
     linearize_pairs(traj, pair_veh, geom, activation, coef, beta)
-    return LinearizedOCP(A, B, 2 * Q + 2 * sigma, w, 2 * R, r, lo, hi, moving, pair_veh, coef, beta)
+    W = np.empty((n, H + 1, 4, 4))
+    state_hessians_into(np.ascontiguousarray(refs, dtype=np.float64), Q, bool(path_frame), float(sigma), W)
+    return LinearizedOCP(A, B, W, w, 2 * R, r, lo, hi, moving, pair_veh, coef, beta)
 
 
 def lq_objective(ocp: LinearizedOCP, du: np.ndarray, dz: np.ndarray) -> float:
     """Model cost change sum_i 1/2 dz'W dz + w'dz + 1/2 du'R du + r'du over moving vehicles."""
     m = ocp.moving
-    return float((0.5 * ocp.Wd * dz[m, 1:] ** 2 + ocp.w[m, 1:] * dz[m, 1:]).sum()
+    quadratic = np.einsum("nka,nkab,nkb->", dz[m, 1:], ocp.W[m, 1:], dz[m, 1:])
+    return float(0.5 * quadratic + (ocp.w[m, 1:] * dz[m, 1:]).sum()
                  + (0.5 * ocp.Rd * du[m] ** 2 + ocp.r[m] * du[m]).sum())
 
 

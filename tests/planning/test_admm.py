@@ -34,7 +34,7 @@ def _admm(ocp, rho=20.0, iters=6000, tol=1e-5, adapt=25):
     w_in, m_in = np.zeros((n, H, 2)), np.zeros((n, H, 2))
     du, dz, K = np.empty((n, H, 2)), np.empty((n, H + 1, 4)), np.empty((n, H, 2, 4))
     history = np.empty((iters, 3))
-    its, _ = admm_solve(ocp.A, ocp.B, ocp.Wd, ocp.w, ocp.Rd, ocp.r, ocp.lo, ocp.hi, ocp.moving, ocp.pair_veh,
+    its, _ = admm_solve(ocp.A, ocp.B, ocp.W, ocp.w, ocp.Rd, ocp.r, ocp.lo, ocp.hi, ocp.moving, ocp.pair_veh,
                         ocp.coef, ocp.beta, *build_adjacency(ocp.pair_veh, n), y, u, w_in, m_in, rho, rho, 1e4, 1.6,
                         adapt, iters, tol, tol, du, dz, K, history)
     return du, dz, u, history[:its]

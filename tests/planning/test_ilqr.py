@@ -43,7 +43,7 @@ def _bounded_reference_solve(state, ref):
 
     def cost(flat):
         u = flat.reshape(H, 2)
-        return tracking_cost(rollout(state, u, 0.1, 2.8), u, ref, Q, R)
+        return tracking_cost(rollout(state, u, 0.1, 2.8), u, ref, Q, R, False)
 
     bounds = list(itertools.chain.from_iterable([(UMIN[0], UMAX[0]), (UMIN[1], UMAX[1])] for _ in range(H)))
     best = minimize(cost, np.zeros(2 * H), method="L-BFGS-B", bounds=bounds,
