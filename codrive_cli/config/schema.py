@@ -220,6 +220,9 @@ class Junctions(Frozen):
     detour_after_s: float | None = Field(20.0, gt=0, description="a vehicle kept out of a full exit this long takes "
                                                                  "another exit with room, and a new route from there "
                                                                  "[s]; null: it waits")
+    box_speed: float | None = Field(None, gt=0, description="reference speed cap through junction boxes (route "
+                                    "points within 4 m of a junction node), met at the comfortable deceleration "
+                                    "[m/s]; null: none (only the curve limit)")
     head_on_apart: bool = Field(True, description="keep_clear: also wait while a vehicle inside, moving or not, "
                                 "meets the path head on (two opposing left turns whose paths come within clearance_m)")
     min_green_s: float = Field(6.0, ge=0, description="signals: a green phase lasts at least this long [s]")

@@ -261,7 +261,8 @@ def forward_pass(states, controls, kff, K, alpha, umin, umax, v_min, grip, dt, b
 
 
 @njit(cache=True)
-def ilqr_solve(state, ref, controls, Q, R, path_frame, umin, umax, v_min, grip, dt, b, max_iter, tol, states_out, K_out):
+def ilqr_solve(state, ref, controls, Q, R, path_frame, umin, umax, v_min, grip, dt, b, max_iter, tol, states_out,
+               K_out):
     """iLQR for one vehicle from the initial guess `controls` (H, 2), updated in place.
 
     Writes the final rollout into states_out (H+1, 4) and gains into K_out (H, 2, 4). Returns (cost, iterations).
@@ -283,8 +284,8 @@ def ilqr_solve(state, ref, controls, Q, R, path_frame, umin, umax, v_min, grip, 
     iters = 0
     for _ in range(max_iter):
         linearize(states_out, controls, dt, b, A, B)
-        exp1, exp2 = backward_pass(states_out, controls, ref, Q, R, path_frame, A, B, umin, umax, v_min, grip, dt, b, mu, kff,
-                                   K_out)
+        exp1, exp2 = backward_pass(states_out, controls, ref, Q, R, path_frame, A, B, umin, umax, v_min, grip, dt,
+                                   b, mu, kff, K_out)
         if -exp1 < tol * (cost + 1e-12):  # predicted decrease negligible: stationary for the box QP
             break
         accepted = False
@@ -327,8 +328,8 @@ def ilqr_batch(states, refs, init_controls, Q, R, path_frame, umin, umax, v_min,
     cost = np.empty(N)
     iters = np.empty(N, dtype=np.int64)
     for n in prange(N):
-        c, it = ilqr_solve(states[n], refs[n], controls[n], Q, R, path_frame, umin, umax, v_min, grip, dt, b, max_iter, tol,
-                           out_states[n], gains[n])
+        c, it = ilqr_solve(states[n], refs[n], controls[n], Q, R, path_frame, umin, umax, v_min, grip, dt, b,
+                           max_iter, tol, out_states[n], gains[n])
         cost[n] = c
         iters[n] = it
     return controls, out_states, gains, cost, iters
@@ -346,8 +347,8 @@ def ilqr_serial(states, refs, init_controls, Q, R, path_frame, umin, umax, v_min
     cost = np.empty(N)
     iters = np.empty(N, dtype=np.int64)
     for n in range(N):
-        c, it = ilqr_solve(states[n], refs[n], controls[n], Q, R, path_frame, umin, umax, v_min, grip, dt, b, max_iter, tol,
-                           out_states[n], gains[n])
+        c, it = ilqr_solve(states[n], refs[n], controls[n], Q, R, path_frame, umin, umax, v_min, grip, dt, b,
+                           max_iter, tol, out_states[n], gains[n])
         cost[n] = c
         iters[n] = it
     return controls, out_states, gains, cost, iters
@@ -366,8 +367,7 @@ def solve_tracking(states, refs, Q, R, umin, umax, dt, b, max_iter=30, tol=1e-6,
         init_controls = np.zeros((N, H1 - 1, 2))
     batch = ilqr_batch if parallel and N >= PARALLEL_FROM else ilqr_serial
     out = batch(np.ascontiguousarray(states, dtype=np.float64), np.ascontiguousarray(refs, dtype=np.float64),
-                     np.ascontiguousarray(init_controls, dtype=np.float64), np.asarray(Q, float), np.asarray(R, float),
-                     bool(path_frame), np.asarray(umin, float), np.asarray(umax, float), float(v_min), float(grip), float(dt), float(b),
-                     int(max_iter),
-                     float(tol))
+                np.ascontiguousarray(init_controls, dtype=np.float64), np.asarray(Q, float), np.asarray(R, float),
+                bool(path_frame), np.asarray(umin, float), np.asarray(umax, float), float(v_min), float(grip),
+                float(dt), float(b), int(max_iter), float(tol))
     return ILQRResult(*out)

@@ -30,7 +30,8 @@ fparams: (13,) [rho, rho_u, sigma, penalty, tol_primal, tol_dual, cost_tol, viol
 row_activation, v_min m/s, grip m/s^2 (inf: none)];
 iparams: (8,) [admm_iterations, outer_iterations, adapt_every, large_component, large_outer_iterations,
 large_admm_iterations, stall_iterations, path_frame] (a component with more than large_component moving vehicles
-gets the smaller caps; path_frame 1: Q's position weights along and across the reference heading, ilqr.py). Shapes as in ilqr.py; a subgraph is a contiguous block of the arrays.
+gets the smaller caps; path_frame 1: Q's position weights along and across the reference heading, ilqr.py).
+Shapes as in ilqr.py; a subgraph is a contiguous block of the arrays.
 """
 
 from __future__ import annotations
@@ -473,8 +474,8 @@ def linearized_ocp(traj, controls, refs, moving, Q, R, sigma, umin, umax, dt, b,
     w, r = np.empty((n, H + 1, 4)), np.empty((n, H, 2))
     lo, hi = np.empty((n, H, 2)), np.empty((n, H, 2))
     Q, R = np.asarray(Q, float), np.asarray(R, float)
-    linearize_group(traj, controls, refs, Q, R, bool(path_frame), np.asarray(umin, float), np.asarray(umax, float), v_min, grip, dt, b,
-                    A, B, w, r, lo, hi)
+    linearize_group(traj, controls, refs, Q, R, bool(path_frame), np.asarray(umin, float), np.asarray(umax, float),
+                    v_min, grip, dt, b, A, B, w, r, lo, hi)
     pair_veh, _ = grow_pairs(traj, moving, cutoff, geom, np.zeros((n, n), dtype=np.bool_), np.empty((0, 2), np.int64),
                              np.zeros((0, 2, n_blocks(geom, H), 4)))
     nb = n_blocks(geom, H)

@@ -43,6 +43,20 @@ class Fleet:
         self.vehicle = vehicle
         self.speeds = np.full(n, vehicle.v_ref) if speeds is None else np.asarray(speeds, float)
         self.start_at = np.zeros(n) if start_at is None else np.asarray(start_at, float)
+        self.box_limit = None   # (k-d tree of junction nodes, reach m, speed m/s): a cap on routes through boxes
+
+    def limit_box_speed(self, box_xy: np.ndarray, reach_m: float, speed: float) -> None:
+        """Cap the reference speed at route points within reach_m of any of box_xy (K, 2) [m] (junction nodes)."""
+        from scipy.spatial import cKDTree
+
+        self.box_limit = (cKDTree(box_xy), float(reach_m), float(speed)) if len(box_xy) else None
+
+    def _limits(self, route: Route) -> np.ndarray:
+        limit = np.full(len(route.s), np.inf)
+        if self.box_limit is not None:
+            tree, reach, speed = self.box_limit
+            limit[np.isfinite(tree.query(route.xy, distance_upper_bound=reach)[0])] = speed
+        return limit
 
     def __len__(self) -> int:
         return len(self.ids)
@@ -67,7 +81,8 @@ class Fleet:
         self.progress[vid] = 0
         v = self.vehicle
         self.caps[vid] = None if route is None else speed_caps(route.s, route.heading, float(self.speeds[vid]),
-                                                               v.lateral_accel_max, v.decel_comfort)
+                                                               v.lateral_accel_max, v.decel_comfort,
+                                                               self._limits(route))
 
     def references(self, t: float, horizon: int, dt: float, stop_s: np.ndarray | None = None) -> np.ndarray:
         """(N, horizon+1, 4) reference states: along each route, or holding position; stop_s: (N,) stop lines

@@ -1,8 +1,9 @@
 """Reference trajectories along a route: a speed profile and its time sampling over the planning horizon.
 
-The speed cap along a route is the smallest of the cruise speed v_ref, the curve limit sqrt(a_lat / |kappa|)
-and the braking envelope sqrt(2 a_dec (s_end - s)) that brings the vehicle to rest at the route's end
-(a pickup or drop-off point). A backward pass makes the cap reachable with deceleration a_dec everywhere.
+The speed cap along a route is the smallest of the cruise speed v_ref, the curve limit sqrt(a_lat / |kappa|),
+a per-point limit (junction boxes: `junctions.box_speed`) and the braking envelope sqrt(2 a_dec (s_end - s)) that
+brings the vehicle to rest at the route's end (a pickup or drop-off point). A backward pass makes the cap
+reachable with deceleration a_dec everywhere.
 """
 
 from __future__ import annotations
@@ -14,12 +15,13 @@ from numba import njit
 
 
 @njit(cache=True)
-def speed_caps(s, heading, v_ref, a_lat, a_dec):
-    """Speed cap per route point. s, heading: (M,) [m, rad] (heading unwrapped) -> (M,) [m/s]."""
+def speed_caps(s, heading, v_ref, a_lat, a_dec, limit):
+    """Speed cap per route point. s, heading, limit: (M,) [m, rad, m/s] (heading unwrapped; limit inf: none)
+    -> (M,) [m/s]."""
     m = s.shape[0]
     cap = np.empty(m)
     for i in range(m):
-        cap[i] = v_ref
+        cap[i] = min(v_ref, limit[i])
         if 0 < i < m - 1:
             ds = s[i + 1] - s[i - 1]
             if ds > 1e-9:

@@ -9,6 +9,7 @@ import numpy as np
 from codrive_cli.config import Scenario
 from codrive_cli.roads import load_network
 from codrive_cli.sim.fleet import Fleet, scripted_fleet, spawn_fleet
+from codrive_cli.sim.junctions import LINK_M
 from codrive_cli.sim.requests import RequestTable, StoppingPlaces
 
 
@@ -38,6 +39,8 @@ def build_world(scenario: Scenario) -> World:
         fleet = scripted_fleet(scenario.fleet.scripted, scenario.vehicle, scenario.route_step_m)
     else:
         fleet = spawn_fleet(places, scenario.fleet.size, scenario.vehicle, rng_fleet, 2.0 * scenario.vehicle.length)
+    if scenario.junctions.box_speed is not None:
+        fleet.limit_box_speed(network.node_xy[network.node_in_junction], LINK_M, scenario.junctions.box_speed)
     schedule = _request_schedule(scenario, places, network, rng_requests)
     world = World(scenario, network, places, fleet, RequestTable(schedule.specs), scenario.timing.dt,
                   schedule_skipped=dict(schedule.skipped))

@@ -55,7 +55,8 @@ def closed_loop(route, start, options, scenario, seconds=14.0):
     7 m/s over the drive."""
     vehicle, timing = scenario.vehicle, scenario.timing
     xy, heading, s = _resampled(route)
-    cap = speed_caps(s, heading, vehicle.v_ref, vehicle.lateral_accel_max, vehicle.decel_comfort)
+    cap = speed_caps(s, heading, vehicle.v_ref, vehicle.lateral_accel_max, vehicle.decel_comfort,
+                     np.full(len(s), np.inf))
     planner = make_planner("admm", options, vehicle, timing)
     dt, H = timing.dt, timing.horizon_steps
     every = int(round(timing.replan_s / dt))

@@ -315,3 +315,32 @@ def test_head_on_is_judged_where_the_paths_meet_not_by_the_arms(town):
     assert passages_conflict(west_straight.path, south_straight.path, 2.8)
     assert not head_on(west_straight, south_straight)
     assert head_on(west_straight, east_left) and head_on(east_left, west_straight)
+
+
+@pytest.mark.parametrize("box_speed", [None, 5.0])
+def test_box_speed_caps_references_through_junction_boxes_and_is_met_by_braking(box_speed):
+    # A straight route through an inner junction of the default town: inside the box the reference speed is capped
+    # at box_speed, and before it the cap follows the comfortable braking envelope down to it; without the option,
+    # a straight passage keeps the cruise speed.
+    from codrive_cli.sim.world import build_world
+
+    sc = validate(tiny_scenario(fleet={"size": 1}, junctions={"box_speed": box_speed}))
+    world = build_world(sc)
+    net, fleet, v = world.network, world.fleet, sc.vehicle
+    labels = junction_labels(net.node_xy, net.node_in_junction)
+    centre = net.node_xy[labels == 5].mean(axis=0)
+    route = net.route(centre + [-60.0, -2.0], centre + [60.0, -2.0], 0.0)
+    fleet.set_route(0, route)
+    cap = fleet.caps[0]
+    near_box = np.hypot(*(route.xy[:, None, :] - net.node_xy[net.node_in_junction][None]).transpose(2, 0, 1))
+    in_box = near_box.min(axis=1) < 4.0
+    assert in_box.any() and not in_box[:10].any()
+    first = int(np.argmax(in_box))
+    before = np.arange(first - 30, first)
+    if box_speed is None:
+        np.testing.assert_allclose(cap[in_box & (route.s < route.s[-1] - 60.0)], v.v_ref)
+        return
+    assert cap[in_box].max() <= box_speed + 1e-12
+    envelope = np.minimum(v.v_ref, np.sqrt(box_speed ** 2 + 2.0 * v.decel_comfort * (route.s[first] - route.s[before])))
+    np.testing.assert_allclose(cap[before], envelope, rtol=1e-9)
+    assert cap[int(np.argmax(route.s > route.s[first] + 40.0))] == v.v_ref   # past the box: cruise again
