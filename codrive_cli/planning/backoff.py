@@ -10,8 +10,9 @@ Rule. A vehicle that has stood for `backoff_after_s` backs off straight (steerin
   - it neither creeps nor waits for a creeping vehicle, and no vehicle near it creeps or backs off this cycle;
   - every pair its own tracking plan violates is with a standing vehicle (it is locked);
   - one of those partners p has a plan that moves (its creep plan where it may creep, else its tracking plan),
-    blocked by the vehicle's body (box gap below `creep_clearance` to its pose), that clears it, and every other
-    standing vehicle near p, once the vehicle stands d metres further back, with d no more than what is left of
+    blocked by the vehicle's body (box gap below `creep_clearance` to its pose), that clears it, and keeps clear of
+    every other standing vehicle near p as a creeping plan must (creep.keeps_clear), once the vehicle stands d
+    metres further back, with d no more than what is left of
     `backoff_m` for this lock, and the whole straight way back keeps `creep_clearance` to the standing vehicles
     (see below);
   - its reverse plan (rest to rest within the horizon, at most `backoff_speed` at `backoff_accel`, this cycle's
@@ -35,11 +36,10 @@ import numpy as np
 from numba import njit
 
 from codrive_cli.metrics.boxes import _corners, box_gap
-from codrive_cli.planning.creep import MOVES_M, neighbours_of, plan_clearance
+from codrive_cli.planning.creep import MOVES_M, keeps_clear, neighbours_of, plan_clearance
 from codrive_cli.sim.bicycle import step_state
 
 BACK_STEP_M = 0.25  # [m] resolution of the distance searched for
-ROOM_TOLERANCE_M = 1e-6  # [m] a reverse plan's first pose is the vehicle's present one: its gap, to rounding
 
 
 class BackoffParams(NamedTuple):
@@ -146,13 +146,11 @@ def backing_vehicles(traj: np.ndarray, near: np.ndarray, violated: np.ndarray, e
         # standing neighbour than `clearance`, or than the vehicle stands now: backing away from a car it stopped
         # 0.4 m from is what frees them (a three-car knot in a box stood for the rest of an hour when it was not)
         standing_near = neighbours[standing[neighbours]]
-        room = [min(params.clearance, plan_clearance(traj[c, :1], traj[q, 0], *box, 0.0)) - ROOM_TOLERANCE_M
-                for q in standing_near]
         whole = _straight_back(traj[c, 0], d)
-        if not all(plan_clearance(whole, traj[q, 0], *box, 0.0) >= r for q, r in zip(standing_near, room)):
+        if not all(keeps_clear(whole, traj[q, 0], box, params.clearance, 0.0) for q in standing_near):
             continue
         plan, u = reverse_plan(traj[c, 0], min(d, reach), params.speed, params.accel, params.dt, H, params.wheelbase)
-        if not all(plan_clearance(plan, traj[q, 0], *box, 0.0) >= r for q, r in zip(standing_near, room)):
+        if not all(keeps_clear(plan, traj[q, 0], box, params.clearance, 0.0) for q in standing_near):
             continue
         if not all(sweep_clearance(plan, traj[q], *box) >= params.clearance for q in neighbours[~standing[neighbours]]):
             continue
@@ -182,14 +180,15 @@ def _straight_back(pose: np.ndarray, distance: float) -> np.ndarray:
 def _distance_freeing(traj: np.ndarray, near: np.ndarray, c: int, blocked: np.ndarray, standing: np.ndarray,
                       box: tuple[float, float, float], params: BackoffParams) -> float | None:
     """Shortest reverse [m] of vehicle c (within its room) after which the plan of one of the partners `blocked`
-    (the one it would creep on) clears c and every other standing vehicle near that partner; None if none does."""
+    (the one it would creep on) clears c and keeps clear of every other standing vehicle near that partner
+    (creep.keeps_clear: as it would creep); None if none does."""
     back = np.arange(BACK_STEP_M, params.room_m[c] + 1e-9, BACK_STEP_M)
     poses = _backed(traj[c, 0], back)
     for p in blocked:
-        if plan_clearance(traj[p], traj[c, 0], *box, params.brake_decel) >= params.clearance:
+        if keeps_clear(traj[p], traj[c, 0], box, params.clearance, params.brake_decel):
             continue                      # c is not in p's way
         others = [q for q in neighbours_of(near, p) if q != c and standing[q]]
-        if any(plan_clearance(traj[p], traj[q, 0], *box, params.brake_decel) < params.clearance for q in others):
+        if not all(keeps_clear(traj[p], traj[q, 0], box, params.clearance, params.brake_decel) for q in others):
             continue                      # something else keeps p in: backing off would not free it
         for d, pose in zip(back, poses):
             if plan_clearance(traj[p], pose, *box, params.brake_decel) >= params.clearance:

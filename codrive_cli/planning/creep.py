@@ -16,7 +16,8 @@ crept in the previous cycle, if
   - the plan, extended by braking straight to rest at `brake_decel` from its end, keeps `creep_clearance` [m]
     between the vehicle boxes against the current pose of every standing vehicle near it, partner or not (a
     standing vehicle whose own plan moves may yet be held still this cycle: judged by its plan, such cars were
-    driven into 14 times in the first 24 minutes of `city-1000`).
+    driven into 14 times in the first 24 minutes of `city-1000`), or, towards one it already stands closer to,
+    comes no closer than it is (`keeps_clear`).
 A creeping vehicle keeps its tracking plan and becomes a fixed obstacle for everyone else, as held vehicles are,
 and its standing partners hold still for the cycle (planned around it, a partner whose rows against it start
 violated could move into it: that is how the first version collided, 5 times in 900 s of `city-1000`). So the
@@ -39,6 +40,7 @@ from codrive_cli.sim.bicycle import step_state
 
 MOVES_M = 0.5            # [m] a plan shorter than this does not count as moving
 CREEP_LOOKAHEAD_M = 3.0  # [m] pure pursuit's look-ahead for a creeping vehicle
+ROOM_TOLERANCE_M = 1e-6  # [m] a plan's first pose is the vehicle's present one: its gap, to rounding
 
 
 @njit(cache=True)
@@ -59,6 +61,18 @@ def plan_clearance(plan, pose, length, width, offset, brake_decel):
         _corners(x + s * math.cos(th), y + s * math.sin(th), th, length, width, offset, mine)
         best = min(best, box_gap(mine, other))
     return best
+
+
+def keeps_clear(plan: np.ndarray, pose: np.ndarray, box: tuple[float, float, float], clearance: float,
+                brake_decel: float) -> bool:
+    """Whether a plan (H+1, 4) from its first pose, extended by braking at brake_decel [m/s^2], keeps `clearance`
+    [m] of box gap to a vehicle standing at pose (4,), or, from one it already stands closer to (but not touching),
+    comes no closer than it is: knots brake to rest a few decimetres apart, and only moving along or away frees
+    them (a three-car knot of `city-1000` stood for good because one car's way out passed 0.45 m from a body it
+    stood 0.4 m from)."""
+    now = plan_clearance(plan[:1], pose, *box, 0.0)
+    room = min(clearance, now) - ROOM_TOLERANCE_M if now > ROOM_TOLERANCE_M else clearance
+    return plan_clearance(plan, pose, *box, brake_decel) >= room
 
 
 @njit(cache=True)
@@ -128,7 +142,7 @@ def creeping_vehicles(traj: np.ndarray, controls: np.ndarray, near: np.ndarray, 
         neighbours = neighbours_of(near, c)
         if creep[neighbours].any():    # one creeper per neighbourhood: two side by side, each judged against the
             continue                   # other's pose, steered into each other (city-1000, 3,000 trips/h)
-        if all(plan_clearance(traj[c], traj[p, 0], *box, brake_decel) >= clearance
+        if all(keeps_clear(traj[c], traj[p, 0], box, clearance, brake_decel)
                for p in neighbours[standing[neighbours]]):
             creep[c] = True
             waiting[partners] = True

@@ -6,7 +6,7 @@ import numpy as np
 
 from codrive_cli.metrics.boxes import pair_geometry
 from codrive_cli.planning import PlanningProblem, make_planner
-from codrive_cli.planning.creep import creeping_vehicles, plan_clearance
+from codrive_cli.planning.creep import creeping_vehicles, keeps_clear, plan_clearance
 from codrive_cli.sim.bicycle import step_fleet
 
 BOX = (4.7, 1.8, 1.4)  # length, width, centre ahead of the rear axle [m] (the conftest vehicle)
@@ -34,6 +34,26 @@ def test_plan_clearance_counts_the_braking_distance_past_the_plan_end():
     nose_to_tail = 10.0 - BOX[0]
     assert np.isclose(plan_clearance(plan, ahead, *BOX, 0.0), nose_to_tail)
     assert np.isclose(plan_clearance(plan, ahead, *BOX, 4.0), nose_to_tail - 2.0)
+
+
+def test_keeps_clear_asks_for_the_clearance_or_no_closer_than_the_vehicle_stands():
+    """Driving on beside a car it stands 0.3 m from (body to body) keeps clear; steering towards it, or passing a
+    car it stands far from at 0.4 m, does not; from touching, only the full clearance will do."""
+    ahead = _standing(0.0, 0.0)
+    ahead[:, 0] = np.linspace(0.0, 4.0, 21)                      # straight on, 4 m
+    beside = np.array([0.0, BOX[1] + 0.3, 0.0, 0.0])             # bodies 0.3 m apart
+    assert keeps_clear(ahead, beside, BOX, 0.5, 0.0)
+    towards = ahead.copy()
+    towards[:, 1] = np.linspace(0.0, 0.2, 21)                    # drifts 0.2 m towards it
+    assert not keeps_clear(towards, beside, BOX, 0.5, 0.0)
+    far = np.array([2.0, BOX[1] + 0.4, 0.0, 0.0])
+    passing = ahead.copy()
+    passing[:, 1] = np.linspace(-2.0, 0.0, 21)                   # from 2.4 m away to 0.4 m beside it
+    assert plan_clearance(passing[:1], far, *BOX, 0.0) > 0.5
+    assert not keeps_clear(passing, far, BOX, 0.5, 0.0)
+    assert keeps_clear(passing, far, BOX, 0.4 - 1e-3, 0.0)
+    touching = np.array([0.0, BOX[1], 0.0, 0.0])
+    assert not keeps_clear(ahead, touching, BOX, 0.5, 0.0)
 
 
 def _passing(line):
