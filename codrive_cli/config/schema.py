@@ -223,6 +223,8 @@ class Junctions(Frozen):
     box_speed: float | None = Field(None, gt=0, description="reference speed cap through junction boxes (route "
                                     "points within 4 m of a junction node), met at the comfortable deceleration "
                                     "[m/s]; null: none (only the curve limit)")
+    merge_in_turn: bool = Field(False, description="keep_clear: also wait while a vehicle inside is bound for the "
+                                "same exit lane and would not clear the merge headway_s before this one reaches it")
     head_on_apart: bool = Field(True, description="keep_clear: also wait while a vehicle inside, moving or not, "
                                 "meets the path head on (two opposing left turns whose paths come within clearance_m)")
     min_green_s: float = Field(6.0, ge=0, description="signals: a green phase lasts at least this long [s]")

@@ -34,7 +34,10 @@ vehicle inside, moving or not, meets its path head on: where the two paths come 
 more than HEAD_ON_DEG (a straight and the opposing left turn, which crosses the oncoming lane at a shallow angle). A
 crossing at right angles the planner solves by letting one car brake; where two cars approach each other, braking
 both leaves them nose to nose in the box, each body in the other's way, and forward-only cars stay locked. Over the
-city-1000 hour (2,000 trips/h) it delivered 1,580 trips against 1,288 (README). An earlier rule that held every
+city-1000 hour (2,000 trips/h) it delivered 1,580 trips against 1,288 (README). With `merge_in_turn` it also waits
+while a vehicle inside is bound for the same exit lane and would not have cleared the merge `headway_s` before it
+gets there (admission's time test): two cars racing for one exit at 10 m/s were resolved side by side by the
+planner, one pushed into the oncoming lane at the exit's mouth, nose to nose with the queue there. An earlier rule that held every
 conflicting passage from the opposite arm, merges included, was measured worse. `signals` (sim/signals.py) puts two-phase
 actuated signals in front of admission.
 
@@ -326,10 +329,20 @@ class JunctionControl:
                     or any(self._crosses(claim, other) is not None for other in reserved))
 
     def _keeps_out(self, claim: _Claim, other: _Claim) -> bool:
-        """keep_clear: whether `other`, inside, conflicts with the claim while standing, or head on (moving or not)."""
+        """keep_clear: whether `other`, inside, conflicts with the claim while standing, or head on (moving or not),
+        or (merge_in_turn) bound for the same exit lane and not clear of the merge in time."""
         if self._crosses(claim, other) is None:
             return False
-        return other.v < STANDING_SPEED or (self.cfg.head_on_apart and head_on(claim, other))
+        return (other.v < STANDING_SPEED or (self.cfg.head_on_apart and head_on(claim, other))
+                or (self.cfg.merge_in_turn and self._merges(claim, other) and self._crosses_in_time(claim, other)))
+
+    def _merges(self, claim: _Claim, other: _Claim) -> bool:
+        """Whether two passages end on one lane: each path's end (a vehicle length past the exit) within
+        clearance_m of the other path. (A turn's last junction node need not lie on its exit lane: the connector
+        may join it past the box.)"""
+        def reaches(a: np.ndarray, b: np.ndarray) -> bool:
+            return bool(((b - a[-1]) ** 2).sum(axis=1).min() < self.cfg.clearance_m ** 2)
+        return reaches(claim.path, other.path) and reaches(other.path, claim.path)
 
     def _crosses(self, claim: _Claim, other: _Claim) -> tuple[int, int] | None:
         """conflict_span of the two claims' paths, or None for a platoon from one entry lane."""

@@ -344,3 +344,20 @@ def test_box_speed_caps_references_through_junction_boxes_and_is_met_by_braking(
     envelope = np.minimum(v.v_ref, np.sqrt(box_speed ** 2 + 2.0 * v.decel_comfort * (route.s[first] - route.s[before])))
     np.testing.assert_allclose(cap[before], envelope, rtol=1e-9)
     assert cap[int(np.argmax(route.s > route.s[first] + 40.0))] == v.v_ref   # past the box: cruise again
+
+
+@pytest.mark.parametrize("merge_in_turn", [False, True])
+def test_keep_clear_with_merge_in_turn_holds_a_car_bound_for_the_exit_of_one_inside(town, merge_in_turn):
+    # A car from the west drives straight through the box to the east at 8 m/s; a car from the south turning right
+    # into the same exit lane would reach the merge before the first has cleared it: with merge_in_turn it waits at
+    # its line. A car from the south going straight on crosses the same path at right angles: not held.
+    from_west = _route(town, (60.0, 98.0), (160, 98.0), 0.0)
+    south_right = _route(town, (102.0, 70.0), (130.0, 98.0), np.pi / 2)
+    from_south = _route(town, (102.0, 78.0), (102.0, 160), np.pi / 2)
+    for other, merges in ((south_right, True), (from_south, False)):
+        world = _World(town, [from_west, other], [8.0, 5.0], control="keep_clear", merge_in_turn=merge_in_turn)
+        world.fleet.states[0, 0] = 92.0
+        world.fleet.progress[0] = int(np.searchsorted(from_west.s, 32.0))
+        stop = JunctionControl(world).stop_lines(0.0)
+        assert np.isinf(stop[0])
+        assert np.isfinite(stop[1]) == (merge_in_turn and merges)
