@@ -67,9 +67,8 @@ def keeps_clear(plan: np.ndarray, pose: np.ndarray, box: tuple[float, float, flo
                 brake_decel: float) -> bool:
     """Whether a plan (H+1, 4) from its first pose, extended by braking at brake_decel [m/s^2], keeps `clearance`
     [m] of box gap to a vehicle standing at pose (4,), or, from one it already stands closer to (but not touching),
-    comes no closer than it is: knots brake to rest a few decimetres apart, and only moving along or away frees
-    them (a three-car knot of `city-1000` stood for good because one car's way out passed 0.45 m from a body it
-    stood 0.4 m from)."""
+    comes no closer than it is: knots brake their cars to rest a few decimetres apart, and a plan that moves along
+    or away from such a body is as safe as standing there (the back-off's way back was already judged so)."""
     now = plan_clearance(plan[:1], pose, *box, 0.0)
     room = min(clearance, now) - ROOM_TOLERANCE_M if now > ROOM_TOLERANCE_M else clearance
     return plan_clearance(plan, pose, *box, brake_decel) >= room
