@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from codrive_cli.dispatch.base import FREE, SCRIPTED, TO_DROPOFF, TO_PICKUP
 from codrive_cli.roads.routing import Route, make_route
@@ -47,8 +48,6 @@ class Fleet:
 
     def limit_box_speed(self, box_xy: np.ndarray, reach_m: float, speed: float) -> None:
         """Cap the reference speed at route points within reach_m of any of box_xy (K, 2) [m] (junction nodes)."""
-        from scipy.spatial import cKDTree
-
         self.box_limit = (cKDTree(box_xy), float(reach_m), float(speed)) if len(box_xy) else None
 
     def _limits(self, route: Route) -> np.ndarray:
