@@ -3,7 +3,8 @@
 Each size runs in its own process (so peak RSS is its own) with the scenario's demand scaled to the fleet (its
 trips_per_hour x N / 1,000),
 and prints: simulated seconds per wall second, wall time by stage, plan time median and p95, peak RSS at 10 and
-at 60 simulated minutes, .rrd MB per simulated minute, collisions and the minimum gap.
+at 60 simulated minutes (and every 5 minutes, in a table of its own), .rrd MB per simulated minute, collisions and
+the minimum gap.
 
 Run: make bench, or python benchmarks/bench_city.py [--sizes 100,300,1000] [--duration 3600] [--planner admm]
      [--set KEY=VALUE ...]
@@ -28,6 +29,7 @@ from codrive_cli.config import load_scenario
 REPO = Path(__file__).resolve().parents[1]
 SCENARIO = REPO / "scenarios" / "city" / "city-1000.yaml"
 STAGES = ("dispatch", "routing", "planning", "simulation", "serving", "recording")
+RSS_EVERY_S = 300   # simulated seconds between peak-RSS samples: when a late peak comes, not only that it does
 
 # Runs inside the child process: one episode, RSS sampled when the simulated clock passes each mark.
 _CHILD = r"""
@@ -57,7 +59,8 @@ def run_size(n: int, duration_s: float, planner: str, record: bool, out: Path, t
     if planner != "scenario":
         overrides.append(f"planner.name={planner}")
     overrides += list(extra)    # --set: last, so it wins
-    args = {"scenario": str(SCENARIO), "overrides": overrides, "out": str(out), "marks_s": [600.0, 3600.0]}
+    marks = [float(m) for m in range(RSS_EVERY_S, int(duration_s) + 1, RSS_EVERY_S)]
+    args = {"scenario": str(SCENARIO), "overrides": overrides, "out": str(out), "marks_s": marks}
     env = {**os.environ, "LITELLM_LOCAL_MODEL_COST_MAP": "True", "RERUN_ANALYTICS": "false"}
     try:
         done = subprocess.run([sys.executable, "-c", _CHILD, json.dumps(args)], capture_output=True, text=True,
@@ -81,7 +84,7 @@ def main() -> None:
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="override a scenario field for every size (repeatable), e.g. junctions.control=admission")
     args = parser.parse_args()
-    rows, stage_rows = [], []
+    rows, stage_rows, rss_rows = [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         for n in (int(s) for s in args.sizes.split(",")):
             r = run_size(n, args.duration, args.planner, not args.no_record, Path(tmp) / str(n), args.timeout,
@@ -97,6 +100,7 @@ def main() -> None:
                          f"{r['rrd_mb'] / minutes:.1f}" if r["rrd_mb"] else "-", s["collisions"],
                          f"{s['min_gap']:.2f}" if s["min_gap"] is not None else "-",
                          f"{s['completion_rate']:.0%}"])
+            rss_rows.append([n] + [f"{v:.0f}" for _, v in sorted((float(k), v) for k, v in r["rss_mb"].items())])
             wall = sum(s[f"wall_{k}_s"] for k in STAGES)
             stage_rows.append([n] + [f"{100 * s[f'wall_{k}_s'] / wall:.0f} %" for k in STAGES])
     print(f"\ncity closed loop ({args.planner}, {args.duration:.0f} s simulated, scenarios/city/city-1000.yaml "
@@ -105,6 +109,9 @@ def main() -> None:
                                   "RSS@60min [MB]", ".rrd MB/sim-min", "collisions", "min gap [m]", "CR"]))
     print("\nwall time by stage")
     print(tabulate(stage_rows, headers=["N", *STAGES]))
+    print(f"\npeak RSS [MB] by simulated minute (every {RSS_EVERY_S // 60} min)")
+    width = max((len(r) - 1 for r in rss_rows), default=0)
+    print(tabulate(rss_rows, headers=["N", *(f"{(k + 1) * RSS_EVERY_S // 60}" for k in range(width))]))
 
 
 if __name__ == "__main__":
