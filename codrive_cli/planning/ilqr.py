@@ -67,9 +67,8 @@ def state_cost(z, zref, Q, path_frame):
 
 
 @njit(cache=True, inline="always")
-def add_state_cost(z, zref, Q, path_frame, grad, hess, sigma):
-    """Add the gradient (4,) and Hessian (4, 4) of state_cost, plus sigma on the Hessian's diagonal (a proximal
-    term), to grad and hess."""
+def add_state_gradient(z, zref, Q, path_frame, grad):
+    """Add the gradient of state_cost at z (4,) to grad (4,)."""
     qxx, qxy, qyy = position_weights(Q, zref[2], path_frame)
     ex = z[0] - zref[0]
     ey = z[1] - zref[1]
@@ -77,6 +76,13 @@ def add_state_cost(z, zref, Q, path_frame, grad, hess, sigma):
     grad[1] += 2.0 * (qxy * ex + qyy * ey)
     grad[2] += 2.0 * Q[2] * (z[2] - zref[2])
     grad[3] += 2.0 * Q[3] * (z[3] - zref[3])
+
+
+@njit(cache=True, inline="always")
+def add_state_hessian(zref, Q, path_frame, hess, sigma):
+    """Add the Hessian of state_cost (constant: it depends on the reference heading only), plus sigma on its
+    diagonal (a proximal term), to hess (4, 4)."""
+    qxx, qxy, qyy = position_weights(Q, zref[2], path_frame)
     hess[0, 0] += 2.0 * qxx + sigma
     hess[0, 1] += 2.0 * qxy
     hess[1, 0] += 2.0 * qxy
@@ -150,7 +156,8 @@ def backward_pass(states, controls, ref, Q, R, path_frame, A, B, umin, umax, v_m
     Qxx = np.empty((4, 4))
     Qux = np.empty((2, 4))
     Vx[:] = 0.0
-    add_state_cost(states[H], ref[H], Q, path_frame, Vx, Vxx, 0.0)
+    add_state_gradient(states[H], ref[H], Q, path_frame, Vx)
+    add_state_hessian(ref[H], Q, path_frame, Vxx, 0.0)
     exp1 = 0.0
     exp2 = 0.0
     for k in range(H - 1, -1, -1):
@@ -230,7 +237,8 @@ def backward_pass(states, controls, ref, Q, R, path_frame, A, B, umin, umax, v_m
                 Vxx[i, j] = m
                 Vxx[j, i] = m
         if k > 0:
-            add_state_cost(states[k], ref[k], Q, path_frame, Vx, Vxx, 0.0)
+            add_state_gradient(states[k], ref[k], Q, path_frame, Vx)
+            add_state_hessian(ref[k], Q, path_frame, Vxx, 0.0)
     return exp1, exp2
 
 

@@ -44,7 +44,7 @@ from numba import njit, prange
 from codrive_cli.planning.admm import admm_solve, build_adjacency
 from codrive_cli.planning.collision import n_blocks, pair_rows_into, pair_values
 from codrive_cli.planning.dynamics import accel_floor, linearize, steer_limit
-from codrive_cli.planning.ilqr import add_state_cost, tracking_cost
+from codrive_cli.planning.ilqr import add_state_gradient, add_state_hessian, tracking_cost
 from codrive_cli.sim.bicycle import step_state
 
 
@@ -170,12 +170,11 @@ def linearize_group(traj, controls, refs, Q, R, path_frame, umin, umax, v_min, g
     """
     n = traj.shape[0]
     H = controls.shape[1]
-    hess = np.zeros((4, 4))  # (the Hessian part is state_hessians_into's)
     for i in range(n):
         linearize(traj[i], controls[i], dt, b, A[i], B[i])
         for k in range(H + 1):
             w[i, k] = 0.0
-            add_state_cost(traj[i, k], refs[i, k], Q, path_frame, w[i, k], hess, 0.0)
+            add_state_gradient(traj[i, k], refs[i, k], Q, path_frame, w[i, k])
         for k in range(H):
             for c in range(2):
                 r[i, k, c] = 2.0 * R[c] * controls[i, k, c]
@@ -190,11 +189,10 @@ def linearize_group(traj, controls, refs, Q, R, path_frame, umin, umax, v_min, g
 @njit(cache=True)
 def state_hessians_into(refs, Q, path_frame, sigma, W):
     """W (n, H+1, 4, 4): the tracking cost's state Hessians at the references (n, H+1, 4) plus 2 sigma I."""
-    g = np.zeros(4)
     for i in range(refs.shape[0]):
         for k in range(refs.shape[1]):
             W[i, k] = 0.0
-            add_state_cost(refs[i, k], refs[i, k], Q, path_frame, g, W[i, k], 2.0 * sigma)
+            add_state_hessian(refs[i, k], Q, path_frame, W[i, k], 2.0 * sigma)
 
 
 @njit(cache=True)
