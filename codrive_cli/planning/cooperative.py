@@ -64,7 +64,7 @@ class AdmmPlanner:
                                  o.relaxation, o.row_activation, bounds.v_min, bounds.grip])
         self.iparams = np.array([o.admm_iterations, o.outer_iterations, o.adapt_every, o.large_component,
                                  o.large_outer_iterations, o.large_admm_iterations, o.stall_iterations,
-                                 int(o.path_frame)], dtype=np.int64)
+                                 int(o.path_frame), int(o.yield_start)], dtype=np.int64)
 
     def prepare(self, problem: PlanningProblem) -> "Prepared":
         """Steps 1-4 of the module docstring: warm starts, held vehicles, subgraphs and the blocks to solve."""

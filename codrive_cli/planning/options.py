@@ -88,6 +88,9 @@ class AdmmOptions(TrackingOptions, CollisionOptions):
     interaction_distance: float = Field(
         20.0, gt=0, description="a subgraph is solved per component of warm-start plans this close at one step [m] "
         "(pairs across components are checked by the safety net)")
+    yield_start: bool = Field(False, description="where tracking plans conflict, also solve from a start in which one "
+                              "car of every conflicting pair gives way (the follower, else the later to arrive), and "
+                              "keep the better result: symmetric pairs otherwise stay symmetric (sqp.py)")
     parallel: Literal["threads", "serial"] = Field("threads", description="solve subgraphs on all cores or one")
     hold_speed: float = Field(STANDING_SPEED, ge=0, description="a vehicle slower than this [m/s] whose own plan is blocked "
                               "holds still as an obstacle for the cycle (safety.py); 0 = only parked ones")
