@@ -4,7 +4,8 @@ Each size runs in its own process (so peak RSS is its own) with the scenario's d
 trips_per_hour x N / 1,000),
 and prints: simulated seconds per wall second, wall time by stage, plan time median and p95, peak RSS at 10 and
 at 60 simulated minutes (and every 5 minutes, in a table of its own), .rrd MB per simulated minute, collisions and
-the minimum gap.
+the minimum gap. The kernels are compiled first (codrive_cli.warmup), so that no run compiles inside its
+measurement.
 
 Run: make bench, or python benchmarks/bench_city.py [--sizes 100,300,1000] [--duration 3600] [--planner admm]
      [--set KEY=VALUE ...]
@@ -25,6 +26,7 @@ from pathlib import Path
 from tabulate import tabulate
 
 from codrive_cli.config import load_scenario
+from codrive_cli.warmup import ensure_compiled
 
 REPO = Path(__file__).resolve().parents[1]
 SCENARIO = REPO / "scenarios" / "city" / "city-1000.yaml"
@@ -84,6 +86,7 @@ def main() -> None:
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="override a scenario field for every size (repeatable), e.g. junctions.control=admission")
     args = parser.parse_args()
+    ensure_compiled()   # compile here, not inside a measured run (where it lands on the run's time and peak RSS)
     rows, stage_rows, rss_rows = [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         for n in (int(s) for s in args.sizes.split(",")):

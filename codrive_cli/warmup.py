@@ -7,7 +7,11 @@ which on a first run compiles before the episode starts, saying so, with its own
 Warming up runs two short episodes (the `independent` and `admm` planners, road-distance dispatch) on the
 embedded town, in a temporary folder, then one planning cycle of PARALLEL_FROM vehicles (the threaded iLQR batch
 and subgraph solves, which a 3-vehicle episode never reaches: the first 1,000-vehicle city run spent 44 s on
-them), then the pooled dispatchers' kernels; every kernel an ordinary run needs is compiled and cached on the way.
+them), then one cycle with a lock that creep and back-off act on, and the reference of a taxi without a route
+(kernels that a city run first needs minutes in, a first back-off often after its 10-minute mark; compiling
+inside a run raises its peak RSS: a `city-1000` run that compiled its kernels peaked 80 MB above one that loaded
+them), then the pooled dispatchers' kernels; every kernel an ordinary run needs is compiled and cached on the way
+(checked on `city-1000`: after the warm-up, no new cache entry in 1,500 s).
 """
 
 from __future__ import annotations
@@ -61,6 +65,33 @@ def _plan_in_parallel() -> None:
     make_planner("admm", {}, sc.vehicle, sc.timing).plan(problem)
 
 
+def _plan_a_lock() -> None:
+    """One `admm` cycle with creep and back-off on: car 1 stands across car 0's way, locked by car 2 standing
+    ahead of it, with car 3 driving past; car 1 backs off (its reverse plan checked against car 3's plan)."""
+    import numpy as np
+
+    from codrive_cli.planning import PlanningProblem, make_planner
+
+    sc = _scenario("admm")
+    H = int(round(sc.timing.horizon_s / sc.timing.dt))
+    t = np.arange(H + 1) * sc.timing.dt
+    poses = np.array([[0.0, 0.0, 0.0], [7.0, 0.0, np.pi / 2], [7.0, 7.0, np.pi / 2], [11.0, -10.0, np.pi / 2]])
+    speeds = np.array([3.0, 3.0, 0.0, 5.0])   # reference speeds [m/s]; all stand but car 3
+    refs = np.zeros((4, H + 1, 4))
+    refs[:, :, 0] = poses[:, :1] + speeds[:, None] * t * np.cos(poses[:, 2:3])
+    refs[:, :, 1] = poses[:, 1:2] + speeds[:, None] * t * np.sin(poses[:, 2:3])
+    refs[:, :, 2] = poses[:, 2:3]
+    refs[:, :, 3] = speeds[:, None]
+    states = np.column_stack([poses, [0.0, 0.0, 0.0, 5.0]])
+    problem = PlanningProblem(states, refs, np.arange(4), sc.timing.dt, stood_s=np.array([30.0, 30.0, 30.0, 0.0]),
+                              creeping=np.zeros(4, bool), reversed_m=np.zeros(4), since_backoff_s=np.full(4, np.inf))
+    options = {"creep_after_s": 4.0, "backoff_after_s": 10.0, "backoff_m": 10.0, "yield_start": True}
+    make_planner("admm", options, sc.vehicle, sc.timing).plan(problem)
+    from codrive_cli.sim.reference import hold_reference
+
+    hold_reference(states[0], H)   # a taxi without a route (waiting at the kerb): first needed a minute into a city run
+
+
 def warmup(step: Callable[[str], None] | None = None) -> float:
     """Compile and cache the kernels of an ordinary run; returns the seconds it took."""
     from codrive_cli.sim.episode import run_episode
@@ -74,6 +105,9 @@ def warmup(step: Callable[[str], None] | None = None) -> float:
         if step is not None:
             step("threaded planners")
         _plan_in_parallel()
+        if step is not None:
+            step("creep and back-off")
+        _plan_a_lock()
         if step is not None:
             step("pooled dispatchers")
         from codrive_cli.pooling.dispatchers import compile_kernels
