@@ -125,13 +125,12 @@ def yielding_start(traj, controls, moving, umin, umax, dt, b, geom, cutoff, new_
     speed, which a regular grid at one cruise speed makes common), and from a symmetric start the solve stays
     symmetric: both brake, or both swerve to the same side, and stand or drive on side by side inside each other's
     ellipses. From the yielding start the solve finds one car behind the other (city-1000, 3-s horizon, 806 s:
-    merit 237 against 2,076 for the braking start, whose side-by-side plan put the pair 4.9 m apart, converging,
+    merit 236 against 2,076 for the braking start, whose side-by-side plan put the pair 4.9 m apart, converging,
     at the next re-plan, and into a collision 0.1 s later).
     reach = the front circle's offset plus the ellipse's semi-major axis [m]: standing there, its front circle
     keeps clear of a body on the other's path.
     """
     n = traj.shape[0]
-    H = controls.shape[1]
     reach = geom[0] + geom[2]
     s_stop = np.full(n, np.inf)
     for i in range(n):
