@@ -97,8 +97,8 @@ def brake_to_rest(v, dt, amin, amax):
 
 
 @njit(cache=True)
-def braking_start(traj, controls, moving, umin, umax, dt, b, geom, cutoff, new_traj, new_controls):
-    """Alternative warm start: every moving vehicle with a violated pair brakes straight ahead at umin[1] (to
+def braking_start(traj, controls, moving, violated, umin, umax, dt, b, new_traj, new_controls):
+    """Alternative warm start: every moving vehicle with a violated pair (`violated_pairs`) brakes straight ahead at umin[1] (to
     rest, not beyond). Writes new_traj, new_controls; returns whether any vehicle was changed.
 
     This is the manoeuvre the braking envelope of the previous plan certified (collision.py), so it is clear
@@ -109,15 +109,15 @@ def braking_start(traj, controls, moving, umin, umax, dt, b, geom, cutoff, new_t
     brake = np.zeros(n, dtype=np.bool_)
     for i in range(n):
         for j in range(i + 1, n):
-            if _violated(traj, moving, i, j, geom, cutoff):
+            if violated[i, j]:
                 brake[i] = moving[i]
                 brake[j] = moving[j]
     return _brake_straight(traj, controls, brake, umin, umax, dt, b, new_traj, new_controls)
 
 
 @njit(cache=True)
-def yielding_start(traj, controls, moving, umin, umax, dt, b, geom, cutoff, new_traj, new_controls):
-    """Alternative warm start: in every violated pair one vehicle gives way (`yielder`): along its iLQR path it
+def yielding_start(traj, controls, moving, violated, umin, umax, dt, b, geom, new_traj, new_controls):
+    """Alternative warm start: in every violated pair (`violated_pairs`) one vehicle gives way (`yielder`): along its iLQR path it
     brakes so as to stand before it comes within `reach` of the other's planned path (`_give_way`), while the
     other keeps its iLQR plan. Writes new_traj, new_controls; returns whether any vehicle was changed.
 
@@ -135,7 +135,7 @@ def yielding_start(traj, controls, moving, umin, umax, dt, b, geom, cutoff, new_
     s_stop = np.full(n, np.inf)
     for i in range(n):
         for j in range(i + 1, n):
-            if _violated(traj, moving, i, j, geom, cutoff):
+            if violated[i, j]:
                 if yielder(traj[i], traj[j], moving[i], moving[j], reach) == 0:
                     s_stop[i] = min(s_stop[i], _arc_to_near(traj[i], traj[j], reach))
                 else:
@@ -229,10 +229,16 @@ def _give_way(z, u, s_stop, decel, umin, umax, dt, b, new_z, new_u):
 
 
 @njit(cache=True)
-def _violated(traj, moving, i, j, geom, cutoff):
-    """Whether pair (i, j), one of them moving, has violated collision rows (braking envelope included)."""
-    return ((moving[i] or moving[j]) and _close_braking(traj[i], traj[j], cutoff, geom)
-            and pair_values(traj[i], traj[j], geom)[1] > 0.0)
+def violated_pairs(traj, moving, geom, cutoff):
+    """(n, n) bool, set at [i, j] for i < j: the pair, one of them moving, has violated collision rows (braking
+    envelope included). Computed once for both alternative starts."""
+    n = traj.shape[0]
+    out = np.zeros((n, n), dtype=np.bool_)
+    for i in range(n):
+        for j in range(i + 1, n):
+            out[i, j] = ((moving[i] or moving[j]) and _close_braking(traj[i], traj[j], cutoff, geom)
+                         and pair_values(traj[i], traj[j], geom)[1] > 0.0)
+    return out
 
 
 @njit(cache=True)
@@ -541,9 +547,10 @@ def solve_group(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, 
     yield_controls = np.empty_like(controls)
     brake_traj = np.empty_like(traj)
     brake_controls = np.empty_like(controls)
-    yielding = iparams[8] != 0 and yielding_start(traj, controls, moving, umin, umax, dt, b, geom, cutoff,
+    violated = violated_pairs(traj, moving, geom, cutoff)
+    yielding = iparams[8] != 0 and yielding_start(traj, controls, moving, violated, umin, umax, dt, b, geom,
                                                   yield_traj, yield_controls)
-    braking = braking_start(traj, controls, moving, umin, umax, dt, b, geom, cutoff, brake_traj, brake_controls)
+    braking = braking_start(traj, controls, moving, violated, umin, umax, dt, b, brake_traj, brake_controls)
     start_gains = gains.copy()
     out = _relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, dt, b, geom, fparams, iparams)
     admm_iterations = out[1]

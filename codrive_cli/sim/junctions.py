@@ -37,9 +37,9 @@ both leaves them nose to nose in the box, each body in the other's way, and forw
 city-1000 hour (2,000 trips/h) it delivered 1,580 trips against 1,288 (README). With `merge_in_turn` it also waits
 while a vehicle inside is bound for the same exit lane and would not have cleared the merge `headway_s` before it
 gets there (admission's time test): two cars racing for one exit at 10 m/s were resolved side by side by the
-planner, one pushed into the oncoming lane at the exit's mouth, nose to nose with the queue there. An earlier rule that held every
-conflicting passage from the opposite arm, merges included, was measured worse. `signals` (sim/signals.py) puts two-phase
-actuated signals in front of admission.
+planner, one pushed into the oncoming lane at the exit's mouth, nose to nose with the queue there. An earlier rule
+that held every conflicting passage from the opposite arm, merges included, was measured worse. `signals`
+(sim/signals.py) puts two-phase actuated signals in front of admission.
 
 A vehicle that is not admitted gets a stop line `stop_gap_m` before the junction: its reference speed follows
 the braking envelope sqrt(2 a_dec (s_stop - s)) (sim/reference.py), so the planner only ever negotiates the
