@@ -57,6 +57,8 @@ class AdmmPlanner:
         self.geometry = geometry_for(options, bounds.wheelbase)
         self.net_geometry = self.geometry.copy()  # the net checks the step rows: the braking envelope's rows are a
         self.net_geometry[7] = 0                  # planning device that flags oncoming cars in adjacent lanes
+        self.stop_geometry = self.geometry.copy()  # ... but whom the net brakes, the others must still stop short
+        self.stop_geometry[8] = 1.0                # of: the envelope with closest-approach normals (collision.py)
         self.box = (vehicle.length, vehicle.width, 0.5 * vehicle.wheelbase)
         o = options
         self.fparams = np.array([o.rho, o.rho_input, o.sigma, o.violation_penalty, o.primal_tolerance,
@@ -214,7 +216,7 @@ class AdmmPlanner:
         }
         if o.safety_net:
             net = safety_net(states, controls, gains, held, self.net_geometry, o.pair_cutoff, o.fallback_tolerance,
-                             bnd.umin, bnd.umax, dt, bnd.wheelbase)
+                             bnd.umin, bnd.umax, dt, bnd.wheelbase, stop_geom=self.stop_geometry)
             stats["safety_fallbacks"] = [int(ids[i]) for i in net["fallback"]]
             stats["safety_fallback_reason"] = (
                 f"collision rows violated by {-net['worst_before']:.3f} m > {o.fallback_tolerance} m: braking to rest"

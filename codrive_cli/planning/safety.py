@@ -15,8 +15,11 @@ braking envelope left out: its linearised half-planes flag oncoming cars passing
 more than `tolerance` [m], its moving vehicles may fall back to braking to rest along their planned steering
 (curvature tan(delta) / b does not depend on speed, so the path stays, shorter), with zero feedback gains: one,
 the other or both, whichever is verified best against every plan near them, and only if it beats the plan (a
-vehicle crossing ahead of another must clear the conflict rather than stop in it). The check is repeated with the
-new plans (braking can put a follower's rows in violation). Pairs still violated are counted as unresolved.
+vehicle crossing ahead of another must clear the conflict rather than stop in it). An option brakes with it, down
+the chain, every free vehicle that the braking puts into violation: of the step rows (a follower driving into it)
+or of the braking envelope, with closest-approach normals (one whose plan, made for the vehicle driving on, ends
+where it can no longer stop short of it). The check is repeated with the new plans. Pairs still violated are
+counted as unresolved.
 
 The pair kernels are serial: a few microseconds of work per pair, where a parallel launch costs more than the
 loop, and far more when the cores are shared (measured: 0.03 ms serial, 17-40 ms with prange on a busy machine).
@@ -133,26 +136,34 @@ def _longitudinal(states: np.ndarray, others: np.ndarray) -> np.ndarray:
     return d[:, 0] * np.cos(states[:, 2]) + d[:, 1] * np.sin(states[:, 2])
 
 
-def _with_followers(option, traj, controls, gains, pairs, h, settled, geom, tolerance, umin, umax, dt, b):
-    """Brake `option` on copies of the plans, then, once, also the free vehicles whose pairs with it that braking
-    puts into violation. Returns (vehicles braked, plans (traj, controls, gains), indices of their pairs)."""
+def _with_followers(option, traj, controls, gains, pairs, h, settled, geom, stop_geom, tolerance, umin, umax, dt, b):
+    """Brake `option` on copies of the plans, then also every free vehicle whose pair with a braked one that
+    braking puts into violation, of the step rows (`geom`) or of the braking envelope (`stop_geom`: one that could
+    no longer stop short of it), and so on down the chain. Returns (vehicles braked, plans (traj, controls, gains),
+    indices of their pairs).
+
+    (Followers of followers count: on Helsinki with 1,000 taxis the net braked a car for the one ahead of it, into
+    the path of a third, which could then not stop short of it and hit it two cycles later.)"""
     option = list(option)
     t, c, g = traj.copy(), controls.copy(), gains.copy()  # (small N per call: a handful of pairs)
-    brake_into(t, c, g, np.asarray(option, dtype=np.int64), True, umin, umax, dt, b)
+    fresh = option
+    while fresh:
+        brake_into(t, c, g, np.asarray(fresh, dtype=np.int64), True, umin, umax, dt, b)
+        theirs = np.flatnonzero(np.isin(pairs[:, 0], fresh) | np.isin(pairs[:, 1], fresh))
+        rows = pair_min_rows(t, pairs[theirs], geom)
+        worse = (rows < -tolerance) & (rows < h[theirs] - 1e-9)
+        if stop_geom[7] > 0:
+            stops = pair_min_rows(t, pairs[theirs], stop_geom)
+            worse |= (stops < -tolerance) & (stops < pair_min_rows(traj, pairs[theirs], stop_geom) - 1e-9)
+        fresh = sorted({int(v) for v in pairs[theirs[worse]].ravel() if v not in option and not settled[v]})
+        option += fresh
     local = np.flatnonzero(np.isin(pairs[:, 0], option) | np.isin(pairs[:, 1], option))
-    rows = pair_min_rows(t, pairs[local], geom)
-    worse = local[(rows < -tolerance) & (rows < h[local] - 1e-9)]
-    more = sorted({int(v) for v in pairs[worse].ravel() if v not in option and not settled[v]})
-    if more:
-        brake_into(t, c, g, np.asarray(more, dtype=np.int64), True, umin, umax, dt, b)
-        option += more
-        local = np.flatnonzero(np.isin(pairs[:, 0], option) | np.isin(pairs[:, 1], option))
     return option, t, c, g, local
 
 
 def safety_net(traj: np.ndarray, controls: np.ndarray, gains: np.ndarray, fixed: np.ndarray, geom: np.ndarray,
                cutoff: float, tolerance: float, umin: np.ndarray, umax: np.ndarray, dt: float, b: float,
-               max_rounds: int = 4) -> dict:
+               max_rounds: int = 4, stop_geom: np.ndarray | None = None) -> dict:
     """Check the whole plan and brake vehicles of violated pairs where that is verified better; in place.
 
     Per violated pair (worst first), the options "brake i", "brake j", "brake both" (moving, not yet braking) are
@@ -162,8 +173,10 @@ def safety_net(traj: np.ndarray, controls: np.ndarray, gains: np.ndarray, fixed:
     fixed: (N,) bool vehicles that already hold still (parked, held). Returns {"fallback": (F,) indices,
     "worst_before": worst row value [m] before, "worst_after": after, "unresolved": pairs still violated}.
     """
-    pairs = candidate_pairs(traj, cutoff)  # (not the braking reach: across components that braked half the grid)
-    pairs = pairs[close_mask(traj, pairs, cutoff) & ~(fixed[pairs[:, 0]] & fixed[pairs[:, 1]])]
+    stop_geom = geom if stop_geom is None else stop_geom
+    reach = stop_geom[6] if stop_geom[7] > 0 else 0.0   # pairs within the braking reach too: followers that
+    pairs = candidate_pairs(traj, cutoff, reach)        # could not stop short of a vehicle the net brakes
+    pairs = pairs[close_mask(traj, pairs, cutoff, reach) & ~(fixed[pairs[:, 0]] & fixed[pairs[:, 1]])]
     h = pair_min_rows(traj, pairs, geom) if len(pairs) else np.empty(0)
     worst_before = float(h.min(initial=np.inf))
     braking = np.zeros(len(traj), dtype=bool)
@@ -186,7 +199,7 @@ def safety_net(traj: np.ndarray, controls: np.ndarray, gains: np.ndarray, fixed:
             best, best_key, best_plan = None, None, None
             for option in options:
                 option, t, c, g, local = _with_followers(option, traj, controls, gains, pairs, h, fixed | braking,
-                                                         geom, tolerance, umin, umax, dt, b)
+                                                         geom, stop_geom, tolerance, umin, umax, dt, b)
                 rows = pair_min_rows(t, pairs[local], geom)
                 before = (h[local].min(), h[p])
                 key = (rows.min(), rows[int(np.flatnonzero(local == p)[0])])

@@ -171,3 +171,40 @@ def test_a_vehicle_whose_braking_would_put_its_follower_into_it_brakes_with_the_
                      np.array([-0.6, -5.0]), np.array([0.6, 3.0]), dt, 2.8)
     assert sorted(net["fallback"].tolist()) == [1, 2]
     assert pair_min_rows(traj, pairs, geom).min() > 0.0
+
+
+def test_the_net_brakes_down_a_chain_to_a_vehicle_that_could_no_longer_stop_short():
+    """A drives into a standing car X; B follows A 9 m behind at the same 3 m/s; C comes up behind at 8 m/s, clear
+    of B's plan as long as B drives on. Braking A puts B into A (step rows), so B brakes too; then C's plan stays
+    clear of the braked B for the horizon but ends 9 m short of it at 8 m/s, where it needs 8 m to stop: C must
+    brake as well (the envelope), or the next cycle can no longer save it (Helsinki, 1,000 taxis)."""
+    from codrive_cli.planning.collision import geometry_for
+    from codrive_cli.planning.options import AdmmOptions
+    from codrive_cli.planning.safety import pair_min_rows, safety_net
+
+    dt, H = 0.1, 20
+    k = np.arange(H + 1) * dt
+
+    def plan(x0, v):
+        return np.column_stack([x0 + v * k, np.zeros(H + 1), np.zeros(H + 1), np.full(H + 1, v)])
+
+    traj = np.stack([plan(40.0, 0.0), plan(30.0, 3.0), plan(21.0, 3.0), plan(-3.1, 8.0)])   # X, A, B, C
+    steps = geometry_for(AdmmOptions(brake_samples=0), 2.8)      # the net's step rows
+    stops = geometry_for(AdmmOptions(brake_normal="closest"), 2.8)
+    pairs = np.array([[0, 1], [1, 2], [2, 3]])
+    assert pair_min_rows(traj, pairs, steps)[0] < -0.05             # A into X
+    assert (pair_min_rows(traj, pairs, stops)[1:] > 0.0).all()     # B, C can stop short as planned
+
+    def net(stop_geom):
+        t = traj.copy()
+        out = safety_net(t, np.zeros((4, H, 2)), np.zeros((4, H, 2, 4)), np.array([True, False, False, False]),
+                         steps, 30.0, 0.05, np.array([-0.6, -5.0]), np.array([0.6, 3.0]), dt, 2.8,
+                         stop_geom=stop_geom)
+        return sorted(out["fallback"].tolist()), pair_min_rows(t, pairs, stops)
+
+    braked, rows = net(stops)
+    assert braked == [1, 2, 3]
+    assert rows.min() > 0.0
+    braked, rows = net(None)                                        # step rows alone: C drives on into B's back
+    assert braked == [1, 2]
+    assert rows[2] < -1.0
