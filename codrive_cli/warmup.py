@@ -71,6 +71,7 @@ def _plan_a_lock() -> None:
     import numpy as np
 
     from codrive_cli.planning import PlanningProblem, make_planner
+    from codrive_cli.sim.reference import hold_reference
 
     sc = _scenario("admm")
     H = int(round(sc.timing.horizon_s / sc.timing.dt))
@@ -87,8 +88,6 @@ def _plan_a_lock() -> None:
                               creeping=np.zeros(4, bool), reversed_m=np.zeros(4), since_backoff_s=np.full(4, np.inf))
     options = {"creep_after_s": 4.0, "backoff_after_s": 10.0, "backoff_m": 10.0, "yield_start": True}
     make_planner("admm", options, sc.vehicle, sc.timing).plan(problem)
-    from codrive_cli.sim.reference import hold_reference
-
     hold_reference(states[0], H)   # a taxi without a route (waiting at the kerb): first needed a minute into a city run
 
 

@@ -208,16 +208,15 @@ def safety_net(traj: np.ndarray, controls: np.ndarray, gains: np.ndarray, fixed:
                 if not (raises_pair or raises_worst):
                     continue
                 if best_key is None or key > best_key:
-                    best, best_key, best_plan, best_local = option, key, (t, c, g), local
+                    best, best_key, best_plan, best_local, best_rows = option, key, (t, c, g), local, rows
             if best is None:
                 continue
             for v in best:
                 traj[v], controls[v], gains[v] = best_plan[0][v], best_plan[1][v], best_plan[2][v]
                 braking[v] = True
-            h[best_local] = pair_min_rows(traj, pairs[best_local], geom)
+            h[best_local] = best_rows   # (only the pairs of the vehicles it braked change: h stays exact)
             changed = True
         if not changed:
             break
-        h = pair_min_rows(traj, pairs, geom)
     return {"fallback": np.flatnonzero(braking), "worst_before": worst_before,
             "worst_after": float(h.min(initial=np.inf)), "unresolved": int((h < -tolerance).sum())}

@@ -98,8 +98,8 @@ def brake_to_rest(v, dt, amin, amax):
 
 @njit(cache=True)
 def braking_start(traj, controls, moving, violated, umin, umax, dt, b, new_traj, new_controls):
-    """Alternative warm start: every moving vehicle with a violated pair (`violated_pairs`) brakes straight ahead at umin[1] (to
-    rest, not beyond). Writes new_traj, new_controls; returns whether any vehicle was changed.
+    """Alternative warm start: every moving vehicle with a violated pair (`violated_pairs`) brakes straight ahead
+    at umin[1] (to rest, not beyond). Writes new_traj, new_controls; returns whether any vehicle was changed.
 
     This is the manoeuvre the braking envelope of the previous plan certified (collision.py), so it is clear
     whenever that plan was; and where the iLQR plans overlap deeply, their linearised rows point at the nearest
@@ -112,14 +112,29 @@ def braking_start(traj, controls, moving, violated, umin, umax, dt, b, new_traj,
             if violated[i, j]:
                 brake[i] = moving[i]
                 brake[j] = moving[j]
-    return _brake_straight(traj, controls, brake, umin, umax, dt, b, new_traj, new_controls)
+    new_traj[:] = traj
+    new_controls[:] = controls
+    for i in range(n):
+        if not brake[i]:
+            continue
+        for k in range(controls.shape[1]):
+            new_controls[i, k, 0] = 0.0
+            new_controls[i, k, 1] = brake_to_rest(new_traj[i, k, 3], dt, umin[1], umax[1])
+            x1, y1, t1, v1 = step_state(new_traj[i, k, 0], new_traj[i, k, 1], new_traj[i, k, 2], new_traj[i, k, 3],
+                                        new_controls[i, k, 0], new_controls[i, k, 1], dt, b)
+            new_traj[i, k + 1, 0] = x1
+            new_traj[i, k + 1, 1] = y1
+            new_traj[i, k + 1, 2] = t1
+            new_traj[i, k + 1, 3] = v1
+    return brake.any()
 
 
 @njit(cache=True)
 def yielding_start(traj, controls, moving, violated, umin, umax, dt, b, geom, new_traj, new_controls):
-    """Alternative warm start: in every violated pair (`violated_pairs`) one vehicle gives way (`yielder`): along its iLQR path it
-    brakes so as to stand before it comes within `reach` of the other's planned path (`_give_way`), while the
-    other keeps its iLQR plan. Writes new_traj, new_controls; returns whether any vehicle was changed.
+    """Alternative warm start: in every violated pair (`violated_pairs`) one vehicle gives way (`yielder`): along
+    its iLQR path it brakes so as to stand before it comes within `reach` of the other's planned path
+    (`_give_way`), while the other keeps its iLQR plan. Writes new_traj, new_controls; returns whether any
+    vehicle was changed.
 
     Why: a pair's problem is often symmetric (two cars reaching a junction from two arms at the same distance and
     speed, which a regular grid at one cruise speed makes common), and from a symmetric start the solve stays
@@ -242,30 +257,10 @@ def violated_pairs(traj, moving, geom, cutoff):
 
 
 @njit(cache=True)
-def _brake_straight(traj, controls, brake, umin, umax, dt, b, new_traj, new_controls):
-    """new_traj, new_controls: the plans, with every vehicle flagged in `brake` (n,) braking straight ahead at
-    umin[1] to rest. Returns whether any was."""
-    new_traj[:] = traj
-    new_controls[:] = controls
-    for i in range(traj.shape[0]):
-        if not brake[i]:
-            continue
-        for k in range(controls.shape[1]):
-            new_controls[i, k, 0] = 0.0
-            new_controls[i, k, 1] = brake_to_rest(new_traj[i, k, 3], dt, umin[1], umax[1])
-            x1, y1, t1, v1 = step_state(new_traj[i, k, 0], new_traj[i, k, 1], new_traj[i, k, 2], new_traj[i, k, 3],
-                                        new_controls[i, k, 0], new_controls[i, k, 1], dt, b)
-            new_traj[i, k + 1, 0] = x1
-            new_traj[i, k + 1, 1] = y1
-            new_traj[i, k + 1, 2] = t1
-            new_traj[i, k + 1, 3] = v1
-    return brake.any()
-
-
-@njit(cache=True)
 def grow_pairs(traj, moving, cutoff, geom, flag, pair_veh, u):
-    """u: (P, 2, NB, 4) multipliers."""
-    """Append newly close pairs; returns (pair_veh, u) grown (old rows and multipliers kept in place)."""
+    """Append newly close pairs; returns (pair_veh, u) grown (old rows and multipliers kept in place).
+
+    u: (P, 2, NB, 4) multipliers."""
     n = traj.shape[0]
     NB = u.shape[2]
     extra = 0
