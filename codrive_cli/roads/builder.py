@@ -10,6 +10,14 @@ weave between lanes to shave the inner lane's shorter curve.
 Only the largest strongly connected component is kept (every node can reach every other): islands, dead ends
 and one-way fragments a vehicle could enter but never leave are pruned, and `RoadNetwork.pruned` says how much.
 A lane keeps its whole centreline (for drawing) when only some of its nodes are pruned.
+
+Before that, hairpins become turning loops: a connection that turns back by more than HAIRPIN_TURN_RAD on an
+arc tighter than MIN_TURN_RADIUS_M, which no car drives without reversing, is laid anew as the shortest path of
+that radius between the same poses (roads/turning.py), a turning circle as at the end of a cul-de-sac.
+netconvert writes such a U-turn at every dead end of an OSM import (2.8 m radius, from the inbound lane onto
+the outbound one, where the extract cuts a street or a cul-de-sac ends); routed through it, a bicycle stood at
+its mouth for good (Helsinki, 50 taxis: 29 such turns, 350 re-routes, 20 of the 50 stuck within 10 minutes).
+Cutting them instead would prune the dead-end streets with them (6 of Helsinki's 31 lane-km).
 """
 
 from __future__ import annotations
@@ -23,18 +31,26 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
+from codrive_cli.roads import turning
 from codrive_cli.roads.network import Lane, Pruned, RoadNetwork
 
 log = logging.getLogger(__name__)
 
 # Bump when the built network changes for the same input (invalidates on-disk caches).
-BUILDER_VERSION = 3
+BUILDER_VERSION = 4
 # Lane changes end this far ahead along the target lane, so the smoothed manoeuvre stays drivable.
 LANE_CHANGE_AHEAD_M = 10.0
 # Extra cost of a lane change [m]: changes happen where they shorten a route by more than this.
 LANE_CHANGE_PENALTY_M = 5.0
 # Zero-length edges would vanish from a sparse matrix.
 MIN_EDGE_M = 1e-3
+# A lane turning back by more than this ...
+HAIRPIN_TURN_RAD = math.radians(120.0)
+# ... on an arc tighter than this radius becomes a turning loop of this radius: a car's turning circle with a
+# margin (the default vehicle turns at 2.8 m / tan 0.6 = 4.1 m).
+MIN_TURN_RADIUS_M = 5.0
+# Polyline segments shorter than this [m] carry no heading worth judging.
+SEGMENT_MIN_M = 0.25
 
 
 @dataclass
@@ -120,6 +136,7 @@ def assemble(
     prune: keep only the largest strongly connected component (maps); False keeps every node (hand-made graphs).
     """
     drafts, changes = _bypass_short_lanes(drafts, changes, 0.5 * step)
+    hairpins = _reshape_hairpins(drafts, step) if prune else 0
     counts = np.array([len(d.node_xy) for d in drafts], dtype=np.int64)
     first = np.concatenate(([0], np.cumsum(counts)[:-1]))
     node_xy = np.vstack([d.node_xy for d in drafts])
@@ -165,7 +182,7 @@ def assemble(
     weight = np.maximum(np.hypot(*(node_xy[pair[:, 1]] - node_xy[pair[:, 0]]).T), MIN_EDGE_M) + penalty_pair
     count = len(node_xy)
     graph = sp.csr_matrix((weight, (pair[:, 0], pair[:, 1])), shape=(count, count))
-    keep, pruned = _largest_component(graph, node_lane, drafts) if prune else (None, Pruned(0, 0, 0.0))
+    keep, pruned = _largest_component(graph, node_lane, drafts, hairpins) if prune else (None, Pruned(0, 0, 0.0))
     if pruned.nodes:
         graph = graph[keep][:, keep]
         node_xy, node_heading, node_lane = node_xy[keep], node_heading[keep], node_lane[keep]
@@ -227,16 +244,66 @@ def _bypass_short_lanes(drafts: list[LaneDraft], changes: LaneChangeRequests, mi
     return out, moved
 
 
-def _largest_component(graph: sp.csr_matrix, node_lane: np.ndarray, drafts: list[LaneDraft]):
+def _segments(draft: LaneDraft) -> tuple[np.ndarray, np.ndarray]:
+    """Headings (K,) [rad] of a lane polyline's segments and the arc length (K,) [m] at their starts; segments
+    under SEGMENT_MIN_M (the stub before a lane's end point) are left out, as their headings are noise."""
+    seg = np.diff(np.vstack((draft.node_xy, draft.end_xy[None, :])), axis=0)
+    length = np.hypot(*seg.T)
+    start = np.concatenate(([0.0], np.cumsum(length)[:-1]))
+    long_enough = length >= SEGMENT_MIN_M
+    return np.arctan2(seg[long_enough, 1], seg[long_enough, 0]), start[long_enough]
+
+
+def is_hairpin(draft: LaneDraft, min_radius: float = MIN_TURN_RADIUS_M, turn: float = HAIRPIN_TURN_RAD) -> bool:
+    """Whether some stretch of the lane turns back by more than `turn` [rad] on an arc shorter than
+    `turn` x `min_radius` [m], i.e. tighter on average than a car's turning circle."""
+    heading, s = _segments(draft)
+    phi = np.concatenate(([0.0], np.cumsum((np.diff(heading) + math.pi) % (2 * math.pi) - math.pi)))
+    if len(phi) < 2 or np.ptp(phi) < turn:
+        return False
+    swing = np.abs(phi[None, :] - phi[:, None])
+    arc = s[None, :] - s[:, None]
+    return bool(((swing >= turn) & (arc >= 0) & (arc < swing * min_radius)).any())
+
+
+def _reshape_hairpins(drafts: list[LaneDraft], step: float) -> int:
+    """Lay a turning loop (turning.dubins_path, radius MIN_TURN_RADIUS_M) in place of every hairpin lane, from
+    the pose its predecessor arrives in to the pose its successor leaves in, and cut any link that itself turns
+    back by more than HAIRPIN_TURN_RAD (no lane to reshape); in place. Returns how many hairpins there were."""
+    headings = [_segments(d)[0] for d in drafts]
+    arriving: dict[int, float] = {}
+    for d, out in zip(drafts, headings):
+        for j in d.successors:
+            if len(out):
+                arriving.setdefault(j, float(out[-1]))
+    count = 0
+    for i, d in enumerate(drafts):
+        if not len(headings[i]) or not is_hairpin(d):
+            continue
+        start_heading = arriving.get(i, float(headings[i][0]))
+        leaving = [headings[j][0] for j in d.successors if len(headings[j])]
+        end_heading = float(leaving[0]) if leaving else float(headings[i][-1])
+        loop = turning.dubins_path(d.node_xy[0], start_heading, d.end_xy, end_heading, MIN_TURN_RADIUS_M)
+        d.node_xy, d.node_heading = turning.sample_path(loop, step)
+        count += 1
+    for d, out in zip(drafts, headings):
+        kept = [j for j in d.successors if not (len(out) and len(headings[j]) and abs(
+            (headings[j][0] - out[-1] + math.pi) % (2 * math.pi) - math.pi) > HAIRPIN_TURN_RAD)]
+        count += len(d.successors) - len(kept)
+        d.successors = kept
+    return count
+
+
+def _largest_component(graph: sp.csr_matrix, node_lane: np.ndarray, drafts: list[LaneDraft], hairpins: int = 0):
     """Mask (P,) of the nodes in the largest strongly connected component, and what lies outside it."""
     _, labels = connected_components(graph, directed=True, connection="strong")
     keep = labels == np.bincount(labels).argmax()
     if keep.all():
-        return keep, Pruned(0, 0, 0.0)
+        return keep, Pruned(0, 0, 0.0, hairpins)
     kept_lanes = np.zeros(len(drafts), dtype=bool)
     kept_lanes[node_lane[keep]] = True
     lane_m = sum(
         np.hypot(*np.diff(np.vstack((d.node_xy, d.end_xy)), axis=0).T).sum()
         for d, kept in zip(drafts, kept_lanes) if not kept
     )
-    return keep, Pruned(int((~keep).sum()), int((~kept_lanes).sum()), float(lane_m))
+    return keep, Pruned(int((~keep).sum()), int((~kept_lanes).sum()), float(lane_m), hairpins)

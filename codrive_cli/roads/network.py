@@ -48,15 +48,18 @@ class Lane:
 
 @dataclass(frozen=True)
 class Pruned:
-    """What the loader dropped outside the largest strongly connected component (unroutable islands)."""
+    """What the loader dropped outside the largest strongly connected component (unroutable islands), and how many
+    hairpins no car could turn it laid anew as turning loops (roads/builder.py)."""
 
     nodes: int
     lanes: int  # lanes with no node left
     lane_m: float  # their length [m]
+    hairpins: int = 0  # hairpin lanes reshaped, and turn-back links cut
 
     def summary(self) -> str:
+        cut = f", {self.hairpins} hairpin turns laid as turning loops" if self.hairpins else ""
         return (f"{self.nodes} nodes, {self.lanes} lanes ({self.lane_m / 1000:.2f} lane-km) outside the largest "
-                "strongly connected component")
+                f"strongly connected component{cut}")
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
