@@ -148,11 +148,21 @@ def codrive_binary() -> str:
     return str(local) if local.is_file() else (shutil.which("codrive") or "codrive")
 
 
+def planner_overrides(planner: str) -> list[str]:
+    """The planner, with those of the base scenario's options it takes (`independent` has no collision model, so
+    no collision options)."""
+    from codrive_cli.planning.options import PLANNER_OPTIONS
+
+    fields = PLANNER_OPTIONS[planner].model_fields
+    options = {k: v for k, v in (load_scenario(BASE).planner.options or {}).items() if k in fields}
+    return [f"planner.name={planner}", f"planner.options={json.dumps(options)}"]
+
+
 def run_ours(stream: Stream, planner: str, folder: Path, timeout_s: float, extra: list[str] = (),
              tag: str = "ours") -> dict:
     out = folder / f"{tag}-{planner}-{stream.n_vehicles}"
     cmd = [codrive_binary(), "run", str(BASE), "--quiet", "--no-record", "--out", str(out),
-           *[a for o in [*stream.overrides, f"planner.name={planner}", "output.run_name=run", *extra]
+           *[a for o in [*stream.overrides, *planner_overrides(planner), "output.run_name=run", *extra]
              for a in ("--set", o)]]
     m = measure(cmd, timeout_s, out.with_suffix(".log"))
     row = {"sim": f"ours-{planner}", "m": m}

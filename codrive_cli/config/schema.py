@@ -248,6 +248,20 @@ class Following(Frozen):
     look_ahead_m: float = Field(40.0, gt=0, description="how far along its route a vehicle looks for a leader [m]")
 
 
+class Routing(Frozen):
+    """Jam-aware routing (sim/jams.py; off by default: routes are shortest by length, as in the paper). A busy
+    vehicle that has stood `jam_after_s` in a lane marks a jam where it stands, costing routes through that node
+    `delay_m_per_s` metres per second it has stood; new routes avoid jams, and every `refresh_s` busy vehicles whose
+    route runs through one take another way when it is cheaper by `switch_gain_m`."""
+    avoid_jams: bool = Field(False, description="route round standing queues")
+    jam_after_s: float = Field(30.0, gt=0, description="a busy vehicle standing this long marks a jam [s]")
+    delay_m_per_s: float = Field(10.0, gt=0, description="route cost of a jam node per second stood [m/s]: a "
+                                                          "second's delay at this speed")
+    refresh_s: float = Field(10.0, gt=0, description="how often jams are re-marked and routes checked [s]")
+    switch_gain_m: float = Field(50.0, ge=0, description="a vehicle takes another way only if it costs this much "
+                                                          "less [m]")
+
+
 class VLM(Frozen):
     """A vision-language model reached through litellm; the key is read from the environment, never stored."""
 
@@ -342,6 +356,7 @@ class Scenario(Frozen):
     output: Output = Output()
     service: Service = Service()
     rebalancing: Rebalancing = Rebalancing()
+    routing: Routing = Routing()
     interp_step_m: float | None = Field(None, gt=0, description="route sampling [m]; default v_ref * dt")
 
     @field_validator("map")

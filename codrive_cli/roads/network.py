@@ -17,7 +17,7 @@ from scipy.spatial import cKDTree
 
 from codrive_cli.roads.georef import Georeference
 from codrive_cli.roads.routing import Route, make_route
-from codrive_cli.roads.search import Landmarks, astar, bounded_distances, build_landmarks
+from codrive_cli.roads.search import Landmarks, PathResult, astar, bounded_distances, build_landmarks, path_cost
 
 # Same-direction lanes are stacked this far apart at most when counting lanes to a node's right [lane widths].
 _NEIGHBOUR_TOLERANCE = 0.5
@@ -177,28 +177,50 @@ class RoadNetwork:
 
     # --- shortest paths ----------------------------------------------------------------------
 
-    def shortest_path(self, start: int, goal: int) -> np.ndarray | None:
-        """A* (Euclidean and landmark bounds) node indices from start to goal, or None if goal is unreachable."""
+    def shortest_path(self, start: int, goal: int, weights: np.ndarray | None = None) -> np.ndarray | None:
+        """A* (Euclidean and landmark bounds) node indices from start to goal, or None if goal is unreachable.
+        weights: (E,) edge costs in the graph's CSR order instead of the lengths (weighted_by), never below them
+        (the bounds stay admissible)."""
+        result = self.search(start, goal, weights)
+        return result.nodes if result.nodes.size else None
+
+    def search(self, start: int, goal: int, weights: np.ndarray | None = None) -> PathResult:
+        """shortest_path's nodes with their cost [m] (length_m: inf where the goal is unreachable)."""
         if self._landmarks is None:  # built on the first query: maps that never route pay nothing
             self._landmarks = build_landmarks(self.graph, self.node_xy)
-        result = astar(*self._csr, self.node_xy, int(start), int(goal), self._landmarks)
-        return result.nodes if result.nodes.size else None
+        indptr, indices, lengths = self._csr
+        return astar(indptr, indices, lengths if weights is None else weights, self.node_xy, int(start), int(goal),
+                     self._landmarks)
+
+    def weighted_by(self, node_cost: np.ndarray) -> np.ndarray:
+        """Edge costs (E,) in CSR order: each edge's length plus the rise of node_cost (P,) [m] >= 0 along it, so a
+        path pays a costly stretch of nodes once, on entering it, however it enters (along the lane or by a lane
+        change into its middle), and again only where the cost rises further."""
+        indptr, indices, lengths = self._csr
+        source = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))
+        return lengths + np.maximum(node_cost[indices] - node_cost[source], 0.0)
+
+    def path_cost(self, nodes: np.ndarray, weights: np.ndarray | None = None) -> float:
+        """Sum of the edge costs (default: lengths [m]) along consecutive nodes; inf where two are not linked."""
+        indptr, indices, lengths = self._csr
+        return path_cost(indptr, indices, lengths if weights is None else weights, nodes)
 
     def path_length(self, nodes: np.ndarray) -> float:
         """Sum of graph edge weights along consecutive nodes [m]."""
-        nodes = np.asarray(nodes)
-        return float(sum(self.graph[a, b] for a, b in zip(nodes[:-1], nodes[1:])))
+        return self.path_cost(nodes)
 
-    def route(self, start_xy, goal_xy, start_heading: float | None = None) -> Route | None:
+    def route(self, start_xy, goal_xy, start_heading: float | None = None,
+              weights: np.ndarray | None = None) -> Route | None:
         """Smoothed route from the heading-compatible node nearest start_xy to the node nearest goal_xy.
 
-        Returns None when the goal is unreachable from the start (never raises for that).
+        Returns None when the goal is unreachable from the start (never raises for that). weights: edge costs
+        instead of the lengths (weighted_by: a jam-aware route, sim/jams.py).
         Route.xy runs through the node positions (first and last exact), consecutive points at most
         interp_step_m apart.
         """
         start = self.nearest_node(start_xy, start_heading)
         goal = self.nearest_node(goal_xy)
-        nodes = self.shortest_path(start, goal)
+        nodes = self.shortest_path(start, goal, weights)
         if nodes is None:
             return None
         route = make_route(self.node_xy[nodes], step_m=self.interp_step_m, nodes=nodes)

@@ -114,6 +114,24 @@ def _astar(indptr, indices, weights, node_xy, from_l, to_l, start, goal):
 
 
 @njit(cache=True)
+def _path_cost(indptr, indices, weights, nodes):
+    total = 0.0
+    for i in range(nodes.shape[0] - 1):
+        u, v = nodes[i], nodes[i + 1]
+        found = np.inf
+        for e in range(indptr[u], indptr[u + 1]):
+            if indices[e] == v:
+                found = weights[e] if weights[e] < found else found
+        total += found
+    return total
+
+
+def path_cost(indptr, indices, weights, nodes: np.ndarray) -> float:
+    """Sum of the edge weights along consecutive nodes (K,) of a path; inf where two are not linked."""
+    return float(_path_cost(indptr, indices, weights, np.asarray(nodes, dtype=np.int64)))
+
+
+@njit(cache=True)
 def _bounded_distances(indptr, indices, weights, sources, target_of, n_targets, limit):
     n = indptr.shape[0] - 1
     out = np.full((sources.shape[0], n_targets), np.inf)

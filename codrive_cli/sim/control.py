@@ -12,6 +12,7 @@ from codrive_cli.planning.dynamics import steer_limits
 from codrive_cli.planning.episode_planner import episode_planner
 from codrive_cli.sim.following import leader_stop_lines
 from codrive_cli.sim.junctions import JunctionControl
+from codrive_cli.sim.jams import JamAvoidance
 from codrive_cli.sim.make_way import MakeWay
 from codrive_cli.sim.world import World
 
@@ -29,6 +30,7 @@ class PlanStage:
                                        client=vlm_client)
         self.junctions = JunctionControl(world, router) if world.scenario.junctions.control != "none" else None
         self.make_way = MakeWay(world, router, journal, recorder) if router is not None else None
+        self.jams = JamAvoidance(world, router, journal, recorder) if router is not None else None
         self.plan = None
         self.plan_step = 0
         self.times_ms: list[float] = []
@@ -45,6 +47,8 @@ class PlanStage:
 
     def replan(self, t: float, k: int) -> None:
         w = self.world
+        if self.jams is not None:
+            self.jams(t)
         if self.router is not None:
             self.router.recover(t)
         if self.make_way is not None:

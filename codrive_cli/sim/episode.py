@@ -191,6 +191,7 @@ class Episode:
             "creeps": self.planning.creeps, "backoffs": self.planning.backoffs,
             **(self.planning.junctions.stats() if self.planning.junctions is not None else NO_JUNCTION_STATS),
             "make_way_moves": self.planning.make_way.moves if self.planning.make_way is not None else 0,
+            "jam_switches": self.planning.jams.switches if self.planning.jams is not None else 0,
             "distance_penalty_mean": float(slots["DP"].mean()) if len(slots) else None,
             "sim_time_s": sim_s, "wall_time_s": self.wall_time_s,
             "realtime_factor": sim_s / self.wall_time_s if self.wall_time_s > 0 else None,

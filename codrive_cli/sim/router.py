@@ -29,6 +29,7 @@ class Router:
         self.routes = 0
         self._recovered: dict[int, float] = {}   # vehicle -> last re-route from where it stood [s]
         self.recoveries = 0        # standing vehicles put back on a route from off it (recover)
+        self.weights = None        # (E,) jam-aware edge costs for new routes (sim/jams.py); None: lengths
 
     def stop_xy(self, rid: int, kind: int) -> np.ndarray:
         req = self.world.requests
@@ -39,7 +40,7 @@ class Router:
         start = time.perf_counter()
         fleet, net, step = self.world.fleet, self.world.network, self.world.scenario.route_step_m
         from_xy, heading = fleet.states[vid, :2], float(fleet.states[vid, 2])
-        route = net.route(from_xy, to_xy, heading)
+        route = net.route(from_xy, to_xy, heading, self.weights)
         route = None if route is None else attach_ends(route, from_xy, to_xy, step_m=step)
         self.time_s += time.perf_counter() - start
         self.routes += 1
