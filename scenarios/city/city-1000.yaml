@@ -1,6 +1,6 @@
 # 1,000 cooperative taxis for one hour on a 13 x 13 city district (182 lane-km, multi-lane arterials), with
-# generated demand at about the district's capacity: 5,000 trips/h keeps about half the fleet busy (mean 430-580
-# over the hour; seed 1 keeps up all hour, seed 0 falls behind in the last 20 minutes; README).
+# generated demand at about the district's capacity: 6,000 trips/h keeps most of the fleet busy (a mean of 525 and
+# 537 over 600-3,600 s on seeds 0 and 1, CR 91 % and 89 %; README), with busy vehicles routed round jams.
 # The city-scale target: >= 1x real time on 2 cores, 0 collisions, flat memory (benchmarks/bench_city.py).
 name: city-1000
 map: builtin:city-13          # 13 x 13 junctions, 2.4 km square, 182 lane-km: room for trips of city length
@@ -14,7 +14,7 @@ fleet:
 requests:
   model: generated
   generated:
-    trips_per_hour: 5000        # flat profile: ~1.4 trips/s, about half the fleet busy (README)
+    trips_per_hour: 6000        # flat profile: ~1.7 trips/s, most of the fleet busy (README)
     profile: flat
     cell_m: 250.0
     trip_length_m: 2500.0       # drawn median about 1.4 km on this map (the district's edges cut the long ones)
@@ -32,6 +32,8 @@ dispatcher:
 junctions:
   control: keep_clear           # the planner negotiates crossings, but nobody enters a full exit or
                                 # meets a car standing inside on its path, or one inside head on
+routing:
+  avoid_jams: true              # busy vehicles route round queues that have stood 30 s (README)
 following:
   mode: leader                  # references brake for the car ahead: queues stay single file
 planner:

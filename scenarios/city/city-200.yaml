@@ -1,6 +1,6 @@
 # 200 cooperative taxis for one hour on the builtin city district (104 lane-km, multi-lane arterials), with
-# generated demand that keeps about half the fleet busy. Target: >= 5x real time on 2 cores, 0
-# collisions, flat memory (benchmarks/bench_city.py).
+# generated demand that keeps most of the fleet busy (a mean of 124 over 600-3,600 s on seeds 0 and 1, CR 93 %).
+# Target: >= 5x real time on 2 cores, 0 collisions, flat memory (benchmarks/bench_city.py).
 name: city-200
 map: builtin:city
 seed: 0
@@ -13,7 +13,7 @@ fleet:
 requests:
   model: generated
   generated:
-    trips_per_hour: 1200        # flat profile: ~0.33 trips/s, 70-110 of the 200 busy, none saturated
+    trips_per_hour: 1800        # flat profile: ~0.5 trips/s, 110-150 of the 200 busy, none saturated
     profile: flat
     cell_m: 250.0
     trip_length_m: 1500.0
@@ -31,6 +31,8 @@ dispatcher:
 junctions:
   control: keep_clear           # the planner negotiates crossings, but nobody enters a full exit or
                                 # meets a car standing inside on its path, or one inside head on
+routing:
+  avoid_jams: true              # busy vehicles route round queues that have stood 30 s (README)
 following:
   mode: leader                  # references brake for the car ahead: queues stay single file
 planner:

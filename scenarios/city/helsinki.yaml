@@ -31,6 +31,8 @@ dispatcher:
 junctions:
   control: keep_clear           # the planner negotiates crossings, but nobody enters a full exit or
                                 # meets a car standing inside on its path, or one inside head on
+routing:
+  avoid_jams: true              # busy vehicles route round queues that have stood 30 s (README)
 following:
   mode: leader                  # references brake for the car ahead: queues stay single file
 planner:
