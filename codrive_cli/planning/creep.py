@@ -17,7 +17,11 @@ crept in the previous cycle, if
     between the vehicle boxes against the current pose of every standing vehicle near it, partner or not (a
     standing vehicle whose own plan moves may yet be held still this cycle: judged by its plan, such cars were
     driven into 14 times in the first 24 minutes of `city-1000`), or, towards one it already stands closer to,
-    comes no closer than it is (`keeps_clear`).
+    comes no closer than it is (`keeps_clear`);
+  - and the same against every pose at which a moving vehicle near it would come to rest, braking straight from
+    now at `brake_decel` or harder (`braking_poses`): a creeping car is a fixed obstacle, so a car coming the
+    other way can only brake for it, and on Helsinki (1,000 taxis, 474 s) one braked to rest 0.4 m ahead of a
+    creeping car that had sped up to 2 m/s towards where it would stand, too close to stop short.
 A creeping vehicle keeps its tracking plan and becomes a fixed obstacle for everyone else, as held vehicles are,
 and its standing partners hold still for the cycle (planned around it, a partner whose rows against it start
 violated could move into it: that is how the first version collided, 5 times in 900 s of `city-1000`). So the
@@ -107,6 +111,19 @@ def pursuit_plan(state, ref, top_speed, accel, dt, wheelbase, steer_max, lookahe
     return states, controls
 
 
+def braking_poses(state: np.ndarray, brake_decel: float, samples: int = 4) -> np.ndarray:
+    """Where a vehicle in state (4,) may come to rest if it brakes straight from now at brake_decel [m/s^2] or
+    harder: samples + 1 poses (K, 4) at rest from its present one to its stop point."""
+    v = max(float(state[3]), 0.0)
+    stop = v * v / (2.0 * brake_decel) if brake_decel > 0 else 0.0
+    s = stop * np.arange(samples + 1) / samples
+    poses = np.repeat(state[None, :], samples + 1, axis=0)
+    poses[:, 0] += s * math.cos(state[2])
+    poses[:, 1] += s * math.sin(state[2])
+    poses[:, 3] = 0.0
+    return poses
+
+
 def neighbours_of(pairs: np.ndarray, c: int) -> np.ndarray:
     """Indices paired with vehicle c in pairs (P, 2)."""
     return np.concatenate([pairs[pairs[:, 0] == c, 1], pairs[pairs[:, 1] == c, 0]])
@@ -142,7 +159,9 @@ def creeping_vehicles(traj: np.ndarray, controls: np.ndarray, near: np.ndarray, 
         if creep[neighbours].any():    # one creeper per neighbourhood: two side by side, each judged against the
             continue                   # other's pose, steered into each other (city-1000, 3,000 trips/h)
         if all(keeps_clear(traj[c], traj[p, 0], box, clearance, brake_decel)
-               for p in neighbours[standing[neighbours]]):
+               for p in neighbours[standing[neighbours]]) and \
+                all(keeps_clear(traj[c], pose, box, clearance, brake_decel)
+                    for m in neighbours[~standing[neighbours]] for pose in braking_poses(traj[m, 0], brake_decel)):
             creep[c] = True
             waiting[partners] = True
     return Creep(creep, waiting, traj, controls)

@@ -6,7 +6,7 @@ import numpy as np
 
 from codrive_cli.metrics.boxes import pair_geometry
 from codrive_cli.planning import PlanningProblem, make_planner
-from codrive_cli.planning.creep import creeping_vehicles, keeps_clear, plan_clearance
+from codrive_cli.planning.creep import braking_poses, creeping_vehicles, keeps_clear, plan_clearance
 from codrive_cli.sim.bicycle import step_fleet
 
 BOX = (4.7, 1.8, 1.4)  # length, width, centre ahead of the rear axle [m] (the conftest vehicle)
@@ -166,3 +166,20 @@ def test_two_standing_neighbours_never_creep_in_the_same_cycle(line):
     apart = np.array([[0, 2], [1, 3]])                      # far enough apart not to be neighbours: both creep
     creep = creeping_vehicles(traj, _controls(traj), apart, np.array([True, True]), eligible, 0.5, BOX, 0.5, 4.0)
     assert creep.moving.tolist() == [True, True, False, False]
+
+
+def test_no_creep_towards_where_a_vehicle_coming_the_other_way_would_brake_to_rest(line):
+    """Vehicle 2 drives towards the locked vehicle 0 at 6 m/s; braking now at 4 m/s^2 it stands 4.5 m on. A
+    creeping car is a fixed obstacle that others can only brake for (Helsinki, 1,000 taxis: one braked to rest
+    0.4 m ahead of a creeping car at 2 m/s), so 0 creeps only if its plan keeps clear of every such stop."""
+    near, violated = np.array([[0, 1], [0, 2]]), np.array([True, False])
+    eligible = np.array([True, False, False])
+    for start_x, creeps in ((16.0, False), (40.0, True)):
+        traj = np.concatenate([_passing(line), line(start_x, 0.0, np.pi, 6.0)[None]])
+        traj[:2, 0, 3] = 0.0
+        stop = braking_poses(traj[2, 0], 4.0)[-1]
+        assert stop[0] == start_x - 4.5 and stop[3] == 0.0
+        ahead = plan_clearance(traj[0], stop, *BOX, 4.0)
+        assert (ahead >= 0.5) is creeps                  # the creep plan, braked to rest, against that stop
+        creep = creeping_vehicles(traj, _controls(traj), near, violated, eligible, 0.5, BOX, 0.5, 4.0)
+        assert creep.moving.tolist() == [creeps, False, False]
