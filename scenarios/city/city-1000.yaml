@@ -1,6 +1,7 @@
 # 1,000 cooperative taxis for one hour on a 13 x 13 city district (182 lane-km, multi-lane arterials), with
-# generated demand at about the district's capacity: 6,000 trips/h keeps most of the fleet busy (a mean of 525 and
-# 537 over 600-3,600 s on seeds 0 and 1, CR 91 % and 89 %; README), with busy vehicles routed round jams.
+# generated demand at the district's capacity: 6,000 trips/h keeps most of the fleet busy (a mean of 630 and 541
+# over 600-3,600 s on seeds 0 and 1, CR 86 % and 89 %; seed 0 falls behind in the last 20 minutes; README), with
+# busy vehicles routed round jams.
 # The city-scale target: >= 1x real time on 2 cores, 0 collisions, flat memory (benchmarks/bench_city.py).
 name: city-1000
 map: builtin:city-13          # 13 x 13 junctions, 2.4 km square, 182 lane-km: room for trips of city length
