@@ -285,6 +285,7 @@ def _reshape_hairpins(drafts: list[LaneDraft], step: float) -> int:
         end_heading = float(leaving[0]) if leaving else float(headings[i][-1])
         loop = turning.dubins_path(d.node_xy[0], start_heading, d.end_xy, end_heading, MIN_TURN_RADIUS_M)
         d.node_xy, d.node_heading = turning.sample_path(loop, step)
+        headings[i] = _segments(d)[0]   # the loop's own, for the turn-back test of its links below
         count += 1
     for d, out in zip(drafts, headings):
         kept = [j for j in d.successors if not (len(out) and len(headings[j]) and abs(
