@@ -19,6 +19,14 @@ Rule. A vehicle that has stood for `backoff_after_s` backs off straight (steerin
     share of d) keeps `creep_clearance` to every near vehicle: to the pose of a standing one, to the tracking plan of
     a moving one step by step. Towards a standing vehicle it already stands closer to than that (knots brake to
     rest a few decimetres apart), the way back need only come no closer than it is.
+Where the way back runs into the next car of its queue, standing straight behind it in line, that car reverses with
+it, and the one behind that, up to `backoff_queue` cars (`queue_behind`): each has stood `backoff_after_s` and
+is not yielding, and each goes straight back, in the same cycle, as far as the gap ahead of it must close by no
+more than to `creep_clearance` (a queue standing 2 m apart takes up the first 1.5 m itself); only the last needs
+room behind it, and every car's plan is judged as above. On `city-1000`
+(6,000 trips/h, seed 0, from 893 s) a right turn that had swerved round a straight car stood 0.64 m from the nose
+of a car waiting to cross, whose queue stood 0.7 and 1.9 m apart behind it: the turn's way out needed that car
+2 m further back, and the knot stood for the rest of the hour while half the district's centre queued round it.
 Like a creeping vehicle it is a fixed obstacle for everyone else, and the standing vehicles near it hold still for
 the cycle. It then stands for `backoff_yield_s`, neither driving on nor creeping, so that p goes first (p may
 creep from the next cycle on; cooperative.py).
@@ -36,10 +44,12 @@ import numpy as np
 from numba import njit
 
 from codrive_cli.metrics.boxes import _corners, box_gap
-from codrive_cli.planning.creep import MOVES_M, keeps_clear, neighbours_of, plan_clearance
+from codrive_cli.planning.creep import MOVES_M, ROOM_TOLERANCE_M, keeps_clear, neighbours_of, plan_clearance
 from codrive_cli.sim.bicycle import step_state
 
 BACK_STEP_M = 0.25  # [m] resolution of the distance searched for
+IN_LINE_M = 1.75   # [m] a trailing car's rear axle off the axis of the one ahead, at most: half a lane
+IN_LINE_RAD = math.radians(10.0)  # and its heading off that one's
 
 
 class BackoffParams(NamedTuple):
@@ -52,6 +62,8 @@ class BackoffParams(NamedTuple):
     brake_decel: float  # for the braking extension of the partners' plans (creep.plan_clearance)
     dt: float           # plan step
     wheelbase: float
+    queue: int = 1      # most vehicles that reverse together: the one backing off and those queued behind it
+    trails: np.ndarray | None = None  # (N,) bool: may reverse behind one backing off (stood long enough, not yielding)
 
 
 class Backoff(NamedTuple):
@@ -144,22 +156,30 @@ def backing_vehicles(traj: np.ndarray, near: np.ndarray, violated: np.ndarray, e
             continue
         # the whole way back, over as many cycles as it takes, and this cycle's share of it come no closer to a
         # standing neighbour than `clearance`, or than the vehicle stands now: backing away from a car it stopped
-        # 0.4 m from is what frees them (a three-car knot in a box stood for the rest of an hour when it was not)
-        standing_near = neighbours[standing[neighbours]]
-        whole = _straight_back(traj[c, 0], d)
-        if not all(keeps_clear(whole, traj[q, 0], box, params.clearance, 0.0) for q in standing_near):
+        # 0.4 m from is what frees them (a three-car knot in a box stood for the rest of an hour when it was not);
+        # where the next car of its queue is in the way, it reverses too (module docstring)
+        queue = queue_behind(traj, near, c, d, standing, box, params)
+        if queue is None or any(waiting[q] or backing[q] or busy[q] for q, _ in queue[1:]):
             continue
-        plan, u = reverse_plan(traj[c, 0], min(d, reach), params.speed, params.accel, params.dt, H, params.wheelbase)
-        if not all(keeps_clear(plan, traj[q, 0], box, params.clearance, 0.0) for q in standing_near):
+        members = np.array([q for q, _ in queue])
+        around = np.unique(np.concatenate([neighbours_of(near, q) for q in members]))
+        around = around[~np.isin(around, members)]
+        if busy[around].any() or backing[around].any():
             continue
-        if not all(sweep_clearance(plan, traj[q], *box) >= params.clearance for q in neighbours[~standing[neighbours]]):
+        shares = [min(dq, reach) for _, dq in queue]     # nearer the back of the queue, no more than the car ahead
+        if any(params.room_m[q] < share for q, share in zip(members[1:], shares[1:])):
             continue
-        backing[c] = True
-        waiting[neighbours[standing[neighbours]]] = True
-        chosen.append(c)
-        plans.append(plan)
-        controls.append(u)
-        distances.append(float(np.hypot(*(plan[-1, :2] - plan[0, :2]))))
+        reverse = [reverse_plan(traj[q, 0], share, params.speed, params.accel, params.dt, H, params.wheelbase)
+                   for q, share in zip(members, shares)]
+        if not _reverse_keeps_clear(traj, near, members, [plan for plan, _ in reverse], standing, box, params):
+            continue
+        backing[members] = True
+        waiting[around[standing[around]]] = True
+        for q, (plan, u) in zip(members, reverse):
+            chosen.append(q)
+            plans.append(plan)
+            controls.append(u)
+            distances.append(float(np.hypot(*(plan[-1, :2] - plan[0, :2]))))
     if not chosen:
         return no_backoff(n, H)
     return Backoff(np.array(chosen, dtype=np.int64), np.array(plans), np.array(controls), np.array(distances),
@@ -175,6 +195,63 @@ def _backed(pose: np.ndarray, d: np.ndarray) -> np.ndarray:
 def _straight_back(pose: np.ndarray, distance: float) -> np.ndarray:
     """(K, 4) standing poses every BACK_STEP_M along the straight line back from pose (4,) to distance [m]."""
     return _backed(pose, np.append(np.arange(0.0, distance, BACK_STEP_M), distance))
+
+
+def queue_behind(traj: np.ndarray, near: np.ndarray, c: int, distance: float, standing: np.ndarray,
+                 box: tuple[float, float, float], params: BackoffParams) -> list[tuple[int, float]] | None:
+    """Vehicle c and the cars queued behind it that must reverse with it, each with the distance [m] it must go
+    straight back, for c to go `distance` back: every way back keeps clear (keeps_clear) of each standing vehicle
+    but the next car of the queue, and that car goes back as far as the gap ahead of it must shrink by no more than
+    to `clearance` (or than it is, where it is closer). Each next car stands in line behind the last (heading within
+    IN_LINE_RAD, rear axle behind it and within IN_LINE_M of its axis) and may trail (params.trails). None where a
+    way back is blocked otherwise, or needs more than params.queue cars."""
+    queue = [(c, distance)]
+    while True:
+        tail, d = queue[-1]
+        whole = _straight_back(traj[tail, 0], d)
+        members = [q for q, _ in queue]
+        blocking = [q for q in neighbours_of(near, tail) if standing[q] and q not in members
+                    and not keeps_clear(whole, traj[q, 0], box, params.clearance, 0.0)]
+        if not blocking:
+            return queue
+        q = blocking[0]
+        if (len(blocking) > 1 or len(queue) >= params.queue or params.trails is None or not params.trails[q]
+                or not _in_line(traj[tail, 0], traj[q, 0])):
+            return None
+        room = min(params.clearance, plan_clearance(traj[tail, :1], traj[q, 0], *box, 0.0)) - ROOM_TOLERANCE_M
+        back = np.arange(BACK_STEP_M, d + BACK_STEP_M + 1e-9, BACK_STEP_M)
+        fits = [dq for dq, pose in zip(back, _backed(traj[q, 0], back))
+                if plan_clearance(whole, pose, *box, 0.0) >= room]
+        if not fits:
+            return None
+        queue.append((q, float(fits[0])))
+
+
+def _in_line(front: np.ndarray, back: np.ndarray) -> bool:
+    """Whether a vehicle at pose `back` (4,) stands in line behind one at `front` (4,): reversing straight by the
+    same distance, their gap stays as it is."""
+    c, s = math.cos(front[2]), math.sin(front[2])
+    dx, dy = back[0] - front[0], back[1] - front[1]
+    turn = (back[2] - front[2] + math.pi) % (2.0 * math.pi) - math.pi
+    return dx * c + dy * s < 0.0 and abs(dy * c - dx * s) <= IN_LINE_M and abs(turn) <= IN_LINE_RAD
+
+
+def _reverse_keeps_clear(traj: np.ndarray, near: np.ndarray, members: np.ndarray, reverse: list[np.ndarray],
+                         standing: np.ndarray, box: tuple[float, float, float], params: BackoffParams) -> bool:
+    """Whether the reverse plans (H+1, 4) of `members` (a vehicle and the queue behind it) keep `clearance` to every
+    standing vehicle near them (or no closer than now, keeps_clear), to the tracking plans of moving ones step by
+    step, and to each other (or no closer than they stand now)."""
+    for q, plan in zip(members, reverse):
+        around = neighbours_of(near, q)
+        around = around[~np.isin(around, members)]
+        if not all(keeps_clear(plan, traj[r, 0], box, params.clearance, 0.0) for r in around[standing[around]]):
+            return False
+        if not all(sweep_clearance(plan, traj[r], *box) >= params.clearance for r in around[~standing[around]]):
+            return False
+    for a, b in zip(reverse, reverse[1:]):
+        if sweep_clearance(a, b, *box) < min(params.clearance, sweep_clearance(a[:1], b[:1], *box)) - ROOM_TOLERANCE_M:
+            return False
+    return True
 
 
 def _distance_freeing(traj: np.ndarray, near: np.ndarray, c: int, blocked: np.ndarray, standing: np.ndarray,

@@ -122,8 +122,9 @@ class AdmmPlanner:
             return no_backoff(problem.size, problem.horizon)
         eligible = (problem.stood_s >= o.backoff_after_s) & locked(problem.size, near, violated)
         reversed_m = problem.reversed_m if problem.reversed_m is not None else np.zeros(problem.size)
+        trails = (problem.stood_s >= o.backoff_after_s) & ~self._yielding(problem)
         params = BackoffParams(o.backoff_m - reversed_m, o.backoff_speed, o.backoff_accel, o.creep_clearance,
-                               o.brake_decel, float(problem.dt), bnd.wheelbase)
+                               o.brake_decel, float(problem.dt), bnd.wheelbase, o.backoff_queue, trails)
         return backing_vehicles(plans, near, violated, eligible, busy, o.hold_speed, self.box, params)
 
     def _yielding(self, problem: PlanningProblem) -> np.ndarray:

@@ -109,6 +109,9 @@ class AdmmOptions(TrackingOptions, CollisionOptions):
                                           "blocks a locked partner backs off straight to let it through "
                                           "(backoff.py); null = off: no vehicle reverses (the paper)")
     backoff_m: float = Field(5.0, gt=0, description="most a vehicle reverses per lock [m]")
+    backoff_queue: int = Field(3, ge=1, le=10, description="most vehicles that reverse together: the one backing "
+                               "off and the cars queued straight behind it, where its way back runs into them "
+                               "(backoff.py); 1 = alone")
     backoff_speed: float = Field(1.0, gt=0, description="top reversing speed [m/s]")
     backoff_accel: float = Field(2.0, gt=0, description="acceleration and braking while reversing [m/s^2]")
     backoff_yield_s: float = Field(6.0, ge=0, description="after backing off a vehicle stands for this long "

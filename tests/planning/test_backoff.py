@@ -63,14 +63,14 @@ TURN = _arc_then_straight(8.9, 0.2, np.pi, 5.0)
 START = np.array([[0.0, 0.0, 0.0, 0.0], [8.9, 0.2, np.pi, 0.0]])
 
 
-def _refs(states):
-    return np.stack([_follow(*STRAIGHT, states[0], 3.0), _follow(*TURN, states[1], 3.0)])
+def _refs(states, paths):
+    return np.stack([_follow(*path, state, 3.0) for path, state in zip(paths, states)])
 
 
-def _drive(planner, cycles):
+def _drive(planner, cycles, start=START, paths=(STRAIGHT, TURN)):
     """Closed loop as the plan stage runs it: stood_s, creeping, the distance reversed per lock and the time since
     the last back-off carried from cycle to cycle; the planned reverse speeds let through by the step."""
-    n, states = len(START), START.copy()
+    n, states = len(start), start.copy()
     still, creeping = np.zeros(n), np.zeros(n, dtype=bool)
     reversed_m, backed_at = np.zeros(n), np.full(n, -np.inf)
     log, backed = [states.copy()], []
@@ -78,7 +78,7 @@ def _drive(planner, cycles):
         t = c * H * DT
         still[np.abs(states[:, 3]) >= 0.5] = t
         reversed_m[states[:, 3] >= 0.5] = 0.0
-        plan = planner.plan(PlanningProblem(states.copy(), _refs(states), np.arange(n), DT, t, stood_s=t - still,
+        plan = planner.plan(PlanningProblem(states.copy(), _refs(states, paths), np.arange(n), DT, t, stood_s=t - still,
                                             creeping=creeping, reversed_m=reversed_m.copy(),
                                             since_backoff_s=t - backed_at))
         creeping = np.isin(np.arange(n), plan.stats["creeping"])
@@ -112,6 +112,32 @@ def test_one_of_two_locked_vehicles_backs_off_the_other_passes_and_both_go_on(ve
     assert log[:, 1, 3].min() >= 0.0                               # the other never reverses
     assert log[-1, 1, 1] < -10.0 and log[-1, 0, 0] > 10.0          # through the turn, and on past the spot
     assert min(pair_geometry(s, *BOX).min_gap for s in log) >= 0.5 - 1e-6
+
+
+# Vehicle 0's queue: two cars standing behind it, 0.7 and 1.9 m apart (rear axles 4.7 m + the gap apart); and
+# one 0.3 m behind vehicle 1, bound for the same turn.
+QUEUE = np.array([[-5.4, 0.0, 0.0, 0.0], [-12.0, 0.0, 0.0, 0.0]])
+BEHIND_TURN = np.array([[8.9 + 5.0, 0.2, np.pi, 0.0]])
+INTO_TURN = (np.concatenate([np.column_stack([8.9 + 5.0 - 0.1 * np.arange(50), np.full(50, 0.2), np.full(50, np.pi)]),
+                             TURN[0]]), TURN[1])
+
+
+@pytest.mark.parametrize("queue", [1, 3])
+def test_a_locked_vehicle_backs_off_with_the_queue_close_behind_it(vehicle, timing, queue):
+    """Vehicle 0's way back runs into the car 0.7 m behind it, and vehicle 1's into the one 0.3 m behind it. Alone
+    (backoff_queue 1) neither can back off and the pair stays locked; with its queue (3) the cars behind go back with it, the turn gets through, and all go on."""
+    options = {"creep_after_s": 4.0, "backoff_after_s": 6.0, "backoff_m": 5.0, "R": (0.5, 0.1),
+               "backoff_queue": queue}
+    start = np.concatenate([START, QUEUE, BEHIND_TURN])
+    log, backed = _drive(make_planner("admm", options, vehicle, timing), 18, start,
+                         (STRAIGHT, TURN, STRAIGHT, STRAIGHT, INTO_TURN))
+    assert min(pair_geometry(s, *BOX).min_gap for s in log) >= 0.3 - 1e-6      # as close as any two stood
+    if queue == 1:
+        assert not backed and np.abs(log[-1, :, :2] - start[:, :2]).max() < 0.1
+        return
+    assert {0, 2} <= set(backed) and not {1, 4} & set(backed)
+    assert log[:, 1, 3].min() >= 0.0                               # the turn never reverses
+    assert log[-1, 1, 1] < -10.0 and log[-1, 0, 0] > 5.0           # through the turn, and the queue goes on
 
 
 def _locked_pair():
@@ -148,6 +174,33 @@ def test_backing_off_needs_eligibility_room_behind_and_a_partner_it_frees():
     near3 = np.array([[0, 1], [0, 2]])
     assert not len(backing_vehicles(behind, near3, np.array([True, False]), np.array([True, False, False]),
                                     np.zeros(3, bool), 0.5, BOX, _params([5.0, 5.0, 5.0])).vehicles)
+
+
+def test_the_queue_behind_goes_back_with_it_each_car_no_further_than_the_gap_ahead_allows():
+    traj = _locked_pair()
+    behind = np.concatenate([QUEUE, [[-25.0, 0.0, 0.0, 0.0]]])          # 0.7, 1.9 and 8.3 m gaps
+    traj5 = np.concatenate([traj, np.repeat(behind[:, None], H + 1, axis=1)])
+    near = np.array([[0, 1], [0, 2], [2, 3], [3, 4]])
+    violated = np.array([True, False, False, False])
+    eligible = np.array([True, False, False, False, False])
+
+    def back_with(queue=3, trails=np.ones(5, bool), traj=traj5):
+        params = _params(np.full(5, 5.0))._replace(queue=queue, trails=trails)
+        return backing_vehicles(traj, near, violated, eligible, np.zeros(5, bool), 0.5, BOX, params)
+
+    back = back_with()
+    order = back.vehicles.tolist()
+    assert order[:2] == [0, 2] and 1 not in order and 4 not in order
+    assert (np.diff(back.distance) <= 1e-9).all() and back.distance[1] > 0.0   # no car further back than the one ahead
+    for a, b in zip(back.states, back.states[1:]):
+        gaps = [pair_geometry(np.stack([x, y]), *BOX).min_gap for x, y in zip(a, b)]
+        assert min(gaps) >= min(0.5, gaps[0]) - 1e-6                 # each gap closes to 0.5 m at most
+    assert back.waiting[1] and not back.waiting[order].any()
+    assert not len(back_with(queue=1).vehicles)                       # alone it has no room
+    assert not len(back_with(trails=np.array([True, True, False, True, True])).vehicles)   # car 2 may not trail
+    turned = traj5.copy()
+    turned[2, :, 2] = 0.5                                             # car 2 stands across, not in line
+    assert not len(back_with(traj=turned).vehicles)
 
 
 def test_a_vehicle_standing_close_beside_another_may_still_back_away_along_it():
