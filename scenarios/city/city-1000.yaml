@@ -1,7 +1,7 @@
 # 1,000 cooperative taxis for one hour on a 13 x 13 city district (182 lane-km, multi-lane arterials), with
-# generated demand at the district's capacity: 6,000 trips/h keeps most of the fleet busy (a mean of 630 and 541
-# over 600-3,600 s on seeds 0 and 1, CR 86 % and 89 %; seed 0 falls behind in the last 20 minutes; README), with
-# busy vehicles routed round jams.
+# generated demand near the district's capacity: 6,000 trips/h keeps most of the fleet busy and steady (a mean of
+# 511-551 over 600-3,600 s on seeds 0-3, 492-624 at the end, CR 90-92 %; README), with busy vehicles routed round
+# jams and locked cars backing off with the queue behind them.
 # The city-scale target: >= 1x real time on 2 cores, 0 collisions, flat memory (benchmarks/bench_city.py).
 name: city-1000
 map: builtin:city-13          # 13 x 13 junctions, 2.4 km square, 182 lane-km: room for trips of city length
@@ -47,6 +47,7 @@ planner:
     creep_after_s: 4.0          # a car locked by standing ones edges past them at body clearance
     backoff_after_s: 10.0       # one whose body blocks a locked car backs off (the only reversing) ...
     backoff_m: 10.0             # ... up to 10 m per lock, then stands 6 s so that the other goes first
+    backoff_queue: 3            # ... with up to 2 cars queued close behind it, where they stand in its way back
 output:
   dir: results
   record: true

@@ -44,6 +44,7 @@ planner:
     group_conflicts: true       # cars whose plans conflict are solved together, whatever the rule grouping says
     creep_after_s: 4.0          # a car locked by standing ones edges past them at body clearance
     backoff_after_s: 10.0       # one whose body blocks a locked car backs off up to 5 m (the only reversing)
+    backoff_queue: 3            # ... with up to 2 cars queued close behind it, where they stand in its way back
 output:
   dir: results
   record: true

@@ -45,6 +45,7 @@ planner:
     creep_after_s: 4.0          # a car locked by standing ones edges past them at body clearance
     backoff_after_s: 10.0       # one whose body blocks a locked car backs off (the only reversing) ...
     backoff_m: 10.0             # ... up to 10 m per lock, then stands 6 s so that the other goes first
+    backoff_queue: 3            # ... with up to 2 cars queued close behind it, where they stand in its way back
 output:
   dir: results
   record: false
