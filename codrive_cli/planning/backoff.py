@@ -228,8 +228,8 @@ def queue_behind(traj: np.ndarray, near: np.ndarray, c: int, distance: float, st
 
 
 def _in_line(front: np.ndarray, back: np.ndarray) -> bool:
-    """Whether a vehicle at pose `back` (4,) stands in line behind one at `front` (4,): reversing straight by the
-    same distance, their gap stays as it is."""
+    """Whether a vehicle at pose `back` (4,) stands in line behind one at `front` (4,), so that, each reversing
+    straight along its own heading, the gap between them closes by about the difference of their distances."""
     c, s = math.cos(front[2]), math.sin(front[2])
     dx, dy = back[0] - front[0], back[1] - front[1]
     turn = (back[2] - front[2] + math.pi) % (2.0 * math.pi) - math.pi

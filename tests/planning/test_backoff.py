@@ -125,7 +125,8 @@ INTO_TURN = (np.concatenate([np.column_stack([8.9 + 5.0 - 0.1 * np.arange(50), n
 @pytest.mark.parametrize("queue", [1, 3])
 def test_a_locked_vehicle_backs_off_with_the_queue_close_behind_it(vehicle, timing, queue):
     """Vehicle 0's way back runs into the car 0.7 m behind it, and vehicle 1's into the one 0.3 m behind it. Alone
-    (backoff_queue 1) neither can back off and the pair stays locked; with its queue (3) the cars behind go back with it, the turn gets through, and all go on."""
+    (backoff_queue 1) neither can back off and the pair stays locked; with its queue (3) the cars behind vehicle 0
+    go back with it, the turn gets through, and all go on."""
     options = {"creep_after_s": 4.0, "backoff_after_s": 6.0, "backoff_m": 5.0, "R": (0.5, 0.1),
                "backoff_queue": queue}
     start = np.concatenate([START, QUEUE, BEHIND_TURN])
