@@ -1,7 +1,7 @@
 # 1,000 cooperative taxis for one hour on a 13 x 13 city district (182 lane-km, multi-lane arterials), with
-# generated demand near the district's capacity: 6,000 trips/h keeps most of the fleet busy and steady (a mean of
-# 511-551 over 600-3,600 s on seeds 0-3, 492-624 at the end, CR 90-92 %; README), with busy vehicles routed round
-# jams and locked cars backing off with the queue behind them.
+# generated demand that keeps most of the fleet busy and steady: 6,000 trips/h, a mean of 511-551 busy over
+# 600-3,600 s on seeds 0-3 (492-624 at the end, CR 90-92 %), and both seeds tried keep up at 6,500 too (README);
+# busy vehicles route round jams, and locked cars back off with the queue behind them.
 # The city-scale target: >= 1x real time on 2 cores, 0 collisions, flat memory (benchmarks/bench_city.py).
 name: city-1000
 map: builtin:city-13          # 13 x 13 junctions, 2.4 km square, 182 lane-km: room for trips of city length
