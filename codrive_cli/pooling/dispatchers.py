@@ -112,5 +112,5 @@ def compile_kernels() -> None:
     travel = RoadTravel(load_network("builtin:default"), 10.0, lane_change_every=10)
     nodes = travel.network.spawn_nodes()[:4]
     travel.node_distances(nodes, nodes)
-    travel.node_distances_to(nodes, nodes)
+    travel.node_distances(nodes, nodes, backward=True)
     travel.pair_distances(nodes, nodes[::-1])

@@ -23,7 +23,7 @@ def test_bounds_per_source_and_per_destination(town, every):
     nodes = town.spawn_nodes()
     src, dst = rng.choice(nodes, 70), rng.choice(nodes, 90)
     travel = RoadTravel(town, 10.0, lane_change_every=every)
-    full, full_bwd = travel.node_distances(src, dst), travel.node_distances_to(src, dst)
+    full, full_bwd = travel.node_distances(src, dst), travel.node_distances(src, dst, backward=True)
     np.testing.assert_array_equal(travel.bounded_distances(src, dst, np.full(len(src), np.inf)), full)
     np.testing.assert_array_equal(travel.bounded_distances(src, dst, np.inf, backward=True), full_bwd)
     lim_s, lim_d = rng.uniform(50, 400, len(src)), rng.uniform(50, 400, len(dst))

@@ -72,8 +72,8 @@ def test_backward_searches_and_pair_queries_match_forward(town):
     dst[0] = src[3]  # a shared node: distance 0
     travel = RoadTravel(town, 10.0)
     forward = travel.node_distances(src, dst)
-    np.testing.assert_allclose(travel.node_distances_to(src, dst), forward)
-    np.testing.assert_allclose(travel.node_distances_to(src, dst, limit_m=200.0), np.where(forward <= 200, forward, np.inf))
+    np.testing.assert_allclose(travel.node_distances(src, dst, backward=True), forward)
+    np.testing.assert_allclose(travel.node_distances(src, dst, limit_m=200.0, backward=True), np.where(forward <= 200, forward, np.inf))
     a, b = rng.integers(n, size=50), rng.integers(n, size=50)
     reference = dijkstra(town.graph, directed=True, indices=a)[np.arange(50), b]
     np.testing.assert_allclose(travel.pair_distances(a, b), reference)
@@ -94,7 +94,7 @@ def test_thinned_lane_changes_keep_distances(spec):
     near = net.nearest_nodes(net.node_xy[src] + rng.uniform(-15, 15, (60, 2)))  # short legs, lane changes at once
     dst = np.r_[rng.choice(net.spawn_nodes(), 60), near]
     reference = exact.node_distances(src, dst)
-    for got in (thin.node_distances(src, dst), thin.node_distances_to(src, dst)):
+    for got in (thin.node_distances(src, dst), thin.node_distances(src, dst, backward=True)):
         finite = np.isfinite(reference)
         assert np.array_equal(finite, np.isfinite(got))
         assert np.all(got[finite] >= reference[finite] - 1e-9)   # only edges removed: never shorter
