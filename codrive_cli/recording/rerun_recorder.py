@@ -37,10 +37,8 @@ import math
 import mimetypes
 import threading
 import time
-import weakref
 from collections import defaultdict
 from pathlib import Path
-from typing import NamedTuple
 
 import numpy as np
 import pyarrow as pa
@@ -50,18 +48,17 @@ from codrive_cli.config.loader import run_id, scenario_hash
 from codrive_cli.dispatch.base import FREE
 from codrive_cli.recording import geometry as geo
 from codrive_cli.recording.base import ARRIVED, ASSIGNED, ONBOARD, REQUEST_STATE_NAMES, StepFrame
+from codrive_cli.recording.buffers import FleetSteps, PlanRow, RouteRow, SubgraphLayout, subgraph_layout
 from codrive_cli.recording.blueprint import (BEV_ROOT, DIALOGUE_ROOT, LOG_ROOT, MAP_ROOT, METRICS_ROOT,
                                              PLANNER_ROOT, episode_blueprint)
 from codrive_cli.recording.columns import column, offsets, times, values
 from codrive_cli.recording.segmented_rrd import SegmentedRrd
+from codrive_cli.recording.static import map_archetypes, map_bounds, state_labels, vehicle_shape
 from codrive_cli.recording.text import dialogue_markdown
 
 APPLICATION_ID = "codrive"
 RERUN_VERSION = rr.__version__
 VEHICLE_HEIGHT_M = 1.5
-GROUP_PALETTE = geo.pack_colors(np.array(
-    [(230, 25, 75, 255), (60, 180, 75, 255), (0, 130, 200, 255), (245, 130, 48, 255), (145, 30, 180, 255),
-     (70, 240, 240, 255), (240, 50, 230, 255), (210, 245, 60, 255), (250, 190, 212, 255), (0, 128, 128, 255)]))
 ROUTE_COLORS = {purpose: int(geo.pack_colors(np.array(rgba))) for purpose, rgba in
                 [*geo.ROUTE_COLORS.items(), (None, geo.UNKNOWN_COLOR)]}   # packed, by route purpose
 
@@ -72,129 +69,6 @@ POSITIONS, POINT_COLORS, POINT_LABELS = (rr.Points3D.descriptor_positions(), rr.
 STRIPS, STRIP_COLORS, STRIP_LABELS = (rr.LineStrips3D.descriptor_strips(), rr.LineStrips3D.descriptor_colors(),
                                       rr.LineStrips3D.descriptor_labels())
 SCALARS = rr.Scalars.descriptor_scalars()
-
-
-class _Route(NamedTuple):
-    t: float
-    order: int                 # call order among steps: 2k - 1 between step k - 1 and step k, 2k for step k
-    points: np.ndarray | None  # (K, 3) float32 [m]; None: the route is cleared
-    color: int                 # packed RGBA
-
-
-class _Plan(NamedTuple):
-    t: float
-    vehicle_ids: np.ndarray    # (N,) int64
-    xy: np.ndarray             # (N, H+1, 2) float32 [m] predicted positions
-    groups: tuple[tuple[int, ...], ...]
-    stats: dict
-
-
-class _Subgraphs(NamedTuple):
-    """How one planning cycle's subgraphs are drawn."""
-
-    colors: np.ndarray         # (N,) packed colour of each vehicle's trajectory: its subgraph's
-    link_rows: list[int]       # vehicle rows of the multi-vehicle subgraphs, one subgraph after the other
-    link_lengths: list[int]    # members of each multi-vehicle subgraph
-    link_colors: list[int]     # packed
-    labels: list[str]
-
-
-def _subgraphs(vehicle_ids: list[int], groups: tuple[tuple[int, ...], ...]) -> _Subgraphs:
-    row_of = {v: i for i, v in enumerate(vehicle_ids)}
-    group_of_row = [0] * len(vehicle_ids)   # vehicles in no subgraph take the first colour
-    layout = _Subgraphs(None, [], [], [], [])
-    for g, members in enumerate(groups):
-        rows = [row_of[v] for v in members if v in row_of]
-        for row in rows:
-            group_of_row[row] = g
-        if len(rows) > 1:
-            layout.link_rows.extend(rows)
-            layout.link_lengths.append(len(rows))
-            layout.link_colors.append(int(GROUP_PALETTE[g % len(GROUP_PALETTE)]))
-            layout.labels.append(f"subgraph {g}: {sorted(int(v) for v in members)}")
-    return layout._replace(colors=GROUP_PALETTE[np.array(group_of_row) % len(GROUP_PALETTE)])
-
-
-class _FleetSteps:
-    """Copies of the vehicle poses, status and step scalars of up to `capacity` consecutive steps of one fleet."""
-
-    def __init__(self, ids: np.ndarray, first_step: int, capacity: int):
-        self.source = ids                     # the array the ids came from (an identity fast path)
-        self.ids = np.array(ids, dtype=np.int64)
-        self.first_step = first_step          # global index of the first buffered step
-        self.times: list[float] = []                          # [s]; as many as steps are buffered
-        self.states = np.empty((capacity, len(self.ids), 4))  # [x m, y m, theta rad, v m/s]
-        self.status = np.empty((capacity, len(self.ids)), dtype=np.int64)
-        self.scalars: list[dict[str, float]] = []             # StepFrame.scalars
-        self.step_index: list[int] = []                       # global log_step index of each buffered step
-        self.last_status: np.ndarray | None = None            # (N,) status at the last sent step
-
-    def holds(self, ids: np.ndarray) -> bool:
-        return ids is self.source or np.array_equal(ids, self.ids)
-
-    def add(self, frame: StepFrame, step: int) -> bool:
-        """Copy one step in (the episode updates its arrays in place); True when the buffer is full."""
-        k = len(self.times)
-        self.step_index.append(step)
-        self.states[k] = frame.states
-        self.status[k] = frame.status
-        self.times.append(frame.t)
-        self.scalars.append(dict(frame.scalars))
-        return k + 1 == len(self.states)
-
-
-_MAP_CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
-
-
-def _map_archetypes(network) -> list[tuple[str, object]]:
-    """The static map as (entity path, archetype); converted once per network object (networks are memoised)."""
-    try:
-        return _MAP_CACHE[network]
-    except (KeyError, TypeError):
-        pass
-    lanes = geo.lane_geometry(network.lanes)
-    mesh = geo.road_mesh(lanes)
-    outside = ~lanes.in_junction   # junction connectors overlap each other: their edges would be noise
-    edges = [geo.lift(e, 0.02) for side in (lanes.left, lanes.right)
-             for e, keep in zip(geo.split_lanes(side, lanes.offsets), outside) if keep]
-    centers = [geo.lift(c, 0.03) for c in geo.split_lanes(lanes.centers, lanes.offsets)]
-    center_colors = geo.pack_colors(np.where(lanes.in_junction[:, None], [[120, 120, 200, 255]],
-                                             [[200, 200, 200, 255]]))
-    archetypes = [
-        (f"{MAP_ROOT}/map/surface", rr.Mesh3D(vertex_positions=mesh.vertices, triangle_indices=mesh.triangles,
-                                             albedo_factor=(90, 90, 90, 255))),
-        (f"{MAP_ROOT}/map/edges", rr.LineStrips3D(edges, radii=0.08, colors=[(255, 255, 255)])),
-        (f"{MAP_ROOT}/map/centerlines", rr.LineStrips3D(centers, radii=0.03, colors=center_colors)),
-    ]
-    try:
-        _MAP_CACHE[network] = archetypes
-    except TypeError:   # an object that takes no weak reference is simply not cached
-        pass
-    return archetypes
-
-
-def _bounds(network) -> tuple[float, float, float, float]:
-    if getattr(network, "bounds", None) is not None:
-        return tuple(float(b) for b in network.bounds)
-    points = np.concatenate([lane.centerline for lane in network.lanes])
-    (xmin, ymin), (xmax, ymax) = points.min(axis=0), points.max(axis=0)
-    return float(xmin), float(ymin), float(xmax), float(ymax)
-
-
-def _labels(render, *keys: np.ndarray) -> pa.Array:
-    """M strings render(*key) for the M rows of the int key columns, each distinct key rendered once."""
-    rendered: dict[tuple, str] = {}
-    return pa.array([rendered[key] if key in rendered else rendered.setdefault(key, render(*key))
-                     for key in zip(*(k.tolist() for k in keys))], type=pa.string())
-
-
-def _vehicle_shape(half_size: tuple[float, float, float]) -> list[rr.ComponentColumn]:
-    """Box and heading arrow in the vehicle frame, one static row (shared by every vehicle)."""
-    length, _, height = (2 * h for h in half_size)
-    box = rr.Boxes3D.columns(centers=[(0.0, 0.0, 0.5 * height)], half_sizes=[half_size], fill_mode=["solid"])
-    arrow = rr.Arrows3D.columns(origins=[(0.0, 0.0, height + 0.1)], vectors=[(0.8 * length, 0.0, 0.0)],
-                                radii=[0.15], colors=[0xFFFFFFFF])
-    return [*box, *arrow]
 
 
 class RerunRecorder:
@@ -226,18 +100,18 @@ class RerunRecorder:
         full = density.full_rate_vehicles
         self._plan_ids = None if density.plans == "all" or full is None else \
             np.arange(full) if isinstance(full, int) else np.array(sorted(full), dtype=np.int64)
-        self._vehicle_shape = _vehicle_shape(
+        self._vehicle_shape = vehicle_shape(
             (0.5 * scenario.vehicle.length, 0.5 * scenario.vehicle.width, 0.5 * VEHICLE_HEIGHT_M))
         self._n_steps = 0                                  # log_step calls so far
-        self._steps: _FleetSteps | None = None
-        self._buffers: dict[bytes, _FleetSteps] = {}       # one per vehicle set logged (all, full-rate subset)
+        self._steps: FleetSteps | None = None
+        self._buffers: dict[bytes, FleetSteps] = {}       # one per vehicle set logged (all, full-rate subset)
         self._last_flush = time.monotonic()
         self._static_vehicles: set[int] = set()
         self._request_key: bytes | None = None
         self._requests: list[tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
-        self._routes: dict[int, list[_Route]] = defaultdict(list)
+        self._routes: dict[int, list[RouteRow]] = defaultdict(list)
         self._first_route: dict[int, int] = {}             # vehicle id -> number of steps before its first route
-        self._plans: list[_Plan] = []
+        self._plans: list[PlanRow] = []
         self._documents: dict[str, tuple[list[float], list[str]]] = defaultdict(lambda: ([], []))
         self._images: dict[str, tuple[list[float], list[bytes], list[str]]] = defaultdict(lambda: ([], [], []))
         self._events: list[tuple[float, str, str]] = []
@@ -254,7 +128,7 @@ class RerunRecorder:
                     self._send_steps()
                     self._buffers.clear()
                 capacity = max(1, math.ceil(self.flush_rows / max(1, len(frame.vehicle_ids))))
-                steps = self._buffers[key] = _FleetSteps(frame.vehicle_ids, self._n_steps, capacity)
+                steps = self._buffers[key] = FleetSteps(frame.vehicle_ids, self._n_steps, capacity)
             self._steps = steps
         full = steps.add(frame, self._n_steps)
         self._n_steps += 1
@@ -274,7 +148,7 @@ class RerunRecorder:
         vid = int(vehicle_id)
         self._first_route.setdefault(vid, self._n_steps)
         points = geo.lift(geo.thin_polyline(np.asarray(route_xy)[:, :2], self._route_step_m), 0.05)
-        self._routes[vid].append(_Route(float(t), 2 * self._n_steps - 1, points,
+        self._routes[vid].append(RouteRow(float(t), 2 * self._n_steps - 1, points,
                                         ROUTE_COLORS.get(purpose, ROUTE_COLORS[None])))
 
     def log_plan(self, t: float, vehicle_ids: np.ndarray, predicted: np.ndarray,
@@ -285,7 +159,7 @@ class RerunRecorder:
         if self._plan_ids is not None:   # recording.plans: full_rate
             keep = np.isin(ids, self._plan_ids)
             ids, xy = ids[keep], xy[keep]
-        self._plans.append(_Plan(float(t), ids, xy, tuple(map(tuple, groups)), dict(stats)))
+        self._plans.append(PlanRow(float(t), ids, xy, tuple(map(tuple, groups)), dict(stats)))
 
     def log_dialogue(self, t: float, kind: str, record: dict) -> None:
         times_, texts = self._documents[kind]
@@ -362,13 +236,13 @@ class RerunRecorder:
         stream.log("meta/scenario", rr.TextDocument(json.dumps(scenario.model_dump(mode="json"), indent=2),
                                                     media_type="text/plain"), static=True)
         stream.log(MAP_ROOT, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        for path, archetype in _map_archetypes(network):
+        for path, archetype in map_archetypes(network):
             stream.log(path, archetype, static=True)
         stream.log(f"{MAP_ROOT}/requests/origins", rr.Points3D.from_fields(radii=1.5), static=True)
         stream.log(f"{MAP_ROOT}/requests/destinations", rr.Points3D.from_fields(radii=1.0), static=True)
         stream.log(f"{MAP_ROOT}/plans", rr.LineStrips3D.from_fields(radii=0.25), static=True)
         stream.log(f"{MAP_ROOT}/subgraphs", rr.LineStrips3D.from_fields(radii=0.15), static=True)
-        stream.send_blueprint(episode_blueprint(_bounds(network)), make_active=False, make_default=True)
+        stream.send_blueprint(episode_blueprint(map_bounds(network)), make_active=False, make_default=True)
         self._write_segment()
         return stream
 
@@ -395,7 +269,7 @@ class RerunRecorder:
         for steps in self._buffers.values():
             self._send_fleet_steps(steps)
 
-    def _send_fleet_steps(self, steps: "_FleetSteps") -> None:
+    def _send_fleet_steps(self, steps: "FleetSteps") -> None:
         """Each vehicle's pose and status colour as columns of one entity (its box and arrow once, static), then
         the step scalars."""
         if not steps.times:
@@ -422,7 +296,7 @@ class RerunRecorder:
         steps.first_step += n
         steps.times, steps.scalars, steps.step_index = [], [], []
 
-    def _clear_routes_of_freed(self, steps: _FleetSteps, status: np.ndarray) -> None:
+    def _clear_routes_of_freed(self, steps: FleetSteps, status: np.ndarray) -> None:
         """An empty route row where a routed vehicle becomes free. status: (N, T) of the buffered steps."""
         before = status[:, :-1]
         if steps.last_status is not None:
@@ -434,7 +308,7 @@ class RerunRecorder:
             vid, k = int(steps.ids[i]), skipped + int(k)
             step = steps.step_index[k]
             if self._first_route.get(vid, step + 1) <= step:
-                self._routes[vid].append(_Route(float(steps.times[k]), 2 * step, None, 0))
+                self._routes[vid].append(RouteRow(float(steps.times[k]), 2 * step, None, 0))
 
     def _send_step_scalars(self, t: list[float], scalars: list[dict[str, float]]) -> None:
         """StepFrame.scalars: one column per name and run of steps with the same names."""
@@ -458,9 +332,9 @@ class RerunRecorder:
         colors = geo.lookup_colors(geo.REQUEST_PACKED_COLORS, state)
         at_origin = (state != ONBOARD) & (state != ARRIVED)
         to_destination = (state == ASSIGNED) | (state == ONBOARD)
-        labels = {"origins": _labels(lambda r, s: f"r{r} {REQUEST_STATE_NAMES.get(s, s)}", ids[at_origin],
+        labels = {"origins": state_labels(lambda r, s: f"r{r} {REQUEST_STATE_NAMES.get(s, s)}", ids[at_origin],
                                      state[at_origin]),
-                  "destinations": _labels(lambda r: f"r{r} dest", ids[to_destination])}
+                  "destinations": state_labels(lambda r: f"r{r} dest", ids[to_destination])}
         for name, keep, points in [("origins", at_origin, origin), ("destinations", to_destination, destination)]:
             rows = offsets(np.bincount(row[keep], minlength=len(t)))
             self._send(f"{MAP_ROOT}/requests/{name}", t, [
@@ -488,11 +362,11 @@ class RerunRecorder:
         plans, self._plans = self._plans, []
         if not plans:
             return
-        layouts: dict[tuple, _Subgraphs] = {}   # planning cycles often repeat the fleet and its grouping
+        layouts: dict[tuple, SubgraphLayout] = {}   # planning cycles often repeat the fleet and its grouping
         for plan in plans:
             key = (plan.vehicle_ids.tobytes(), plan.groups)
             if key not in layouts:
-                layouts[key] = _subgraphs(plan.vehicle_ids.tolist(), plan.groups)
+                layouts[key] = subgraph_layout(plan.vehicle_ids.tolist(), plan.groups)
         drawn = [layouts[(plan.vehicle_ids.tobytes(), plan.groups)] for plan in plans]
         t, n_vehicles = [plan.t for plan in plans], [len(plan.xy) for plan in plans]
         points = geo.lift(np.concatenate([plan.xy.reshape(-1, 2) for plan in plans]), 0.3)
@@ -513,7 +387,7 @@ class RerunRecorder:
             column(STRIP_COLORS, values(STRIP_COLORS, [c for d in drawn for c in d.link_colors]), rows),
             column(STRIP_LABELS, pa.array([label for d in drawn for label in d.labels], type=pa.string()), rows)])
 
-    def _send_planner_scalars(self, plans: list[_Plan]) -> None:
+    def _send_planner_scalars(self, plans: list[PlanRow]) -> None:
         """Subgraph count and size, and every numeric planner statistic (booleans are not plotted), per cycle."""
         series: dict[str, tuple[list[float], list[float]]] = defaultdict(lambda: ([], []))
         for plan in plans:
