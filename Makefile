@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 export LITELLM_LOCAL_MODEL_COST_MAP := True
 
-.PHONY: install install-light run test bench clean
+.PHONY: install install-light run test bench docs clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -26,6 +26,9 @@ test:
 
 bench:
 	$(BIN)/python benchmarks/run_all.py
+
+docs:  ## the documentation site (MkDocs + Material, API pages from the docstrings) into site/
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
 
 clean:
 	rm -rf .pytest_cache "$${XDG_CACHE_HOME:-$$HOME/.cache}/codrive/numba"
