@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 export LITELLM_LOCAL_MODEL_COST_MAP := True
 
-.PHONY: install install-light run test bench clean
+.PHONY: install install-light run test bench golden golden-update clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -26,6 +26,12 @@ test:
 
 bench:
 	$(BIN)/python benchmarks/run_all.py
+
+golden:  ## every golden episode against golden/expected; GOLDEN_ARGS="--fast -j 2" for fewer, faster
+	$(BIN)/python golden/run.py --check $(GOLDEN_ARGS)
+
+golden-update:  ## store the current results: a deliberate behaviour change, in its own commit saying why
+	$(BIN)/python golden/run.py --update $(GOLDEN_ARGS)
 
 clean:
 	rm -rf .pytest_cache "$${XDG_CACHE_HOME:-$$HOME/.cache}/codrive/numba"
