@@ -12,6 +12,7 @@ cases:
     scenario: scenarios/paper/20x40.yaml
     map: ../shared/maps/Town10HD.xodr
     set: [dispatcher.name=distance_first]
+    fast: true
   paper-20x40-fcfs:
     scenario: scenarios/paper/20x40.yaml
     map: ../shared/maps/Town10HD.xodr
@@ -49,13 +50,14 @@ cases:
     scenario: scenarios/city/helsinki.yaml
     set: [timing.duration_s=300]
 
-  # pooled: the pooling sweep's settings (scenarios/sweeps/pooling.yaml), rtv at capacity 4 with LP rebalancing
+  # pooled: the pooling sweep's settings (scenarios/sweeps/pooling.yaml), rtv at capacity 4 with LP rebalancing;
+  # the independent planner takes none of city-200's admm options
   pooled-rtv:
     scenario: scenarios/city/city-200.yaml
     set: [dispatcher.name=rtv, dispatcher.distance=road, fleet.capacity=4, fleet.size=150, timing.duration_s=600,
           timing.dispatch_period_s=30.0, service.max_wait_s=300.0, service.max_detour_ratio=2.0,
           service.max_delay_s=600.0, rebalancing.name=lp, rebalancing.period_s=60.0, rebalancing.cell_m=500.0,
-          planner.name=independent]
+          planner.name=independent, "planner.options={}"]
 
   safety-crossing:
     scenario: scenarios/safety/crossing.yaml

@@ -42,8 +42,8 @@ VOLATILE_PREFIXES = {
     "wall_": "wall-clock seconds per stage and in all",
     "version_": "versions of the installed packages",
 }
-# measured wall-clock durations in milliseconds: plan_time_ms_median, dispatch_time_ms_mean, batch_p95_compute_ms ...
-VOLATILE_PATTERN = re.compile(r"(^|_)ms(_|$)")
+# measured durations: plan_time_ms_median, dispatch_time_ms_mean, batch_p95_compute_ms, vlm_latency_s_mean ...
+VOLATILE_PATTERN = re.compile(r"(^|_)(ms|latency)(_|$)")
 
 
 def volatile(name: str) -> bool:

@@ -38,5 +38,5 @@ def test_the_comparison_is_exact_and_skips_only_volatile_fields():
     assert golden.differences({"x": float("nan")}, {"x": float("nan")}) == []
     summary = {"wall_time_s": 1.0, "wall_planning_s": 2.0, "plan_time_ms_p95": 3.0, "batch_max_compute_ms": 4.0,
                "realtime_factor": 5.0, "run_id": "a", "scenario_hash": "b", "version_numba": "c", "recording": None,
-               "ride_time_mean": 6.0, "sim_time_s": 7.0, "msg_count": 8}
+               "vlm_latency_s_mean": 0.1, "ride_time_mean": 6.0, "sim_time_s": 7.0, "msg_count": 8}
     assert golden.metrics(summary) == {"msg_count": 8, "ride_time_mean": 6.0, "sim_time_s": 7.0}
