@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../docs/reference/scenario.schema.json
 # The default scenario: runs offline on the embedded default town, no API key needed.
 #   codrive run scenarios/default.yaml
 name: default

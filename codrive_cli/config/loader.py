@@ -11,6 +11,7 @@ from typing import Any, Iterable
 import yaml
 from pydantic import ValidationError
 
+from codrive_cli.config.presets import PresetError, apply_preset
 from codrive_cli.config.schema import Scenario
 
 
@@ -75,6 +76,11 @@ def _dotted(loc: Iterable) -> str:
 
 
 def validate(data: dict, source: str = "<dict>") -> Scenario:
+    """Fill in the preset's settings under `data` (codrive_cli.config.presets), then validate once."""
+    try:
+        data = apply_preset(data)
+    except PresetError as exc:
+        raise ScenarioError(source, [("preset", str(exc))]) from None
     try:
         return Scenario.model_validate(data)
     except ValidationError as exc:
@@ -114,8 +120,9 @@ def load_scenario(path: Path, overrides: Iterable[str] = (), extra: dict | None 
 
 
 def scenario_hash(scenario: Scenario) -> str:
-    """Content hash of everything that changes the simulated outcome (output settings excluded)."""
-    payload = scenario.model_dump(mode="json", exclude={"output"})
+    """Content hash of everything that changes the simulated outcome (output settings excluded, and the preset's
+    name: the settings it filled in are hashed themselves)."""
+    payload = scenario.model_dump(mode="json", exclude={"output", "preset"})
     text = json.dumps(payload, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()
 

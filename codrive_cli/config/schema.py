@@ -14,6 +14,7 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validat
 
 from codrive_cli.config.density import RecordingDensity, TrajectoryDensity
 from codrive_cli.config.demand import GeneratedDemand, TripTable
+from codrive_cli.config.presets import DEFAULT_PRESET, PresetName
 from codrive_cli.config.service import Rebalancing, Service
 
 PositiveFloat = float
@@ -340,6 +341,9 @@ class Output(Frozen):
 
 class Scenario(Frozen):
     name: PlainName = "scenario"
+    preset: PresetName = Field(DEFAULT_PRESET, description="settings filled in before the file's own "
+                               "(codrive_cli/config/presets): paper = the paper's, the defaults below; city = "
+                               "for a city's road network")
     map: str = "builtin:default"
     seed: int = Field(0, ge=0)
     fleet: Fleet = Fleet()

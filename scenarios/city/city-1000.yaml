@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../docs/reference/scenario.schema.json
 # 1,000 cooperative taxis for one hour on a 13 x 13 city district (182 lane-km, multi-lane arterials), with
 # generated demand that keeps most of the fleet busy and steady: 6,000 trips/h, a mean of 511-551 busy over
 # 600-3,600 s on seeds 0-3 (492-624 at the end, CR 90-92 %), and both seeds tried keep up at 6,500 too (README);
@@ -6,12 +7,10 @@
 name: city-1000
 map: builtin:city-13          # 13 x 13 junctions, 2.4 km square, 182 lane-km: room for trips of city length
 seed: 0
-vehicle:
-  lateral_grip: 7.0             # tyres' limit [m/s^2]: no steering beyond atan(b grip / v^2) at speed (0.19 rad at
-                                # 10 m/s); without it evasive plans pulled up to 37 m/s^2 (README)
+preset: city                    # grip, kerb stops, keep-clear junctions, leader following, jam-aware
+                                # routing, the planner's city options (codrive_cli/config/presets/city.yaml)
 fleet:
   size: 1000
-  wait_at: kerb                 # idle taxis and waiting passengers beside the road, clear of traffic
 requests:
   model: generated
   generated:
@@ -30,24 +29,9 @@ dispatcher:
   name: distance_first
   radius_m: 1500.0              # candidate vehicles within 1.5 km of a request ...
   max_candidates: 20            # ... the 20 nearest: dispatch stays linear in the fleet
-junctions:
-  control: keep_clear           # the planner negotiates crossings, but nobody enters a full exit or
-                                # meets a car standing inside on its path, or one inside head on
-routing:
-  avoid_jams: true              # busy vehicles route round queues that have stood 30 s (README)
-following:
-  mode: leader                  # references brake for the car ahead: queues stay single file
 planner:
-  name: admm
   options:
-    Q: [1.0, 1.0, 20.0, 2.0]    # tracking weights on [x, y, theta, v]: heading and speed too (the paper: 1, 1, 0,
-                                # 0.1; R as the paper's), so cars turn onto kerb hops and curves on time (README)
-    brake_normal: closest       # braking past a taxi parked at the kerb is no conflict: no swerving past it
-    group_conflicts: true       # cars whose plans conflict are solved together, whatever the rule grouping says
-    creep_after_s: 4.0          # a car locked by standing ones edges past them at body clearance
-    backoff_after_s: 10.0       # one whose body blocks a locked car backs off (the only reversing) ...
-    backoff_m: 10.0             # ... up to 10 m per lock, then stands 6 s so that the other goes first
-    backoff_queue: 3            # ... with up to 2 cars queued close behind it, where they stand in its way back
+    backoff_m: 10.0             # a car blocking a locked one backs off up to 10 m per lock (default 5)
 output:
   dir: results
   record: true

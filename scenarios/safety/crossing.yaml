@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../docs/reference/scenario.schema.json
 # Crossing at a signal-free junction: eastbound and northbound vehicles reach the conflict point together.
 name: safety-crossing
 map: builtin:default

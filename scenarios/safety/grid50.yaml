@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../docs/reference/scenario.schema.json
 # Dense grid: 5 east-west and 5 south-north roads 50 m apart; 25 eastbound and 25 northbound vehicles,
 # placed so that an eastbound and a northbound vehicle reach each junction they cross at the same moment.
 name: safety-grid50

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../docs/reference/scenario.schema.json
 # Head-on on a shared lane: two vehicles drive towards each other on (almost) the same line.
 # `independent` collides; `admm` swerves or brakes.   codrive run scenarios/safety/headon.yaml
 name: safety-headon

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../docs/reference/scenario.schema.json
 # 4-way signal-free junction with 8 vehicles: two per approach on the right-hand lane, all straight through,
 # the leaders reaching the centre at the same moment.
 name: safety-junction8

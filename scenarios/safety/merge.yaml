@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../docs/reference/scenario.schema.json
 # Merge: a ramp joins the main lane where a main-lane vehicle arrives at the same time; a third follows.
 name: safety-merge
 map: builtin:default

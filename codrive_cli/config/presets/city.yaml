@@ -1,0 +1,27 @@
+# preset: city: the settings that make cooperative taxis work on a city's road network (a real city, an osm: or
+# imported map, or a builtin city district). Without them the paper's defaults, on a real city with 200 taxis,
+# complete under 8 % of requests: vehicles swerve beyond their grip, stand in the lane at stops, lock each other
+# in junctions and queues, and fall off their routes. Every key can be overridden by the scenario or --set.
+vehicle:
+  lateral_grip: 7.0             # tyres' limit [m/s^2]: no steering beyond atan(b grip / v^2) at speed (0.19 rad at
+                                # 10 m/s); without it evasive plans pulled up to 37 m/s^2
+fleet:
+  wait_at: kerb                 # idle taxis and waiting passengers beside the road, clear of traffic
+junctions:
+  control: keep_clear           # the planner negotiates crossings, but nobody enters a full exit or
+                                # meets a car standing inside on its path, or one inside head on
+routing:
+  avoid_jams: true              # busy vehicles route round queues that have stood 30 s
+following:
+  mode: leader                  # references brake for the car ahead: queues stay single file
+planner:
+  options:                      # the cooperative planner's (admm); another planner takes other options
+    Q: [1.0, 1.0, 20.0, 2.0]    # tracking weights on [x, y, theta, v]: heading and speed too (the paper: 1, 1, 0,
+                                # 0.1; R as the paper's), so cars turn onto kerb hops and curves on time
+    brake_normal: closest       # braking past a taxi parked at the kerb is no conflict: no swerving past it
+    group_conflicts: true       # cars whose plans conflict are solved together, whatever the rule grouping says
+    creep_after_s: 4.0          # a car locked by standing ones edges past them at body clearance
+    backoff_after_s: 10.0       # one whose body blocks a locked car backs off (the only reversing), up to
+                                # backoff_m (5 m; most city scenarios give 10) per lock, then stands 6 s so that
+                                # the other goes first ...
+    backoff_queue: 3            # ... with up to 2 cars queued close behind it, where they stand in its way back
