@@ -21,6 +21,12 @@ class _Frozen(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
 
+def _or_path_string(core_schema, handler) -> dict:
+    """JSON Schema of a model that a bare path string also gives (`trips: t.csv` for `trips: {path: t.csv}`)."""
+    return {"anyOf": [{"type": "string", "format": "path", "description": "shorthand for {path: ...}"},
+                      handler.resolve_ref_schema(handler(core_schema))]}
+
+
 class ZoneCentroids(_Frozen):
     """A zone table for zone-based trip tables (TLC PULocationID/DOLocationID): one row per zone.
 
@@ -28,7 +34,11 @@ class ZoneCentroids(_Frozen):
     or `x, y` [m] in the map's frame.
     """
 
-    path: Path
+    path: Path = Field(description="CSV zone table")
+
+    @classmethod
+    def __get_pydantic_json_schema__(cls, core_schema, handler):
+        return _or_path_string(core_schema, handler)   # TripTable takes `zones: PATH`
 
     @field_validator("path")
     @classmethod
@@ -42,12 +52,15 @@ class TripTable(_Frozen):
     """Replay of a trip table (CSV or Parquet). A bare path is shorthand for `{path: PATH}`."""
 
     path: Path = Field(description="CSV or Parquet trip table")
-    start: float | str | None = Field(None, description="window start: seconds, or a datetime for TLC tables; "
+    start: float | str | None = Field(None, description="window start: seconds [s], or a datetime for TLC tables; "
                                                         "default the earliest pickup (datetimes) or 0 (seconds)")
-    end: float | str | None = Field(None, description="window end (exclusive), same kind as start; default none")
-    time_scale: float = Field(1.0, gt=0, description="t_sim = (t - start) * time_scale; 0.1 plays 10x faster")
-    sample: float = Field(1.0, gt=0, le=1, description="keep each trip with this probability (seeded)")
-    scale: float = Field(1.0, gt=0, le=100, description="demand x k: each trip copied floor(k) times, plus once "
+    end: float | str | None = Field(None, description="window end (exclusive), same kind as start [s]; default "
+                                                      "none")
+    time_scale: float = Field(1.0, gt=0, description="t_sim = (t - start) * time_scale [-]; 0.1 plays 10x "
+                                                            "faster")
+    sample: float = Field(1.0, gt=0, le=1, description="keep each trip with this probability [-] "
+                                                               "(seeded)")
+    scale: float = Field(1.0, gt=0, le=100, description="demand x k [-]: each trip copied floor(k) times, plus once "
                                                         "more with probability frac(k) (seeded)")
     scale_jitter_s: float = Field(60.0, ge=0, description="copies made by `scale` spawn up to this much later [s]")
     snap_radius_m: float = Field(50.0, gt=0, description="points farther than this from any driving lane are off "
@@ -55,6 +68,10 @@ class TripTable(_Frozen):
     zones: ZoneCentroids | None = Field(None, description="zone centroids, required for zone-based tables")
     columns: dict[str, str] = Field(default_factory=dict, description="role -> column name, overriding detection; "
                                                                       f"roles: {', '.join(COLUMN_ROLES)}")
+
+    @classmethod
+    def __get_pydantic_json_schema__(cls, core_schema, handler):
+        return _or_path_string(core_schema, handler)
 
     @model_validator(mode="before")
     @classmethod
@@ -108,8 +125,10 @@ WEEKDAY_PROFILE = (0.45, 0.30, 0.22, 0.18, 0.20, 0.35, 0.70, 1.15, 1.40, 1.20, 1
 
 
 class Hotspot(_Frozen):
+    """A place that attracts trips: a Gaussian bump of attraction."""
+
     xy: tuple[float, float] = Field(description="centre [m], map frame")
-    weight: float = Field(1.0, gt=0, description="relative attraction")
+    weight: float = Field(1.0, gt=0, description="relative attraction [-]")
     sigma_m: float = Field(400.0, gt=0, description="Gaussian radius [m]")
 
 
@@ -123,20 +142,21 @@ class GeneratedDemand(_Frozen):
     connected part of the road graph, so every trip is routable.
     """
 
-    trips_per_hour: float = Field(600.0, gt=0, description="mean trips per hour over the day (whole map)")
+    trips_per_hour: float = Field(600.0, gt=0, description="mean trips per hour over the day, whole map "
+                                                                  "[trips/h]")
     profile: Literal["weekday", "flat"] | tuple[float, ...] = Field(
         "weekday", description="relative trips per hour of day: a name or 24 weights (normalised to mean 1)")
-    start_hour: float = Field(8.0, ge=0, lt=24, description="clock hour at t = 0")
+    start_hour: float = Field(8.0, ge=0, lt=24, description="clock hour at t = 0 [h]")
     cell_m: float | None = Field(None, gt=0, description="gravity-model cell size [m]; default the map's "
                                                          "extent / 15, within 25..500 m")
     trip_length_m: float | None = Field(None, gt=0, description="median Euclidean trip length [m]; default "
                                                                 "0.35 x the map's extent, at most 3 km")
-    trip_length_sigma: float = Field(0.6, gt=0, description="log-normal shape of trip lengths")
+    trip_length_sigma: float = Field(0.6, gt=0, description="log-normal shape of trip lengths [-]")
     min_trip_m: float | None = Field(None, ge=0, description="shorter trips are not generated [m]; default "
                                                              "0.1 x the map's extent, at most 300 m")
     hotspots: int | tuple[Hotspot, ...] = Field(
         6, description="number of random hotspots (placed by hotspot_seed) or explicit hotspots")
-    hotspot_share: float = Field(0.6, ge=0, le=1, description="share of attraction from hotspots")
+    hotspot_share: float = Field(0.6, ge=0, le=1, description="share of attraction from hotspots [-]")
     hotspot_sigma_m: float = Field(400.0, gt=0, description="radius of random hotspots [m]")
     hotspot_seed: int = Field(0, ge=0, description="places random hotspots: the city's layout, fixed across seeds")
     party_sizes: tuple[float, ...] = Field((1.0,), description="probabilities of party size 1, 2, ...")

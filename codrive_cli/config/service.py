@@ -33,7 +33,8 @@ class Service(_Frozen):
     """Limits every schedule change respects, for everyone on board (pooled dispatchers)."""
 
     max_wait_s: float = Field(300.0, gt=0, description="latest pickup after the request appears [s]")
-    max_detour_ratio: float = Field(2.0, ge=1, description="ride time at most this many times the direct ride")
+    max_detour_ratio: float = Field(2.0, ge=1, description="ride time at most this many times the direct "
+                                                                 "ride [-]")
     max_delay_s: float = Field(600.0, ge=0, description="ride time at most the direct ride plus this [s]")
     dwell_s: float = Field(0.0, ge=0, description="time planned at each stop [s]")
     speed_mps: float | None = Field(None, gt=0, description="planning speed for travel times [m/s]; "
@@ -41,13 +42,14 @@ class Service(_Frozen):
     lane_change_every: int | None = Field(10, ge=1, description="travel-time searches keep a lane change every "
                                           "n lane nodes (exact within a few blocks of each start): about 4x fewer "
                                           "branch points on multi-lane roads; 1 or null: every lane change")
-    rtv: Rtv = Rtv()
+    rtv: Rtv = Field(Rtv(), description="the rtv dispatcher's pruning and ILP settings")
 
 
 class Rebalancing(_Frozen):
     """Idle vehicles sent toward cells where predicted demand exceeds supply (min-cost transport LP)."""
 
-    name: Literal["none", "lp"] = "none"
+    name: Literal["none", "lp"] = Field("none", description="none: idle vehicles stay where they are; lp: "
+                                                            "the transport LP every period_s")
     period_s: float = Field(60.0, gt=0, description="how often idle vehicles are rebalanced [s]")
     cell_m: float = Field(500.0, gt=0, description="side of the square demand cells [m]")
     window_s: float = Field(600.0, gt=0, description="arrival rates are counted over this past window [s]")

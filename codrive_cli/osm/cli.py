@@ -63,5 +63,7 @@ def info_command(
         ("pruned", net.pruned.summary()), ("georeference", net.georef.proj if net.georef else "none"),
         (f"capacity at {spacing_m:g} m", f"{kerb} at the kerb, {lane} on lanes"),
     ]
+    if spec.startswith("osm:") or net.georef is not None:   # a real city: the paper's defaults do not suit it
+        rows.append(("suggested preset", "city (preset: city in the scenario, or --set preset=city)"))
     for key, value in rows:
         Console().print(f"{key:>22}: {value}", highlight=False, markup=False)
