@@ -50,6 +50,15 @@ def test_set_overrides_the_scenario_and_can_choose_the_preset(write_scenario):
     assert load_scenario(path, ["preset=paper"]).following.mode == "none"
 
 
+def test_another_planner_gets_none_of_the_presets_planner_options(write_scenario):
+    """The city options are the cooperative planner's; `independent` takes none of them (nor would it accept them)."""
+    sc = load_scenario(write_scenario(tiny_scenario(preset="city")))   # tiny_scenario names `independent`
+    assert sc.planner.name == "independent" and sc.planner.options == {}
+    assert sc.following.mode == "leader"   # the rest of the bundle still applies
+    admm = load_scenario(write_scenario(tiny_scenario(preset="city")), ["planner.name=admm"])
+    assert admm.planner.options["group_conflicts"] is True
+
+
 def test_paper_preset_is_the_schemas_defaults(write_scenario):
     data = admm_scenario()
     assert preset_settings("paper") == {}

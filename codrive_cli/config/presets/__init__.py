@@ -9,6 +9,7 @@ that, so every field stays overridable: preset < scenario file < `--set`.
 - `city`: the settings that make cooperative taxis work on a city's road network (a real one, an `osm:` or
   imported map, or a builtin city district): tyre grip, kerb stops, keep-clear junctions, leader following,
   jam-aware routing, and the planner options that keep dense traffic moving (city.yaml says why, line by line).
+  They are the cooperative planner's (admm) options: a scenario that names another planner gets none of them.
 """
 
 from __future__ import annotations
@@ -53,4 +54,9 @@ def preset_settings(name: Any) -> dict:
 
 def apply_preset(data: dict) -> dict:
     """The raw scenario `data` (file and overrides merged) on top of its preset's settings."""
-    return deep_merge(preset_settings(data.get("preset", DEFAULT_PRESET)), data)
+    settings = preset_settings(data.get("preset", DEFAULT_PRESET))
+    planner = data["planner"] if isinstance(data.get("planner"), dict) else {}
+    preset_planner = settings.get("planner", {}).get("name")
+    if planner.get("name", preset_planner) != preset_planner:
+        settings.pop("planner", None)   # options belong to one planner: another one takes none of the preset's
+    return deep_merge(settings, data)

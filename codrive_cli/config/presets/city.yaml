@@ -14,8 +14,9 @@ routing:
   avoid_jams: true              # busy vehicles route round queues that have stood 30 s
 following:
   mode: leader                  # references brake for the car ahead: queues stay single file
-planner:
-  options:                      # the cooperative planner's (admm); another planner takes other options
+planner:                        # a scenario that names another planner gets none of this section
+  name: admm                    # the paper's cooperative planner, whose options these are
+  options:
     Q: [1.0, 1.0, 20.0, 2.0]    # tracking weights on [x, y, theta, v]: heading and speed too (the paper: 1, 1, 0,
                                 # 0.1; R as the paper's), so cars turn onto kerb hops and curves on time
     brake_normal: closest       # braking past a taxi parked at the kerb is no conflict: no swerving past it
