@@ -17,6 +17,7 @@ from typing import Any
 
 from pydantic.json_schema import models_json_schema
 
+from codrive_cli.config.presets import PRESETS, preset_text
 from codrive_cli.config.schema import Scenario
 from codrive_cli.dispatch.registry import known_dispatchers
 from codrive_cli.planning import PLANNER_OPTIONS
@@ -175,4 +176,11 @@ scenarios do:
 
 Regenerate both files after changing a model: `{REGENERATE}`.
 """
-    return "\n".join([intro, *_Page(schema).sections])
+    return "\n".join([intro, *_Page(schema).sections, _presets()])
+
+
+def _presets() -> str:
+    """Each preset's settings, as its file gives them (codrive_cli/config/presets)."""
+    blocks = [f"### {name}\n\n```yaml\n{preset_text(name).rstrip()}\n```\n" for name in PRESETS]
+    intro = "`preset: NAME` fills in these settings; the scenario file and `--set` override any of them."
+    return "\n".join([f"## Presets\n\n{intro}\n", *blocks])

@@ -40,9 +40,14 @@ def deep_merge(base: dict, over: dict) -> dict:
     return merged
 
 
+def preset_text(name: str) -> str:
+    """The preset's file, comments and all."""
+    return resources.files(__package__).joinpath(f"{name}.yaml").read_text()
+
+
 @lru_cache(maxsize=None)
 def _bundle(name: str) -> dict:
-    return yaml.safe_load(resources.files(__package__).joinpath(f"{name}.yaml").read_text()) or {}
+    return yaml.safe_load(preset_text(name)) or {}
 
 
 def preset_settings(name: Any) -> dict:

@@ -1,7 +1,8 @@
 # preset: city: the settings that make cooperative taxis work on a city's road network (a real city, an osm: or
-# imported map, or a builtin city district). Without them the paper's defaults, on a real city with 200 taxis,
-# complete under 8 % of requests: vehicles swerve beyond their grip, stand in the lane at stops, lock each other
-# in junctions and queues, and fall off their routes. Every key can be overridden by the scenario or --set.
+# imported map, or a builtin city district). On the Helsinki import with 200 taxis and generated demand the paper's
+# defaults completed 7.7 % of requests in 300 s, with 473 off-route recoveries; this preset completes 60.5 % in
+# 600 s (44 recoveries, 0 collisions), as scenarios/city/helsinki-200.yaml does. The scenario file and --set
+# override any key.
 vehicle:
   lateral_grip: 7.0             # tyres' limit [m/s^2]: no steering beyond atan(b grip / v^2) at speed (0.19 rad at
                                 # 10 m/s); without it evasive plans pulled up to 37 m/s^2
