@@ -54,12 +54,9 @@ class TripTable(_Frozen):
     path: Path = Field(description="CSV or Parquet trip table")
     start: float | str | None = Field(None, description="window start: seconds [s], or a datetime for TLC tables; "
                                                         "default the earliest pickup (datetimes) or 0 (seconds)")
-    end: float | str | None = Field(None, description="window end (exclusive), same kind as start [s]; default "
-                                                      "none")
-    time_scale: float = Field(1.0, gt=0, description="t_sim = (t - start) * time_scale [-]; 0.1 plays 10x "
-                                                            "faster")
-    sample: float = Field(1.0, gt=0, le=1, description="keep each trip with this probability [-] "
-                                                               "(seeded)")
+    end: float | str | None = Field(None, description="window end (exclusive), same kind as start [s]; default none")
+    time_scale: float = Field(1.0, gt=0, description="t_sim = (t - start) * time_scale [-]; 0.1 plays 10x faster")
+    sample: float = Field(1.0, gt=0, le=1, description="keep each trip with this probability [-] (seeded)")
     scale: float = Field(1.0, gt=0, le=100, description="demand x k [-]: each trip copied floor(k) times, plus once "
                                                         "more with probability frac(k) (seeded)")
     scale_jitter_s: float = Field(60.0, ge=0, description="copies made by `scale` spawn up to this much later [s]")
@@ -143,7 +140,7 @@ class GeneratedDemand(_Frozen):
     """
 
     trips_per_hour: float = Field(600.0, gt=0, description="mean trips per hour over the day, whole map "
-                                                                  "[trips/h]")
+                                                            "[trips/h]")
     profile: Literal["weekday", "flat"] | tuple[float, ...] = Field(
         "weekday", description="relative trips per hour of day: a name or 24 weights (normalised to mean 1)")
     start_hour: float = Field(8.0, ge=0, lt=24, description="clock hour at t = 0 [h]")

@@ -14,13 +14,12 @@ class _Frozen(BaseModel):
 class RecordingDensity(_Frozen):
     """What goes into episode.rrd."""
 
-    period_s: float | None = Field(None, gt=0, description="vehicle poses every this many seconds [s]; default every "
-                                                           "step")
+    period_s: float | None = Field(None, gt=0, description="vehicle poses every this many seconds [s]; "
+                                                           "default every step")
     full_rate_vehicles: int | tuple[int, ...] | None = Field(
         None, description="vehicles logged every step anyway: the first n (an int) or a list of ids")
     bev_every: int = Field(1, ge=1, description="keep the BEV image of every n-th VLM exchange only")
-    route_step_m: float = Field(5.0, gt=0, description="routes drawn with a point every this many "
-                                                                  "metres [m]")
+    route_step_m: float = Field(5.0, gt=0, description="routes drawn with a point every this many metres [m]")
     plans: Literal["all", "full_rate"] = Field(
         "all", description="whose predicted trajectories are drawn each cycle: every vehicle's, or only those of "
                            "full_rate_vehicles")

@@ -33,8 +33,7 @@ class Service(_Frozen):
     """Limits every schedule change respects, for everyone on board (pooled dispatchers)."""
 
     max_wait_s: float = Field(300.0, gt=0, description="latest pickup after the request appears [s]")
-    max_detour_ratio: float = Field(2.0, ge=1, description="ride time at most this many times the direct "
-                                                                 "ride [-]")
+    max_detour_ratio: float = Field(2.0, ge=1, description="ride time at most this many times the direct ride [-]")
     max_delay_s: float = Field(600.0, ge=0, description="ride time at most the direct ride plus this [s]")
     dwell_s: float = Field(0.0, ge=0, description="time planned at each stop [s]")
     speed_mps: float | None = Field(None, gt=0, description="planning speed for travel times [m/s]; "
