@@ -125,7 +125,7 @@ def closed_loop(planner, n: int, cycles: int, queue: bool = False) -> dict:
         close = candidate_pairs(plan.states, 15.0)
         close = close[close_mask(plan.states, close, 15.0)]
         worst = min(worst, float(pair_min_rows(plan.states, close, geom).min(initial=np.inf)))  # every pair, any group
-        fallbacks += len(plan.stats.get("safety_fallbacks", []))
+        fallbacks += len(plan.traffic.safety_fallbacks)
         states = plan.states[:, -1].copy()
     return {"times": times, "group": largest, "component": component, "worst": float(worst),
             "arrays_mb": (15e3 * n + 12e3 * pairs) / 1e6, "fallbacks": fallbacks}

@@ -27,6 +27,7 @@ class PlanningProblem:
     creeping: np.ndarray | None = None  # (N,) bool: crept in the previous cycle (planning/creep.py)
     reversed_m: np.ndarray | None = None       # (N,) [m] backed off so far in the present lock (planning/backoff.py)
     since_backoff_s: np.ndarray | None = None  # (N,) [s] since each last backed off (inf: never)
+    # (the last four: traffic_state.TrafficState.inputs, which carries them from cycle to cycle)
 
     def __post_init__(self) -> None:
         n = self.states.shape[0]
@@ -58,12 +59,25 @@ class PlanningProblem:
 
 
 @dataclass(frozen=True)
+class TrafficReport:
+    """What one cycle's traffic mechanisms did, by vehicle id (empty for planners without them); the episode's
+    traffic state (traffic_state.TrafficState) is updated from it."""
+
+    creeping: tuple[int, ...] = ()          # creeping past standing vehicles (creep.py)
+    backing: tuple[int, ...] = ()           # backing off to let a locked partner through (backoff.py)
+    backing_m: tuple[float, ...] = ()       # [m] how far each of `backing` backs off this cycle, to the mm
+    safety_fallbacks: tuple[int, ...] = ()  # braked to rest by the safety net (safety.py)
+    safety_fallback_reason: str = ""        # why, when there are any
+
+
+@dataclass(frozen=True)
 class PlanResult:
     controls: np.ndarray     # (N, H, 2) [delta rad, a m/s^2], within bounds
     states: np.ndarray       # (N, H+1, 4) predicted states under `controls` with the exact bicycle model
     gains: np.ndarray        # (N, H, 2, 4) u = controls[k] + gains[k] @ (x - states[k]) (theta difference wrapped)
     groups: tuple[tuple[int, ...], ...]  # subgraphs as tuples of vehicle ids (singletons included)
     stats: dict[str, Any] = field(default_factory=dict)  # iterations, residuals, solve_time_s, cost, ...
+    traffic: TrafficReport = TrafficReport()             # the traffic mechanisms' decisions this cycle
 
 
 class Planner(Protocol):

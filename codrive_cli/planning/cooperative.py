@@ -10,8 +10,8 @@ start plans come within `interaction_distance` at the same step; obstacles never
 component carries a copy of every obstacle near one of its members (whatever its subgraph); (5) every component with
 a moving vehicle and a neighbour is solved by the re-linearisation loop of sqp.py, whose inner solver is the
 decentralised dual consensus ADMM of admm.py; (6) the safety net checks every close pair of the whole plan and
-brakes the vehicles of pairs still violated (safety.py), reported in stats["safety_fallbacks"] (vehicle ids) and
-stats["safety_fallback_reason"].
+brakes the vehicles of pairs still violated (safety.py). PlanResult.traffic reports who creeps, backs off (and how
+far) and was braked by the net, and why.
 
 Why (measured on 100 vehicles on Town10HD, /tmp captures of real episodes): in queued traffic half the fleet
 stands, and as decision variables the standing vehicles both chained whole road networks into one 100-vehicle
@@ -35,7 +35,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from codrive_cli.planning.base import Bounds, Grouping, PlanningProblem, PlanResult
+from codrive_cli.planning.base import Bounds, Grouping, PlanningProblem, PlanResult, TrafficReport
 from codrive_cli.planning.collision import geometry_for
 from codrive_cli.planning.backoff import Backoff, BackoffParams, backing_vehicles, no_backoff
 from codrive_cli.planning.creep import CREEP_LOOKAHEAD_M, Creep, creeping_vehicles, pursuit_plan
@@ -203,9 +203,6 @@ class AdmmPlanner:
             "groups": len(groups),
             "components": len(blocks),
             "held": int(held.sum()) - int(creep.sum()) - len(back.vehicles),
-            "creeping": [int(i) for i in ids[creep]],
-            "backing": [int(i) for i in ids[back.vehicles]],
-            "backing_m": [round(float(d), 3) for d in back.distance],
             "max_component_size": max((len(g) for g in blocks), default=0),
             "max_group_size": max((len(g) for g in groups), default=0),
             "outer_iterations": int(stats_g[:, 0].max(initial=0)),
@@ -215,18 +212,21 @@ class AdmmPlanner:
             "max_violation_m": float(stats_g[:, 4].max(initial=0.0)),
             "pairs": int(stats_g[:, 7].sum()),
         }
+        fallbacks, reason = (), ""
         if o.safety_net:
             net = safety_net(states, controls, gains, held, self.net_geometry, o.pair_cutoff, o.fallback_tolerance,
                              bnd.umin, bnd.umax, dt, bnd.wheelbase, stop_geom=self.stop_geometry)
-            stats["safety_fallbacks"] = [int(ids[i]) for i in net["fallback"]]
-            stats["safety_fallback_reason"] = (
-                f"collision rows violated by {-net['worst_before']:.3f} m > {o.fallback_tolerance} m: braking to rest"
-                f" ({net['unresolved']} pairs still violated)" if len(net["fallback"]) else "")
+            fallbacks = tuple(int(ids[i]) for i in net["fallback"])
+            reason = (f"collision rows violated by {-net['worst_before']:.3f} m > {o.fallback_tolerance} m: braking to"
+                      f" rest ({net['unresolved']} pairs still violated)" if len(net["fallback"]) else "")
             stats["net_min_row_m"] = net["worst_after"]
             stats["max_violation_m"] = max(stats["max_violation_m"], -min(net["worst_after"], 0.0))
         stats["cost"] = float(tracking_costs(states, controls, refs, Q, R, o.path_frame).sum())
         stats["solve_time_s"] = time.perf_counter() - t0
-        return PlanResult(controls, states, gains, tuple(tuple(int(ids[m]) for m in g) for g in groups), stats)
+        traffic = TrafficReport(tuple(int(i) for i in ids[creep]), tuple(int(i) for i in ids[back.vehicles]),
+                                tuple(round(float(d), 3) for d in back.distance), fallbacks, reason)
+        return PlanResult(controls, states, gains, tuple(tuple(int(ids[m]) for m in g) for g in groups), stats,
+                          traffic)
 
 
 def locked(n: int, near: np.ndarray, violated: np.ndarray) -> np.ndarray:

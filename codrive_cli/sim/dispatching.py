@@ -63,13 +63,24 @@ def distance_matrix(kind: str, network, src_xy: np.ndarray, src_heading: np.ndar
 
 
 class DispatchStage:
-    """Runs every dispatch_period_s; `router` turns accepted schedules into routes."""
+    """Stage, every dispatch_period_s: `router` turns accepted schedules into routes. Without a dispatcher (an
+    episode without requests) it does nothing."""
+
+    name, clock, after_step = "dispatch", "dispatch", False
 
     def __init__(self, world: World, dispatcher, router, journal, run_dir):
         self.world, self.dispatcher, self.router, self.journal, self.run_dir = world, dispatcher, router, journal, run_dir
+        timing = world.scenario.timing
+        self.every = timing.steps(timing.dispatch_period_s)
         self.fallback = None
         self.infeasible: set[tuple[int, int]] = set()   # (vehicle, request) pairs found unroutable
-        self.times_ms: list[float] = []
+        self.times_ms: list[float] = []   # compute time of each decision (batch) [ms]
+
+    def metrics(self) -> dict:
+        times = np.array(self.times_ms)
+        return {"dispatch_time_ms_mean": float(times.mean()) if times.size else 0.0,
+                "distance": self.world.scenario.dispatcher.distance or getattr(self.dispatcher, "default_distance",
+                                                                               None)}
 
     def context(self, t: float) -> DispatchContext | None:
         w, sc = self.world, self.world.scenario
@@ -100,6 +111,8 @@ class DispatchStage:
                                max_wait_s=sc.timing.max_wait_s, world=world)
 
     def __call__(self, t: float) -> None:
+        if self.dispatcher is None:
+            return
         if getattr(self.dispatcher, "pooled", False):
             return self._pooled(t)
         ctx = self.context(t)

@@ -1,9 +1,26 @@
-"""One closed-loop episode: a short pipeline of stages over a typed world state (sim.world.World).
+"""One closed-loop episode: an explicit list of stages over a typed world state (sim.world.World).
 
-Step k (t = k dT):  spawn (reveal requests spawned by t) -> dispatch (every dispatch_period_s, when a request
-waits and a vehicle is free: paper eq. 6; the router installs schedules and routes) -> plan (every T_e) ->
-step (the plan's control with its feedback gains through the exact bicycle) -> serve (pickups and drop-offs within
-the pickup radius, then on to the next stop) -> record (metrics, trajectories, collisions, rerun) at t + dT.
+Step k (t = k dT), each stage at its cadence, in this order:
+
+  stage       every            module                 what it does (-> what it hands on in the world)
+  spawn       step             sim/requests.py        reveal the requests spawned by t
+  dispatch    dispatch_period  sim/dispatching.py     when a request waits and a vehicle is free (paper eq. 6): the
+                                                      policy's assignment; the router installs schedules and routes
+  jams        re-plan (T_e)    sim/jams.py            jam-aware re-routing (routing.avoid_jams)
+  recover     re-plan          sim/router.py          standing vehicles pushed off their routes get one back
+  make_way    re-plan          sim/make_way.py        idle vehicles in a blocked one's way move on (make_way_after_s)
+  stop_lines  re-plan          sim/stop_lines.py      junction stop lines and leader following (-> stop_s)
+  plan        re-plan          sim/control.py         references and the fleet's plan; the traffic mechanisms'
+                                                      state (planning/traffic_state.py) (-> speed_floor)
+  control     step             sim/control.py         the plan's control with its feedback gains (-> controls)
+  step        step             sim/stepping.py        the exact bicycle from t to t + dT; trajectories, odometers
+  serve       step, at t + dT  sim/serving.py         pickups and drop-offs within the pickup radius, next stops
+  pool        step, at t + dT  sim/rebalancing_stage.py  occupancy, idle rebalancing (rebalancing.period_s)
+  record      step, at t + dT  sim/outputs.py         per-step metrics, collisions, the rerun frame
+
+Each stage follows the contract of sim/stage.py: its name, cadence, the wall clock it counts in and its own
+metrics. The episode times every call (wall_<clock>_s; the router's time, whichever stage asked, counts as
+wall_routing_s) and merges the stages' metrics into summary.json with the router's, the journal's and its own.
 
 Everything is seeded from scenario.seed, so a scenario and seed give the same metrics. Every output is streamed
 (a killed run leaves readable partial files); an exception still closes the recorder and the tables and writes
@@ -20,28 +37,28 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
-import pandas as pd
 
 from codrive_cli.config import Scenario, run_id, scenario_hash
 from codrive_cli.dispatch import make_dispatcher
 from codrive_cli.dispatch.base import SCRIPTED
 from codrive_cli.io.atomic import write_json, write_parquet, write_text
 from codrive_cli.memory.snapshot import memory_fingerprint
-from codrive_cli.metrics.episode import request_summary
 from codrive_cli.recording import make_recorder
-from codrive_cli.sim.bicycle import step_fleet
-from codrive_cli.sim.control import PlanStage
+from codrive_cli.sim.control import ControlStage, PlanStage
 from codrive_cli.sim.dispatching import DispatchStage
+from codrive_cli.sim.jams import JamAvoidance
 from codrive_cli.sim.journal import Journal
-from codrive_cli.sim.junctions import NO_JUNCTION_STATS
-from codrive_cli.sim.rebalancing_stage import PoolingStage
+from codrive_cli.sim.make_way import MakeWay
 from codrive_cli.sim.outputs import StepLog
-from codrive_cli.sim.router import Router
+from codrive_cli.sim.rebalancing_stage import PoolingStage
+from codrive_cli.sim.requests import SpawnStage
+from codrive_cli.sim.router import RouteRecovery, Router
 from codrive_cli.sim.serving import ServeStage
+from codrive_cli.sim.stage import CLOCKS, Stage, merged_metrics
+from codrive_cli.sim.stepping import StepStage
+from codrive_cli.sim.stop_lines import StopLines
 from codrive_cli.sim.versions import package_versions
 from codrive_cli.sim.world import World, build_world
-
-STAGES = ("dispatch", "routing", "planning", "simulation", "serving", "recording")
 
 
 @dataclass(frozen=True)
@@ -54,24 +71,32 @@ class Episode:
     def __init__(self, scenario: Scenario, run_dir: Path, recorder, progress: Callable[[float], None] | None = None,
                  dispatcher=None, world: World | None = None):
         self.sc, self.run_dir, self.recorder, self.progress = scenario, Path(run_dir), recorder, progress
-        self.world = world or build_world(scenario)
-        self.journal = Journal(self.run_dir, recorder, scenario.output.recording.bev_every)
-        self.router = Router(self.world, self.journal, recorder)
+        w = self.world = world or build_world(scenario)
+        journal = self.journal = Journal(self.run_dir, recorder, scenario.output.recording.bev_every)
+        router = self.router = Router(w, journal, recorder)
         # `dispatcher` replaces the scenario's policy (e.g. the memory seeder's annotating teacher)
         policy = (dispatcher or make_dispatcher(scenario.dispatcher.name, scenario, run_dir)) \
-            if len(self.world.requests) else None
-        self.dispatch = DispatchStage(self.world, policy, self.router, self.journal, run_dir) if policy else None
-        self.planning = PlanStage(self.world, self.journal, recorder, run_dir,
-                                  vlm_client=getattr(policy, "client", None), router=self.router)
-        self.serve = ServeStage(self.world, self.router, on_pickup=self._report_outcomes)
-        self.log = StepLog(self.world, self.run_dir, recorder, self.journal)
-        self.pooling = PoolingStage(self.world, self.router, self.journal, recorder)   # occupancy, rebalancing
-        self.stage_s = dict.fromkeys(STAGES, 0.0)   # wall time per stage [s]
+            if len(w.requests) else None
+        self.dispatch = DispatchStage(w, policy, router, journal, run_dir)
+        self.planning = PlanStage(w, journal, recorder, run_dir, vlm_client=getattr(policy, "client", None))
+        log = StepLog(w, self.run_dir, recorder, journal, self.planning.time_ms_at)
+        self.stages: tuple[Stage, ...] = (
+            SpawnStage(w), self.dispatch,
+            JamAvoidance(w, router, journal, recorder), RouteRecovery(router), MakeWay(w, router, journal, recorder),
+            StopLines(w, router), self.planning, ControlStage(w, self.planning),
+            StepStage(w, log),
+            ServeStage(w, router, on_pickup=self._report_outcomes),
+            PoolingStage(w, router, journal, recorder, self.dispatch.times_ms), log)
+        self.log = log
+        assert all(a.after_step <= b.after_step for a, b in zip(self.stages, self.stages[1:])), \
+            "a stage at t after one at t + dT"
+        self.stage_s = dict.fromkeys((stage.name for stage in self.stages), 0.0)   # wall time per stage [s]
+        self.routing_s = 0.0   # the router's wall time within the stages [s]
         self.wall_time_s = 0.0
 
     # --- a learning dispatcher (VLM + memory) reflects on decisions whose outcome is now known -------------
     def _report_outcomes(self, t: float, final: bool = False) -> None:
-        on_outcome = getattr(self.dispatch.dispatcher if self.dispatch else None, "on_outcome", None)
+        on_outcome = getattr(self.dispatch.dispatcher, "on_outcome", None)
         if on_outcome is None:
             return
         for record in on_outcome(t, self.world.requests.frame(), final=final):
@@ -97,121 +122,70 @@ class Episode:
 
     def _loop(self) -> int:
         w, timing = self.world, self.sc.timing
-        fleet, dt, wheelbase = w.fleet, w.dt, self.sc.vehicle.wheelbase
         n_steps = timing.steps(timing.duration_s)
-        dispatch_every, replan_every = timing.steps(timing.dispatch_period_s), timing.replan_steps
         report_every = max(1, timing.steps(1.0))
         clock, stage_s, router = time.perf_counter, self.stage_s, self.router
         wall_start = clock()
         for k in range(n_steps):
             w.k = k
-            t = k * dt
-            t0 = clock()
-            w.requests.spawn_until(t)
-            if self.dispatch is not None and k % dispatch_every == 0:
-                routed = router.time_s
-                self.dispatch(t)
-                stage_s["routing"] += router.time_s - routed
-                stage_s["dispatch"] -= router.time_s - routed
-            t1 = clock()
-            if k % replan_every == 0:
-                self.planning.replan(t, k)
-            previous, controls = fleet.states, self.planning.controls(k)
-            t2 = clock()
-            fleet.states = step_fleet(previous, controls, dt, wheelbase, self.planning.speed_floor)
-            self.log.trajectory(k, previous, controls)
-            moved = np.hypot(*(fleet.states[:, :2] - previous[:, :2]).T)
-            fleet.odometer += moved
-            fleet.empty_odometer += np.where(fleet.occupied(), 0.0, moved)
-            t3 = clock()
-            t_next = (k + 1) * dt
-            routed = router.time_s
-            self.serve(t_next)
-            self.pooling(t_next)
-            t4 = clock()
-            stage_s["routing"] += router.time_s - routed
-            plan_ms = self.planning.times_ms[-1] if k == self.planning.plan_step else float("nan")
-            self.log(t_next, k, plan_ms)
-            t5 = clock()
-            stage_s["dispatch"] += t1 - t0
-            stage_s["planning"] += t2 - t1
-            stage_s["simulation"] += t3 - t2
-            stage_s["serving"] += t4 - t3 - (router.time_s - routed)
-            stage_s["recording"] += t5 - t4
+            for stage in self.stages:
+                if k % stage.every == 0:
+                    start, routed = clock(), router.time_s
+                    stage((k + 1) * w.dt if stage.after_step else k * w.dt)
+                    routing = router.time_s - routed
+                    stage_s[stage.name] += clock() - start - routing
+                    self.routing_s += routing
             if self.progress is not None and (k + 1) % report_every == 0:
-                self.progress(t_next)
+                self.progress((k + 1) * w.dt)
             self.wall_time_s = clock() - wall_start
         w.k = n_steps
         return n_steps
 
+    def wall_clocks(self) -> dict[str, float]:
+        """Wall time [s] per clock of sim.stage.CLOCKS: the stages that count in it; routing: the router's."""
+        out = dict.fromkeys(CLOCKS, 0.0)
+        for stage in self.stages:
+            out[stage.clock] += self.stage_s[stage.name]
+        out["routing"] = self.routing_s
+        return out
+
     # --- results --------------------------------------------------------------------------------------------
     def _finish(self, n_steps: int, error: BaseException | None = None) -> dict:
         """Close every stream and write the tables and summary.json (last: its presence marks the run done)."""
-        sc, out, w = self.sc, self.run_dir, self.world
+        out, w = self.run_dir, self.world
         steps_done = n_steps if error is None else w.k
         try:
             self.log.close()
         finally:
             self.journal.close()
             rrd = self.recorder.close()
-        slots = self.log.slots()
         write_parquet(out / "requests.parquet", w.requests.frame())
-        write_parquet(out / "slots.parquet", slots)
+        write_parquet(out / "slots.parquet", self.log.slots())
         if error is not None:
             write_text(out / "error.txt", "".join(traceback.format_exception(error)))
         summary = {"status": "failed" if error is not None else "finished",
                    "error": None if error is None else f"{type(error).__name__}: {error}",
-                   **self._metrics(steps_done, slots), "recording": str(rrd.name) if rrd else None}
+                   **self._metrics(steps_done), "recording": str(rrd.name) if rrd else None}
         summary = {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in summary.items()}
         write_json(out / "summary.json", summary)
         return summary
 
-    def _metrics(self, n_steps: int, slots: pd.DataFrame) -> dict:
+    def _metrics(self, n_steps: int) -> dict:
+        """The stages' metrics, the router's and the journal's, then the episode's own: time, identity."""
         sc, w = self.sc, self.world
-        req, fleet = w.requests, w.fleet
-        full = pd.DataFrame({"t_spawn": req.t_spawn, "t_pickup": req.t_pickup, "t_arrival": req.t_arrival,
-                             "state": np.array(["waiting", "assigned", "onboard", "arrived", "unreachable"])
-                             [req.state]})
-        plan_ms = np.array(self.planning.times_ms)
-        dispatch_ms = np.array(self.dispatch.times_ms if self.dispatch else [])
-        vkt = float(fleet.odometer.sum())
-        counts = self.journal.counts
+        fleet, req = w.fleet, w.requests
         sim_s = n_steps * w.dt
         vlm_fields = {}
-        for agent in (self.dispatch.dispatcher if self.dispatch else None, self.planning.grouping):
+        for agent in (self.dispatch.dispatcher, self.planning.grouping):
             if hasattr(agent, "summary_fields"):   # a shared client reports once
                 vlm_fields = {**agent.summary_fields(), **vlm_fields}
         return {
-            **request_summary(full),
-            **self.pooling.metrics(dispatch_ms, n_steps * w.dt),
-            "collisions": self.log.collisions,
-            "min_gap": self.log.min_gap if math.isfinite(self.log.min_gap) else None,
-            "min_speed": self.log.min_speed, "reversing_samples": self.log.reversing_samples,
-            "safety_fallbacks": self.planning.safety_fallbacks,
-            "creeps": self.planning.creeps, "backoffs": self.planning.backoffs,
-            **(self.planning.junctions.stats() if self.planning.junctions is not None else NO_JUNCTION_STATS),
-            "make_way_moves": self.planning.make_way.moves if self.planning.make_way is not None else 0,
-            "jam_switches": self.planning.jams.switches if self.planning.jams is not None else 0,
-            "distance_penalty_mean": float(slots["DP"].mean()) if len(slots) else None,
+            **merged_metrics((*self.stages, self.router, self.journal)),
             "sim_time_s": sim_s, "wall_time_s": self.wall_time_s,
             "realtime_factor": sim_s / self.wall_time_s if self.wall_time_s > 0 else None,
-            **{f"wall_{name}_s": seconds for name, seconds in self.stage_s.items()},
-            "routes_computed": self.router.routes, "off_route_recoveries": self.router.recoveries,
-            "vkt_km": vkt / 1e3,
-            "empty_km_share": float(fleet.empty_odometer.sum() / vkt) if vkt > 0 else 0.0,
-            "dispatch_calls": counts["decisions"],
-            "dispatch_time_ms_mean": float(dispatch_ms.mean()) if dispatch_ms.size else 0.0,
-            "plan_time_ms_median": float(np.median(plan_ms)) if plan_ms.size else 0.0,
-            "plan_time_ms_p95": float(np.quantile(plan_ms, 0.95)) if plan_ms.size else 0.0,
-            "fallbacks": counts["fallbacks"],
-            "vlm_calls": counts["dialogue:dispatch"] + counts["dialogue:grouping"],
-            "reflections": counts["dialogue:reflection"],
+            **{f"wall_{name}_s": seconds for name, seconds in self.wall_clocks().items()},
             **vlm_fields,
             "memory_hash": memory_fingerprint(sc),
-            "distance": sc.dispatcher.distance or getattr(self.dispatch.dispatcher if self.dispatch else None,
-                                                           "default_distance", None),
-            "requests_skipped": sum(w.schedule_skipped.values()),
-            **{f"requests_skipped_{reason}": n for reason, n in sorted(w.schedule_skipped.items())},
             "n_vehicles": len(fleet), "n_requests": len(req), "setting": f"{len(fleet)}x{len(req)}",
             "dispatcher": sc.dispatcher.name, "planner": sc.planner.name, "grouping": sc.planner.grouping,
             "map": sc.map, "scenario_name": sc.name, "scenario_hash": scenario_hash(sc), "seed": sc.seed,

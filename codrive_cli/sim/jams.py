@@ -43,8 +43,13 @@ def jam_costs(net, states: np.ndarray, cost_m: np.ndarray) -> np.ndarray:
 
 
 class JamAvoidance:
+    """Stage, every re-plan: the rule of the module docstring (nothing when routing.avoid_jams is off)."""
+
+    name, clock, after_step = "jams", "planning", False
+
     def __init__(self, world, router, journal, recorder):
         self.world, self.router, self.journal, self.recorder = world, router, journal, recorder
+        self.every = world.scenario.timing.replan_steps
         self.cfg = world.scenario.routing
         self.standing_since = np.zeros(len(world.fleet))
         self.next_refresh = 0.0
@@ -99,3 +104,6 @@ class JamAvoidance:
         self.switches += switched
         self.router.time_s += time.perf_counter() - start
         return switched
+
+    def metrics(self) -> dict:
+        return {"jam_switches": self.switches}

@@ -40,6 +40,12 @@ class Journal:
             record = {**record, "images": []}
         self.recorder.log_dialogue(t, kind, record)
 
+    def metrics(self) -> dict:
+        counts = self.counts
+        return {"dispatch_calls": counts["decisions"], "fallbacks": counts["fallbacks"],
+                "vlm_calls": counts["dialogue:dispatch"] + counts["dialogue:grouping"],
+                "reflections": counts["dialogue:reflection"]}
+
     def close(self) -> None:
         for stream in (self._events, self._decisions, self._dialogues):
             stream.close()

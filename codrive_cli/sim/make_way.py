@@ -38,9 +38,15 @@ REPEAT_S = 20.0        # a vehicle makes way at most once per this long [s]
 
 
 class MakeWay:
+    """Stage, every re-plan: the rule of the module docstring (nothing unless fleet.make_way_after_s is set and
+    vehicles wait at the kerb)."""
+
+    name, clock, after_step = "make_way", "planning", False
+
     def __init__(self, world, router, journal, recorder):
         self.world, self.router, self.journal, self.recorder = world, router, journal, recorder
         sc = world.scenario
+        self.every = sc.timing.replan_steps
         self.after_s = sc.fleet.make_way_after_s
         o = PLANNER_OPTIONS[sc.planner.name].model_validate(dict(sc.planner.options or {}))
         if not isinstance(o, CollisionOptions):   # `independent` has no collision model: the authors'
@@ -104,6 +110,9 @@ class MakeWay:
             self.moves += sent
             self.journal.event(t, f"{sent} idle vehicles moved on out of blocked vehicles' way", kind="make_way")
         return sent
+
+    def metrics(self) -> dict:
+        return {"make_way_moves": self.moves}
 
     def _in_way(self, path: np.ndarray, other: np.ndarray) -> bool:
         """Whether an ego circle at some pose of path (M, 3) [x m, y m, theta rad] lies inside the collision

@@ -8,6 +8,7 @@ thin what a long, large run writes: a recording period, a set of vehicles kept a
 from __future__ import annotations
 
 import math
+from typing import Callable
 
 import numpy as np
 
@@ -38,8 +39,13 @@ def _selection(spec, n: int) -> np.ndarray:
 
 
 class StepLog:
-    def __init__(self, world: World, run_dir, recorder, journal):
-        self.world, self.recorder, self.journal = world, recorder, journal
+    """Record stage, every step after the bicycle step; the step stage writes the trajectory table through it.
+    plan_ms(k): the planner's compute time [ms] of a plan made at step k (NaN when none was)."""
+
+    name, clock, every, after_step = "record", "recording", 1, True
+
+    def __init__(self, world: World, run_dir, recorder, journal, plan_ms: Callable[[int], float]):
+        self.world, self.recorder, self.journal, self.plan_ms = world, recorder, journal, plan_ms
         self.recording = not isinstance(recorder, NullRecorder)   # no rerun frames to build without a recording
         sc = world.scenario
         out, dt, n = sc.output, world.dt, len(world.fleet)
@@ -71,8 +77,10 @@ class StepLog:
         self.trajectories.append(t=t, vehicle=rows, x=s[:, 0], y=s[:, 1], theta=s[:, 2], v=s[:, 3],
                                  delta=u[:, 0], a=u[:, 1])
 
-    def __call__(self, t: float, k: int, plan_ms: float) -> None:
+    def __call__(self, t: float) -> None:
         w, sc = self.world, self.world.scenario
+        k = w.k
+        plan_ms = self.plan_ms(k)
         fleet, req = w.fleet, w.requests
         geo = pair_geometry(fleet.states, sc.vehicle.length, sc.vehicle.width, self.box_offset)
         now = {(int(i), int(j)) for i, j in geo.overlaps}
@@ -138,6 +146,12 @@ class StepLog:
             rows.append({"slot": k, "t_start": k * sc.metrics.slot_s, "t_end": (k + 1) * sc.metrics.slot_s,
                          "d_min": d, "DP": float(np.exp(-d_norm))})
         return pd.DataFrame(rows, columns=["slot", "t_start", "t_end", "d_min", "DP"])
+
+    def metrics(self) -> dict:
+        slots = self.slots()
+        return {"collisions": self.collisions, "min_gap": self.min_gap if math.isfinite(self.min_gap) else None,
+                "min_speed": self.min_speed, "reversing_samples": self.reversing_samples,
+                "distance_penalty_mean": float(slots["DP"].mean()) if len(slots) else None}
 
     def close(self) -> None:
         self.steps.close()

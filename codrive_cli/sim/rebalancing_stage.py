@@ -18,8 +18,13 @@ from codrive_cli.service.metrics import OccupancyMeter, pooling_metrics
 
 
 class PoolingStage:
-    def __init__(self, world, router, journal, recorder):
-        self.world, self.router, self.journal, self.recorder = world, router, journal, recorder
+    """Stage "pool", every step after the bicycle step. batch_ms: the dispatch stage's compute time per batch [ms]
+    (a list it appends to), for the pooled-service metrics."""
+
+    name, clock, every, after_step = "pool", "serving", 1, True
+
+    def __init__(self, world, router, journal, recorder, batch_ms: list[float]):
+        self.world, self.router, self.journal, self.recorder, self.batch_ms = world, router, journal, recorder, batch_ms
         sc = world.scenario
         self.cfg = sc.rebalancing
         self.meter = OccupancyMeter(sc.fleet.capacity)
@@ -75,16 +80,16 @@ class PoolingStage:
         if len(plan.moves):
             self.journal.event(t, f"rebalancing: {len(plan.moves)} idle vehicles sent toward demand", kind="rebalance")
 
-    def metrics(self, dispatch_ms, t_end: float) -> dict:
-        """Pooled-service metrics for summary.json (service.metrics.pooling_metrics); t_end: episode end [s]."""
+    def metrics(self) -> dict:
+        """Pooled-service metrics for summary.json (service.metrics.pooling_metrics) at the episode's end."""
         w = self.world
         for vid in list(self.heading_to):
             self._end_move(vid)
         fleet, req, sc = w.fleet, w.requests, w.scenario
         frame = req.frame()
         return pooling_metrics(frame, direct_ride_s(w, frame), self.meter.seconds, float(fleet.odometer.sum()) / 1e3,
-                               float(fleet.empty_odometer.sum()) / 1e3, dispatch_ms, sc.service.max_wait_s,
-                               t_end, self.rebalancing_m / 1e3, self.moves)
+                               float(fleet.empty_odometer.sum()) / 1e3, np.array(self.batch_ms),
+                               sc.service.max_wait_s, w.t, self.rebalancing_m / 1e3, self.moves)
 
 
 def direct_ride_s(world, frame) -> np.ndarray:

@@ -104,3 +104,20 @@ class RequestTable:
             "party_size": self.party_size[:n], "state": names[self.state[:n]], "vehicle": self.vehicle[:n],
             "t_assign": self.t_assign[:n], "t_pickup": self.t_pickup[:n], "t_arrival": self.t_arrival[:n],
         })
+
+
+class SpawnStage:
+    """Stage, every step: reveal the requests spawned by t. Reports the schedule's skipped rows."""
+
+    name, clock, every, after_step = "spawn", "dispatch", 1, False
+
+    def __init__(self, world):
+        self.world = world
+
+    def __call__(self, t: float) -> None:
+        self.world.requests.spawn_until(t)
+
+    def metrics(self) -> dict:
+        skipped = self.world.schedule_skipped
+        return {"requests_skipped": sum(skipped.values()),
+                **{f"requests_skipped_{reason}": n for reason, n in sorted(skipped.items())}}

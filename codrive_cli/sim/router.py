@@ -23,6 +23,9 @@ PULL_OVER_M = 20.0   # a free vehicle this close to its route's (kerb) end finis
 
 
 class Router:
+    """Installs schedules and routes for the stages that need them; counts its wall time, which the episode books
+    under wall_routing_s whichever stage asked."""
+
     def __init__(self, world: World, journal, recorder):
         self.world, self.journal, self.recorder = world, journal, recorder
         self.time_s = 0.0          # wall time spent routing [s]
@@ -165,3 +168,22 @@ class Router:
                 done += 1
         self.recoveries += done
         return done
+
+    def metrics(self) -> dict:
+        return {"routes_computed": self.routes}
+
+
+class RouteRecovery:
+    """Stage, every re-plan: standing vehicles pushed off their routes get one they can drive (Router.recover)."""
+
+    name, clock, after_step = "recover", "planning", False
+
+    def __init__(self, router: Router):
+        self.router = router
+        self.every = router.world.scenario.timing.replan_steps
+
+    def __call__(self, t: float) -> int:
+        return self.router.recover(t)
+
+    def metrics(self) -> dict:
+        return {"off_route_recoveries": self.router.recoveries}

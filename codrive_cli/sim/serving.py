@@ -9,12 +9,18 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pandas as pd
 
+from codrive_cli.metrics.episode import request_summary
 from codrive_cli.sim.fleet import PICKUP
 from codrive_cli.sim.world import World
 
 
 class ServeStage:
+    """Stage, every step after the bicycle step. Reports the request metrics (metrics.episode.request_summary)."""
+
+    name, clock, every, after_step = "serve", "serving", 1, True
+
     def __init__(self, world: World, router, on_pickup=None):
         self.world, self.router, self.on_pickup = world, router, on_pickup
 
@@ -41,3 +47,9 @@ class ServeStage:
             self.router.next_stop(t, int(vid))
         if picked_any and self.on_pickup is not None:
             self.on_pickup(t)
+
+    def metrics(self) -> dict:
+        req = self.world.requests   # every request, spawned or not
+        return request_summary(pd.DataFrame({
+            "t_spawn": req.t_spawn, "t_pickup": req.t_pickup, "t_arrival": req.t_arrival,
+            "state": np.array(["waiting", "assigned", "onboard", "arrived", "unreachable"])[req.state]}))

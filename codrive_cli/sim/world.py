@@ -1,4 +1,5 @@
-"""The typed world state an episode's stages read and update: map, stopping places, fleet, requests, clock."""
+"""The typed world state an episode's stages read and update: map, stopping places, fleet, requests, clock, and
+what one stage hands the next within a step."""
 
 from __future__ import annotations
 
@@ -24,6 +25,11 @@ class World:
     k: int = 0                   # current step; t = k dt
     startup_events: list[tuple[float, str]] = field(default_factory=list)   # from building (skipped rows, ...)
     schedule_skipped: dict[str, int] = field(default_factory=dict)         # request rows skipped, by reason
+    # handed from stage to stage within a step (sim/episode.py lists who writes and who reads them)
+    stop_s: np.ndarray | None = None       # (N,) [m] along each route where the rear axle is to stop (inf: none);
+                                           # None: no stop lines (stop_lines -> plan)
+    speed_floor: np.ndarray | None = None  # (N,) [m/s] slowest speed the step lets each vehicle reach (plan -> step)
+    controls: np.ndarray | None = None     # (N, 2) [delta rad, a m/s^2] held over [t, t + dT) (control -> step)
 
     @property
     def t(self) -> float:

@@ -81,11 +81,11 @@ def _drive(planner, cycles, start=START, paths=(STRAIGHT, TURN)):
         plan = planner.plan(PlanningProblem(states.copy(), _refs(states, paths), np.arange(n), DT, t, stood_s=t - still,
                                             creeping=creeping, reversed_m=reversed_m.copy(),
                                             since_backoff_s=t - backed_at))
-        creeping = np.isin(np.arange(n), plan.stats["creeping"])
-        backing = np.array(plan.stats["backing"], dtype=np.int64)
-        reversed_m[backing] += plan.stats["backing_m"]
+        creeping = np.isin(np.arange(n), plan.traffic.creeping)
+        backing = np.array(plan.traffic.backing, dtype=np.int64)
+        reversed_m[backing] += plan.traffic.backing_m
         backed_at[backing] = t
-        backed += plan.stats["backing"]
+        backed += plan.traffic.backing
         floor = np.zeros(n)
         floor[backing] = plan.states[backing, :, 3].min(axis=1) - 0.1
         for k in range(H):

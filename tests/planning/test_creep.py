@@ -104,7 +104,7 @@ def _drive(planner, states, refs_of, cycles, dt=0.1, H=20):
         still_since[np.abs(states[:, 3]) >= 0.5] = t
         plan = planner.plan(PlanningProblem(states.copy(), refs_of(states), np.arange(len(states)), dt, t,
                                             stood_s=t - still_since, creeping=creeping))
-        creeping = np.isin(np.arange(len(states)), plan.stats["creeping"])
+        creeping = np.isin(np.arange(len(states)), plan.traffic.creeping)
         for k in range(H):
             err = states - plan.states[:, k]
             err[:, 2] = (err[:, 2] + np.pi) % (2 * np.pi) - np.pi

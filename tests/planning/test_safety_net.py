@@ -56,8 +56,8 @@ def test_safety_net_brakes_the_vehicle_of_a_violated_pair_and_clears_it(vehicle,
     bare = make_planner("admm", {**uncoupled, "safety_net": False}, vehicle, timing).plan(problem)
     assert pair_values(bare.states[0], bare.states[1], CLEARANCE)[0] < -1.0  # without the net: a collision
     plan = make_planner("admm", uncoupled, vehicle, timing).plan(problem)
-    assert plan.stats["safety_fallbacks"] == [11]  # the follower brakes; braking the leader would not help
-    assert "violated" in plan.stats["safety_fallback_reason"]
+    assert plan.traffic.safety_fallbacks == (11,)  # the follower brakes; braking the leader would not help
+    assert "violated" in plan.traffic.safety_fallback_reason
     assert pair_values(plan.states[0], plan.states[1], CLEARANCE)[0] > 0.0
     assert np.all(plan.gains[0] == 0.0) and plan.states[0, :, 3].min() >= 0.0
     np.testing.assert_array_equal(plan.states[1], bare.states[1])  # the leader keeps its plan
@@ -65,7 +65,7 @@ def test_safety_net_brakes_the_vehicle_of_a_violated_pair_and_clears_it(vehicle,
 
 def test_safety_net_stays_quiet_when_the_cooperative_plan_is_clear(vehicle, timing, line):
     plan = make_planner("admm", {}, vehicle, timing).plan(_closing(line))
-    assert plan.stats["safety_fallbacks"] == [] and plan.stats["safety_fallback_reason"] == ""
+    assert plan.traffic.safety_fallbacks == () and plan.traffic.safety_fallback_reason == ""
     assert pair_values(plan.states[0], plan.states[1], CLEARANCE)[0] > 0.0
 
 
@@ -79,7 +79,7 @@ def test_standing_blocked_vehicle_holds_still_and_is_an_obstacle(vehicle, timing
     assert np.abs(plan.states[1, :, :2] - states[1, :2]).max() < 1e-9  # the follower holds still
     for i, j in ((0, 1), (1, 2), (0, 2)):
         assert pair_values(plan.states[i], plan.states[j], CLEARANCE)[0] > 0.0
-    assert plan.states[2, -1, 3] < 8.0 and plan.stats["safety_fallbacks"] == []  # the third car slowed by itself
+    assert plan.states[2, -1, 3] < 8.0 and plan.traffic.safety_fallbacks == ()  # the third car slowed by itself
 
 
 def test_obstacles_join_every_nearby_component_without_merging_them():
