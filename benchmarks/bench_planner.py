@@ -209,7 +209,7 @@ def quality(samples: int = 16, seed: int = 0) -> None:
     problems = real_problems(overrides)
     planner = make_planner("admm", {}, VEHICLE, TIMING)
     o, bnd = planner.options, planner.bounds
-    Q, R = np.asarray(o.Q), np.asarray(o.R)
+    Q, R = np.asarray(o.tracking.Q), np.asarray(o.tracking.R)
     candidates = []
     for p, problem in enumerate(problems):
         prep = planner.prepare(problem)
@@ -229,10 +229,10 @@ def quality(samples: int = 16, seed: int = 0) -> None:
         t_admm = time.perf_counter() - t0
         c_i, z_i, t_ip, ok = solve_ocp(problem.states[block], prep.refs[block], prep.controls[block],
                                        prep.states[block], moving, Q, R, bnd.umin, bnd.umax, problem.dt,
-                                       bnd.wheelbase, planner.geometry, pair_cutoff=o.pair_cutoff, v_min=bnd.v_min,
-                                       path_frame=o.path_frame)
+                                       bnd.wheelbase, planner.geometry, pair_cutoff=o.admm.pair_cutoff, v_min=bnd.v_min,
+                                       path_frame=o.tracking.path_frame)
         refs = prep.refs[block]
-        cost = [sum(tracking_cost(z[m], c[m], refs[m], Q, R, o.path_frame) for m in np.flatnonzero(moving))
+        cost = [sum(tracking_cost(z[m], c[m], refs[m], Q, R, o.tracking.path_frame) for m in np.flatnonzero(moving))
                 for z, c in ((z_a, c_a), (z_i, c_i))]
         rows = []
         for z in (z_a, z_i):

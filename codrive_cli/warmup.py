@@ -86,7 +86,8 @@ def _plan_a_lock() -> None:
     states = np.column_stack([poses, [0.0, 0.0, 0.0, 5.0]])
     problem = PlanningProblem(states, refs, np.arange(4), sc.timing.dt, stood_s=np.array([30.0, 30.0, 30.0, 0.0]),
                               creeping=np.zeros(4, bool), reversed_m=np.zeros(4), since_backoff_s=np.full(4, np.inf))
-    options = {"creep_after_s": 4.0, "backoff_after_s": 10.0, "backoff_m": 10.0, "yield_start": True}
+    options = {"creep": {"after_s": 4.0}, "backoff": {"after_s": 10.0, "distance_m": 10.0},
+               "yield_start": {"enabled": True}}
     make_planner("admm", options, sc.vehicle, sc.timing).plan(problem)
     hold_reference(states[0], H)   # a taxi without a route (waiting at the kerb): first needed a minute into a city run
 

@@ -1,4 +1,4 @@
-"""Locked vehicles back off to let another through (AdmmOptions.backoff_after_s; off by default: no vehicle reverses).
+"""Locked vehicles back off to let another through (planner.options.backoff; off by default: no vehicle reverses).
 
 Why. Creep (creep.py) frees a vehicle whose own plan clears the standing bodies round it. It cannot free two
 vehicles each of whose bodies lies across the other's path. On `city-1000` (2,000 trips/h) two opposing left turns
@@ -6,31 +6,31 @@ braked hard in the district's centre box at 930 s, one of them 3.4 m off its pat
 1.4 m away; forward only, both stood to the end of the hour, and about 500 busy vehicles stood round them by then.
 A driver backs up a few metres.
 
-Rule. A vehicle that has stood for `backoff_after_s` backs off straight (steering 0) when
+Rule. A vehicle that has stood for `backoff.after_s` backs off straight (steering 0) when
   - it neither creeps nor waits for a creeping vehicle, and no vehicle near it creeps or backs off this cycle;
   - every pair its own tracking plan violates is with a standing vehicle (it is locked);
   - one of those partners p has a plan that moves (its creep plan where it may creep, else its tracking plan),
-    blocked by the vehicle's body (box gap below `creep_clearance` to its pose), that clears it, and keeps clear of
+    blocked by the vehicle's body (box gap below `creep.clearance` to its pose), that clears it, and keeps clear of
     every other standing vehicle near p as a creeping plan must (creep.keeps_clear), once the vehicle stands d
     metres further back, with d no more than what is left of
-    `backoff_m` for this lock, and the whole straight way back keeps `creep_clearance` to the standing vehicles
+    `backoff.distance_m` for this lock, and the whole straight way back keeps `creep.clearance` to the standing vehicles
     (see below);
-  - its reverse plan (rest to rest within the horizon, at most `backoff_speed` at `backoff_accel`, this cycle's
-    share of d) keeps `creep_clearance` to every near vehicle: to the pose of a standing one, to the tracking plan of
+  - its reverse plan (rest to rest within the horizon, at most `backoff.speed` at `backoff.accel`, this cycle's
+    share of d) keeps `creep.clearance` to every near vehicle: to the pose of a standing one, to the tracking plan of
     a moving one step by step. Towards a standing vehicle it already stands closer to than that (knots brake to
     rest a few decimetres apart), the way back need only come no closer than it is.
 Where the way back runs into the next car of its queue, standing straight behind it in line, that car reverses with
-it, and the one behind that, up to `backoff_queue` cars (`queue_behind`): each has stood `backoff_after_s` and
+it, and the one behind that, up to `backoff.queue` cars (`queue_behind`): each has stood `backoff.after_s` and
 is not yielding, and each goes straight back, in the same cycle, as far as the gap ahead of it must close by no
-more than to `creep_clearance` (a queue standing 2 m apart takes up the first 1.5 m itself); only the last needs
+more than to `creep.clearance` (a queue standing 2 m apart takes up the first 1.5 m itself); only the last needs
 room behind it, and every car's plan is judged as above. On `city-1000`
 (6,000 trips/h, seed 0, from 893 s) a right turn that had swerved round a straight car stood 0.64 m from the nose
 of a car waiting to cross, whose queue stood 0.7 and 1.9 m apart behind it: the turn's way out needed that car
 2 m further back, and the knot stood for the rest of the hour while half the district's centre queued round it.
 Like a creeping vehicle it is a fixed obstacle for everyone else, and the standing vehicles near it hold still for
-the cycle. It then stands for `backoff_yield_s`, neither driving on nor creeping, so that p goes first (p may
+the cycle. It then stands for `backoff.yield_s`, neither driving on nor creeping, so that p goes first (p may
 creep from the next cycle on; cooperative.py).
-The distance reversed per lock is bounded by `backoff_m`; the count starts again once the vehicle drives on.
+The distance reversed per lock is bounded by `backoff.distance_m`; the count starts again once the vehicle drives on.
 
 Arrays: traj (N, H+1, 4) [x m, y m, theta rad, v m/s]; pairs (P, 2) int vehicle indices.
 """
@@ -134,7 +134,7 @@ def backing_vehicles(traj: np.ndarray, near: np.ndarray, violated: np.ndarray, e
                      params: BackoffParams) -> Backoff:
     """The vehicles that back off this cycle, their reverse plans and the vehicles that wait (module docstring).
 
-    near / violated: as for creep.creeping_vehicles; eligible: (N,) bool, stood for backoff_after_s and not
+    near / violated: as for creep.creeping_vehicles; eligible: (N,) bool, stood for backoff.after_s and not
     yielding after a back-off of their own; busy: (N,) bool, creeping or waiting for a creeping vehicle.
     """
     n, H = traj.shape[0], traj.shape[1] - 1

@@ -196,29 +196,29 @@ class CentralizedPlanner:
     def __init__(self, options: CentralizedOptions, bounds: Bounds, vehicle, timing, grouping: Grouping | None = None):
         self.options = options
         self.bounds = bounds
-        self.grouping = with_rule_net(grouping, timing, options.safety_net)
-        self.geometry = geometry_for(options, bounds.wheelbase)
+        self.grouping = with_rule_net(grouping, timing, options.safety_net.enabled)
+        self.geometry = geometry_for(options.collision, bounds.wheelbase)
 
     def plan(self, problem: PlanningProblem) -> PlanResult:
         from codrive_cli.sim.bicycle import rollout
 
         t0 = time.perf_counter()
-        o, bnd = self.options, self.bounds
+        tr, ip, bnd = self.options.tracking, self.options.ipopt, self.bounds
         refs = problem.unwrapped_references()
-        warm = solve_tracking(problem.states, refs, o.Q, o.R, bnd.umin, bnd.umax, problem.dt, bnd.wheelbase,
-                              o.max_iterations, o.tolerance, v_min=bnd.v_min, grip=bnd.grip,
-                              path_frame=o.path_frame)
+        warm = solve_tracking(problem.states, refs, tr.Q, tr.R, bnd.umin, bnd.umax, problem.dt, bnd.wheelbase,
+                              tr.max_iterations, tr.tolerance, v_min=bnd.v_min, grip=bnd.grip,
+                              path_frame=tr.path_frame)
         moving = ~problem.parked()
         groups = merge_groups(problem.vehicle_ids, self.grouping.groups(problem))
         controls, states = warm.controls.copy(), warm.states.copy()
         ipopt_s, failures = 0.0, 0
-        near = candidate_pairs(warm.states, o.interaction_distance)
-        near = near[close_mask(warm.states, near, o.interaction_distance)]
+        near = candidate_pairs(warm.states, ip.interaction_distance)
+        near = near[close_mask(warm.states, near, ip.interaction_distance)]
         for g in interaction_blocks(groups, near, moving):
             c, _, elapsed, ok = solve_ocp(problem.states[g], refs[g], warm.controls[g], warm.states[g], moving[g],
-                                          np.asarray(o.Q), np.asarray(o.R), bnd.umin, bnd.umax, problem.dt,
-                                          bnd.wheelbase, self.geometry, o.ipopt_max_iter, o.ipopt_tol,
-                                          o.pair_cutoff, bnd.v_min, bnd.grip, o.path_frame)
+                                          np.asarray(tr.Q), np.asarray(tr.R), bnd.umin, bnd.umax, problem.dt,
+                                          bnd.wheelbase, self.geometry, ip.max_iter, ip.tol,
+                                          ip.pair_cutoff, bnd.v_min, bnd.grip, tr.path_frame)
             ipopt_s += elapsed
             failures += not ok
             own = moving[g]  # obstacle copies keep their plans

@@ -271,7 +271,7 @@ def pair_values(zi, zj, geom):
 
 
 def geometry_for(options, wheelbase: float):
-    """The collision geometry a planner's options describe (AdmmOptions or CentralizedOptions)."""
+    """The collision geometry a planner's `collision` options section describes (options.Collision)."""
     o = options
     offset = o.ellipse_offset if o.ellipse_offset is not None else 0.5 * wheelbase
     return make_geometry(o.circle_offsets, o.ellipse_semi_axes, offset, o.safety_margin, o.brake_decel, o.brake_samples,

@@ -2,11 +2,11 @@
 
 Every cycle: (1) each vehicle's box-DDP iLQR plan (ilqr.py) as the warm start; (2) held vehicles (safety.py): parked
 ones, and standing ones whose own plan is blocked, hold still as fixed obstacles, but a vehicle locked by standing
-ones for `creep_after_s` may edge past them on its own plan, a fixed obstacle too (creep.py), and one whose body
-blocks a locked partner for `backoff_after_s` may back off straight to let it through (backoff.py); (3) subgraphs
+ones for `creep.after_s` may edge past them on its own plan, a fixed obstacle too (creep.py), and one whose body
+blocks a locked partner for `backoff.after_s` may back off straight to let it through (backoff.py); (3) subgraphs
 from the grouping, merged by union-find, singletons kept (these are what PlanResult.groups reports); (4) each subgraph's
 moving vehicles are split into the connected components of their interaction graph, linking vehicles whose warm-
-start plans come within `interaction_distance` at the same step; obstacles never link two vehicles, but each
+start plans come within `admm.interaction_distance` at the same step; obstacles never link two vehicles, but each
 component carries a copy of every obstacle near one of its members (whatever its subgraph); (5) every component with
 a moving vehicle and a neighbour is solved by the re-linearisation loop of sqp.py, whose inner solver is the
 decentralised dual consensus ADMM of admm.py; (6) the safety net checks every close pair of the whole plan and
@@ -53,33 +53,34 @@ class AdmmPlanner:
     def __init__(self, options: AdmmOptions, bounds: Bounds, vehicle, timing, grouping: Grouping | None = None):
         self.options = options
         self.bounds = bounds
-        self.grouping = with_rule_net(grouping, timing, options.safety_net)
-        self.geometry = geometry_for(options, bounds.wheelbase)
+        self.grouping = with_rule_net(grouping, timing, options.safety_net.enabled)
+        self.geometry = geometry_for(options.collision, bounds.wheelbase)
         self.net_geometry = self.geometry.copy()  # the net checks the step rows: the braking envelope's rows are a
         self.net_geometry[7] = 0                  # planning device that flags oncoming cars in adjacent lanes
         self.stop_geometry = self.geometry.copy()  # ... but whom the net brakes, the others must still stop short
         self.stop_geometry[8] = 1.0                # of: the envelope with closest-approach normals (collision.py)
         self.box = (vehicle.length, vehicle.width, 0.5 * vehicle.wheelbase)
-        o = options
-        self.fparams = np.array([o.rho, o.rho_input, o.sigma, o.violation_penalty, o.primal_tolerance,
-                                 o.dual_tolerance, o.cost_tolerance, o.violation_tolerance, o.pair_cutoff,
-                                 o.relaxation, o.row_activation, bounds.v_min, bounds.grip])
-        self.iparams = np.array([o.admm_iterations, o.outer_iterations, o.adapt_every, o.large_component,
-                                 o.large_outer_iterations, o.large_admm_iterations, o.stall_iterations,
-                                 int(o.path_frame), int(o.yield_start)], dtype=np.int64)
+        a = options.admm
+        self.fparams = np.array([a.rho, a.rho_input, a.sigma, a.violation_penalty, a.primal_tolerance,
+                                 a.dual_tolerance, a.cost_tolerance, a.violation_tolerance, a.pair_cutoff,
+                                 a.relaxation, a.row_activation, bounds.v_min, bounds.grip])
+        self.iparams = np.array([a.iterations, a.outer_iterations, a.adapt_every, a.large_component,
+                                 a.large_outer_iterations, a.large_iterations, a.stall_iterations,
+                                 int(options.tracking.path_frame), int(options.yield_start.enabled)], dtype=np.int64)
 
     def prepare(self, problem: PlanningProblem) -> "Prepared":
         """Steps 1-4 of the module docstring: warm starts, held vehicles, subgraphs and the blocks to solve."""
         o, bnd, dt = self.options, self.bounds, float(problem.dt)
+        tr = o.tracking
         refs = problem.unwrapped_references()
-        warm = solve_tracking(problem.states, refs, o.Q, o.R, bnd.umin, bnd.umax, dt, bnd.wheelbase,
-                              o.max_iterations, o.tolerance, v_min=bnd.v_min, parallel=o.parallel == "threads",
-                              grip=bnd.grip, path_frame=o.path_frame)
+        warm = solve_tracking(problem.states, refs, tr.Q, tr.R, bnd.umin, bnd.umax, dt, bnd.wheelbase,
+                              tr.max_iterations, tr.tolerance, v_min=bnd.v_min, parallel=o.admm.parallel == "threads",
+                              grip=bnd.grip, path_frame=tr.path_frame)
         controls, states, gains = warm.controls, warm.states, warm.gains
-        near = candidate_pairs(states, o.interaction_distance)
-        near = near[close_mask(states, near, o.interaction_distance)]
+        near = candidate_pairs(states, o.admm.interaction_distance)
+        near = near[close_mask(states, near, o.admm.interaction_distance)]
         violated = pair_min_rows(states, near, self.geometry) < 0.0
-        held = held_vehicles(states, problem.parked(), near, violated, o.hold_speed)
+        held = held_vehicles(states, problem.parked(), near, violated, o.hold.speed)
         yielding = self._yielding(problem)
         creep, waiting, creep_states, creep_controls = self._creepers(problem, refs, states, controls, near,
                                                                       violated, yielding)
@@ -93,7 +94,7 @@ class AdmmPlanner:
         gains[creep] = 0.0
         fixed = held | creep | backing  # creeping and backing vehicles keep their plans, obstacles for everyone else
         groups = self.grouping.groups(problem)
-        if o.group_conflicts:
+        if o.group_conflicts.enabled:
             conflicts = self._conflicts(problem, states)
             groups = [*groups, *problem.vehicle_ids[conflicts].tolist()]
             near = np.concatenate([near, conflicts])   # and in one component
@@ -106,9 +107,9 @@ class AdmmPlanner:
         envelope included: solved together whatever the rule grouping says (group_conflicts). The rule links two
         cars closing head on at 10 m/s only within 60 m, where their envelopes (12.5 m each) can no longer be met:
         on `city-1000` at 5,000-6,000 trips/h two such pairs, solved apart, collided."""
-        o = self.options
-        pairs = candidate_pairs(plans, o.pair_cutoff, o.brake_decel)
-        pairs = pairs[close_mask(plans, pairs, o.pair_cutoff, o.brake_decel)]
+        cutoff, decel = self.options.admm.pair_cutoff, self.options.collision.brake_decel
+        pairs = candidate_pairs(plans, cutoff, decel)
+        pairs = pairs[close_mask(plans, pairs, cutoff, decel)]
         moving = ~problem.parked()
         pairs = pairs[moving[pairs[:, 0]] & moving[pairs[:, 1]]]
         return pairs[pair_min_rows(plans, pairs, self.geometry) < 0.0]
@@ -116,49 +117,52 @@ class AdmmPlanner:
     def _backers(self, problem: PlanningProblem, plans: np.ndarray, near: np.ndarray, violated: np.ndarray,
                  busy: np.ndarray) -> Backoff:
         """Vehicles that back off to let a locked partner through this cycle (backoff.py; none when
-        backoff_after_s is off)."""
+        backoff.after_s is off)."""
         o, bnd = self.options, self.bounds
-        if o.backoff_after_s is None or problem.stood_s is None or not len(near):
+        bo = o.backoff
+        if bo.after_s is None or problem.stood_s is None or not len(near):
             return no_backoff(problem.size, problem.horizon)
-        eligible = (problem.stood_s >= o.backoff_after_s) & locked(problem.size, near, violated)
+        eligible = (problem.stood_s >= bo.after_s) & locked(problem.size, near, violated)
         reversed_m = problem.reversed_m if problem.reversed_m is not None else np.zeros(problem.size)
-        trails = (problem.stood_s >= o.backoff_after_s) & ~self._yielding(problem)
-        params = BackoffParams(o.backoff_m - reversed_m, o.backoff_speed, o.backoff_accel, o.creep_clearance,
-                               o.brake_decel, float(problem.dt), bnd.wheelbase, o.backoff_queue, trails)
-        return backing_vehicles(plans, near, violated, eligible, busy, o.hold_speed, self.box, params)
+        trails = (problem.stood_s >= bo.after_s) & ~self._yielding(problem)
+        params = BackoffParams(room_m=bo.distance_m - reversed_m, speed=bo.speed, accel=bo.accel,
+                               clearance=o.creep.clearance, brake_decel=o.collision.brake_decel,
+                               dt=float(problem.dt), wheelbase=bnd.wheelbase, queue=bo.queue, trails=trails)
+        return backing_vehicles(plans, near, violated, eligible, busy, o.hold.speed, self.box, params)
 
     def _yielding(self, problem: PlanningProblem) -> np.ndarray:
-        """(N,) bool: vehicles that backed off less than backoff_yield_s ago and stand still meanwhile, so that the
+        """(N,) bool: vehicles that backed off less than backoff.yield_s ago and stand still meanwhile, so that the
         partner they made room for goes first. Driving on at once, they came back into the lock before it moved: on
         a 1,000-vehicle district at 5,500 trips/h such pairs stood for good, and queues grew round them."""
         if problem.since_backoff_s is None:
             return np.zeros(problem.size, dtype=bool)
-        return problem.since_backoff_s < self.options.backoff_yield_s
+        return problem.since_backoff_s < self.options.backoff.yield_s
 
     def _creepers(self, problem: PlanningProblem, refs: np.ndarray, plans: np.ndarray, controls: np.ndarray,
                   near: np.ndarray, violated: np.ndarray, yielding: np.ndarray) -> Creep:
         """Vehicles that creep past standing ones this cycle, and those that wait for them (creep.py; none when
-        creep_after_s is off)."""
+        creep.after_s is off)."""
         o = self.options
+        cr = o.creep
         none = np.zeros(problem.size, dtype=bool)
-        if o.creep_after_s is None or problem.stood_s is None or not len(near):
+        if cr.after_s is None or problem.stood_s is None or not len(near):
             return Creep(none, none, plans, controls)
-        eligible = problem.stood_s >= o.creep_after_s
+        eligible = problem.stood_s >= cr.after_s
         if problem.creeping is not None:
             eligible |= problem.creeping
         eligible &= ~yielding   # who made room lets the other go first
         eligible &= locked(problem.size, near, violated)   # (idle taxis at the kerb have stood long enough too)
         if not eligible.any():
             return Creep(none, none, plans, controls)
-        if o.creep_plan == "pursuit":     # the candidates' own plans follow their paths round the junction
+        if cr.plan == "pursuit":     # the candidates' own plans follow their paths round the junction
             plans, controls = plans.copy(), controls.copy()
             bnd = self.bounds
             for c in np.flatnonzero(eligible):
-                plans[c], controls[c] = pursuit_plan(plans[c, 0], refs[c], o.creep_speed, o.creep_accel,
+                plans[c], controls[c] = pursuit_plan(plans[c, 0], refs[c], cr.speed, cr.accel,
                                                      float(problem.dt), bnd.wheelbase, float(bnd.umax[0]),
                                                      CREEP_LOOKAHEAD_M)
-        return creeping_vehicles(plans, controls, near, violated, eligible, o.hold_speed, self.box,
-                                 o.creep_clearance, o.brake_decel)
+        return creeping_vehicles(plans, controls, near, violated, eligible, o.hold.speed, self.box,
+                                 cr.clearance, o.collision.brake_decel)
 
     def solve_block(self, problem: PlanningProblem, prep: "Prepared", block: np.ndarray) -> tuple:
         """Solve one block alone (serial) on copies: (controls, states, gains, solve_group's stats) of its rows."""
@@ -168,15 +172,15 @@ class AdmmPlanner:
         return args[2], args[3], args[4], out
 
     def _consts(self, problem: PlanningProblem) -> tuple:
-        o, bnd = self.options, self.bounds
-        return (np.asarray(o.Q, dtype=np.float64), np.asarray(o.R, dtype=np.float64), bnd.umin, bnd.umax,
+        tr, bnd = self.options.tracking, self.bounds
+        return (np.asarray(tr.Q, dtype=np.float64), np.asarray(tr.R, dtype=np.float64), bnd.umin, bnd.umax,
                 float(problem.dt), bnd.wheelbase, self.geometry, self.fparams, self.iparams)
 
     def plan(self, problem: PlanningProblem) -> PlanResult:
         t0 = time.perf_counter()
         o, bnd, dt = self.options, self.bounds, float(problem.dt)
-        Q = np.asarray(o.Q, dtype=np.float64)
-        R = np.asarray(o.R, dtype=np.float64)
+        Q = np.asarray(o.tracking.Q, dtype=np.float64)
+        R = np.asarray(o.tracking.R, dtype=np.float64)
         refs, controls, states, gains, held, creep, back, groups, blocks = self.prepare(problem)
         t_group = time.perf_counter()
         stats_g = np.zeros((len(blocks), 8))
@@ -187,7 +191,7 @@ class AdmmPlanner:
             args = (np.ascontiguousarray(problem.states[order], dtype=np.float64), np.ascontiguousarray(refs[order]),
                     controls[order], states[order], gains[order], np.ascontiguousarray(moving[order]))
             consts = self._consts(problem)
-            if o.parallel == "threads" and len(blocks) > 1 and len(order) >= PARALLEL_FROM:
+            if o.admm.parallel == "threads" and len(blocks) > 1 and len(order) >= PARALLEL_FROM:
                 solve_groups(starts, *args, *consts, stats_g)
             else:
                 for g in range(len(blocks)):
@@ -215,16 +219,17 @@ class AdmmPlanner:
             "max_violation_m": float(stats_g[:, 4].max(initial=0.0)),
             "pairs": int(stats_g[:, 7].sum()),
         }
-        if o.safety_net:
-            net = safety_net(states, controls, gains, held, self.net_geometry, o.pair_cutoff, o.fallback_tolerance,
+        if o.safety_net.enabled:
+            tolerance = o.safety_net.tolerance
+            net = safety_net(states, controls, gains, held, self.net_geometry, o.admm.pair_cutoff, tolerance,
                              bnd.umin, bnd.umax, dt, bnd.wheelbase, stop_geom=self.stop_geometry)
             stats["safety_fallbacks"] = [int(ids[i]) for i in net["fallback"]]
             stats["safety_fallback_reason"] = (
-                f"collision rows violated by {-net['worst_before']:.3f} m > {o.fallback_tolerance} m: braking to rest"
+                f"collision rows violated by {-net['worst_before']:.3f} m > {tolerance} m: braking to rest"
                 f" ({net['unresolved']} pairs still violated)" if len(net["fallback"]) else "")
             stats["net_min_row_m"] = net["worst_after"]
             stats["max_violation_m"] = max(stats["max_violation_m"], -min(net["worst_after"], 0.0))
-        stats["cost"] = float(tracking_costs(states, controls, refs, Q, R, o.path_frame).sum())
+        stats["cost"] = float(tracking_costs(states, controls, refs, Q, R, o.tracking.path_frame).sum())
         stats["solve_time_s"] = time.perf_counter() - t0
         return PlanResult(controls, states, gains, tuple(tuple(int(ids[m]) for m in g) for g in groups), stats)
 

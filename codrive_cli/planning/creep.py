@@ -1,4 +1,4 @@
-"""Locked vehicles creep past standing ones at body clearance (AdmmOptions.creep_after_s; off by default).
+"""Locked vehicles creep past standing ones at body clearance (planner.options.creep; off by default).
 
 Why. The collision rows keep every other vehicle outside the authors' ellipse round each vehicle (about 10 x 5.7 m
 with the margin), whatever the speed. Two or three vehicles that brake to a stand inside a junction box, each in
@@ -7,26 +7,26 @@ while they stand still. On `city-1000` such a knot of three (a left turn met by 
 all braking in the box) stood from 690 s to the end of the hour and its queues spread to five junctions. Yet the
 turning car's own plan cleared both standing bodies by 0.7 m: a driver would edge past at walking pace.
 
-Rule. A vehicle may creep once it has stood (|v| below the planner's hold speed) for `creep_after_s`, or while it
+Rule. A vehicle may creep once it has stood (|v| below the planner's hold speed) for `creep.after_s`, or while it
 crept in the previous cycle, if
   - its own tracking plan (the iLQR warm start) moves it,
   - every pair that plan violates is with a standing vehicle (a moving one is left to the cooperative solve),
   - no vehicle near it creeps this cycle (candidates are taken in index order; judged against each other's
     poses, two standing side by side once crept into each other on plans steering towards their paths), and
-  - the plan, extended by braking straight to rest at `brake_decel` from its end, keeps `creep_clearance` [m]
+  - the plan, extended by braking straight to rest at `collision.brake_decel` from its end, keeps `creep.clearance` [m]
     between the vehicle boxes against the current pose of every standing vehicle near it, partner or not (a
     standing vehicle whose own plan moves may yet be held still this cycle: judged by its plan, such cars were
     driven into 14 times in the first 24 minutes of `city-1000`), or, towards one it already stands closer to,
     comes no closer than it is (`keeps_clear`);
   - and the same against every pose at which a moving vehicle near it would come to rest, braking straight from
-    now at `brake_decel` or harder (`braking_poses`): a creeping car is a fixed obstacle, so a car coming the
+    now at `collision.brake_decel` or harder (`braking_poses`): a creeping car is a fixed obstacle, so a car coming the
     other way can only brake for it, and on Helsinki (1,000 taxis, 474 s) one braked to rest 0.4 m ahead of a
     creeping car that had sped up to 2 m/s towards where it would stand, too close to stop short.
 A creeping vehicle keeps its tracking plan and becomes a fixed obstacle for everyone else, as held vehicles are,
 and its standing partners hold still for the cycle (planned around it, a partner whose rows against it start
 violated could move into it: that is how the first version collided, 5 times in 900 s of `city-1000`). So the
 pairs between a creeping vehicle and its partners are the only rows it violates, their bodies stay
-`creep_clearance` apart, and everyone else plans around its moving body with the usual rows.
+`creep.clearance` apart, and everyone else plans around its moving body with the usual rows.
 
 Arrays: traj (N, H+1, 4) [x m, y m, theta rad, v m/s]; pairs (P, 2) int vehicle indices.
 """

@@ -1,6 +1,6 @@
 """Pairs near each other, held (standing, blocked) vehicles, and the safety net over a whole plan.
 
-Held vehicles. A vehicle standing (|v| < `hold_speed`) whose own iLQR plan violates the collision rows against
+Held vehicles. A vehicle standing (|v| < `hold.speed`) whose own iLQR plan violates the collision rows against
 another vehicle's plan is blocked for this cycle: it holds still (it brakes to rest, steering 0) and becomes a fixed
 obstacle, as parked vehicles are. Holding still at v = 0 is always feasible for itself, so this loses no safety
 (the others plan around it); it only takes away the decision variables that queued traffic had made the ADMM

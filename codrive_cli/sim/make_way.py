@@ -26,7 +26,7 @@ from scipy.spatial import cKDTree
 
 from codrive_cli.dispatch.base import FREE, TO_DROPOFF, TO_PICKUP
 from codrive_cli.planning.collision import geometry_for
-from codrive_cli.planning.options import PLANNER_OPTIONS, CollisionOptions
+from codrive_cli.planning.options import PLANNER_OPTIONS, Collision
 
 STANDING_SPEED = 0.5   # [m/s]
 LOOK_AHEAD_M = 14.0    # a blocked vehicle's route looked along, from its rear axle [m]
@@ -43,9 +43,8 @@ class MakeWay:
         sc = world.scenario
         self.after_s = sc.fleet.make_way_after_s
         o = PLANNER_OPTIONS[sc.planner.name].model_validate(dict(sc.planner.options or {}))
-        if not isinstance(o, CollisionOptions):   # `independent` has no collision model: the authors'
-            o = CollisionOptions()
-        geom = geometry_for(o, sc.vehicle.wheelbase)   # the planner's: [offsets, semi-axes, centre, margin, ...]
+        collision = getattr(o, "collision", Collision())   # `independent` has none: the authors'
+        geom = geometry_for(collision, sc.vehicle.wheelbase)   # the planner's: [offsets, semi-axes, centre, margin, ...]
         self.offsets = geom[0:2]                        # ego circles along the heading [m]
         self.semi_axes = (1.0 + geom[5]) * geom[2:4]    # other's ellipse, margin included [m]
         self.centre_m = geom[4]                         # its centre ahead of the rear axle [m]

@@ -36,14 +36,19 @@ following:
 planner:
   name: admm
   options:
-    Q: [1.0, 1.0, 20.0, 2.0]    # tracking weights on [x, y, theta, v]: heading and speed too (the paper: 1, 1, 0,
-                                # 0.1; R as the paper's), so cars turn onto kerb hops and curves on time (README)
-    brake_normal: closest       # braking past a taxi parked at the kerb is no conflict: no swerving past it
-    group_conflicts: true       # cars whose plans conflict are solved together, whatever the rule grouping says
-    creep_after_s: 4.0          # a car locked by standing ones edges past them at body clearance
-    backoff_after_s: 10.0       # one whose body blocks a locked car backs off (the only reversing) ...
-    backoff_m: 10.0             # ... up to 10 m per lock, then stands 6 s so that the other goes first
-    backoff_queue: 3            # ... with up to 2 cars queued close behind it, where they stand in its way back
+    tracking:
+      Q: [1.0, 1.0, 20.0, 2.0]    # tracking weights on [x, y, theta, v]: heading and speed too (the paper: 1, 1, 0,
+                                  # 0.1; R as the paper's), so cars turn onto kerb hops and curves on time (README)
+    collision:
+      brake_normal: closest       # braking past a taxi parked at the kerb is no conflict: no swerving past it
+    group_conflicts:
+      enabled: true               # cars whose plans conflict are solved together, whatever the rule grouping says
+    creep:
+      after_s: 4.0                # a car locked by standing ones edges past them at body clearance
+    backoff:
+      after_s: 10.0               # one whose body blocks a locked car backs off (the only reversing) ...
+      distance_m: 10.0            # ... up to 10 m per lock, then stands 6 s so that the other goes first
+      queue: 3                    # ... with up to 2 cars queued close behind it, where they stand in its way back
 output:
   dir: results
   record: false

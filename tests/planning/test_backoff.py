@@ -1,4 +1,4 @@
-"""Locked vehicles back off to let another through (planning/backoff.py, AdmmOptions.backoff_after_s)."""
+"""Locked vehicles back off to let another through (planning/backoff.py, AdmmOptions.backoff)."""
 
 from __future__ import annotations
 
@@ -98,17 +98,18 @@ def _drive(planner, cycles, start=START, paths=(STRAIGHT, TURN)):
 
 
 def test_two_vehicles_locked_nose_to_nose_stay_locked_with_creep_alone(vehicle, timing):
-    log, backed = _drive(make_planner("admm", {"creep_after_s": 4.0, "R": (0.5, 0.1)}, vehicle, timing), 12)
+    options = {"creep": {"after_s": 4.0}, "tracking": {"R": (0.5, 0.1)}}
+    log, backed = _drive(make_planner("admm", options, vehicle, timing), 12)
     assert np.abs(log[-1, :, :2] - START[:, :2]).max() < 0.1 and not backed
     assert log[:, :, 3].min() >= 0.0
 
 
 def test_one_of_two_locked_vehicles_backs_off_the_other_passes_and_both_go_on(vehicle, timing):
-    options = {"creep_after_s": 4.0, "backoff_after_s": 6.0, "backoff_m": 5.0, "R": (0.5, 0.1)}
+    options = {"creep": {"after_s": 4.0}, "backoff": {"after_s": 6.0, "distance_m": 5.0}, "tracking": {"R": (0.5, 0.1)}}
     log, backed = _drive(make_planner("admm", options, vehicle, timing), 14)
     assert set(backed) == {0}                                      # the first in index order with room behind
-    assert -5.0 - 1e-6 <= log[:, 0, 0].min() < -1.0               # it reversed, no further than backoff_m
-    assert log[:, 0, 3].min() >= -1.0 - 1e-6                       # no faster than backoff_speed
+    assert -5.0 - 1e-6 <= log[:, 0, 0].min() < -1.0               # it reversed, no further than backoff.distance_m
+    assert log[:, 0, 3].min() >= -1.0 - 1e-6                       # no faster than backoff.speed
     assert log[:, 1, 3].min() >= 0.0                               # the other never reverses
     assert log[-1, 1, 1] < -10.0 and log[-1, 0, 0] > 10.0          # through the turn, and on past the spot
     assert min(pair_geometry(s, *BOX).min_gap for s in log) >= 0.5 - 1e-6
@@ -125,10 +126,10 @@ INTO_TURN = (np.concatenate([np.column_stack([8.9 + 5.0 - 0.1 * np.arange(50), n
 @pytest.mark.parametrize("queue", [1, 3])
 def test_a_locked_vehicle_backs_off_with_the_queue_close_behind_it(vehicle, timing, queue):
     """Vehicle 0's way back runs into the car 0.7 m behind it, and vehicle 1's into the one 0.3 m behind it. Alone
-    (backoff_queue 1) neither can back off and the pair stays locked; with its queue (3) the cars behind vehicle 0
+    (backoff.queue 1) neither can back off and the pair stays locked; with its queue (3) the cars behind vehicle 0
     go back with it, the turn gets through, and all go on."""
-    options = {"creep_after_s": 4.0, "backoff_after_s": 6.0, "backoff_m": 5.0, "R": (0.5, 0.1),
-               "backoff_queue": queue}
+    options = {"creep": {"after_s": 4.0}, "backoff": {"after_s": 6.0, "distance_m": 5.0, "queue": queue},
+               "tracking": {"R": (0.5, 0.1)}}
     start = np.concatenate([START, QUEUE, BEHIND_TURN])
     log, backed = _drive(make_planner("admm", options, vehicle, timing), 18, start,
                          (STRAIGHT, TURN, STRAIGHT, STRAIGHT, INTO_TURN))
@@ -224,9 +225,9 @@ def test_a_vehicle_standing_close_beside_another_may_still_back_away_along_it():
 
 @pytest.mark.parametrize("since_s,stands", [(2.0, True), (5.9, True), (6.1, False), (np.inf, False)])
 def test_a_vehicle_that_backed_off_stands_for_the_yield_before_driving_on(vehicle, timing, since_s, stands):
-    """The partner goes first: within backoff_yield_s of its back-off the vehicle neither drives on nor creeps,
+    """The partner goes first: within backoff.yield_s of its back-off the vehicle neither drives on nor creeps,
     though its road ahead is clear."""
-    options = {"creep_after_s": 4.0, "backoff_after_s": 6.0, "backoff_yield_s": 6.0}
+    options = {"creep": {"after_s": 4.0}, "backoff": {"after_s": 6.0, "yield_s": 6.0}}
     planner = make_planner("admm", options, vehicle, timing)
     states = np.array([[0.0, 0.0, 0.0, 0.0], [-40.0, 3.5, 0.0, 0.0]])
     refs = np.stack([_follow(*STRAIGHT, states[0], 3.0), _follow(*STRAIGHT, states[1], 3.0)])

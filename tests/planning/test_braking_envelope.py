@@ -1,5 +1,5 @@
 """The braking envelope in closed loop: a car at cruise speed passing taxis parked at the kerb keeps its lane with
-the closest-approach normals (AdmmOptions.brake_normal), and still stops for one parked in its lane."""
+the closest-approach normals (collision.brake_normal), and still stops for one parked in its lane."""
 
 import numpy as np
 import pytest
@@ -38,7 +38,7 @@ KERB = [[40.0 + 7.0 * m, -3.05, 0.0, 0.0] for m in range(3)]   # three taxis at 
 
 @pytest.mark.parametrize("normal, swerve", [("terminal", True), ("closest", False)])
 def test_passing_taxis_parked_at_the_kerb(normal, swerve, vehicle, timing):
-    log = _drive(vehicle, timing, {"brake_normal": normal}, KERB)
+    log = _drive(vehicle, timing, {"collision": {"brake_normal": normal}}, KERB)
     assert log[:, 3].min() > 9.5                                     # never brakes: nothing is in its way
     if swerve:
         assert np.abs(log[:, 1]).max() > 0.3                         # the terminal normal sees a conflict
@@ -48,6 +48,6 @@ def test_passing_taxis_parked_at_the_kerb(normal, swerve, vehicle, timing):
 
 @pytest.mark.parametrize("normal", ["terminal", "closest"])
 def test_a_car_parked_in_the_lane_is_stopped_for(normal, vehicle, timing):
-    log = _drive(vehicle, timing, {"brake_normal": normal}, [[45.0, 0.0, 0.0, 0.0]], seconds=10.0)
+    log = _drive(vehicle, timing, {"collision": {"brake_normal": normal}}, [[45.0, 0.0, 0.0, 0.0]], seconds=10.0)
     front = log[:, 0] + vehicle.wheelbase + 0.95                      # front bumper (rear axle + b + overhang)
     assert front.max() < 45.0 - 0.95 and abs(log[-1, 3]) < 0.1       # stops behind the parked car's rear

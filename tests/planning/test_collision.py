@@ -166,7 +166,7 @@ def test_default_margin_covers_every_oriented_box_overlap():
     """With the default margin, two 4.7 m x 1.8 m boxes (centred wheelbase / 2 ahead of the rear axle) that
     overlap always violate a row; the authors' 0.1 misses oblique overlaps (found by the same sampling)."""
     from codrive_cli.metrics.boxes import pair_geometry
-    from codrive_cli.planning.options import AdmmOptions
+    from codrive_cli.planning.options import Collision
 
     rng = np.random.default_rng(7)
     poses = np.column_stack([rng.uniform(-7, 7, 40000), rng.uniform(-5, 5, 40000), rng.uniform(-np.pi, np.pi, 40000)])
@@ -180,5 +180,5 @@ def test_default_margin_covers_every_oriented_box_overlap():
                 worst = max(worst, pair_values(pair[[0, 0]], pair[[1, 1]], geom)[0])
         return worst
 
-    assert worst_overlapping_row(AdmmOptions().safety_margin) < -0.1
+    assert worst_overlapping_row(Collision().safety_margin) < -0.1
     assert worst_overlapping_row(0.1) > 0

@@ -48,8 +48,8 @@ def test_vehicle_without_neighbours_inside_a_solved_subgraph_keeps_its_ilqr_plan
     planner = make_planner("admm", {}, vehicle, timing)
     alone = make_planner("independent", {}, vehicle, timing).plan(_problem(refs, states))
     controls, traj, gains = alone.controls.copy(), alone.states.copy(), alone.gains.copy()
-    out = solve_group(states, refs, controls, traj, gains, np.ones(3, bool), np.array(planner.options.Q),
-                      np.array(planner.options.R), planner.bounds.umin, planner.bounds.umax, 0.1, 2.8,
+    out = solve_group(states, refs, controls, traj, gains, np.ones(3, bool), np.array(planner.options.tracking.Q),
+                      np.array(planner.options.tracking.R), planner.bounds.umin, planner.bounds.umax, 0.1, 2.8,
                       planner.geometry, planner.fparams, planner.iparams)
     assert out[0] >= 1 and out[4] <= 1e-3                      # the pair was solved, and is clear
     assert np.abs(controls[:2] - alone.controls[:2]).max() > 0.01  # ... by changing its plans
@@ -78,7 +78,7 @@ def two_conflicts(line):
 
 @pytest.mark.parametrize("parallel", ["threads", "serial"])
 def test_disconnected_groups_jointly_equal_separately(vehicle, timing, two_conflicts, parallel):
-    planner = make_planner("admm", {"parallel": parallel}, vehicle, timing)
+    planner = make_planner("admm", {"admm": {"parallel": parallel}}, vehicle, timing)
     joint = planner.plan(_problem(two_conflicts))
     assert joint.groups == ((0, 1), (2, 3))
     for idx in ([0, 1], [2, 3]):
@@ -89,8 +89,8 @@ def test_disconnected_groups_jointly_equal_separately(vehicle, timing, two_confl
 
 
 def test_threads_and_serial_agree(vehicle, timing, two_conflicts):
-    a = make_planner("admm", {"parallel": "threads"}, vehicle, timing).plan(_problem(two_conflicts))
-    b = make_planner("admm", {"parallel": "serial"}, vehicle, timing).plan(_problem(two_conflicts))
+    a = make_planner("admm", {"admm": {"parallel": "threads"}}, vehicle, timing).plan(_problem(two_conflicts))
+    b = make_planner("admm", {"admm": {"parallel": "serial"}}, vehicle, timing).plan(_problem(two_conflicts))
     _assert_same(a, b, atol=0)
 
 
@@ -128,11 +128,11 @@ def _solve_pair_behind_parked(vehicle, timing, line, gap, stall):
     refs = np.stack([line(0, 0, 0.0, 5.0), line(gap, 0, 0.0, 0.0)])
     states = refs[:, 0].copy()
     states[0, 3] = 0.0
-    planner = make_planner("admm", {"stall_iterations": stall}, vehicle, timing)
+    planner = make_planner("admm", {"admm": {"stall_iterations": stall}}, vehicle, timing)
     alone = make_planner("independent", {}, vehicle, timing).plan(_problem(refs, states))
     controls, traj, gains = alone.controls.copy(), alone.states.copy(), alone.gains.copy()
-    out = solve_group(states, refs, controls, traj, gains, np.array([True, False]), np.array(planner.options.Q),
-                      np.array(planner.options.R), planner.bounds.umin, planner.bounds.umax, 0.1, 2.8,
+    out = solve_group(states, refs, controls, traj, gains, np.array([True, False]), np.array(planner.options.tracking.Q),
+                      np.array(planner.options.tracking.R), planner.bounds.umin, planner.bounds.umax, 0.1, 2.8,
                       planner.geometry, planner.fparams, planner.iparams)
     return out, traj
 
@@ -163,7 +163,7 @@ def test_plans_in_conflict_are_solved_together_whatever_the_rule_grouping(vehicl
     refs = np.zeros((2, 21, 4))
     refs[0, :, 0], refs[0, :, 3] = 10.0 * t, 10.0                      # east from x = 0
     refs[1, :, 0], refs[1, :, 2], refs[1, :, 3] = 65.0 - 10.0 * t, np.pi, 10.0   # west from x = 65 m
-    planner = make_planner("admm", {"group_conflicts": group_conflicts}, vehicle, timing)
+    planner = make_planner("admm", {"group_conflicts": {"enabled": group_conflicts}}, vehicle, timing)
     plan = planner.plan(PlanningProblem(states=refs[:, 0].copy(), references=refs, vehicle_ids=np.arange(2),
                                         dt=0.1))
     worst = pair_values(plan.states[0], plan.states[1], planner.geometry)[0]

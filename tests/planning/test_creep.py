@@ -1,4 +1,4 @@
-"""Locked vehicles creep past standing ones at body clearance (planning/creep.py, AdmmOptions.creep_after_s)."""
+"""Locked vehicles creep past standing ones at body clearance (planning/creep.py, AdmmOptions.creep)."""
 
 from __future__ import annotations
 
@@ -123,7 +123,7 @@ def test_a_vehicle_locked_beside_a_standing_car_creeps_past_it_and_never_touches
     start = np.array([[0.0, 0.0, 0.0, 0.0], [6.0, 2.9, 0.0, 0.0]])
     locked = _drive(make_planner("admm", {}, vehicle, timing), start, refs_of, 6)
     assert locked[-1, 0, 0] < 1.0
-    freed = _drive(make_planner("admm", {"creep_after_s": 4.0}, vehicle, timing), start, refs_of, 6)
+    freed = _drive(make_planner("admm", {"creep": {"after_s": 4.0}}, vehicle, timing), start, refs_of, 6)
     assert freed[-1, 0, 0] > 15.0                        # past the car by the end
     assert freed[:, 0, 0].min() >= -1e-9 and (np.diff(freed[:, 0, 0]) >= -1e-9).all()   # forward only
     gaps = [pair_geometry(s, *BOX).min_gap for s in freed]

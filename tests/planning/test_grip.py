@@ -43,7 +43,7 @@ def test_ilqr_plans_within_the_grip_and_at_the_bounded_optimum(line, vehicle, ti
     assert lateral_accel(held.states, held.controls).max() <= 4.0 + 1e-9
     np.testing.assert_allclose(held.states[0], rollout(state, held.controls[0], 0.1, B), atol=1e-12)
     # the same problem by IPOPT, with the grip as a nonlinear constraint: iLQR is no worse than its tolerance
-    geom = geometry_for(make_planner("admm", {}, vehicle, timing).options, B)
+    geom = geometry_for(make_planner("admm", {}, vehicle, timing).options.collision, B)
     controls, states, _, ok = solve_ocp(state[None], ref[None], held.controls.copy(), held.states.copy(),
                                         np.array([True]), Q, R, UMIN, UMAX, 0.1, B, geom, grip=4.0)
     assert ok and lateral_accel(states, controls).max() <= 4.0 + 1e-6

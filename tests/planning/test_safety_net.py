@@ -52,8 +52,9 @@ def _closing(line):
 
 def test_safety_net_brakes_the_vehicle_of_a_violated_pair_and_clears_it(vehicle, timing, line):
     problem = _closing(line)
-    uncoupled = {"interaction_distance": 0.5, "brake_samples": 0}  # in no component: its rows are never planned
-    bare = make_planner("admm", {**uncoupled, "safety_net": False}, vehicle, timing).plan(problem)
+    # in no component: its rows are never planned
+    uncoupled = {"admm": {"interaction_distance": 0.5}, "collision": {"brake_samples": 0}}
+    bare = make_planner("admm", {**uncoupled, "safety_net": {"enabled": False}}, vehicle, timing).plan(problem)
     assert pair_values(bare.states[0], bare.states[1], CLEARANCE)[0] < -1.0  # without the net: a collision
     plan = make_planner("admm", uncoupled, vehicle, timing).plan(problem)
     assert plan.stats["safety_fallbacks"] == [11]  # the follower brakes; braking the leader would not help
@@ -120,7 +121,7 @@ def test_the_net_brakes_a_follower_into_a_braked_vehicle_even_while_a_worse_pair
     planned to follow it off. Braking A puts B's plan into A: B must brake too, although the A-X pair stays the
     worst row near them either way."""
     from codrive_cli.planning.collision import geometry_for
-    from codrive_cli.planning.options import AdmmOptions
+    from codrive_cli.planning.options import Collision
     from codrive_cli.planning.safety import pair_min_rows, safety_net
 
     dt, H = 0.1, 20
@@ -136,7 +137,7 @@ def test_the_net_brakes_a_follower_into_a_braked_vehicle_even_while_a_worse_pair
                      plan(5.0, 0.0, 0.0, 3.0, 3.0)])     # B sets off behind A
     controls, gains = np.zeros((3, H, 2)), np.zeros((3, H, 2, 4))
     controls[2, :, 1] = np.where(traj[2, 1:, 3] < 3.0, 3.0, 0.0)
-    geom = geometry_for(AdmmOptions(), 2.8)
+    geom = geometry_for(Collision(), 2.8)
     fixed = np.array([True, False, False])
     net = safety_net(traj, controls, gains, fixed, geom, 30.0, 0.05, np.array([-0.6, -5.0]), np.array([0.6, 3.0]),
                      dt, 2.8)
@@ -149,7 +150,7 @@ def test_a_vehicle_whose_braking_would_put_its_follower_into_it_brakes_with_the_
     """A drives at 2 m/s into a standing car C; F follows A, slowing from 6 to 2 m/s. Braking A alone would put F's
     plan into A (worse than the A-C pair), so braking A alone was refused and A drove into C. Now A and F brake."""
     from codrive_cli.planning.collision import geometry_for
-    from codrive_cli.planning.options import AdmmOptions
+    from codrive_cli.planning.options import Collision
     from codrive_cli.planning.safety import pair_min_rows, safety_net
 
     dt, H = 0.1, 20
@@ -163,7 +164,7 @@ def test_a_vehicle_whose_braking_would_put_its_follower_into_it_brakes_with_the_
     traj = np.stack([plan(19.0, 0.0, 0.0, 0.0), plan(10.0, 2.0, 0.0, 2.0), plan(-1.0, 6.0, -2.0, 2.0)])
     controls, gains = np.zeros((3, H, 2)), np.zeros((3, H, 2, 4))
     controls[2, :, 1] = np.where(traj[2, 1:, 3] > 2.0, -2.0, 0.0)
-    geom = geometry_for(AdmmOptions(), 2.8)
+    geom = geometry_for(Collision(), 2.8)
     pairs = np.array([[0, 1], [1, 2]])
     before = pair_min_rows(traj, pairs, geom)
     assert before[0] < -2.0 and before[1] > 0.0                          # A into C; F clear of A as planned
@@ -179,7 +180,7 @@ def test_the_net_brakes_down_a_chain_to_a_vehicle_that_could_no_longer_stop_shor
     clear of the braked B for the horizon but ends 9 m short of it at 8 m/s, where it needs 8 m to stop: C must
     brake as well (the envelope), or the next cycle can no longer save it (Helsinki, 1,000 taxis)."""
     from codrive_cli.planning.collision import geometry_for
-    from codrive_cli.planning.options import AdmmOptions
+    from codrive_cli.planning.options import Collision
     from codrive_cli.planning.safety import pair_min_rows, safety_net
 
     dt, H = 0.1, 20
@@ -189,8 +190,8 @@ def test_the_net_brakes_down_a_chain_to_a_vehicle_that_could_no_longer_stop_shor
         return np.column_stack([x0 + v * k, np.zeros(H + 1), np.zeros(H + 1), np.full(H + 1, v)])
 
     traj = np.stack([plan(40.0, 0.0), plan(30.0, 3.0), plan(21.0, 3.0), plan(-3.1, 8.0)])   # X, A, B, C
-    steps = geometry_for(AdmmOptions(brake_samples=0), 2.8)      # the net's step rows
-    stops = geometry_for(AdmmOptions(brake_normal="closest"), 2.8)
+    steps = geometry_for(Collision(brake_samples=0), 2.8)      # the net's step rows
+    stops = geometry_for(Collision(brake_normal="closest"), 2.8)
     pairs = np.array([[0, 1], [1, 2], [2, 3]])
     assert pair_min_rows(traj, pairs, steps)[0] < -0.05             # A into X
     assert (pair_min_rows(traj, pairs, stops)[1:] > 0.0).all()     # B, C can stop short as planned

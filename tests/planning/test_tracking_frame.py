@@ -84,7 +84,7 @@ def test_cooperative_plans_keep_to_their_lanes_and_yield_in_the_path_frame(vehic
     keeps to its lane and the conflict is resolved along the paths."""
     states, refs = junction((18.0, 30.0))
     problem = PlanningProblem(states, refs, np.arange(8), 0.1)
-    plans = {frame: make_planner("admm", {"Q": tuple(Q), "tracking_frame": frame}, vehicle, timing).plan(problem)
+    plans = {frame: make_planner("admm", {"tracking": {"Q": tuple(Q), "frame": frame}}, vehicle, timing).plan(problem)
              for frame in ("world", "path")}
     for plan in plans.values():
         assert plan.stats["max_violation_m"] <= 0.02

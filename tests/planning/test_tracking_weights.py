@@ -88,7 +88,7 @@ def city():
 
 
 def test_the_city_weights_keep_a_kerb_hop_and_a_fast_turn_on_their_paths_where_the_papers_do_not(city):
-    paper = {k: v for k, v in city.planner.options.items() if k not in ("Q", "R")}
+    paper = {k: v for k, v in city.planner.options.items() if k != "tracking"}
     ours = dict(city.planner.options)
     for route, start in (kerb_hop(), right_turn()):
         off_city, over_city, _ = closed_loop(route, start, ours, city)
@@ -103,9 +103,9 @@ def test_the_city_weights_keep_a_kerb_hop_and_a_fast_turn_on_their_paths_where_t
 def test_the_city_weights_steer_no_harder_than_the_papers_at_speed(city):
     straight = np.column_stack((np.linspace(0.0, 200.0, 201), np.zeros(201)))
     beside = np.array([0.0, 0.5, 0.0, 10.0])
-    paper = {k: v for k, v in city.planner.options.items() if k not in ("Q", "R")}
+    paper = {k: v for k, v in city.planner.options.items() if k != "tracking"}
     *_, steer_city = closed_loop(straight, beside, dict(city.planner.options), city, seconds=6.0)
     *_, steer_paper = closed_loop(straight, beside, paper, city, seconds=6.0)
-    cheap_steering = {**dict(city.planner.options), "R": (1.0, 0.1)}
+    cheap_steering = {**dict(city.planner.options), "tracking": {**city.planner.options["tracking"], "R": (1.0, 0.1)}}
     *_, steer_cheap = closed_loop(straight, beside, cheap_steering, city, seconds=6.0)
     assert steer_city <= steer_paper + 1e-3 and steer_paper < 0.7 * steer_cheap

@@ -71,8 +71,9 @@ def test_a_symmetric_crossing_is_solved_one_after_the_other_rather_than_side_by_
     side (to 3 m apart), several metres out of lane. The yielding start puts one car first: clear, cheaper by
     the planner's own cost, and a pair that ends well apart."""
     problem = _crossing(line, distance)
-    plain = make_planner("admm", {"Q": CITY_Q}, vehicle, timing).plan(problem)
-    yielding = make_planner("admm", {"Q": CITY_Q, "yield_start": True}, vehicle, timing).plan(problem)
+    plain = make_planner("admm", {"tracking": {"Q": CITY_Q}}, vehicle, timing).plan(problem)
+    yielding = make_planner("admm", {"tracking": {"Q": CITY_Q}, "yield_start": {"enabled": True}}, vehicle,
+                            timing).plan(problem)
 
     def progress(z):   # how far each car got towards and past the crossing [m]
         return np.array([distance - z[0, -1, 0], distance - z[1, -1, 1]])
@@ -88,6 +89,7 @@ def test_a_symmetric_crossing_is_solved_one_after_the_other_rather_than_side_by_
 
 def test_the_yielding_start_changes_nothing_where_plans_do_not_conflict(vehicle, timing, line):
     problem = _crossing(line, 60.0)
-    plain = make_planner("admm", {"Q": CITY_Q}, vehicle, timing).plan(problem)
-    yielding = make_planner("admm", {"Q": CITY_Q, "yield_start": True}, vehicle, timing).plan(problem)
+    plain = make_planner("admm", {"tracking": {"Q": CITY_Q}}, vehicle, timing).plan(problem)
+    yielding = make_planner("admm", {"tracking": {"Q": CITY_Q}, "yield_start": {"enabled": True}}, vehicle,
+                            timing).plan(problem)
     np.testing.assert_array_equal(plain.controls, yielding.controls)
