@@ -44,15 +44,25 @@ Arrays (one subgraph, n vehicles, P pairs, 4 rows per pair and step, horizon H):
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
 from codrive_cli.planning.lqr import lqr_affine_into, lqr_factor_into
 
 
+class Adjacency(NamedTuple):
+    """Each vehicle's (pair, side) list, CSR: vehicle i's entries are start[i]:start[i+1]."""
+
+    start: np.ndarray  # (n+1,) int
+    pair: np.ndarray   # (2P,) int: the pair p of each entry
+    side: np.ndarray   # (2P,) int: the vehicle's side of it, 0 (pair_veh[p, 0]) or 1
+
+
 @njit(cache=True)
 def build_adjacency(pair_veh, n):
-    """CSR lists of (pair, side) per vehicle. pair_veh (P, 2) -> adj_start (n+1,), adj_pair (2P,), adj_side (2P,)."""
+    """CSR lists of (pair, side) per vehicle: pair_veh (P, 2) -> Adjacency."""
     P = pair_veh.shape[0]
     count = np.zeros(n + 1, dtype=np.int64)
     for p in range(P):
@@ -69,7 +79,7 @@ def build_adjacency(pair_veh, n):
             adj_pair[fill[i]] = p
             adj_side[fill[i]] = s
             fill[i] += 1
-    return count, adj_pair, adj_side
+    return Adjacency(count, adj_pair, adj_side)
 
 
 @njit(cache=True)

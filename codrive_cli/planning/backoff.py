@@ -66,6 +66,11 @@ class BackoffParams(NamedTuple):
     trails: np.ndarray | None = None  # (N,) bool: may reverse behind one backing off (stood long enough, not yielding)
 
 
+class ReversePlan(NamedTuple):
+    states: np.ndarray    # (H+1, 4) [x m, y m, theta rad, v m/s]
+    controls: np.ndarray  # (H, 2) [delta rad, a m/s^2]
+
+
 class Backoff(NamedTuple):
     vehicles: np.ndarray  # (K,) int: the vehicles that reverse this cycle
     states: np.ndarray    # (K, H+1, 4) their reverse plans
@@ -78,7 +83,7 @@ class Backoff(NamedTuple):
 def reverse_plan(state, distance, speed, accel, dt, H, wheelbase):
     """Straight reverse of one vehicle from state (4,) over H steps of dt [s]: accelerate backwards at accel
     [m/s^2] up to speed [m/s], and brake so as to stand after `distance` [m] (rest to rest when the horizon allows).
-    Returns (states (H+1, 4), controls (H, 2) [delta = 0, a])."""
+    Returns a ReversePlan (delta = 0)."""
     states = np.empty((H + 1, 4))
     controls = np.zeros((H, 2))
     states[0] = state
@@ -99,7 +104,7 @@ def reverse_plan(state, distance, speed, accel, dt, H, wheelbase):
         states[k + 1, 0], states[k + 1, 1], states[k + 1, 2], states[k + 1, 3] = x, y, th, v1
         if v <= 0.0:
             travelled += math.hypot(x - states[k, 0], y - states[k, 1])
-    return states, controls
+    return ReversePlan(states, controls)
 
 
 @njit(cache=True)

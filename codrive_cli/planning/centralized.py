@@ -72,7 +72,7 @@ def solve_lq(ocp, max_iter: int = 500, tol: float = 1e-10) -> tuple[np.ndarray, 
 
 def _row(ca, zi, zj, o, e, geom):
     """Step row h [m] (collision.circle_vs_ellipse) of ego circle offset o against j's ellipse offset e."""
-    a, b, margin = geom[2], geom[3], geom[5]
+    a, b, margin = geom.semi_major, geom.semi_minor, geom.margin
     dx = zi[0] + o * ca.cos(zi[2]) - zj[0] - e * ca.cos(zj[2])
     dy = zi[1] + o * ca.sin(zi[2]) - zj[1] - e * ca.sin(zj[2])
     lon = ca.cos(zj[2]) * dx + ca.sin(zj[2]) * dy
@@ -83,7 +83,7 @@ def _row(ca, zi, zj, o, e, geom):
 def _separating_row(ca, ze, zo, o, se, so, ne, no, geom):
     """Braking row (collision._separating_row): beyond the inflated ellipse's tangent line facing the circle in
     the configuration moved ne, no forward (collision.normal_shifts)."""
-    a, b, e, margin = geom[2], geom[3], geom[4], geom[5]
+    a, b, e, margin = geom.semi_major, geom.semi_minor, geom.ellipse_offset, geom.margin
     ce, sne, co, sno = ca.cos(ze[2]), ca.sin(ze[2]), ca.cos(zo[2]), ca.sin(zo[2])
     dx, dy = ze[0] + (o + ne) * ce - zo[0] - (e + no) * co, ze[1] + (o + ne) * sne - zo[1] - (e + no) * sno
     lon, lat = co * dx + sno * dy, -sno * dx + co * dy
@@ -107,16 +107,17 @@ def _pair_rows(ca, Zi, Zj, geom, t_stop, shifts):
     """All rows of a pair (collision.pair_rows_into); t_stop [s] fixes the braking times and shifts (4, 2) [m] the
     separating normals (collision.normal_shifts), as the linearisation does."""
     H = Zi.shape[0] - 1
-    e = geom[4]
+    e = geom.ellipse_offset
+    offsets = (geom.front_offset, geom.rear_offset)
     rows = []
     for k in range(1, H + 1):
-        for o in geom[:2]:
+        for o in offsets:
             rows += [_row(ca, Zi[k, :], Zj[k, :], o, e, geom), _row(ca, Zj[k, :], Zi[k, :], o, e, geom)]
-    samples = int(geom[7])
+    samples = geom.brake_samples
     for m in range(1, samples + 1):
         tau = m * t_stop / samples
-        si, sj = _braking(ca, Zi[H, 3], tau, geom[6]), _braking(ca, Zj[H, 3], tau, geom[6])
-        for q, o in enumerate(geom[:2]):
+        si, sj = _braking(ca, Zi[H, 3], tau, geom.brake_decel), _braking(ca, Zj[H, 3], tau, geom.brake_decel)
+        for q, o in enumerate(offsets):
             rows += [_separating_row(ca, Zi[H, :], Zj[H, :], o, si, sj, shifts[q, 0], shifts[q, 1], geom),
                      _separating_row(ca, Zj[H, :], Zi[H, :], o, sj, si, shifts[2 + q, 0], shifts[2 + q, 1], geom)]
     return ca.vertcat(*rows)
@@ -171,7 +172,8 @@ def solve_ocp(states, refs, controls0, traj0, moving, Q, R, umin, umax, dt, b, g
     for i in range(n):
         for j in range(i + 1, n):
             if (moving[i] or moving[j]) and _close(traj0[i], traj0[j], pair_cutoff):
-                t_stop = max(traj0[i, -1, 3], traj0[j, -1, 3], 0.0) / geom[6] if geom[7] > 0 else 0.0
+                t_stop = (max(traj0[i, -1, 3], traj0[j, -1, 3], 0.0) / geom.brake_decel if geom.brake_samples > 0
+                          else 0.0)
                 shifts = normal_shifts(traj0[i], traj0[j], geom, t_stop)
                 opti.subject_to(rows(Z[i], Z[j], t_stop, ca.DM(shifts)) >= 0)
     opti.minimize(obj)

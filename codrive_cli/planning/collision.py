@@ -24,47 +24,69 @@ Gauss-Newton), h = n . (c_o(tau) - q(tau)) - (1 + margin) sqrt((a n_lon)^2 + (b 
 centre must stay beyond the tangent line of the inflated ellipse that faces it. Same-speed followers are not
 affected (both shift alike) and a parked vehicle stays put (v = 0).
 
-Normal at the closest approach (`brake_normal: closest`, geom[8] = 1). The terminal normal is conservative for a
-vehicle that would brake past another alongside: a car at 10 m/s whose plan ends 5 m short of a taxi parked at
-the kerb (3.05 m to the side, 1.25 m of box gap) has the taxi ahead-right at tau = 0, so the normal points mostly
-along its path, and braking straight on crosses the tangent line although it never comes within the ellipse; the
-planner answered by swerving away from every parked car it passed (up to 1.3 m, at the grip limit). Any one
-normal shared by a row's samples certifies a straight braking path past a parked vehicle between the samples too
+Normal at the closest approach (`brake_normal: closest`, Geometry.closest_normals). The terminal normal is
+conservative for a vehicle that would brake past another alongside: a car at 10 m/s whose plan ends 5 m short of a
+taxi parked at the kerb (3.05 m to the side, 1.25 m of box gap) has the taxi ahead-right at tau = 0, so the normal
+points mostly along its path, and braking straight on crosses the tangent line although it never comes within the
+ellipse; the planner answered by swerving away from every parked car it passed (up to 1.3 m, at the grip limit). Any
+one normal shared by a row's samples certifies a straight braking path past a parked vehicle between the samples too
 (the segments between them lie in the same half-plane), so the choice is how conservative it is. When the braking
-paths' closest approach (golden section over tau) clears the inflated ellipse, the row takes the normal there:
-abeam a parked car it points across the road, and braking past is no conflict. Otherwise it takes the terminal
-one, which never points through the obstacle. (The ellipse test at each sample instead let braking vehicles
-"escape" forward through obstacles: 1 collision in the first 350 s of `city-1000` on each of two seeds.) The
-normals are fixed at the linearisation point, with the braking times (normal_shifts).
+paths' closest approach (golden section over tau) clears the inflated ellipse, the row takes the normal there: abeam
+a parked car it points across the road, and braking past is no conflict. Otherwise it takes the terminal one, which
+never points through the obstacle. (The ellipse test at each sample instead let braking vehicles "escape" forward
+through obstacles: 1 collision in the first 350 s of `city-1000` on each of two seeds.) The normals are fixed at the
+linearisation point, with the braking times (normal_shifts).
 
 The norm is convex in c_o - q_j (and the braking rows are half-planes), so for fixed headings and speeds each
 linearised row is an inner approximation.
 
-geom: (9,) [offset_front m, offset_rear m, a m, b m, e m, margin -, d_brake m/s^2, M (0: no envelope),
-normals (0: terminal, 1: closest approach)];
-trajectories (H+1, 4) [x, y, theta, v].
+geom: a `Geometry` record (built by `make_geometry` / `geometry_for`); trajectories (H+1, 4) [x, y, theta, v].
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
 
+class Geometry(NamedTuple):
+    """The collision model the kernels take (the module docstring's symbols)."""
+
+    front_offset: float     # o of the ego's front circle along its heading from the rear axle [m]
+    rear_offset: float      # o of its rear circle [m]
+    semi_major: float       # a: the other's ellipse along its heading [m]
+    semi_minor: float       # b: ... across it [m]
+    ellipse_offset: float   # e: the ellipse centre along the other's heading from its rear axle [m]
+    margin: float           # required ||S R (c_o - q_j)|| - 1 [-]
+    brake_decel: float      # d_brake of the braking envelope [m/s^2]
+    brake_samples: int      # M braking times (0: no envelope)
+    closest_normals: bool   # the braking rows' normals at the closest approach (False: at the terminal states)
+
+
 def make_geometry(offsets, semi_axes, ellipse_offset, margin, brake_decel=0.0, brake_samples=0,
-                  brake_normal="terminal") -> np.ndarray:
-    """Pack the collision model into the (9,) array the kernels take."""
-    samples = brake_samples if brake_decel > 0 else 0
-    return np.array([offsets[0], offsets[1], semi_axes[0], semi_axes[1], ellipse_offset, margin, brake_decel,
-                     samples, 1.0 if brake_normal == "closest" else 0.0], dtype=np.float64)
+                  brake_normal="terminal") -> Geometry:
+    """The collision model's record: offsets (front, rear) [m], semi_axes (a, b) [m], ellipse_offset e [m],
+    margin [-], the envelope's brake_decel [m/s^2] and brake_samples (off unless both are positive), and its
+    brake_normal ("terminal" or "closest")."""
+    return Geometry(front_offset=float(offsets[0]), rear_offset=float(offsets[1]), semi_major=float(semi_axes[0]),
+                    semi_minor=float(semi_axes[1]), ellipse_offset=float(ellipse_offset), margin=float(margin),
+                    brake_decel=float(brake_decel), brake_samples=int(brake_samples) if brake_decel > 0 else 0,
+                    closest_normals=brake_normal == "closest")
+
+
+@njit(cache=True, inline="always")
+def circle_offset(geom, r):
+    """o of the circle of row r [m]: the front one for rows 0 and 2, the rear one for rows 1 and 3."""
+    return geom.front_offset if r % 2 == 0 else geom.rear_offset
 
 
 @njit(cache=True)
 def n_blocks(geom, horizon):
     """Row blocks per pair: H steps plus M braking samples."""
-    return horizon + int(geom[7])
+    return horizon + geom.brake_samples
 
 
 @njit(cache=True, inline="always")
@@ -73,8 +95,8 @@ def circle_vs_ellipse(xi, yi, ti, xj, yj, tj, o, e, geom):
 
     Returns (h, dh/dx_i, dh/dy_i, dh/dtheta_i, dh/do, dh/dx_j, dh/dy_j, dh/dtheta_j, dh/de).
     """
-    a = geom[2]
-    b = geom[3]
+    a = geom.semi_major
+    b = geom.semi_minor
     ci = math.cos(ti)
     si = math.sin(ti)
     cj = math.cos(tj)
@@ -92,7 +114,7 @@ def circle_vs_ellipse(xi, yi, ti, xj, yj, tj, o, e, geom):
         g_lat = 0.0
     gdx = a * (g_lon * cj - g_lat * sj)
     gdy = a * (g_lon * sj + g_lat * cj)
-    h = a * (n - 1.0 - geom[5])
+    h = a * (n - 1.0 - geom.margin)
     gi_t = o * (-si * gdx + ci * gdy)
     gi_o = ci * gdx + si * gdy
     gj_t = e * (sj * gdx - cj * gdy) + a * (g_lon * lat - g_lat * lon)
@@ -113,8 +135,8 @@ def _braking(v, tau, decel):
 @njit(cache=True, inline="always")
 def _row(zi, zj, r, geom):
     """Step row r of pair (i, j) at states zi, zj (4,): (h, gradient w.r.t. zi (4), gradient w.r.t. zj (4))."""
-    e = geom[4]
-    o = geom[r % 2]
+    e = geom.ellipse_offset
+    o = circle_offset(geom, r)
     if r < 2:  # ego i, ellipse j
         h, a0, a1, a2, _, b0, b1, b2, _ = circle_vs_ellipse(zi[0], zi[1], zi[2], zj[0], zj[1], zj[2], o, e, geom)
     else:
@@ -126,7 +148,7 @@ def _row(zi, zj, r, geom):
 def stopping_time(zi, zj, geom):
     """T_b [s]: the longer stopping time of the pair from its terminal speeds (0 without an envelope)."""
     H = zi.shape[0] - 1
-    return max(zi[H, 3], zj[H, 3], 0.0) / geom[6] if geom[7] > 0 else 0.0
+    return max(zi[H, 3], zj[H, 3], 0.0) / geom.brake_decel if geom.brake_samples > 0 else 0.0
 
 
 @njit(cache=True, inline="always")
@@ -137,9 +159,9 @@ def _separating_row(ze, zo, o, se, dse, so, dso, ne, no, geom):
     forward (0, 0: the terminal one; normal_shifts). Returns (h, gradient w.r.t. ze (4), gradient w.r.t. zo (4))
     with the normal held fixed.
     """
-    a = geom[2]
-    b = geom[3]
-    e = geom[4]
+    a = geom.semi_major
+    b = geom.semi_minor
+    e = geom.ellipse_offset
     ce, sne = math.cos(ze[2]), math.sin(ze[2])
     co, sno = math.cos(zo[2]), math.sin(zo[2])
     g = circle_vs_ellipse(ze[0], ze[1], ze[2], zo[0], zo[1], zo[2], o + ne, e + no, geom)
@@ -147,7 +169,7 @@ def _separating_row(ze, zo, o, se, dse, so, dso, ne, no, geom):
     nx, ny = (g[1] / norm, g[2] / norm) if norm > 1e-12 else (co, sno)
     n_lon = co * nx + sno * ny
     n_lat = -sno * nx + co * ny
-    support = (1.0 + geom[5]) * math.sqrt((a * n_lon) ** 2 + (b * n_lat) ** 2)
+    support = (1.0 + geom.margin) * math.sqrt((a * n_lon) ** 2 + (b * n_lat) ** 2)
     oe = o + se
     oo = e + so
     dx = ze[0] + oe * ce - zo[0] - oo * co
@@ -167,25 +189,26 @@ CLOSEST_ITERATIONS = 30  # golden-section steps for the closest approach of a br
 def _braked_row(ze, zo, o, tau, geom):
     """Step-row value h [m] of ego circle o against the owner's ellipse once both braked for tau [s], and the
     distances [m] they moved."""
-    se = _braking(ze[3], tau, geom[6])[0]
-    so = _braking(zo[3], tau, geom[6])[0]
-    return circle_vs_ellipse(ze[0], ze[1], ze[2], zo[0], zo[1], zo[2], o + se, geom[4] + so, geom)[0], se, so
+    se = _braking(ze[3], tau, geom.brake_decel)[0]
+    so = _braking(zo[3], tau, geom.brake_decel)[0]
+    h = circle_vs_ellipse(ze[0], ze[1], ze[2], zo[0], zo[1], zo[2], o + se, geom.ellipse_offset + so, geom)[0]
+    return h, se, so
 
 
 @njit(cache=True)
 def normal_shifts(zi, zj, geom, t_stop):
     """(4, 2) [ego, owner] distances [m] moved forward in the configuration whose ellipse normal each braking row
     r takes (ego i for rows 0, 1, ego j for rows 2, 3): (0, 0), the terminal one; with closest-approach normals
-    (geom[8]) the closest approach of the braking paths to the ellipse (golden section over [0, t_stop]), where
-    it clears the ellipse."""
+    (geom.closest_normals) the closest approach of the braking paths to the ellipse (golden section over
+    [0, t_stop]), where it clears the ellipse."""
     out = np.zeros((4, 2))
-    if geom[8] <= 0.0 or geom[7] <= 0 or t_stop <= 0.0:
+    if not geom.closest_normals or geom.brake_samples <= 0 or t_stop <= 0.0:
         return out
     H = zi.shape[0] - 1
     ratio = 0.5 * (math.sqrt(5.0) - 1.0)
     for r in range(4):
         ze, zo = (zi[H], zj[H]) if r < 2 else (zj[H], zi[H])
-        o = geom[r % 2]
+        o = circle_offset(geom, r)
         lo, hi = 0.0, t_stop
         for _ in range(CLOSEST_ITERATIONS):
             a = hi - ratio * (hi - lo)
@@ -210,11 +233,11 @@ def _block_row(zi, zj, k, r, H, geom, t_stop, shifts):
     """Row r of block k: (h, gradient w.r.t. zi (4 values), gradient w.r.t. zj (4 values))."""
     if k < H:
         return _row(zi[k + 1], zj[k + 1], r, geom)
-    decel = geom[6]
-    tau = (k - H + 1) * t_stop / geom[7]
+    decel = geom.brake_decel
+    tau = (k - H + 1) * t_stop / geom.brake_samples
     si, dsi = _braking(zi[H, 3], tau, decel)
     sj, dsj = _braking(zj[H, 3], tau, decel)
-    o = geom[r % 2]
+    o = circle_offset(geom, r)
     if r < 2:
         return _separating_row(zi[H], zj[H], o, si, dsi, sj, dsj, shifts[r, 0], shifts[r, 1], geom)
     h, b0, b1, b2, b3, a0, a1, a2, a3 = _separating_row(zj[H], zi[H], o, sj, dsj, si, dsi, shifts[r, 0],
@@ -261,7 +284,7 @@ def pair_values(zi, zj, geom):
     total = 0.0
     t_stop = stopping_time(zi, zj, geom)
     shifts = normal_shifts(zi, zj, geom, t_stop)
-    for k in range(H + int(geom[7])):
+    for k in range(H + geom.brake_samples):
         for r in range(4):
             h = _block_row(zi, zj, k, r, H, geom, t_stop, shifts)[0]
             best = min(best, h)

@@ -44,7 +44,7 @@ from codrive_cli.planning.ilqr import PARALLEL_FROM, solve_tracking, tracking_co
 from codrive_cli.planning.options import AdmmOptions
 from codrive_cli.planning.safety import (brake_into, candidate_pairs, close_mask, held_vehicles, pair_min_rows,
                                          safety_net)
-from codrive_cli.planning.sqp import solve_group, solve_groups
+from codrive_cli.planning.sqp import GroupStats, admm_params, solve_group, solve_groups
 
 
 class AdmmPlanner:
@@ -55,18 +55,13 @@ class AdmmPlanner:
         self.bounds = bounds
         self.grouping = with_rule_net(grouping, timing, options.safety_net.enabled)
         self.geometry = geometry_for(options.collision, bounds.wheelbase)
-        self.net_geometry = self.geometry.copy()  # the net checks the step rows: the braking envelope's rows are a
-        self.net_geometry[7] = 0                  # planning device that flags oncoming cars in adjacent lanes
-        self.stop_geometry = self.geometry.copy()  # ... but whom the net brakes, the others must still stop short
-        self.stop_geometry[8] = 1.0                # of: the envelope with closest-approach normals (collision.py)
+        # the net checks the step rows: the braking envelope's rows are a planning device that flags oncoming cars
+        # in adjacent lanes; but whom the net brakes, the others must still stop short of: the envelope with
+        # closest-approach normals (collision.py)
+        self.net_geometry = self.geometry._replace(brake_samples=0)
+        self.stop_geometry = self.geometry._replace(closest_normals=True)
         self.box = (vehicle.length, vehicle.width, 0.5 * vehicle.wheelbase)
-        a = options.admm
-        self.fparams = np.array([a.rho, a.rho_input, a.sigma, a.violation_penalty, a.primal_tolerance,
-                                 a.dual_tolerance, a.cost_tolerance, a.violation_tolerance, a.pair_cutoff,
-                                 a.relaxation, a.row_activation, bounds.v_min, bounds.grip])
-        self.iparams = np.array([a.iterations, a.outer_iterations, a.adapt_every, a.large_component,
-                                 a.large_outer_iterations, a.large_iterations, a.stall_iterations,
-                                 int(options.tracking.path_frame), int(options.yield_start.enabled)], dtype=np.int64)
+        self.params = admm_params(options, bounds)
 
     def prepare(self, problem: PlanningProblem) -> "Prepared":
         """Steps 1-4 of the module docstring: warm starts, held vehicles, subgraphs and the blocks to solve."""
@@ -174,7 +169,7 @@ class AdmmPlanner:
     def _consts(self, problem: PlanningProblem) -> tuple:
         tr, bnd = self.options.tracking, self.bounds
         return (np.asarray(tr.Q, dtype=np.float64), np.asarray(tr.R, dtype=np.float64), bnd.umin, bnd.umax,
-                float(problem.dt), bnd.wheelbase, self.geometry, self.fparams, self.iparams)
+                float(problem.dt), bnd.wheelbase, self.geometry, self.params)
 
     def plan(self, problem: PlanningProblem) -> PlanResult:
         t0 = time.perf_counter()
@@ -183,7 +178,7 @@ class AdmmPlanner:
         R = np.asarray(o.tracking.R, dtype=np.float64)
         refs, controls, states, gains, held, creep, back, groups, blocks = self.prepare(problem)
         t_group = time.perf_counter()
-        stats_g = np.zeros((len(blocks), 8))
+        stats_g = np.zeros((len(blocks), len(GroupStats._fields)))
         if blocks:
             order = np.concatenate(blocks)
             starts = np.concatenate([[0], np.cumsum([len(g) for g in blocks])]).astype(np.int64)
@@ -200,6 +195,7 @@ class AdmmPlanner:
             own = moving[order]  # obstacles are copies: only the members' plans are written back
             controls[order[own]], states[order[own]], gains[order[own]] = args[2][own], args[3][own], args[4][own]
         t_solve = time.perf_counter()
+        per = GroupStats(*stats_g.T)   # (components,) each
         ids = problem.vehicle_ids
         stats = {
             "prepare_time_s": t_group - t0,
@@ -212,12 +208,12 @@ class AdmmPlanner:
             "backing_m": [round(float(d), 3) for d in back.distance],
             "max_component_size": max((len(g) for g in blocks), default=0),
             "max_group_size": max((len(g) for g in groups), default=0),
-            "outer_iterations": int(stats_g[:, 0].max(initial=0)),
-            "admm_iterations": int(stats_g[:, 1].sum()),
-            "primal_residual": float(stats_g[:, 2].max(initial=0.0)),
-            "dual_residual": float(stats_g[:, 3].max(initial=0.0)),
-            "max_violation_m": float(stats_g[:, 4].max(initial=0.0)),
-            "pairs": int(stats_g[:, 7].sum()),
+            "outer_iterations": int(per.outer_iterations.max(initial=0)),
+            "admm_iterations": int(per.admm_iterations.sum()),
+            "primal_residual": float(per.primal.max(initial=0.0)),
+            "dual_residual": float(per.dual.max(initial=0.0)),
+            "max_violation_m": float(per.violation.max(initial=0.0)),
+            "pairs": int(per.pairs.sum()),
         }
         if o.safety_net.enabled:
             tolerance = o.safety_net.tolerance

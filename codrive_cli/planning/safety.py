@@ -34,7 +34,7 @@ import numpy as np
 from numba import njit
 from scipy.spatial import cKDTree
 
-from codrive_cli.planning.collision import pair_values
+from codrive_cli.planning.collision import Geometry, pair_values
 from codrive_cli.sim.bicycle import step_state
 
 
@@ -152,7 +152,7 @@ def _with_followers(option, traj, controls, gains, pairs, h, settled, geom, stop
         theirs = np.flatnonzero(np.isin(pairs[:, 0], fresh) | np.isin(pairs[:, 1], fresh))
         rows = pair_min_rows(t, pairs[theirs], geom)
         worse = (rows < -tolerance) & (rows < h[theirs] - 1e-9)
-        if stop_geom[7] > 0:
+        if stop_geom.brake_samples > 0:
             stops = pair_min_rows(t, pairs[theirs], stop_geom)
             worse |= (stops < -tolerance) & (stops < pair_min_rows(traj, pairs[theirs], stop_geom) - 1e-9)
         fresh = sorted({int(v) for v in pairs[theirs[worse]].ravel() if v not in option and not settled[v]})
@@ -161,9 +161,9 @@ def _with_followers(option, traj, controls, gains, pairs, h, settled, geom, stop
     return option, t, c, g, local
 
 
-def safety_net(traj: np.ndarray, controls: np.ndarray, gains: np.ndarray, fixed: np.ndarray, geom: np.ndarray,
+def safety_net(traj: np.ndarray, controls: np.ndarray, gains: np.ndarray, fixed: np.ndarray, geom: Geometry,
                cutoff: float, tolerance: float, umin: np.ndarray, umax: np.ndarray, dt: float, b: float,
-               max_rounds: int = 4, stop_geom: np.ndarray | None = None) -> dict:
+               max_rounds: int = 4, stop_geom: Geometry | None = None) -> dict:
     """Check the whole plan and brake vehicles of violated pairs where that is verified better; in place.
 
     Per violated pair (worst first), the options "brake i", "brake j", "brake both" (moving, not yet braking) are
@@ -174,7 +174,7 @@ def safety_net(traj: np.ndarray, controls: np.ndarray, gains: np.ndarray, fixed:
     "worst_before": worst row value [m] before, "worst_after": after, "unresolved": pairs still violated}.
     """
     stop_geom = geom if stop_geom is None else stop_geom
-    reach = stop_geom[6] if stop_geom[7] > 0 else 0.0   # pairs within the braking reach too: followers that
+    reach = stop_geom.brake_decel if stop_geom.brake_samples > 0 else 0.0   # pairs within the braking reach too: followers that
     pairs = candidate_pairs(traj, cutoff, reach)        # could not stop short of a vehicle the net brakes
     pairs = pairs[close_mask(traj, pairs, cutoff, reach) & ~(fixed[pairs[:, 0]] & fixed[pairs[:, 1]])]
     h = pair_min_rows(traj, pairs, geom) if len(pairs) else np.empty(0)

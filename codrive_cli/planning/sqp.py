@@ -27,12 +27,7 @@ the linearisation point's speeds, in the rollouts at the rolled-out speeds (exac
 Parked vehicles (moving = False) keep their trajectory and act as obstacles. A moving vehicle that has no pair
 keeps its iLQR plan: nothing constrains it, so that plan is already optimal for the joint problem.
 
-fparams: (13,) [rho, rho_u, sigma, penalty, tol_primal, tol_dual, cost_tol, viol_tol, pair_cutoff, relax,
-row_activation, v_min m/s, grip m/s^2 (inf: none)];
-iparams: (9,) [admm_iterations, outer_iterations, adapt_every, large_component, large_outer_iterations,
-large_admm_iterations, stall_iterations, path_frame, yield_start] (a component with more than large_component
-moving vehicles gets the smaller caps; path_frame 1: Q's position weights along and across the reference heading,
-ilqr.py; yield_start 1: the yielding start too).
+params: an `AdmmParams` record (built by `admm_params` from the planner's options); geom: a collision.Geometry.
 Shapes as in ilqr.py; a subgraph is a contiguous block of the arrays.
 """
 
@@ -50,6 +45,75 @@ from codrive_cli.planning.ilqr import add_state_gradient, add_state_hessian, tra
 from codrive_cli.sim.bicycle import step_state
 
 
+class AdmmParams(NamedTuple):
+    """What the re-linearisation loop and its ADMM take (options.Admm, the bounds' v_min and grip)."""
+
+    rho: float                 # ADMM penalty on the coupling rows
+    rho_input: float           # ... on the input-bound rows
+    sigma: float               # proximal weight on state steps (the trust region's start)
+    penalty: float             # exact l1 penalty M per metre of row violation
+    primal_tolerance: float    # [m]
+    dual_tolerance: float      # [m]
+    cost_tolerance: float      # relative change of the tracking cost [-]
+    violation_tolerance: float  # worst row violation [m]
+    pair_cutoff: float         # pairs get rows within this distance [m]
+    relaxation: float          # ADMM over-relaxation in [1, 2)
+    row_activation: float      # rows clearer than this at the linearisation are off [m]
+    v_min: float               # speed floor [m/s]
+    grip: float                # most lateral acceleration [m/s^2] (inf: none)
+    iterations: int            # ADMM iteration cap per re-linearisation
+    outer_iterations: int      # re-linearisation cap
+    adapt_every: int           # rho rebalancing period (0: fixed)
+    large_component: int       # components with more moving vehicles than this get the smaller caps:
+    large_outer_iterations: int
+    large_iterations: int
+    stall_iterations: int      # stop after this many outer iterations without progress (0: off)
+    path_frame: bool           # Q's position weights along and across the reference heading (ilqr.py)
+    yield_start: bool          # also solve from the yielding start
+
+
+def admm_params(options, bounds) -> AdmmParams:
+    """The record of an `admm` planner's options (options.AdmmOptions) and its bounds (base.Bounds)."""
+    a = options.admm
+    return AdmmParams(
+        rho=float(a.rho), rho_input=float(a.rho_input), sigma=float(a.sigma), penalty=float(a.violation_penalty),
+        primal_tolerance=float(a.primal_tolerance), dual_tolerance=float(a.dual_tolerance),
+        cost_tolerance=float(a.cost_tolerance), violation_tolerance=float(a.violation_tolerance),
+        pair_cutoff=float(a.pair_cutoff), relaxation=float(a.relaxation), row_activation=float(a.row_activation),
+        v_min=float(bounds.v_min), grip=float(bounds.grip), iterations=int(a.iterations),
+        outer_iterations=int(a.outer_iterations), adapt_every=int(a.adapt_every),
+        large_component=int(a.large_component), large_outer_iterations=int(a.large_outer_iterations),
+        large_iterations=int(a.large_iterations), stall_iterations=int(a.stall_iterations),
+        path_frame=bool(options.tracking.path_frame), yield_start=bool(options.yield_start.enabled))
+
+
+class GroupStats(NamedTuple):
+    """What the cooperative solve of one subgraph reports."""
+
+    outer_iterations: int   # re-linearisations
+    admm_iterations: int    # ADMM iterations, all starts together
+    primal: float           # last ADMM primal residual [m]
+    dual: float             # ... and dual residual [m]
+    violation: float        # worst row violation of the result [m]
+    min_row: float          # smallest row value of the result [m]
+    cost: float             # tracking cost of the result
+    pairs: int              # pairs with rows
+
+
+class LoopResult(NamedTuple):
+    """One run of the re-linearisation loop: GroupStats' fields and the result's merit."""
+
+    outer_iterations: int
+    admm_iterations: int
+    primal: float
+    dual: float
+    violation: float
+    min_row: float
+    cost: float
+    pairs: int
+    merit: float
+
+
 @njit(cache=True)
 def _close(zi, zj, cutoff):
     c2 = cutoff * cutoff
@@ -65,10 +129,10 @@ def _close_braking(zi, zj, cutoff, geom):
     rows (collision.py) reach that far, so a pair closing at speed gets its rows before it is too late to brake."""
     if _close(zi, zj, cutoff):
         return True
-    if geom[7] <= 0:
+    if geom.brake_samples <= 0:
         return False
     H = zi.shape[0] - 1
-    reach = cutoff + (max(zi[H, 3], 0.0) ** 2 + max(zj[H, 3], 0.0) ** 2) / (2.0 * geom[6])
+    reach = cutoff + (max(zi[H, 3], 0.0) ** 2 + max(zj[H, 3], 0.0) ** 2) / (2.0 * geom.brake_decel)
     return (zi[H, 0] - zj[H, 0]) ** 2 + (zi[H, 1] - zj[H, 1]) ** 2 < reach * reach
 
 
@@ -146,7 +210,7 @@ def yielding_start(traj, controls, moving, violated, umin, umax, dt, b, geom, ne
     keeps clear of a body on the other's path.
     """
     n = traj.shape[0]
-    reach = geom[0] + geom[2]
+    reach = geom.front_offset + geom.semi_major
     s_stop = np.full(n, np.inf)
     for i in range(n):
         for j in range(i + 1, n):
@@ -160,7 +224,7 @@ def yielding_start(traj, controls, moving, violated, umin, umax, dt, b, geom, ne
     changed = False
     for i in range(n):
         if s_stop[i] < np.inf:
-            _give_way(traj[i], controls[i], s_stop[i], geom[6], umin, umax, dt, b, new_traj[i], new_controls[i])
+            _give_way(traj[i], controls[i], s_stop[i], geom.brake_decel, umin, umax, dt, b, new_traj[i], new_controls[i])
             changed = True
     return changed
 
@@ -371,22 +435,22 @@ def interaction_labels(traj, moving, distance):
 
 
 @njit(cache=True)
-def _relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, dt, b, geom, fparams, iparams):
-    """The re-linearisation loop from the start (controls, traj, gains), which it updates in place.
-
-    Returns (outer_iterations, admm_iterations, primal [m], dual [m], violation [m], min_h [m], cost, pairs, merit).
-    """
-    rho, rho_u, sigma, penalty, tol_p, tol_d, cost_tol, viol_tol, cutoff, relax, activation, v_min, grip = (
-        fparams[0], fparams[1], fparams[2], fparams[3], fparams[4], fparams[5], fparams[6], fparams[7], fparams[8],
-        fparams[9], fparams[10], fparams[11], fparams[12])
-    admm_iters = iparams[0]
-    outer_iters = iparams[1]
-    if moving.sum() > iparams[3]:
-        outer_iters = min(outer_iters, iparams[4])
-        admm_iters = min(admm_iters, iparams[5])
-    adapt_every = iparams[2]
-    stall_limit = iparams[6]
-    path_frame = iparams[7] != 0
+def _relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, dt, b, geom, params):
+    """The re-linearisation loop from the start (controls, traj, gains), which it updates in place. Returns a
+    LoopResult."""
+    rho, rho_u, sigma, penalty = params.rho, params.rho_input, params.sigma, params.penalty
+    tol_p, tol_d, cost_tol, viol_tol = (params.primal_tolerance, params.dual_tolerance, params.cost_tolerance,
+                                        params.violation_tolerance)
+    cutoff, relax, activation = params.pair_cutoff, params.relaxation, params.row_activation
+    v_min, grip = params.v_min, params.grip
+    admm_iters = params.iterations
+    outer_iters = params.outer_iterations
+    if moving.sum() > params.large_component:
+        outer_iters = min(outer_iters, params.large_outer_iterations)
+        admm_iters = min(admm_iters, params.large_iterations)
+    adapt_every = params.adapt_every
+    stall_limit = params.stall_iterations
+    path_frame = params.path_frame
     n = states0.shape[0]
     H = controls.shape[1]
     flag = np.zeros((n, n), dtype=np.bool_)
@@ -516,11 +580,11 @@ def _relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax,
         if stall_limit > 0 and stalled >= stall_limit and worst >= viol_tol:
             break
     max_row_violation = max(0.0, -min_h)
-    return outer, total_admm, primal, dual, max_row_violation, min_h, cost, pair_veh.shape[0], merit
+    return LoopResult(outer, total_admm, primal, dual, max_row_violation, min_h, cost, pair_veh.shape[0], merit)
 
 
 @njit(cache=True)
-def solve_group(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, dt, b, geom, fparams, iparams):
+def solve_group(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, dt, b, geom, params):
     """Cooperative solve of one subgraph from its iLQR plans (controls, traj, gains updated in place).
 
     When the iLQR plans violate collision rows, the loop also runs from the yielding start (`yielding_start`,
@@ -529,73 +593,73 @@ def solve_group(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, 
     swerving), the yielding start one car behind the other where the pair is symmetric, the braking start the
     solutions that the others miss when plans overlap deeply. (Running the braking start always doubled the work
     of dense traffic for no gain where the first already converged clear.)
-    Returns (outer_iterations, admm_iterations, primal [m], dual [m], violation [m], min_h [m], cost, pairs).
+    Returns GroupStats.
     """
-    cutoff = fparams[8]
-    path_frame = iparams[7] != 0
-    viol = merit_terms(traj, controls, refs, moving, Q, R, path_frame, geom, cutoff)[1]
+    cutoff = params.pair_cutoff
+    viol = merit_terms(traj, controls, refs, moving, Q, R, params.path_frame, geom, cutoff)[1]
     if viol <= 0.0:
-        out = _relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, dt, b, geom, fparams,
-                           iparams)
-        return out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7]
+        out = _relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, dt, b, geom, params)
+        return GroupStats(out.outer_iterations, out.admm_iterations, out.primal, out.dual, out.violation,
+                          out.min_row, out.cost, out.pairs)
     yield_traj = np.empty_like(traj)
     yield_controls = np.empty_like(controls)
     brake_traj = np.empty_like(traj)
     brake_controls = np.empty_like(controls)
     violated = violated_pairs(traj, moving, geom, cutoff)
-    yielding = iparams[8] != 0 and yielding_start(traj, controls, moving, violated, umin, umax, dt, b, geom,
+    yielding = params.yield_start and yielding_start(traj, controls, moving, violated, umin, umax, dt, b, geom,
                                                   yield_traj, yield_controls)
     braking = braking_start(traj, controls, moving, violated, umin, umax, dt, b, brake_traj, brake_controls)
     start_gains = gains.copy()
-    out = _relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, dt, b, geom, fparams, iparams)
-    admm_iterations = out[1]
+    out = _relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, dt, b, geom, params)
+    admm_iterations = out.admm_iterations
     if yielding:
         out, its = _better_of(out, states0, refs, controls, traj, gains, yield_controls, yield_traj,
-                              start_gains.copy(), moving, Q, R, umin, umax, dt, b, geom, fparams, iparams)
+                              start_gains.copy(), moving, Q, R, umin, umax, dt, b, geom, params)
         admm_iterations += its
-    if braking and out[4] >= fparams[7]:
+    if braking and out.violation >= params.violation_tolerance:
         out, its = _better_of(out, states0, refs, controls, traj, gains, brake_controls, brake_traj, start_gains,
-                              moving, Q, R, umin, umax, dt, b, geom, fparams, iparams)
+                              moving, Q, R, umin, umax, dt, b, geom, params)
         admm_iterations += its
-    return out[0], admm_iterations, out[2], out[3], out[4], out[5], out[6], out[7]
+    return GroupStats(out.outer_iterations, admm_iterations, out.primal, out.dual, out.violation, out.min_row,
+                      out.cost, out.pairs)
 
 
 @njit(cache=True)
 def _better_of(out, states0, refs, controls, traj, gains, alt_controls, alt_traj, alt_gains, moving, Q, R, umin, umax,
-               dt, b, geom, fparams, iparams):
+               dt, b, geom, params):
     """Run the loop from the alternative start; keep whichever of it and the current result (`out`, already in
-    controls, traj, gains) has the lower merit. Returns (that result, the new run's ADMM iterations)."""
+    controls, traj, gains) has the lower merit. Returns (that LoopResult, the new run's ADMM iterations)."""
     alt = _relinearize(states0, refs, alt_controls, alt_traj, alt_gains, moving, Q, R, umin, umax, dt, b, geom,
-                       fparams, iparams)
-    if alt[8] < out[8]:
+                       params)
+    if alt.merit < out.merit:
         controls[:] = alt_controls
         traj[:] = alt_traj
         gains[:] = alt_gains
-        return alt, alt[1]
-    return out, alt[1]
+        return alt, alt.admm_iterations
+    return out, alt.admm_iterations
 
 
 @njit(cache=True, parallel=True)
-def solve_groups(starts, states0, refs, controls, traj, gains, moving, Q, R, umin, umax, dt, b, geom, fparams,
-                 iparams, stats):
+def solve_groups(starts, states0, refs, controls, traj, gains, moving, Q, R, umin, umax, dt, b, geom, params,
+                 stats):
     """Solve subgraphs g = 0..G-1 (vehicles starts[g]:starts[g+1] of the permuted arrays) in parallel.
 
-    stats: (G, 8) receives solve_group's return values per subgraph. Arrays are updated in place.
+    stats: (G, 8) receives solve_group's GroupStats per subgraph, in its field order. Arrays are updated in place.
     """
     G = starts.shape[0] - 1
     for g in prange(G):
         s = starts[g]
         e = starts[g + 1]
         out = solve_group(states0[s:e], refs[s:e], controls[s:e], traj[s:e], gains[s:e], moving[s:e], Q, R,
-                          umin, umax, dt, b, geom, fparams, iparams)
-        stats[g, 0] = out[0]
-        stats[g, 1] = out[1]
-        stats[g, 2] = out[2]
-        stats[g, 3] = out[3]
-        stats[g, 4] = out[4]
-        stats[g, 5] = out[5]
-        stats[g, 6] = out[6]
-        stats[g, 7] = out[7]
+                          umin, umax, dt, b, geom, params)
+        stats[g, 0] = out.outer_iterations
+        stats[g, 1] = out.admm_iterations
+        stats[g, 2] = out.primal
+        stats[g, 3] = out.dual
+        stats[g, 4] = out.violation
+        stats[g, 5] = out.min_row
+        stats[g, 6] = out.cost
+        stats[g, 7] = out.pairs
 
 
 class LinearizedOCP(NamedTuple):

@@ -44,10 +44,11 @@ class MakeWay:
         self.after_s = sc.fleet.make_way_after_s
         o = PLANNER_OPTIONS[sc.planner.name].model_validate(dict(sc.planner.options or {}))
         collision = getattr(o, "collision", Collision())   # `independent` has none: the authors'
-        geom = geometry_for(collision, sc.vehicle.wheelbase)   # the planner's: [offsets, semi-axes, centre, margin, ...]
-        self.offsets = geom[0:2]                        # ego circles along the heading [m]
-        self.semi_axes = (1.0 + geom[5]) * geom[2:4]    # other's ellipse, margin included [m]
-        self.centre_m = geom[4]                         # its centre ahead of the rear axle [m]
+        geom = geometry_for(collision, sc.vehicle.wheelbase)   # the planner's
+        self.offsets = np.array([geom.front_offset, geom.rear_offset])   # ego circles along the heading [m]
+        # the other's ellipse, margin included [m], and its centre ahead of its rear axle [m]
+        self.semi_axes = (1.0 + geom.margin) * np.array([geom.semi_major, geom.semi_minor])
+        self.centre_m = geom.ellipse_offset
         self.reach_m = LOOK_AHEAD_M + self.offsets.max() + self.semi_axes[0] + self.centre_m
         n = len(world.fleet)
         self.standing_since = np.zeros(n)

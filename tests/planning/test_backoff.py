@@ -155,7 +155,8 @@ def _locked_pair():
 
 
 def _params(room):
-    return BackoffParams(np.asarray(room, float), 1.0, 1.0, 0.5, 4.0, DT, WHEELBASE)
+    return BackoffParams(room_m=np.asarray(room, float), speed=1.0, accel=1.0, clearance=0.5, brake_decel=4.0, dt=DT,
+                         wheelbase=WHEELBASE)
 
 
 def test_backing_off_needs_eligibility_room_behind_and_a_partner_it_frees():

@@ -53,7 +53,7 @@ def test_row_gradients_match_differences(geom):
     normal is frozen (Gauss-Newton), so in positions the two sides' gradients are opposite unit vectors."""
     rng = np.random.default_rng(4)
     H = 6
-    nb = H + int(geom[7])
+    nb = H + geom.brake_samples
     eps = 1e-6
     for _ in range(5):
         zi, zj = _trajectories(rng, H)
@@ -86,7 +86,7 @@ def test_braking_rows_stop_a_follower_behind_a_parked_vehicle(geom):
     H = 2
     zi = np.array([[0.0, 0, 0, 10], [1.0, 0, 0, 10], [2.0, 0, 0, 10]])
     zj = np.array([[14.0, 0, 0, 0]] * 3)  # parked 12 m ahead of i's terminal rear axle
-    nb = H + int(geom[7])
+    nb = H + geom.brake_samples
     ci, cj, beta = np.empty((nb, 4, 4)), np.empty((nb, 4, 4)), np.empty((nb, 4))
     pair_rows_into(zi, zj, geom, ci, cj, beta)
     assert np.all(beta[:H] < 0)       # the steps themselves are clear
@@ -116,7 +116,7 @@ def test_clear_braking_rows_certify_braking_past_a_parked_vehicle(geom):
     inflated ellipse at every time, not only at the samples (brute force over sampled configurations)."""
     rng = np.random.default_rng(6)
     H, certified = 1, 0
-    nb = H + int(geom[7])
+    nb = H + geom.brake_samples
     for _ in range(3000):
         zi, zj = _trajectories(rng, H)
         zj[:, 3] = 0.0
@@ -128,9 +128,9 @@ def test_clear_braking_rows_certify_braking_past_a_parked_vehicle(geom):
             continue
         certified += 1
         for tau in np.linspace(0.0, t_stop, 200):
-            s = [_braking(v, tau, geom[6])[0] for v in (zi[H, 3], zj[H, 3])]
+            s = [_braking(v, tau, geom.brake_decel)[0] for v in (zi[H, 3], zj[H, 3])]
             for ego, other, se, so in ((zi, zj, s[0], s[1]), (zj, zi, s[1], s[0])):
-                for o in geom[:2]:
+                for o in (geom.front_offset, geom.rear_offset):
                     assert circle_vs_ellipse(*ego[H, :3], *other[H, :3], o + se, 1.4 + so, geom)[0] >= -1e-9
     assert certified > 300
 

@@ -48,10 +48,10 @@ def test_vehicle_without_neighbours_inside_a_solved_subgraph_keeps_its_ilqr_plan
     planner = make_planner("admm", {}, vehicle, timing)
     alone = make_planner("independent", {}, vehicle, timing).plan(_problem(refs, states))
     controls, traj, gains = alone.controls.copy(), alone.states.copy(), alone.gains.copy()
-    out = solve_group(states, refs, controls, traj, gains, np.ones(3, bool), np.array(planner.options.tracking.Q),
-                      np.array(planner.options.tracking.R), planner.bounds.umin, planner.bounds.umax, 0.1, 2.8,
-                      planner.geometry, planner.fparams, planner.iparams)
-    assert out[0] >= 1 and out[4] <= 1e-3                      # the pair was solved, and is clear
+    tr = planner.options.tracking
+    out = solve_group(states, refs, controls, traj, gains, np.ones(3, bool), np.array(tr.Q), np.array(tr.R),
+                      planner.bounds.umin, planner.bounds.umax, 0.1, 2.8, planner.geometry, planner.params)
+    assert out.outer_iterations >= 1 and out.violation <= 1e-3  # the pair was solved, and is clear
     assert np.abs(controls[:2] - alone.controls[:2]).max() > 0.01  # ... by changing its plans
     np.testing.assert_array_equal(controls[2], alone.controls[2])
     np.testing.assert_array_equal(traj[2], alone.states[2])
@@ -131,9 +131,9 @@ def _solve_pair_behind_parked(vehicle, timing, line, gap, stall):
     planner = make_planner("admm", {"admm": {"stall_iterations": stall}}, vehicle, timing)
     alone = make_planner("independent", {}, vehicle, timing).plan(_problem(refs, states))
     controls, traj, gains = alone.controls.copy(), alone.states.copy(), alone.gains.copy()
-    out = solve_group(states, refs, controls, traj, gains, np.array([True, False]), np.array(planner.options.tracking.Q),
-                      np.array(planner.options.tracking.R), planner.bounds.umin, planner.bounds.umax, 0.1, 2.8,
-                      planner.geometry, planner.fparams, planner.iparams)
+    tr = planner.options.tracking
+    out = solve_group(states, refs, controls, traj, gains, np.array([True, False]), np.array(tr.Q), np.array(tr.R),
+                      planner.bounds.umin, planner.bounds.umax, 0.1, 2.8, planner.geometry, planner.params)
     return out, traj
 
 
@@ -142,15 +142,15 @@ def test_a_stalled_violation_stops_the_relinearisation_early(vehicle, timing, li
     loop stops once `stall_iterations` iterations bring no progress, at the plan it would have ended with."""
     (full, traj_full), (stalled, traj_stalled) = (_solve_pair_behind_parked(vehicle, timing, line, 5.5, s)
                                                   for s in (0, 3))
-    assert full[4] > 0.5 and abs(stalled[4] - full[4]) < 1e-3    # irreducible, and the same violation
-    assert stalled[0] <= 4 < full[0]
+    assert full.violation > 0.5 and abs(stalled.violation - full.violation) < 1e-3    # irreducible, and the same violation
+    assert stalled.outer_iterations <= 4 < full.outer_iterations
     np.testing.assert_allclose(traj_stalled, traj_full, atol=1e-3)
 
 
 def test_stall_rule_leaves_a_clearable_pair_alone(vehicle, timing, line):
     (full, traj_full), (stalled, traj_stalled) = (_solve_pair_behind_parked(vehicle, timing, line, 8.0, s)
                                                   for s in (0, 3))
-    assert full[4] < 0.02 and full[:2] == stalled[:2]
+    assert full.violation < 0.02 and full[:2] == stalled[:2]
     np.testing.assert_array_equal(traj_stalled, traj_full)
 
 
