@@ -35,6 +35,7 @@ import numpy as np
 from numba import njit, prange
 
 from codrive_cli.planning.dynamics import accel_floor, linearize, steer_limit
+from codrive_cli.planning.lqr import q_expansion
 from codrive_cli.sim.bicycle import step_state
 
 
@@ -163,17 +164,8 @@ def backward_pass(states, controls, ref, Q, R, path_frame, A, B, umin, umax, v_m
     for k in range(H - 1, -1, -1):
         Ak = A[k]
         Bk = B[k]
-        for i in range(4):
-            for j in range(4):
-                s = 0.0
-                for l in range(4):
-                    s += Vxx[i, l] * Ak[l, j]
-                VA[i, j] = s
-            for j in range(2):
-                s = 0.0
-                for l in range(4):
-                    s += Vxx[i, l] * Bk[l, j]
-                VB[i, j] = s
+        # Quu (regularised by mu) and Qux: the Riccati step shared with lqr.py
+        h00, h01, h11 = q_expansion(Vxx, Ak, Bk, 2.0 * R[0] + mu, 0.0, 2.0 * R[1] + mu, VA, VB, Qux)
         for i in range(4):
             s = 0.0
             for l in range(4):
@@ -186,21 +178,9 @@ def backward_pass(states, controls, ref, Q, R, path_frame, A, B, umin, umax, v_m
                 Qxx[i, j] = s
         qu0 = 2.0 * R[0] * controls[k, 0]
         qu1 = 2.0 * R[1] * controls[k, 1]
-        h00 = 2.0 * R[0] + mu
-        h01 = 0.0
-        h11 = 2.0 * R[1] + mu
         for l in range(4):
             qu0 += Bk[l, 0] * Vx[l]
             qu1 += Bk[l, 1] * Vx[l]
-            h00 += Bk[l, 0] * VB[l, 0]
-            h01 += Bk[l, 0] * VB[l, 1]
-            h11 += Bk[l, 1] * VB[l, 1]
-        for c in range(2):
-            for j in range(4):
-                s = 0.0
-                for l in range(4):
-                    s += Bk[l, c] * VA[l, j]
-                Qux[c, j] = s
         v = states[k, 3]
         d0, d1, f0, f1 = box_qp2(h00, h01, h11, qu0, qu1, -steer_limit(v, -umin[0], grip, b) - controls[k, 0],
                                  steer_limit(v, umax[0], grip, b) - controls[k, 0],
@@ -325,41 +305,46 @@ def ilqr_solve(state, ref, controls, Q, R, path_frame, umin, umax, v_min, grip, 
     return cost, iters
 
 
+@njit(cache=True)
+def _batch_result(init_controls, H):
+    """An ILQRResult to fill, the controls starting from init_controls (N, H, 2)."""
+    N = init_controls.shape[0]
+    return ILQRResult(init_controls.copy(), np.empty((N, H + 1, 4)), np.empty((N, H, 2, 4)), np.empty(N),
+                      np.empty(N, dtype=np.int64))
+
+
+@njit(cache=True)
+def _solve_vehicle(n, states, refs, Q, R, path_frame, umin, umax, v_min, grip, dt, b, max_iter, tol, controls,
+                   out_states, gains, cost, iterations):
+    """Vehicle n of a batch, into the arrays of its ILQRResult (a parallel loop takes arrays, not the record)."""
+    c, it = ilqr_solve(states[n], refs[n], controls[n], Q, R, path_frame, umin, umax, v_min, grip, dt, b,
+                       max_iter, tol, out_states[n], gains[n])
+    cost[n] = c
+    iterations[n] = it
+
+
 @njit(cache=True, parallel=True)
 def ilqr_batch(states, refs, init_controls, Q, R, path_frame, umin, umax, v_min, grip, dt, b, max_iter, tol):
-    """iLQR for N independent vehicles in parallel. Shapes in the module docstring; init_controls (N, H, 2)."""
-    N = states.shape[0]
-    H = refs.shape[1] - 1
-    controls = init_controls.copy()
-    out_states = np.empty((N, H + 1, 4))
-    gains = np.empty((N, H, 2, 4))
-    cost = np.empty(N)
-    iters = np.empty(N, dtype=np.int64)
-    for n in prange(N):
-        c, it = ilqr_solve(states[n], refs[n], controls[n], Q, R, path_frame, umin, umax, v_min, grip, dt, b,
-                           max_iter, tol, out_states[n], gains[n])
-        cost[n] = c
-        iters[n] = it
-    return controls, out_states, gains, cost, iters
+    """iLQR for N independent vehicles in parallel: an ILQRResult. Shapes in the module docstring; init_controls
+    (N, H, 2)."""
+    out = _batch_result(init_controls, refs.shape[1] - 1)
+    controls, out_states, gains, cost, iterations = out
+    for n in prange(states.shape[0]):
+        _solve_vehicle(n, states, refs, Q, R, path_frame, umin, umax, v_min, grip, dt, b, max_iter, tol, controls,
+                       out_states, gains, cost, iterations)
+    return out
 
 
 @njit(cache=True)
 def ilqr_serial(states, refs, init_controls, Q, R, path_frame, umin, umax, v_min, grip, dt, b, max_iter, tol):
     """ilqr_batch on one thread (small fleets: a parallel launch costs more than it saves, and much more on
     shared cores)."""
-    N = states.shape[0]
-    H = refs.shape[1] - 1
-    controls = init_controls.copy()
-    out_states = np.empty((N, H + 1, 4))
-    gains = np.empty((N, H, 2, 4))
-    cost = np.empty(N)
-    iters = np.empty(N, dtype=np.int64)
-    for n in range(N):
-        c, it = ilqr_solve(states[n], refs[n], controls[n], Q, R, path_frame, umin, umax, v_min, grip, dt, b,
-                           max_iter, tol, out_states[n], gains[n])
-        cost[n] = c
-        iters[n] = it
-    return controls, out_states, gains, cost, iters
+    out = _batch_result(init_controls, refs.shape[1] - 1)
+    controls, out_states, gains, cost, iterations = out
+    for n in range(states.shape[0]):
+        _solve_vehicle(n, states, refs, Q, R, path_frame, umin, umax, v_min, grip, dt, b, max_iter, tol, controls,
+                       out_states, gains, cost, iterations)
+    return out
 
 
 PARALLEL_FROM = 64  # vehicles; below this the batch runs on one thread
@@ -374,8 +359,7 @@ def solve_tracking(states, refs, Q, R, umin, umax, dt, b, max_iter=30, tol=1e-6,
     if init_controls is None:
         init_controls = np.zeros((N, H1 - 1, 2))
     batch = ilqr_batch if parallel and N >= PARALLEL_FROM else ilqr_serial
-    out = batch(np.ascontiguousarray(states, dtype=np.float64), np.ascontiguousarray(refs, dtype=np.float64),
+    return batch(np.ascontiguousarray(states, dtype=np.float64), np.ascontiguousarray(refs, dtype=np.float64),
                 np.ascontiguousarray(init_controls, dtype=np.float64), np.asarray(Q, float), np.asarray(R, float),
                 bool(path_frame), np.asarray(umin, float), np.asarray(umax, float), float(v_min), float(grip),
                 float(dt), float(b), int(max_iter), float(tol))
-    return ILQRResult(*out)

@@ -8,7 +8,11 @@ Problem (one vehicle, horizon H, n = 4 states, m = 2 controls), with dx_0 = 0 fi
 `lqr_factor` runs the Riccati recursion on the quadratic part (W, R, A, B) and stores the feedback gains K_k and
 Quu_k^-1; `lqr_solve_affine` then solves for any linear terms (w, r) with one backward and one forward sweep. The
 dual consensus ADMM changes only the linear terms between its iterations, so each vehicle factors once per
-re-linearisation and runs the ~2.8 kflop affine pass per iteration (DESIGN §3).
+re-linearisation and runs the ~2.8 kflop affine pass per iteration.
+
+The Riccati step's products (`q_expansion`) are shared with the box-DDP backward pass of ilqr.py, which differs
+only in how it takes the gains (a box QP per step, so its value update takes the general form, for any gains,
+where this one takes the optimal-gain form).
 
 Arrays: A (H, 4, 4), B (H, 4, 2), W (H+1, 4, 4) (row 0 unused), R (2, 2), w (H+1, 4) (row 0 unused), r (H, 2).
 """
@@ -33,6 +37,38 @@ class LQRSolution(NamedTuple):
     kff: np.ndarray      # (H, 2) feed-forward terms
 
 
+@njit(cache=True, inline="always")
+def q_expansion(V, A, B, r00, r01, r11, VA, VB, Qux):
+    """The products of one Riccati step with value Hessian V (4, 4) of the next state, A (4, 4), B (4, 2): writes
+    VA = V A (4, 4), VB = V B (4, 2) and Qux = B' V A (2, 4); returns Quu = R + B' V B as (q00, q01, q11), from
+    R's entries r00, r01, r11."""
+    for i in range(4):
+        for j in range(4):
+            s = 0.0
+            for l in range(4):
+                s += V[i, l] * A[l, j]
+            VA[i, j] = s
+        for j in range(2):
+            s = 0.0
+            for l in range(4):
+                s += V[i, l] * B[l, j]
+            VB[i, j] = s
+    q00 = r00
+    q01 = r01
+    q11 = r11
+    for l in range(4):
+        q00 += B[l, 0] * VB[l, 0]
+        q01 += B[l, 0] * VB[l, 1]
+        q11 += B[l, 1] * VB[l, 1]
+    for i in range(2):
+        for j in range(4):
+            s = 0.0
+            for l in range(4):
+                s += B[l, i] * VA[l, j]
+            Qux[i, j] = s
+    return q00, q01, q11
+
+
 @njit(cache=True)
 def lqr_factor_into(A, B, W, R, K, Quu_inv, P):
     """Riccati recursion; writes K (H, 2, 4), Quu_inv (H, 2, 2), P (H+1, 4, 4). No temporaries in the loop."""
@@ -44,34 +80,9 @@ def lqr_factor_into(A, B, W, R, K, Quu_inv, P):
     PB = np.empty((4, 2))
     Qux = np.empty((2, 4))
     for k in range(H - 1, -1, -1):
-        Pn = P[k + 1]
         Ak = A[k]
-        Bk = B[k]
-        for i in range(4):
-            for j in range(4):
-                s = 0.0
-                for l in range(4):
-                    s += Pn[i, l] * Ak[l, j]
-                PA[i, j] = s
-            for j in range(2):
-                s = 0.0
-                for l in range(4):
-                    s += Pn[i, l] * Bk[l, j]
-                PB[i, j] = s
         # Quu = R + B' P B, Qux = B' P A
-        q00 = R[0, 0]
-        q01 = R[0, 1]
-        q11 = R[1, 1]
-        for l in range(4):
-            q00 += Bk[l, 0] * PB[l, 0]
-            q01 += Bk[l, 0] * PB[l, 1]
-            q11 += Bk[l, 1] * PB[l, 1]
-        for i in range(2):
-            for j in range(4):
-                s = 0.0
-                for l in range(4):
-                    s += Bk[l, i] * PA[l, j]
-                Qux[i, j] = s
+        q00, q01, q11 = q_expansion(P[k + 1], Ak, B[k], R[0, 0], R[0, 1], R[1, 1], PA, PB, Qux)
         det = q00 * q11 - q01 * q01
         i00 = q11 / det
         i01 = -q01 / det
