@@ -42,8 +42,8 @@ os.environ.setdefault("NUMBA_CACHE_DIR", os.path.join(os.path.dirname(__file__),
 import numpy as np  # noqa: E402
 
 from codrive_cli.planning import PlanningProblem, make_planner  # noqa: E402
-from codrive_cli.planning.collision import make_geometry  # noqa: E402
-from codrive_cli.planning.safety import candidate_pairs, close_mask, pair_min_rows  # noqa: E402
+from codrive_cli.planning.admm.collision import make_geometry  # noqa: E402
+from codrive_cli.planning.traffic.safety import candidate_pairs, close_mask, pair_min_rows  # noqa: E402
 
 VEHICLE = SimpleNamespace(wheelbase=2.8, length=4.7, width=1.8, steer_max=0.6, accel_min=-5.0, accel_max=3.0,
                           v_ref=10.0)
@@ -198,7 +198,7 @@ def real_problems(overrides: list[str], every: int = 3) -> list:
 def quality(samples: int = 16, seed: int = 0) -> None:
     """ADMM against IPOPT on components sampled from a dense Town10HD episode (module docstring)."""
     from codrive_cli.planning.centralized import solve_ocp
-    from codrive_cli.planning.ilqr import tracking_cost
+    from codrive_cli.planning.admm.ilqr import tracking_cost
 
     town = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "maps", "Town10HD.xodr")
     overrides = ["fleet.size=100", "requests.total=300", "requests.per_period=[10,20]", "timing.duration_s=60"]

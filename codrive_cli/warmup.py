@@ -48,7 +48,7 @@ def _plan_in_parallel() -> None:
     import numpy as np
 
     from codrive_cli.planning import PlanningProblem, make_planner
-    from codrive_cli.planning.ilqr import PARALLEL_FROM
+    from codrive_cli.planning.admm.ilqr import PARALLEL_FROM
 
     sc = _scenario("admm")
     H = int(round(sc.timing.horizon_s / sc.timing.dt))

@@ -11,13 +11,13 @@ import time
 
 import numpy as np
 
+from codrive_cli.planning.admm.collision import geometry_for, normal_shifts
+from codrive_cli.planning.admm.ilqr import solve_tracking
 from codrive_cli.planning.base import Bounds, Grouping, PlanningProblem, PlanResult
-from codrive_cli.planning.collision import geometry_for, normal_shifts
 from codrive_cli.planning.cooperative import interaction_blocks
 from codrive_cli.planning.grouping import merge_groups, with_rule_net
-from codrive_cli.planning.ilqr import solve_tracking
 from codrive_cli.planning.options import CentralizedOptions
-from codrive_cli.planning.safety import candidate_pairs, close_mask
+from codrive_cli.planning.traffic.safety import candidate_pairs, close_mask
 
 
 def _casadi():
@@ -138,12 +138,12 @@ def _model(ca, H, dt, b, Q, R, geom):
 
 def solve_ocp(states, refs, controls0, traj0, moving, Q, R, umin, umax, dt, b, geom, max_iter=500, tol=1e-6,
               pair_cutoff=30.0, v_min=0.0, grip=np.inf, path_frame=False):
-    """Nonlinear OCP of one subgraph from a warm start (arrays as in ilqr.py); rows for every pair whose warm
+    """Nonlinear OCP of one subgraph from a warm start (arrays as in admm/ilqr.py); rows for every pair whose warm
     start comes within pair_cutoff [m]; speeds v_k >= v_min [m/s] for k >= 1 (the planners' speed floor); lateral
     acceleration |v_k^2 tan(delta_k) / b| <= grip [m/s^2] when finite (the planners' steering bound); path_frame:
-    Q's position weights along and across the reference heading (ilqr.py).
+    Q's position weights along and across the reference heading (admm/ilqr.py).
     Returns (controls, states, solve_time_s, success)."""
-    from codrive_cli.planning.sqp import _close
+    from codrive_cli.planning.admm.sqp import come_close
 
     ca = _casadi()
     n, H = controls0.shape[:2]
@@ -171,7 +171,7 @@ def solve_ocp(states, refs, controls0, traj0, moving, Q, R, umin, umax, dt, b, g
         opti.set_initial(Z[i], traj0[i])
     for i in range(n):
         for j in range(i + 1, n):
-            if (moving[i] or moving[j]) and _close(traj0[i], traj0[j], pair_cutoff):
+            if (moving[i] or moving[j]) and come_close(traj0[i], traj0[j], pair_cutoff):
                 t_stop = (max(traj0[i, -1, 3], traj0[j, -1, 3], 0.0) / geom.brake_decel if geom.brake_samples > 0
                           else 0.0)
                 shifts = normal_shifts(traj0[i], traj0[j], geom, t_stop)

@@ -1,16 +1,19 @@
-"""`admm`: cooperative planning per collision-risk subgraph (DESIGN §2).
+"""`admm`: cooperative planning per collision-risk subgraph (docs/planner.md).
 
-Every cycle: (1) each vehicle's box-DDP iLQR plan (ilqr.py) as the warm start; (2) held vehicles (safety.py): parked
-ones, and standing ones whose own plan is blocked, hold still as fixed obstacles, but a vehicle locked by standing
-ones for `creep.after_s` may edge past them on its own plan, a fixed obstacle too (creep.py), and one whose body
-blocks a locked partner for `backoff.after_s` may back off straight to let it through (backoff.py); (3) subgraphs
-from the grouping, merged by union-find, singletons kept (these are what PlanResult.groups reports); (4) each subgraph's
-moving vehicles are split into the connected components of their interaction graph, linking vehicles whose warm-
-start plans come within `admm.interaction_distance` at the same step; obstacles never link two vehicles, but each
-component carries a copy of every obstacle near one of its members (whatever its subgraph); (5) every component with
-a moving vehicle and a neighbour is solved by the re-linearisation loop of sqp.py, whose inner solver is the
-decentralised dual consensus ADMM of admm.py; (6) the safety net checks every close pair of the whole plan and
-brakes the vehicles of pairs still violated (safety.py), reported in stats["safety_fallbacks"] (vehicle ids) and
+Every cycle, the paper's planner (admm/) with the traffic mechanisms (traffic/) in front of it and behind it:
+(1) each vehicle's box-DDP iLQR plan (admm/ilqr.py) as the warm start; (2) held vehicles (traffic/safety.py):
+parked ones, and standing ones whose own plan is blocked, hold still as fixed obstacles, but a vehicle locked by
+standing ones for `creep.after_s` may edge past them on its own plan, a fixed obstacle too (traffic/creep.py), and
+one whose body blocks a locked partner for `backoff.after_s` may back off straight to let it through
+(traffic/backoff.py); (3) subgraphs from the grouping, merged by union-find, singletons kept (these are what
+PlanResult.groups reports), with `group_conflicts` also every pair of moving vehicles whose tracking plans
+conflict; (4) each subgraph's moving vehicles are split into the connected components of their interaction graph,
+linking vehicles whose warm-start plans come within `admm.interaction_distance` at the same step; obstacles never
+link two vehicles, but each component carries a copy of every obstacle near one of its members (whatever its
+subgraph); (5) every component with a moving vehicle and a neighbour is solved from its starts (traffic/starts.py)
+by the re-linearisation loop of admm/sqp.py, whose inner solver is the decentralised dual consensus ADMM of
+admm/consensus.py; (6) the safety net checks every close pair of the whole plan and brakes the vehicles of pairs
+still violated (traffic/safety.py), reported in stats["safety_fallbacks"] (vehicle ids) and
 stats["safety_fallback_reason"].
 
 Why (measured on 100 vehicles on Town10HD, /tmp captures of real episodes): in queued traffic half the fleet
@@ -22,7 +25,7 @@ Parallelism: components are independent, so `solve_groups` runs them in a numba 
 arrays, no copies), largest first for load balance. A process pool was measured too: ~0.25 ms per task of pickling
 and IPC on top of the solve (a typical component takes 0.5-2 ms), a numba cache load per worker and a second copy
 of the arrays, with nothing more to gain on 2 cores, so threads it is. `parallel: serial` runs the same kernel on
-one thread, as do cycles with fewer than ilqr.PARALLEL_FROM vehicles to solve (20 paper vehicles on the shared
+one thread, as do cycles with fewer than admm.ilqr.PARALLEL_FROM vehicles to solve (20 paper vehicles on the shared
 2-core machine: 18.5 -> 8.6 ms per cycle), where a parallel launch costs more than it saves.
 """
 
@@ -35,16 +38,17 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from codrive_cli.planning.admm.collision import geometry_for
+from codrive_cli.planning.admm.ilqr import PARALLEL_FROM, solve_tracking, tracking_costs
+from codrive_cli.planning.admm.sqp import admm_params
 from codrive_cli.planning.base import Bounds, Grouping, PlanningProblem, PlanResult
-from codrive_cli.planning.collision import geometry_for
-from codrive_cli.planning.backoff import Backoff, BackoffParams, backing_vehicles, no_backoff
-from codrive_cli.planning.creep import CREEP_LOOKAHEAD_M, Creep, creeping_vehicles, pursuit_plan
 from codrive_cli.planning.grouping import merge_groups, with_rule_net
-from codrive_cli.planning.ilqr import PARALLEL_FROM, solve_tracking, tracking_costs
 from codrive_cli.planning.options import AdmmOptions
-from codrive_cli.planning.safety import (brake_into, candidate_pairs, close_mask, held_vehicles, pair_min_rows,
-                                         safety_net)
-from codrive_cli.planning.sqp import GroupStats, admm_params, solve_group, solve_groups
+from codrive_cli.planning.traffic.backoff import Backoff, BackoffParams, backing_vehicles, no_backoff
+from codrive_cli.planning.traffic.creep import CREEP_LOOKAHEAD_M, Creep, creeping_vehicles, pursuit_plan
+from codrive_cli.planning.traffic.safety import (brake_into, candidate_pairs, close_mask, held_vehicles,
+                                                 pair_min_rows, safety_net)
+from codrive_cli.planning.traffic.starts import GroupStats, solve_group, solve_groups
 
 
 class AdmmPlanner:
@@ -57,7 +61,7 @@ class AdmmPlanner:
         self.geometry = geometry_for(options.collision, bounds.wheelbase)
         # the net checks the step rows: the braking envelope's rows are a planning device that flags oncoming cars
         # in adjacent lanes; but whom the net brakes, the others must still stop short of: the envelope with
-        # closest-approach normals (collision.py)
+        # closest-approach normals (admm/collision.py)
         self.net_geometry = self.geometry._replace(brake_samples=0)
         self.stop_geometry = self.geometry._replace(closest_normals=True)
         self.box = (vehicle.length, vehicle.width, 0.5 * vehicle.wheelbase)
@@ -111,7 +115,7 @@ class AdmmPlanner:
 
     def _backers(self, problem: PlanningProblem, plans: np.ndarray, near: np.ndarray, violated: np.ndarray,
                  busy: np.ndarray) -> Backoff:
-        """Vehicles that back off to let a locked partner through this cycle (backoff.py; none when
+        """Vehicles that back off to let a locked partner through this cycle (traffic/backoff.py; none when
         backoff.after_s is off)."""
         o, bnd = self.options, self.bounds
         bo = o.backoff
@@ -135,7 +139,7 @@ class AdmmPlanner:
 
     def _creepers(self, problem: PlanningProblem, refs: np.ndarray, plans: np.ndarray, controls: np.ndarray,
                   near: np.ndarray, violated: np.ndarray, yielding: np.ndarray) -> Creep:
-        """Vehicles that creep past standing ones this cycle, and those that wait for them (creep.py; none when
+        """Vehicles that creep past standing ones this cycle, and those that wait for them (traffic/creep.py; none when
         creep.after_s is off)."""
         o = self.options
         cr = o.creep
@@ -245,8 +249,8 @@ class Prepared(NamedTuple):
     states: np.ndarray    # (N, H+1, 4)
     gains: np.ndarray     # (N, H, 2, 4)
     held: np.ndarray      # (N,) bool: fixed obstacles: parked, standing and blocked, creeping or backing off
-    creep: np.ndarray     # (N,) bool: creeping past standing vehicles on their tracking plans (creep.py)
-    back: Backoff         # vehicles backing off to let a locked partner through (backoff.py)
+    creep: np.ndarray     # (N,) bool: creeping past standing vehicles on their tracking plans (traffic/creep.py)
+    back: Backoff         # vehicles backing off to let a locked partner through (traffic/backoff.py)
     groups: list          # index lists of the subgraphs
     blocks: list          # index arrays [members..., obstacle copies...], largest first
 

@@ -1,6 +1,7 @@
 """Collision-risk subgraphs: the authors' distance rule, external groupings, and their union-find merge.
 
-Rule (authors' code, DESIGN §2): vehicles i, j are linked when their Manhattan distance is below a safe distance,
+Rule (the authors' code; docs/planner.md): vehicles i, j are linked when their Manhattan distance is below a safe
+distance,
     safe = max(v_i, v_j) * dt * T_n   if their headings differ by less than 45 degrees (same direction), else
     safe = (v_i + v_j) * dt * T_n,    with T_n = 10 T_p steps (T_p = horizon [s]; 20 steps = 2 s at dt = 0.1 s),
 i.e. the distance each can cover within one horizon. We add `margin_m` (default 20 m)

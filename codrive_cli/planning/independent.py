@@ -6,8 +6,8 @@ import time
 
 import numpy as np
 
+from codrive_cli.planning.admm.ilqr import solve_tracking
 from codrive_cli.planning.base import Bounds, PlanningProblem, PlanResult
-from codrive_cli.planning.ilqr import solve_tracking
 from codrive_cli.planning.options import IndependentOptions
 
 

@@ -30,7 +30,7 @@ class _Options(BaseModel):
 
 
 class Tracking(_Options):
-    """Tracking cost and the per-vehicle box-DDP iLQR (ilqr.py)."""
+    """Tracking cost and the per-vehicle box-DDP iLQR (admm/ilqr.py)."""
 
     Q: tuple[float, float, float, float] = Field(
         (1.0, 1.0, 0.0, 0.1), description="diagonal weights on [x m, y m, theta rad, v m/s] (with frame 'path': "
@@ -40,7 +40,7 @@ class Tracking(_Options):
     frame: Literal["world", "path"] = Field(
         "world", description="frame of Q's position weights: world x and y (the authors', default), or along and "
         "across the reference heading, where an across weight above the along one makes falling behind (yielding) "
-        "cheaper than leaving the lane (ilqr.py)")
+        "cheaper than leaving the lane (admm/ilqr.py)")
     max_iterations: int = Field(30, ge=1, le=1000, description="iLQR iteration cap per vehicle [-]; default 30")
     tolerance: float = Field(1e-6, gt=0, description="stop when the relative cost decrease is below this [-]; "
                              "default 1e-6")
@@ -51,7 +51,7 @@ class Tracking(_Options):
 
 
 class Collision(_Options):
-    """The authors' collision model: ego as two circles, the other vehicle as an ellipse (collision.py), and our
+    """The authors' collision model: ego as two circles, the other vehicle as an ellipse (admm/collision.py), and our
     braking envelope of the terminal states."""
 
     circle_offsets: tuple[float, float] = Field((2.68, -0.28), description="ego circle centres along the heading "
@@ -70,11 +70,12 @@ class Collision(_Options):
     brake_normal: Literal["terminal", "closest"] = Field(
         "terminal", description="the envelope's separating lines: normal to the ellipse at the terminal states "
         "(default), or at the braking paths' closest approach when that clears it (braking past a car parked "
-        "alongside is then no conflict; collision.py)")
+        "alongside is then no conflict; admm/collision.py)")
 
 
 class Admm(_Options):
-    """The dual consensus ADMM (admm.py) inside the re-linearisation loop (sqp.py), per interaction component."""
+    """The dual consensus ADMM (admm/consensus.py) inside the re-linearisation loop (admm/sqp.py), per interaction
+    component."""
 
     rho: float = Field(20.0, gt=0, description="ADMM penalty on the coupling (collision) rows [1/m^2]; default 20")
     rho_input: float = Field(20.0, gt=0, description="ADMM penalty on the input-bound rows [-]; default 20")
@@ -119,14 +120,15 @@ class Admm(_Options):
 
 
 class Hold(_Options):
-    """Held vehicles (safety.py): standing ones whose own plan is blocked hold still as obstacles for the cycle."""
+    """Held vehicles (traffic/safety.py): standing ones whose own plan is blocked hold still as obstacles for the
+    cycle."""
 
     speed: float = Field(STANDING_SPEED, ge=0, description="a vehicle slower than this whose own plan is blocked "
                          f"holds still [m/s]; 0 = only parked ones; default {STANDING_SPEED}")
 
 
 class Creep(_Options):
-    """Creep (creep.py): a vehicle locked by standing ones edges past them at body clearance. Off by default."""
+    """Creep (traffic/creep.py): a vehicle locked by standing ones edges past them at body clearance. Off by default."""
 
     after_s: float | None = Field(None, ge=0, description="a vehicle standing this long whose own plan is blocked "
                                   "only by standing vehicles creeps [s]; default null = off (the paper)")
@@ -139,7 +141,7 @@ class Creep(_Options):
 
 
 class Backoff(_Options):
-    """Back-off (backoff.py): a vehicle whose body blocks a locked partner reverses straight to let it through,
+    """Back-off (traffic/backoff.py): a vehicle whose body blocks a locked partner reverses straight to let it through,
     with the cars queued behind it, then yields. Off by default: no vehicle reverses."""
 
     after_s: float | None = Field(None, ge=0, description="a vehicle standing this long whose body blocks a "
@@ -155,7 +157,7 @@ class Backoff(_Options):
 
 
 class YieldStart(_Options):
-    """The yielding start of the re-linearisation loop (sqp.py)."""
+    """The yielding start of the re-linearisation loop (traffic/starts.py)."""
 
     enabled: bool = Field(False, description="where tracking plans conflict, also solve from a start in which one "
                           "car of every conflicting pair gives way (the follower, else the later to arrive), and "
@@ -171,7 +173,7 @@ class GroupConflicts(_Options):
 
 
 class SafetyNet(_Options):
-    """The safety net after planning (safety.py)."""
+    """The safety net after planning (traffic/safety.py)."""
 
     enabled: bool = Field(True, description="brake the vehicles of pairs still violated after planning, and union "
                           "external (VLM) groupings with the rule grouping; default true")

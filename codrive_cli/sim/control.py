@@ -7,8 +7,8 @@ import time
 
 import numpy as np
 
+from codrive_cli.planning.admm.dynamics import steer_limits
 from codrive_cli.planning.base import STANDING_SPEED, PlanningProblem
-from codrive_cli.planning.dynamics import steer_limits
 from codrive_cli.planning.episode_planner import episode_planner
 from codrive_cli.sim.following import leader_stop_lines
 from codrive_cli.sim.junctions import JunctionControl

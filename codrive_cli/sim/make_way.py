@@ -25,7 +25,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from codrive_cli.dispatch.base import FREE, TO_DROPOFF, TO_PICKUP
-from codrive_cli.planning.collision import geometry_for
+from codrive_cli.planning.admm.collision import geometry_for
 from codrive_cli.planning.options import PLANNER_OPTIONS, Collision
 
 STANDING_SPEED = 0.5   # [m/s]

@@ -13,8 +13,9 @@ def test_the_first_run_compiles_once_and_says_so(tmp_path, monkeypatch):
     first = io.StringIO()
     warmup.ensure_compiled(Console(file=first, width=200))
     assert "compiled and cached in" in first.getvalue() and warmup.is_compiled()
-    from codrive_cli.planning import ilqr, sqp
-    assert sqp.solve_groups.signatures and ilqr.ilqr_batch.signatures   # the threaded kernels too
+    from codrive_cli.planning.admm import ilqr
+    from codrive_cli.planning.traffic import starts
+    assert starts.solve_groups.signatures and ilqr.ilqr_batch.signatures   # the threaded kernels too
     second = io.StringIO()
     warmup.ensure_compiled(Console(file=second, width=200))
     assert second.getvalue() == ""   # once only

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from codrive_cli.planning.admm import admm_solve, build_adjacency
-from codrive_cli.planning.collision import make_geometry
-from codrive_cli.planning.ilqr import solve_tracking
-from codrive_cli.planning.sqp import linearized_ocp, lq_objective, row_violation
+from codrive_cli.planning.admm.collision import make_geometry
+from codrive_cli.planning.admm.consensus import admm_solve, build_adjacency
+from codrive_cli.planning.admm.ilqr import solve_tracking
+from codrive_cli.planning.admm.sqp import linearized_ocp, lq_objective, row_violation
 
 casadi = pytest.importorskip("casadi")
 from codrive_cli.planning.centralized import solve_lq  # noqa: E402

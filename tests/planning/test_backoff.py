@@ -1,4 +1,4 @@
-"""Locked vehicles back off to let another through (planning/backoff.py, AdmmOptions.backoff)."""
+"""Locked vehicles back off to let another through (planning/traffic/backoff.py, options `backoff`)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import pytest
 
 from codrive_cli.metrics.boxes import pair_geometry
 from codrive_cli.planning import PlanningProblem, make_planner
-from codrive_cli.planning.backoff import BackoffParams, backing_vehicles, cycle_reach_m, reverse_plan
+from codrive_cli.planning.traffic.backoff import BackoffParams, backing_vehicles, cycle_reach_m, reverse_plan
 from codrive_cli.sim.bicycle import step_fleet
 
 BOX = (4.7, 1.8, 1.4)  # length, width, centre ahead of the rear axle [m] (the conftest vehicle)

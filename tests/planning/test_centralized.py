@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from codrive_cli.planning import PlanningProblem, make_planner
-from codrive_cli.planning.collision import pair_values
+from codrive_cli.planning.admm.collision import pair_values
 
 pytest.importorskip("casadi")
 

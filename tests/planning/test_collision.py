@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from codrive_cli.planning.collision import (_braking, circle_vs_ellipse, make_geometry, normal_shifts,
+from codrive_cli.planning.admm.collision import (_braking, circle_vs_ellipse, make_geometry, normal_shifts,
                                             pair_rows_into, pair_values, rows_at_braking_time, stopping_time)
 
 A_LONG, B_LAT, MARGIN = 4.275, 2.375, 0.1

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from codrive_cli.planning import PlanningProblem, make_planner
-from codrive_cli.planning.collision import make_geometry, pair_values
+from codrive_cli.planning.admm.collision import make_geometry, pair_values
 from codrive_cli.sim.bicycle import rollout
 
 
@@ -41,7 +41,7 @@ def test_vehicles_without_neighbours_get_the_plain_ilqr_plan(vehicle, timing, li
 
 def test_vehicle_without_neighbours_inside_a_solved_subgraph_keeps_its_ilqr_plan(vehicle, timing, line):
     """The re-linearisation loop itself, on a head-on pair plus a far vehicle in the same block."""
-    from codrive_cli.planning.sqp import solve_group
+    from codrive_cli.planning.traffic.starts import solve_group
 
     refs = np.stack([line(0, 0, 0.0, 10.0), line(30, 0.5, np.pi, 10.0), line(400, 0, 0.3, 9.0)])
     states = refs[:, 0] + np.array([[0, 0, 0, 0], [0, 0, 0, 0], [0, 0.6, 0.0, -1.0]])
@@ -123,7 +123,7 @@ def test_parked_vehicle_holds_still_and_is_avoided(vehicle, timing, line):
 
 def _solve_pair_behind_parked(vehicle, timing, line, gap, stall):
     """A standing vehicle whose reference drives into a car parked `gap` m ahead; solve_group's raw output."""
-    from codrive_cli.planning.sqp import solve_group
+    from codrive_cli.planning.traffic.starts import solve_group
 
     refs = np.stack([line(0, 0, 0.0, 5.0), line(gap, 0, 0.0, 0.0)])
     states = refs[:, 0].copy()
@@ -142,7 +142,7 @@ def test_a_stalled_violation_stops_the_relinearisation_early(vehicle, timing, li
     loop stops once `stall_iterations` iterations bring no progress, at the plan it would have ended with."""
     (full, traj_full), (stalled, traj_stalled) = (_solve_pair_behind_parked(vehicle, timing, line, 5.5, s)
                                                   for s in (0, 3))
-    assert full.violation > 0.5 and abs(stalled.violation - full.violation) < 1e-3    # irreducible, and the same violation
+    assert full.violation > 0.5 and abs(stalled.violation - full.violation) < 1e-3  # irreducible, the same
     assert stalled.outer_iterations <= 4 < full.outer_iterations
     np.testing.assert_allclose(traj_stalled, traj_full, atol=1e-3)
 

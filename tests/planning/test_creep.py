@@ -1,4 +1,4 @@
-"""Locked vehicles creep past standing ones at body clearance (planning/creep.py, AdmmOptions.creep)."""
+"""Locked vehicles creep past standing ones at body clearance (planning/traffic/creep.py, options `creep`)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 
 from codrive_cli.metrics.boxes import pair_geometry
 from codrive_cli.planning import PlanningProblem, make_planner
-from codrive_cli.planning.creep import braking_poses, creeping_vehicles, keeps_clear, plan_clearance
+from codrive_cli.planning.traffic.creep import braking_poses, creeping_vehicles, keeps_clear, plan_clearance
 from codrive_cli.sim.bicycle import step_fleet
 
 BOX = (4.7, 1.8, 1.4)  # length, width, centre ahead of the rear axle [m] (the conftest vehicle)
@@ -131,8 +131,8 @@ def test_a_vehicle_locked_beside_a_standing_car_creeps_past_it_and_never_touches
 
 
 def test_pursuit_follows_a_curved_path_from_rest_where_the_tracking_plan_barely_turns(vehicle, timing):
-    from codrive_cli.planning.creep import CREEP_LOOKAHEAD_M, pursuit_plan
-    from codrive_cli.planning.ilqr import solve_tracking
+    from codrive_cli.planning.traffic.creep import CREEP_LOOKAHEAD_M, pursuit_plan
+    from codrive_cli.planning.admm.ilqr import solve_tracking
 
     radius, H, dt = 8.0, 20, 0.1
     s = np.minimum(np.arange(H + 1) * dt, 1.0) * np.arange(H + 1) * dt * 2.0 + 0.5   # a ramp to 2 m/s from rest

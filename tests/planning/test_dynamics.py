@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from codrive_cli.planning.dynamics import jacobians
+from codrive_cli.planning.admm.dynamics import jacobians
 from codrive_cli.sim.bicycle import step_state
 
 

@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 
 from codrive_cli.planning import make_planner
+from codrive_cli.planning.admm.collision import geometry_for
+from codrive_cli.planning.admm.dynamics import steer_limit, steer_limits
+from codrive_cli.planning.admm.ilqr import solve_tracking
 from codrive_cli.planning.base import PlanningProblem
 from codrive_cli.planning.centralized import solve_ocp
-from codrive_cli.planning.dynamics import steer_limit, steer_limits
-from codrive_cli.planning.ilqr import solve_tracking
-from codrive_cli.planning.collision import geometry_for
 from codrive_cli.sim.bicycle import rollout
 
 Q = np.array([1.0, 1.0, 0.0, 0.1])

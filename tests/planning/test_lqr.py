@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from codrive_cli.planning.lqr import lqr_factor, lqr_solve_affine
+from codrive_cli.planning.admm.lqr import lqr_factor, lqr_solve_affine
 
 
 def _random_problem(rng, H=12):

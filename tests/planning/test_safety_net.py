@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from codrive_cli.planning import PlanningProblem, make_planner
-from codrive_cli.planning.collision import make_geometry, pair_values
+from codrive_cli.planning.admm.collision import make_geometry, pair_values
 from codrive_cli.planning.cooperative import interaction_blocks
 from codrive_cli.planning.grouping import RuleGrouping, UnionOf, merge_groups, with_rule_net
 
@@ -120,9 +120,9 @@ def test_the_net_brakes_a_follower_into_a_braked_vehicle_even_while_a_worse_pair
     """A brakes for a standing car X already in its ellipse (a pair braking cannot clear); B, standing behind A,
     planned to follow it off. Braking A puts B's plan into A: B must brake too, although the A-X pair stays the
     worst row near them either way."""
-    from codrive_cli.planning.collision import geometry_for
+    from codrive_cli.planning.admm.collision import geometry_for
     from codrive_cli.planning.options import Collision
-    from codrive_cli.planning.safety import pair_min_rows, safety_net
+    from codrive_cli.planning.traffic.safety import pair_min_rows, safety_net
 
     dt, H = 0.1, 20
     k = np.arange(H + 1) * dt
@@ -149,9 +149,9 @@ def test_the_net_brakes_a_follower_into_a_braked_vehicle_even_while_a_worse_pair
 def test_a_vehicle_whose_braking_would_put_its_follower_into_it_brakes_with_the_follower():
     """A drives at 2 m/s into a standing car C; F follows A, slowing from 6 to 2 m/s. Braking A alone would put F's
     plan into A (worse than the A-C pair), so braking A alone was refused and A drove into C. Now A and F brake."""
-    from codrive_cli.planning.collision import geometry_for
+    from codrive_cli.planning.admm.collision import geometry_for
     from codrive_cli.planning.options import Collision
-    from codrive_cli.planning.safety import pair_min_rows, safety_net
+    from codrive_cli.planning.traffic.safety import pair_min_rows, safety_net
 
     dt, H = 0.1, 20
     k = np.arange(H + 1) * dt
@@ -179,9 +179,9 @@ def test_the_net_brakes_down_a_chain_to_a_vehicle_that_could_no_longer_stop_shor
     of B's plan as long as B drives on. Braking A puts B into A (step rows), so B brakes too; then C's plan stays
     clear of the braked B for the horizon but ends 9 m short of it at 8 m/s, where it needs 8 m to stop: C must
     brake as well (the envelope), or the next cycle can no longer save it (Helsinki, 1,000 taxis)."""
-    from codrive_cli.planning.collision import geometry_for
+    from codrive_cli.planning.admm.collision import geometry_for
     from codrive_cli.planning.options import Collision
-    from codrive_cli.planning.safety import pair_min_rows, safety_net
+    from codrive_cli.planning.traffic.safety import pair_min_rows, safety_net
 
     dt, H = 0.1, 20
     k = np.arange(H + 1) * dt

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from codrive_cli.planning import PlanningProblem, make_planner
-from codrive_cli.planning.sqp import _give_way, yielder
+from codrive_cli.planning.traffic.starts import _give_way, yielder
 from codrive_cli.sim.bicycle import rollout
 
 REACH = 7.0

@@ -34,8 +34,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
-from codrive_cli.planning.dynamics import accel_floor, linearize, steer_limit
-from codrive_cli.planning.lqr import q_expansion
+from codrive_cli.planning.admm.dynamics import accel_floor, linearize, steer_limit
+from codrive_cli.planning.admm.lqr import q_expansion
 from codrive_cli.sim.bicycle import step_state
 
 

@@ -49,7 +49,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from codrive_cli.planning.lqr import lqr_affine_into, lqr_factor_into
+from codrive_cli.planning.admm.lqr import lqr_affine_into, lqr_factor_into
 
 
 class Adjacency(NamedTuple):

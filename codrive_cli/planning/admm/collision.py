@@ -1,4 +1,4 @@
-"""The authors' collision model and its Gauss-Newton linearisation (DESIGN §2), plus a braking envelope.
+"""The authors' collision model and its Gauss-Newton linearisation, plus a braking envelope.
 
 Ego vehicle i is covered by two circles with centres c_o = p_i + o [cos theta_i, sin theta_i], o in `offsets`
 (+2.68 m, -0.28 m from the rear axle). The other vehicle j is an ellipse with semi-axes (a, b) = (4.275, 2.375) m

@@ -34,7 +34,7 @@ import numpy as np
 from numba import njit
 from scipy.spatial import cKDTree
 
-from codrive_cli.planning.collision import Geometry, pair_values
+from codrive_cli.planning.admm.collision import Geometry, pair_values
 from codrive_cli.sim.bicycle import step_state
 
 
@@ -174,8 +174,9 @@ def safety_net(traj: np.ndarray, controls: np.ndarray, gains: np.ndarray, fixed:
     "worst_before": worst row value [m] before, "worst_after": after, "unresolved": pairs still violated}.
     """
     stop_geom = geom if stop_geom is None else stop_geom
-    reach = stop_geom.brake_decel if stop_geom.brake_samples > 0 else 0.0   # pairs within the braking reach too: followers that
-    pairs = candidate_pairs(traj, cutoff, reach)        # could not stop short of a vehicle the net brakes
+    # pairs within the braking reach too: followers that could not stop short of a vehicle the net brakes
+    reach = stop_geom.brake_decel if stop_geom.brake_samples > 0 else 0.0
+    pairs = candidate_pairs(traj, cutoff, reach)
     pairs = pairs[close_mask(traj, pairs, cutoff, reach) & ~(fixed[pairs[:, 0]] & fixed[pairs[:, 1]])]
     h = pair_min_rows(traj, pairs, geom) if len(pairs) else np.empty(0)
     worst_before = float(h.min(initial=np.inf))

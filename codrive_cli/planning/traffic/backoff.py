@@ -44,7 +44,8 @@ import numpy as np
 from numba import njit
 
 from codrive_cli.metrics.boxes import _corners, box_gap
-from codrive_cli.planning.creep import MOVES_M, ROOM_TOLERANCE_M, keeps_clear, neighbours_of, plan_clearance
+from codrive_cli.planning.traffic.creep import (MOVES_M, ROOM_TOLERANCE_M, keeps_clear, neighbours_of,
+                                                plan_clearance)
 from codrive_cli.sim.bicycle import step_state
 
 BACK_STEP_M = 0.25  # [m] resolution of the distance searched for
