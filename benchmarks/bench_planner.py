@@ -42,8 +42,8 @@ os.environ.setdefault("NUMBA_CACHE_DIR", os.path.join(os.path.dirname(__file__),
 import numpy as np  # noqa: E402
 
 from codrive_cli.planning import PlanningProblem, make_planner  # noqa: E402
-from codrive_cli.planning.collision import make_geometry  # noqa: E402
-from codrive_cli.planning.safety import candidate_pairs, close_mask, pair_min_rows  # noqa: E402
+from codrive_cli.planning.admm.collision import make_geometry  # noqa: E402
+from codrive_cli.planning.traffic.safety import candidate_pairs, close_mask, pair_min_rows  # noqa: E402
 
 VEHICLE = SimpleNamespace(wheelbase=2.8, length=4.7, width=1.8, steer_max=0.6, accel_min=-5.0, accel_max=3.0,
                           v_ref=10.0)
@@ -198,7 +198,7 @@ def real_problems(overrides: list[str], every: int = 3) -> list:
 def quality(samples: int = 16, seed: int = 0) -> None:
     """ADMM against IPOPT on components sampled from a dense Town10HD episode (module docstring)."""
     from codrive_cli.planning.centralized import solve_ocp
-    from codrive_cli.planning.ilqr import tracking_cost
+    from codrive_cli.planning.admm.ilqr import tracking_cost
 
     town = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "maps", "Town10HD.xodr")
     overrides = ["fleet.size=100", "requests.total=300", "requests.per_period=[10,20]", "timing.duration_s=60"]
@@ -209,7 +209,7 @@ def quality(samples: int = 16, seed: int = 0) -> None:
     problems = real_problems(overrides)
     planner = make_planner("admm", {}, VEHICLE, TIMING)
     o, bnd = planner.options, planner.bounds
-    Q, R = np.asarray(o.Q), np.asarray(o.R)
+    Q, R = np.asarray(o.tracking.Q), np.asarray(o.tracking.R)
     candidates = []
     for p, problem in enumerate(problems):
         prep = planner.prepare(problem)
@@ -229,10 +229,10 @@ def quality(samples: int = 16, seed: int = 0) -> None:
         t_admm = time.perf_counter() - t0
         c_i, z_i, t_ip, ok = solve_ocp(problem.states[block], prep.refs[block], prep.controls[block],
                                        prep.states[block], moving, Q, R, bnd.umin, bnd.umax, problem.dt,
-                                       bnd.wheelbase, planner.geometry, pair_cutoff=o.pair_cutoff, v_min=bnd.v_min,
-                                       path_frame=o.path_frame)
+                                       bnd.wheelbase, planner.geometry, pair_cutoff=o.admm.pair_cutoff, v_min=bnd.v_min,
+                                       path_frame=o.tracking.path_frame)
         refs = prep.refs[block]
-        cost = [sum(tracking_cost(z[m], c[m], refs[m], Q, R, o.path_frame) for m in np.flatnonzero(moving))
+        cost = [sum(tracking_cost(z[m], c[m], refs[m], Q, R, o.tracking.path_frame) for m in np.flatnonzero(moving))
                 for z, c in ((z_a, c_a), (z_i, c_i))]
         rows = []
         for z in (z_a, z_i):

@@ -11,13 +11,13 @@ import time
 
 import numpy as np
 
+from codrive_cli.planning.admm.collision import geometry_for, normal_shifts
+from codrive_cli.planning.admm.ilqr import solve_tracking
 from codrive_cli.planning.base import Bounds, Grouping, PlanningProblem, PlanResult
-from codrive_cli.planning.collision import geometry_for, normal_shifts
 from codrive_cli.planning.cooperative import interaction_blocks
 from codrive_cli.planning.grouping import merge_groups, with_rule_net
-from codrive_cli.planning.ilqr import solve_tracking
 from codrive_cli.planning.options import CentralizedOptions
-from codrive_cli.planning.safety import candidate_pairs, close_mask
+from codrive_cli.planning.traffic.safety import candidate_pairs, close_mask
 
 
 def _casadi():
@@ -72,7 +72,7 @@ def solve_lq(ocp, max_iter: int = 500, tol: float = 1e-10) -> tuple[np.ndarray, 
 
 def _row(ca, zi, zj, o, e, geom):
     """Step row h [m] (collision.circle_vs_ellipse) of ego circle offset o against j's ellipse offset e."""
-    a, b, margin = geom[2], geom[3], geom[5]
+    a, b, margin = geom.semi_major, geom.semi_minor, geom.margin
     dx = zi[0] + o * ca.cos(zi[2]) - zj[0] - e * ca.cos(zj[2])
     dy = zi[1] + o * ca.sin(zi[2]) - zj[1] - e * ca.sin(zj[2])
     lon = ca.cos(zj[2]) * dx + ca.sin(zj[2]) * dy
@@ -83,7 +83,7 @@ def _row(ca, zi, zj, o, e, geom):
 def _separating_row(ca, ze, zo, o, se, so, ne, no, geom):
     """Braking row (collision._separating_row): beyond the inflated ellipse's tangent line facing the circle in
     the configuration moved ne, no forward (collision.normal_shifts)."""
-    a, b, e, margin = geom[2], geom[3], geom[4], geom[5]
+    a, b, e, margin = geom.semi_major, geom.semi_minor, geom.ellipse_offset, geom.margin
     ce, sne, co, sno = ca.cos(ze[2]), ca.sin(ze[2]), ca.cos(zo[2]), ca.sin(zo[2])
     dx, dy = ze[0] + (o + ne) * ce - zo[0] - (e + no) * co, ze[1] + (o + ne) * sne - zo[1] - (e + no) * sno
     lon, lat = co * dx + sno * dy, -sno * dx + co * dy
@@ -107,16 +107,17 @@ def _pair_rows(ca, Zi, Zj, geom, t_stop, shifts):
     """All rows of a pair (collision.pair_rows_into); t_stop [s] fixes the braking times and shifts (4, 2) [m] the
     separating normals (collision.normal_shifts), as the linearisation does."""
     H = Zi.shape[0] - 1
-    e = geom[4]
+    e = geom.ellipse_offset
+    offsets = (geom.front_offset, geom.rear_offset)
     rows = []
     for k in range(1, H + 1):
-        for o in geom[:2]:
+        for o in offsets:
             rows += [_row(ca, Zi[k, :], Zj[k, :], o, e, geom), _row(ca, Zj[k, :], Zi[k, :], o, e, geom)]
-    samples = int(geom[7])
+    samples = geom.brake_samples
     for m in range(1, samples + 1):
         tau = m * t_stop / samples
-        si, sj = _braking(ca, Zi[H, 3], tau, geom[6]), _braking(ca, Zj[H, 3], tau, geom[6])
-        for q, o in enumerate(geom[:2]):
+        si, sj = _braking(ca, Zi[H, 3], tau, geom.brake_decel), _braking(ca, Zj[H, 3], tau, geom.brake_decel)
+        for q, o in enumerate(offsets):
             rows += [_separating_row(ca, Zi[H, :], Zj[H, :], o, si, sj, shifts[q, 0], shifts[q, 1], geom),
                      _separating_row(ca, Zj[H, :], Zi[H, :], o, sj, si, shifts[2 + q, 0], shifts[2 + q, 1], geom)]
     return ca.vertcat(*rows)
@@ -137,12 +138,12 @@ def _model(ca, H, dt, b, Q, R, geom):
 
 def solve_ocp(states, refs, controls0, traj0, moving, Q, R, umin, umax, dt, b, geom, max_iter=500, tol=1e-6,
               pair_cutoff=30.0, v_min=0.0, grip=np.inf, path_frame=False):
-    """Nonlinear OCP of one subgraph from a warm start (arrays as in ilqr.py); rows for every pair whose warm
+    """Nonlinear OCP of one subgraph from a warm start (arrays as in admm/ilqr.py); rows for every pair whose warm
     start comes within pair_cutoff [m]; speeds v_k >= v_min [m/s] for k >= 1 (the planners' speed floor); lateral
     acceleration |v_k^2 tan(delta_k) / b| <= grip [m/s^2] when finite (the planners' steering bound); path_frame:
-    Q's position weights along and across the reference heading (ilqr.py).
+    Q's position weights along and across the reference heading (admm/ilqr.py).
     Returns (controls, states, solve_time_s, success)."""
-    from codrive_cli.planning.sqp import _close
+    from codrive_cli.planning.admm.sqp import come_close
 
     ca = _casadi()
     n, H = controls0.shape[:2]
@@ -170,8 +171,9 @@ def solve_ocp(states, refs, controls0, traj0, moving, Q, R, umin, umax, dt, b, g
         opti.set_initial(Z[i], traj0[i])
     for i in range(n):
         for j in range(i + 1, n):
-            if (moving[i] or moving[j]) and _close(traj0[i], traj0[j], pair_cutoff):
-                t_stop = max(traj0[i, -1, 3], traj0[j, -1, 3], 0.0) / geom[6] if geom[7] > 0 else 0.0
+            if (moving[i] or moving[j]) and come_close(traj0[i], traj0[j], pair_cutoff):
+                t_stop = (max(traj0[i, -1, 3], traj0[j, -1, 3], 0.0) / geom.brake_decel if geom.brake_samples > 0
+                          else 0.0)
                 shifts = normal_shifts(traj0[i], traj0[j], geom, t_stop)
                 opti.subject_to(rows(Z[i], Z[j], t_stop, ca.DM(shifts)) >= 0)
     opti.minimize(obj)
@@ -196,29 +198,29 @@ class CentralizedPlanner:
     def __init__(self, options: CentralizedOptions, bounds: Bounds, vehicle, timing, grouping: Grouping | None = None):
         self.options = options
         self.bounds = bounds
-        self.grouping = with_rule_net(grouping, timing, options.safety_net)
-        self.geometry = geometry_for(options, bounds.wheelbase)
+        self.grouping = with_rule_net(grouping, timing, options.safety_net.enabled)
+        self.geometry = geometry_for(options.collision, bounds.wheelbase)
 
     def plan(self, problem: PlanningProblem) -> PlanResult:
         from codrive_cli.sim.bicycle import rollout
 
         t0 = time.perf_counter()
-        o, bnd = self.options, self.bounds
+        tr, ip, bnd = self.options.tracking, self.options.ipopt, self.bounds
         refs = problem.unwrapped_references()
-        warm = solve_tracking(problem.states, refs, o.Q, o.R, bnd.umin, bnd.umax, problem.dt, bnd.wheelbase,
-                              o.max_iterations, o.tolerance, v_min=bnd.v_min, grip=bnd.grip,
-                              path_frame=o.path_frame)
+        warm = solve_tracking(problem.states, refs, tr.Q, tr.R, bnd.umin, bnd.umax, problem.dt, bnd.wheelbase,
+                              tr.max_iterations, tr.tolerance, v_min=bnd.v_min, grip=bnd.grip,
+                              path_frame=tr.path_frame)
         moving = ~problem.parked()
         groups = merge_groups(problem.vehicle_ids, self.grouping.groups(problem))
         controls, states = warm.controls.copy(), warm.states.copy()
         ipopt_s, failures = 0.0, 0
-        near = candidate_pairs(warm.states, o.interaction_distance)
-        near = near[close_mask(warm.states, near, o.interaction_distance)]
+        near = candidate_pairs(warm.states, ip.interaction_distance)
+        near = near[close_mask(warm.states, near, ip.interaction_distance)]
         for g in interaction_blocks(groups, near, moving):
             c, _, elapsed, ok = solve_ocp(problem.states[g], refs[g], warm.controls[g], warm.states[g], moving[g],
-                                          np.asarray(o.Q), np.asarray(o.R), bnd.umin, bnd.umax, problem.dt,
-                                          bnd.wheelbase, self.geometry, o.ipopt_max_iter, o.ipopt_tol,
-                                          o.pair_cutoff, bnd.v_min, bnd.grip, o.path_frame)
+                                          np.asarray(tr.Q), np.asarray(tr.R), bnd.umin, bnd.umax, problem.dt,
+                                          bnd.wheelbase, self.geometry, ip.max_iter, ip.tol,
+                                          ip.pair_cutoff, bnd.v_min, bnd.grip, tr.path_frame)
             ipopt_s += elapsed
             failures += not ok
             own = moving[g]  # obstacle copies keep their plans

@@ -1,17 +1,20 @@
-"""`admm`: cooperative planning per collision-risk subgraph (DESIGN §2).
+"""`admm`: cooperative planning per collision-risk subgraph (docs/planner.md).
 
-Every cycle: (1) each vehicle's box-DDP iLQR plan (ilqr.py) as the warm start; (2) held vehicles (safety.py): parked
-ones, and standing ones whose own plan is blocked, hold still as fixed obstacles, but a vehicle locked by standing
-ones for `creep_after_s` may edge past them on its own plan, a fixed obstacle too (creep.py), and one whose body
-blocks a locked partner for `backoff_after_s` may back off straight to let it through (backoff.py); (3) subgraphs
-from the grouping, merged by union-find, singletons kept (these are what PlanResult.groups reports); (4) each subgraph's
-moving vehicles are split into the connected components of their interaction graph, linking vehicles whose warm-
-start plans come within `interaction_distance` at the same step; obstacles never link two vehicles, but each
-component carries a copy of every obstacle near one of its members (whatever its subgraph); (5) every component with
-a moving vehicle and a neighbour is solved by the re-linearisation loop of sqp.py, whose inner solver is the
-decentralised dual consensus ADMM of admm.py; (6) the safety net checks every close pair of the whole plan and
-brakes the vehicles of pairs still violated (safety.py). PlanResult.traffic reports who creeps, backs off (and how
-far) and was braked by the net, and why.
+Every cycle, the paper's planner (admm/) with the traffic mechanisms (traffic/) in front of it and behind it:
+(1) each vehicle's box-DDP iLQR plan (admm/ilqr.py) as the warm start; (2) held vehicles (traffic/safety.py):
+parked ones, and standing ones whose own plan is blocked, hold still as fixed obstacles, but a vehicle locked by
+standing ones for `creep.after_s` may edge past them on its own plan, a fixed obstacle too (traffic/creep.py), and
+one whose body blocks a locked partner for `backoff.after_s` may back off straight to let it through
+(traffic/backoff.py); (3) subgraphs from the grouping, merged by union-find, singletons kept (these are what
+PlanResult.groups reports), with `group_conflicts` also every pair of moving vehicles whose tracking plans
+conflict; (4) each subgraph's moving vehicles are split into the connected components of their interaction graph,
+linking vehicles whose warm-start plans come within `admm.interaction_distance` at the same step; obstacles never
+link two vehicles, but each component carries a copy of every obstacle near one of its members (whatever its
+subgraph); (5) every component with a moving vehicle and a neighbour is solved from its starts (traffic/starts.py)
+by the re-linearisation loop of admm/sqp.py, whose inner solver is the decentralised dual consensus ADMM of
+admm/consensus.py; (6) the safety net checks every close pair of the whole plan and brakes the vehicles of pairs
+still violated (traffic/safety.py). PlanResult.traffic reports who creeps, backs off (and how far) and was
+braked by the net, and why.
 
 Why (measured on 100 vehicles on Town10HD, /tmp captures of real episodes): in queued traffic half the fleet
 stands, and as decision variables the standing vehicles both chained whole road networks into one 100-vehicle
@@ -22,7 +25,7 @@ Parallelism: components are independent, so `solve_groups` runs them in a numba 
 arrays, no copies), largest first for load balance. A process pool was measured too: ~0.25 ms per task of pickling
 and IPC on top of the solve (a typical component takes 0.5-2 ms), a numba cache load per worker and a second copy
 of the arrays, with nothing more to gain on 2 cores, so threads it is. `parallel: serial` runs the same kernel on
-one thread, as do cycles with fewer than ilqr.PARALLEL_FROM vehicles to solve (20 paper vehicles on the shared
+one thread, as do cycles with fewer than admm.ilqr.PARALLEL_FROM vehicles to solve (20 paper vehicles on the shared
 2-core machine: 18.5 -> 8.6 ms per cycle), where a parallel launch costs more than it saves.
 """
 
@@ -35,16 +38,17 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from codrive_cli.planning.admm.collision import geometry_for
+from codrive_cli.planning.admm.ilqr import PARALLEL_FROM, solve_tracking, tracking_costs
+from codrive_cli.planning.admm.sqp import admm_params
 from codrive_cli.planning.base import Bounds, Grouping, PlanningProblem, PlanResult, TrafficReport
-from codrive_cli.planning.collision import geometry_for
-from codrive_cli.planning.backoff import Backoff, BackoffParams, backing_vehicles, no_backoff
-from codrive_cli.planning.creep import CREEP_LOOKAHEAD_M, Creep, creeping_vehicles, pursuit_plan
 from codrive_cli.planning.grouping import merge_groups, with_rule_net
-from codrive_cli.planning.ilqr import PARALLEL_FROM, solve_tracking, tracking_costs
 from codrive_cli.planning.options import AdmmOptions
-from codrive_cli.planning.safety import (brake_into, candidate_pairs, close_mask, held_vehicles, pair_min_rows,
-                                         safety_net)
-from codrive_cli.planning.sqp import solve_group, solve_groups
+from codrive_cli.planning.traffic.backoff import Backoff, BackoffParams, backing_vehicles, no_backoff
+from codrive_cli.planning.traffic.creep import CREEP_LOOKAHEAD_M, Creep, creeping_vehicles, pursuit_plan
+from codrive_cli.planning.traffic.safety import (brake_into, candidate_pairs, close_mask, held_vehicles,
+                                                 pair_min_rows, safety_net)
+from codrive_cli.planning.traffic.starts import GroupStats, solve_group, solve_groups
 
 
 class AdmmPlanner:
@@ -53,33 +57,29 @@ class AdmmPlanner:
     def __init__(self, options: AdmmOptions, bounds: Bounds, vehicle, timing, grouping: Grouping | None = None):
         self.options = options
         self.bounds = bounds
-        self.grouping = with_rule_net(grouping, timing, options.safety_net)
-        self.geometry = geometry_for(options, bounds.wheelbase)
-        self.net_geometry = self.geometry.copy()  # the net checks the step rows: the braking envelope's rows are a
-        self.net_geometry[7] = 0                  # planning device that flags oncoming cars in adjacent lanes
-        self.stop_geometry = self.geometry.copy()  # ... but whom the net brakes, the others must still stop short
-        self.stop_geometry[8] = 1.0                # of: the envelope with closest-approach normals (collision.py)
+        self.grouping = with_rule_net(grouping, timing, options.safety_net.enabled)
+        self.geometry = geometry_for(options.collision, bounds.wheelbase)
+        # the net checks the step rows: the braking envelope's rows are a planning device that flags oncoming cars
+        # in adjacent lanes; but whom the net brakes, the others must still stop short of: the envelope with
+        # closest-approach normals (admm/collision.py)
+        self.net_geometry = self.geometry._replace(brake_samples=0)
+        self.stop_geometry = self.geometry._replace(closest_normals=True)
         self.box = (vehicle.length, vehicle.width, 0.5 * vehicle.wheelbase)
-        o = options
-        self.fparams = np.array([o.rho, o.rho_input, o.sigma, o.violation_penalty, o.primal_tolerance,
-                                 o.dual_tolerance, o.cost_tolerance, o.violation_tolerance, o.pair_cutoff,
-                                 o.relaxation, o.row_activation, bounds.v_min, bounds.grip])
-        self.iparams = np.array([o.admm_iterations, o.outer_iterations, o.adapt_every, o.large_component,
-                                 o.large_outer_iterations, o.large_admm_iterations, o.stall_iterations,
-                                 int(o.path_frame), int(o.yield_start)], dtype=np.int64)
+        self.params = admm_params(options, bounds)
 
     def prepare(self, problem: PlanningProblem) -> "Prepared":
         """Steps 1-4 of the module docstring: warm starts, held vehicles, subgraphs and the blocks to solve."""
         o, bnd, dt = self.options, self.bounds, float(problem.dt)
+        tr = o.tracking
         refs = problem.unwrapped_references()
-        warm = solve_tracking(problem.states, refs, o.Q, o.R, bnd.umin, bnd.umax, dt, bnd.wheelbase,
-                              o.max_iterations, o.tolerance, v_min=bnd.v_min, parallel=o.parallel == "threads",
-                              grip=bnd.grip, path_frame=o.path_frame)
+        warm = solve_tracking(problem.states, refs, tr.Q, tr.R, bnd.umin, bnd.umax, dt, bnd.wheelbase,
+                              tr.max_iterations, tr.tolerance, v_min=bnd.v_min, parallel=o.admm.parallel == "threads",
+                              grip=bnd.grip, path_frame=tr.path_frame)
         controls, states, gains = warm.controls, warm.states, warm.gains
-        near = candidate_pairs(states, o.interaction_distance)
-        near = near[close_mask(states, near, o.interaction_distance)]
+        near = candidate_pairs(states, o.admm.interaction_distance)
+        near = near[close_mask(states, near, o.admm.interaction_distance)]
         violated = pair_min_rows(states, near, self.geometry) < 0.0
-        held = held_vehicles(states, problem.parked(), near, violated, o.hold_speed)
+        held = held_vehicles(states, problem.parked(), near, violated, o.hold.speed)
         yielding = self._yielding(problem)
         creep, waiting, creep_states, creep_controls = self._creepers(problem, refs, states, controls, near,
                                                                       violated, yielding)
@@ -93,7 +93,7 @@ class AdmmPlanner:
         gains[creep] = 0.0
         fixed = held | creep | backing  # creeping and backing vehicles keep their plans, obstacles for everyone else
         groups = self.grouping.groups(problem)
-        if o.group_conflicts:
+        if o.group_conflicts.enabled:
             conflicts = self._conflicts(problem, states)
             groups = [*groups, *problem.vehicle_ids[conflicts].tolist()]
             near = np.concatenate([near, conflicts])   # and in one component
@@ -106,59 +106,62 @@ class AdmmPlanner:
         envelope included: solved together whatever the rule grouping says (group_conflicts). The rule links two
         cars closing head on at 10 m/s only within 60 m, where their envelopes (12.5 m each) can no longer be met:
         on `city-1000` at 5,000-6,000 trips/h two such pairs, solved apart, collided."""
-        o = self.options
-        pairs = candidate_pairs(plans, o.pair_cutoff, o.brake_decel)
-        pairs = pairs[close_mask(plans, pairs, o.pair_cutoff, o.brake_decel)]
+        cutoff, decel = self.options.admm.pair_cutoff, self.options.collision.brake_decel
+        pairs = candidate_pairs(plans, cutoff, decel)
+        pairs = pairs[close_mask(plans, pairs, cutoff, decel)]
         moving = ~problem.parked()
         pairs = pairs[moving[pairs[:, 0]] & moving[pairs[:, 1]]]
         return pairs[pair_min_rows(plans, pairs, self.geometry) < 0.0]
 
     def _backers(self, problem: PlanningProblem, plans: np.ndarray, near: np.ndarray, violated: np.ndarray,
                  busy: np.ndarray) -> Backoff:
-        """Vehicles that back off to let a locked partner through this cycle (backoff.py; none when
-        backoff_after_s is off)."""
+        """Vehicles that back off to let a locked partner through this cycle (traffic/backoff.py; none when
+        backoff.after_s is off)."""
         o, bnd = self.options, self.bounds
-        if o.backoff_after_s is None or problem.stood_s is None or not len(near):
+        bo = o.backoff
+        if bo.after_s is None or problem.stood_s is None or not len(near):
             return no_backoff(problem.size, problem.horizon)
-        eligible = (problem.stood_s >= o.backoff_after_s) & locked(problem.size, near, violated)
+        eligible = (problem.stood_s >= bo.after_s) & locked(problem.size, near, violated)
         reversed_m = problem.reversed_m if problem.reversed_m is not None else np.zeros(problem.size)
-        trails = (problem.stood_s >= o.backoff_after_s) & ~self._yielding(problem)
-        params = BackoffParams(o.backoff_m - reversed_m, o.backoff_speed, o.backoff_accel, o.creep_clearance,
-                               o.brake_decel, float(problem.dt), bnd.wheelbase, o.backoff_queue, trails)
-        return backing_vehicles(plans, near, violated, eligible, busy, o.hold_speed, self.box, params)
+        trails = (problem.stood_s >= bo.after_s) & ~self._yielding(problem)
+        params = BackoffParams(room_m=bo.distance_m - reversed_m, speed=bo.speed, accel=bo.accel,
+                               clearance=o.creep.clearance, brake_decel=o.collision.brake_decel,
+                               dt=float(problem.dt), wheelbase=bnd.wheelbase, queue=bo.queue, trails=trails)
+        return backing_vehicles(plans, near, violated, eligible, busy, o.hold.speed, self.box, params)
 
     def _yielding(self, problem: PlanningProblem) -> np.ndarray:
-        """(N,) bool: vehicles that backed off less than backoff_yield_s ago and stand still meanwhile, so that the
+        """(N,) bool: vehicles that backed off less than backoff.yield_s ago and stand still meanwhile, so that the
         partner they made room for goes first. Driving on at once, they came back into the lock before it moved: on
         a 1,000-vehicle district at 5,500 trips/h such pairs stood for good, and queues grew round them."""
         if problem.since_backoff_s is None:
             return np.zeros(problem.size, dtype=bool)
-        return problem.since_backoff_s < self.options.backoff_yield_s
+        return problem.since_backoff_s < self.options.backoff.yield_s
 
     def _creepers(self, problem: PlanningProblem, refs: np.ndarray, plans: np.ndarray, controls: np.ndarray,
                   near: np.ndarray, violated: np.ndarray, yielding: np.ndarray) -> Creep:
-        """Vehicles that creep past standing ones this cycle, and those that wait for them (creep.py; none when
-        creep_after_s is off)."""
+        """Vehicles that creep past standing ones this cycle, and those that wait for them (traffic/creep.py; none when
+        creep.after_s is off)."""
         o = self.options
+        cr = o.creep
         none = np.zeros(problem.size, dtype=bool)
-        if o.creep_after_s is None or problem.stood_s is None or not len(near):
+        if cr.after_s is None or problem.stood_s is None or not len(near):
             return Creep(none, none, plans, controls)
-        eligible = problem.stood_s >= o.creep_after_s
+        eligible = problem.stood_s >= cr.after_s
         if problem.creeping is not None:
             eligible |= problem.creeping
         eligible &= ~yielding   # who made room lets the other go first
         eligible &= locked(problem.size, near, violated)   # (idle taxis at the kerb have stood long enough too)
         if not eligible.any():
             return Creep(none, none, plans, controls)
-        if o.creep_plan == "pursuit":     # the candidates' own plans follow their paths round the junction
+        if cr.plan == "pursuit":     # the candidates' own plans follow their paths round the junction
             plans, controls = plans.copy(), controls.copy()
             bnd = self.bounds
             for c in np.flatnonzero(eligible):
-                plans[c], controls[c] = pursuit_plan(plans[c, 0], refs[c], o.creep_speed, o.creep_accel,
+                plans[c], controls[c] = pursuit_plan(plans[c, 0], refs[c], cr.speed, cr.accel,
                                                      float(problem.dt), bnd.wheelbase, float(bnd.umax[0]),
                                                      CREEP_LOOKAHEAD_M)
-        return creeping_vehicles(plans, controls, near, violated, eligible, o.hold_speed, self.box,
-                                 o.creep_clearance, o.brake_decel)
+        return creeping_vehicles(plans, controls, near, violated, eligible, o.hold.speed, self.box,
+                                 cr.clearance, o.collision.brake_decel)
 
     def solve_block(self, problem: PlanningProblem, prep: "Prepared", block: np.ndarray) -> tuple:
         """Solve one block alone (serial) on copies: (controls, states, gains, solve_group's stats) of its rows."""
@@ -168,18 +171,18 @@ class AdmmPlanner:
         return args[2], args[3], args[4], out
 
     def _consts(self, problem: PlanningProblem) -> tuple:
-        o, bnd = self.options, self.bounds
-        return (np.asarray(o.Q, dtype=np.float64), np.asarray(o.R, dtype=np.float64), bnd.umin, bnd.umax,
-                float(problem.dt), bnd.wheelbase, self.geometry, self.fparams, self.iparams)
+        tr, bnd = self.options.tracking, self.bounds
+        return (np.asarray(tr.Q, dtype=np.float64), np.asarray(tr.R, dtype=np.float64), bnd.umin, bnd.umax,
+                float(problem.dt), bnd.wheelbase, self.geometry, self.params)
 
     def plan(self, problem: PlanningProblem) -> PlanResult:
         t0 = time.perf_counter()
         o, bnd, dt = self.options, self.bounds, float(problem.dt)
-        Q = np.asarray(o.Q, dtype=np.float64)
-        R = np.asarray(o.R, dtype=np.float64)
+        Q = np.asarray(o.tracking.Q, dtype=np.float64)
+        R = np.asarray(o.tracking.R, dtype=np.float64)
         refs, controls, states, gains, held, creep, back, groups, blocks = self.prepare(problem)
         t_group = time.perf_counter()
-        stats_g = np.zeros((len(blocks), 8))
+        stats_g = np.zeros((len(blocks), len(GroupStats._fields)))
         if blocks:
             order = np.concatenate(blocks)
             starts = np.concatenate([[0], np.cumsum([len(g) for g in blocks])]).astype(np.int64)
@@ -187,7 +190,7 @@ class AdmmPlanner:
             args = (np.ascontiguousarray(problem.states[order], dtype=np.float64), np.ascontiguousarray(refs[order]),
                     controls[order], states[order], gains[order], np.ascontiguousarray(moving[order]))
             consts = self._consts(problem)
-            if o.parallel == "threads" and len(blocks) > 1 and len(order) >= PARALLEL_FROM:
+            if o.admm.parallel == "threads" and len(blocks) > 1 and len(order) >= PARALLEL_FROM:
                 solve_groups(starts, *args, *consts, stats_g)
             else:
                 for g in range(len(blocks)):
@@ -196,6 +199,7 @@ class AdmmPlanner:
             own = moving[order]  # obstacles are copies: only the members' plans are written back
             controls[order[own]], states[order[own]], gains[order[own]] = args[2][own], args[3][own], args[4][own]
         t_solve = time.perf_counter()
+        per = GroupStats(*stats_g.T)   # (components,) each
         ids = problem.vehicle_ids
         stats = {
             "prepare_time_s": t_group - t0,
@@ -205,23 +209,24 @@ class AdmmPlanner:
             "held": int(held.sum()) - int(creep.sum()) - len(back.vehicles),
             "max_component_size": max((len(g) for g in blocks), default=0),
             "max_group_size": max((len(g) for g in groups), default=0),
-            "outer_iterations": int(stats_g[:, 0].max(initial=0)),
-            "admm_iterations": int(stats_g[:, 1].sum()),
-            "primal_residual": float(stats_g[:, 2].max(initial=0.0)),
-            "dual_residual": float(stats_g[:, 3].max(initial=0.0)),
-            "max_violation_m": float(stats_g[:, 4].max(initial=0.0)),
-            "pairs": int(stats_g[:, 7].sum()),
+            "outer_iterations": int(per.outer_iterations.max(initial=0)),
+            "admm_iterations": int(per.admm_iterations.sum()),
+            "primal_residual": float(per.primal.max(initial=0.0)),
+            "dual_residual": float(per.dual.max(initial=0.0)),
+            "max_violation_m": float(per.violation.max(initial=0.0)),
+            "pairs": int(per.pairs.sum()),
         }
         fallbacks, reason = (), ""
-        if o.safety_net:
-            net = safety_net(states, controls, gains, held, self.net_geometry, o.pair_cutoff, o.fallback_tolerance,
+        if o.safety_net.enabled:
+            tolerance = o.safety_net.tolerance
+            net = safety_net(states, controls, gains, held, self.net_geometry, o.admm.pair_cutoff, tolerance,
                              bnd.umin, bnd.umax, dt, bnd.wheelbase, stop_geom=self.stop_geometry)
             fallbacks = tuple(int(ids[i]) for i in net["fallback"])
-            reason = (f"collision rows violated by {-net['worst_before']:.3f} m > {o.fallback_tolerance} m: braking to"
-                      f" rest ({net['unresolved']} pairs still violated)" if len(net["fallback"]) else "")
+            reason = (f"collision rows violated by {-net['worst_before']:.3f} m > {tolerance} m: braking to rest"
+                      f" ({net['unresolved']} pairs still violated)" if len(net["fallback"]) else "")
             stats["net_min_row_m"] = net["worst_after"]
             stats["max_violation_m"] = max(stats["max_violation_m"], -min(net["worst_after"], 0.0))
-        stats["cost"] = float(tracking_costs(states, controls, refs, Q, R, o.path_frame).sum())
+        stats["cost"] = float(tracking_costs(states, controls, refs, Q, R, o.tracking.path_frame).sum())
         stats["solve_time_s"] = time.perf_counter() - t0
         traffic = TrafficReport(tuple(int(i) for i in ids[creep]), tuple(int(i) for i in ids[back.vehicles]),
                                 tuple(round(float(d), 3) for d in back.distance), fallbacks, reason)
@@ -244,8 +249,8 @@ class Prepared(NamedTuple):
     states: np.ndarray    # (N, H+1, 4)
     gains: np.ndarray     # (N, H, 2, 4)
     held: np.ndarray      # (N,) bool: fixed obstacles: parked, standing and blocked, creeping or backing off
-    creep: np.ndarray     # (N,) bool: creeping past standing vehicles on their tracking plans (creep.py)
-    back: Backoff         # vehicles backing off to let a locked partner through (backoff.py)
+    creep: np.ndarray     # (N,) bool: creeping past standing vehicles on their tracking plans (traffic/creep.py)
+    back: Backoff         # vehicles backing off to let a locked partner through (traffic/backoff.py)
     groups: list          # index lists of the subgraphs
     blocks: list          # index arrays [members..., obstacle copies...], largest first
 

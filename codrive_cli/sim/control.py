@@ -8,8 +8,8 @@ import time
 
 import numpy as np
 
+from codrive_cli.planning.admm.dynamics import steer_limits
 from codrive_cli.planning.base import PlanningProblem
-from codrive_cli.planning.dynamics import steer_limits
 from codrive_cli.planning.episode_planner import episode_planner
 from codrive_cli.planning.traffic_state import TrafficState
 from codrive_cli.sim.world import World

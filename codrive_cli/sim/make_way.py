@@ -25,8 +25,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from codrive_cli.dispatch.base import FREE, TO_DROPOFF, TO_PICKUP
-from codrive_cli.planning.collision import geometry_for
-from codrive_cli.planning.options import PLANNER_OPTIONS, CollisionOptions
+from codrive_cli.planning.admm.collision import geometry_for
+from codrive_cli.planning.options import PLANNER_OPTIONS, Collision
 
 STANDING_SPEED = 0.5   # [m/s]
 LOOK_AHEAD_M = 14.0    # a blocked vehicle's route looked along, from its rear axle [m]
@@ -49,12 +49,12 @@ class MakeWay:
         self.every = sc.timing.replan_steps
         self.after_s = sc.fleet.make_way_after_s
         o = PLANNER_OPTIONS[sc.planner.name].model_validate(dict(sc.planner.options or {}))
-        if not isinstance(o, CollisionOptions):   # `independent` has no collision model: the authors'
-            o = CollisionOptions()
-        geom = geometry_for(o, sc.vehicle.wheelbase)   # the planner's: [offsets, semi-axes, centre, margin, ...]
-        self.offsets = geom[0:2]                        # ego circles along the heading [m]
-        self.semi_axes = (1.0 + geom[5]) * geom[2:4]    # other's ellipse, margin included [m]
-        self.centre_m = geom[4]                         # its centre ahead of the rear axle [m]
+        collision = getattr(o, "collision", Collision())   # `independent` has none: the authors'
+        geom = geometry_for(collision, sc.vehicle.wheelbase)   # the planner's
+        self.offsets = np.array([geom.front_offset, geom.rear_offset])   # ego circles along the heading [m]
+        # the other's ellipse, margin included [m], and its centre ahead of its rear axle [m]
+        self.semi_axes = (1.0 + geom.margin) * np.array([geom.semi_major, geom.semi_minor])
+        self.centre_m = geom.ellipse_offset
         self.reach_m = LOOK_AHEAD_M + self.offsets.max() + self.semi_axes[0] + self.centre_m
         n = len(world.fleet)
         self.standing_since = np.zeros(n)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from codrive_cli.planning.collision import (_braking, circle_vs_ellipse, make_geometry, normal_shifts,
+from codrive_cli.planning.admm.collision import (_braking, circle_vs_ellipse, make_geometry, normal_shifts,
                                             pair_rows_into, pair_values, rows_at_braking_time, stopping_time)
 
 A_LONG, B_LAT, MARGIN = 4.275, 2.375, 0.1
@@ -53,7 +53,7 @@ def test_row_gradients_match_differences(geom):
     normal is frozen (Gauss-Newton), so in positions the two sides' gradients are opposite unit vectors."""
     rng = np.random.default_rng(4)
     H = 6
-    nb = H + int(geom[7])
+    nb = H + geom.brake_samples
     eps = 1e-6
     for _ in range(5):
         zi, zj = _trajectories(rng, H)
@@ -86,7 +86,7 @@ def test_braking_rows_stop_a_follower_behind_a_parked_vehicle(geom):
     H = 2
     zi = np.array([[0.0, 0, 0, 10], [1.0, 0, 0, 10], [2.0, 0, 0, 10]])
     zj = np.array([[14.0, 0, 0, 0]] * 3)  # parked 12 m ahead of i's terminal rear axle
-    nb = H + int(geom[7])
+    nb = H + geom.brake_samples
     ci, cj, beta = np.empty((nb, 4, 4)), np.empty((nb, 4, 4)), np.empty((nb, 4))
     pair_rows_into(zi, zj, geom, ci, cj, beta)
     assert np.all(beta[:H] < 0)       # the steps themselves are clear
@@ -116,7 +116,7 @@ def test_clear_braking_rows_certify_braking_past_a_parked_vehicle(geom):
     inflated ellipse at every time, not only at the samples (brute force over sampled configurations)."""
     rng = np.random.default_rng(6)
     H, certified = 1, 0
-    nb = H + int(geom[7])
+    nb = H + geom.brake_samples
     for _ in range(3000):
         zi, zj = _trajectories(rng, H)
         zj[:, 3] = 0.0
@@ -128,9 +128,9 @@ def test_clear_braking_rows_certify_braking_past_a_parked_vehicle(geom):
             continue
         certified += 1
         for tau in np.linspace(0.0, t_stop, 200):
-            s = [_braking(v, tau, geom[6])[0] for v in (zi[H, 3], zj[H, 3])]
+            s = [_braking(v, tau, geom.brake_decel)[0] for v in (zi[H, 3], zj[H, 3])]
             for ego, other, se, so in ((zi, zj, s[0], s[1]), (zj, zi, s[1], s[0])):
-                for o in geom[:2]:
+                for o in (geom.front_offset, geom.rear_offset):
                     assert circle_vs_ellipse(*ego[H, :3], *other[H, :3], o + se, 1.4 + so, geom)[0] >= -1e-9
     assert certified > 300
 
@@ -166,7 +166,7 @@ def test_default_margin_covers_every_oriented_box_overlap():
     """With the default margin, two 4.7 m x 1.8 m boxes (centred wheelbase / 2 ahead of the rear axle) that
     overlap always violate a row; the authors' 0.1 misses oblique overlaps (found by the same sampling)."""
     from codrive_cli.metrics.boxes import pair_geometry
-    from codrive_cli.planning.options import AdmmOptions
+    from codrive_cli.planning.options import Collision
 
     rng = np.random.default_rng(7)
     poses = np.column_stack([rng.uniform(-7, 7, 40000), rng.uniform(-5, 5, 40000), rng.uniform(-np.pi, np.pi, 40000)])
@@ -180,5 +180,5 @@ def test_default_margin_covers_every_oriented_box_overlap():
                 worst = max(worst, pair_values(pair[[0, 0]], pair[[1, 1]], geom)[0])
         return worst
 
-    assert worst_overlapping_row(AdmmOptions().safety_margin) < -0.1
+    assert worst_overlapping_row(Collision().safety_margin) < -0.1
     assert worst_overlapping_row(0.1) > 0

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from codrive_cli.planning import PlanningProblem, make_planner
-from codrive_cli.planning.collision import make_geometry, pair_values
+from codrive_cli.planning.admm.collision import make_geometry, pair_values
 from codrive_cli.sim.bicycle import rollout
 
 
@@ -41,17 +41,17 @@ def test_vehicles_without_neighbours_get_the_plain_ilqr_plan(vehicle, timing, li
 
 def test_vehicle_without_neighbours_inside_a_solved_subgraph_keeps_its_ilqr_plan(vehicle, timing, line):
     """The re-linearisation loop itself, on a head-on pair plus a far vehicle in the same block."""
-    from codrive_cli.planning.sqp import solve_group
+    from codrive_cli.planning.traffic.starts import solve_group
 
     refs = np.stack([line(0, 0, 0.0, 10.0), line(30, 0.5, np.pi, 10.0), line(400, 0, 0.3, 9.0)])
     states = refs[:, 0] + np.array([[0, 0, 0, 0], [0, 0, 0, 0], [0, 0.6, 0.0, -1.0]])
     planner = make_planner("admm", {}, vehicle, timing)
     alone = make_planner("independent", {}, vehicle, timing).plan(_problem(refs, states))
     controls, traj, gains = alone.controls.copy(), alone.states.copy(), alone.gains.copy()
-    out = solve_group(states, refs, controls, traj, gains, np.ones(3, bool), np.array(planner.options.Q),
-                      np.array(planner.options.R), planner.bounds.umin, planner.bounds.umax, 0.1, 2.8,
-                      planner.geometry, planner.fparams, planner.iparams)
-    assert out[0] >= 1 and out[4] <= 1e-3                      # the pair was solved, and is clear
+    tr = planner.options.tracking
+    out = solve_group(states, refs, controls, traj, gains, np.ones(3, bool), np.array(tr.Q), np.array(tr.R),
+                      planner.bounds.umin, planner.bounds.umax, 0.1, 2.8, planner.geometry, planner.params)
+    assert out.outer_iterations >= 1 and out.violation <= 1e-3  # the pair was solved, and is clear
     assert np.abs(controls[:2] - alone.controls[:2]).max() > 0.01  # ... by changing its plans
     np.testing.assert_array_equal(controls[2], alone.controls[2])
     np.testing.assert_array_equal(traj[2], alone.states[2])
@@ -78,7 +78,7 @@ def two_conflicts(line):
 
 @pytest.mark.parametrize("parallel", ["threads", "serial"])
 def test_disconnected_groups_jointly_equal_separately(vehicle, timing, two_conflicts, parallel):
-    planner = make_planner("admm", {"parallel": parallel}, vehicle, timing)
+    planner = make_planner("admm", {"admm": {"parallel": parallel}}, vehicle, timing)
     joint = planner.plan(_problem(two_conflicts))
     assert joint.groups == ((0, 1), (2, 3))
     for idx in ([0, 1], [2, 3]):
@@ -89,8 +89,8 @@ def test_disconnected_groups_jointly_equal_separately(vehicle, timing, two_confl
 
 
 def test_threads_and_serial_agree(vehicle, timing, two_conflicts):
-    a = make_planner("admm", {"parallel": "threads"}, vehicle, timing).plan(_problem(two_conflicts))
-    b = make_planner("admm", {"parallel": "serial"}, vehicle, timing).plan(_problem(two_conflicts))
+    a = make_planner("admm", {"admm": {"parallel": "threads"}}, vehicle, timing).plan(_problem(two_conflicts))
+    b = make_planner("admm", {"admm": {"parallel": "serial"}}, vehicle, timing).plan(_problem(two_conflicts))
     _assert_same(a, b, atol=0)
 
 
@@ -123,17 +123,17 @@ def test_parked_vehicle_holds_still_and_is_avoided(vehicle, timing, line):
 
 def _solve_pair_behind_parked(vehicle, timing, line, gap, stall):
     """A standing vehicle whose reference drives into a car parked `gap` m ahead; solve_group's raw output."""
-    from codrive_cli.planning.sqp import solve_group
+    from codrive_cli.planning.traffic.starts import solve_group
 
     refs = np.stack([line(0, 0, 0.0, 5.0), line(gap, 0, 0.0, 0.0)])
     states = refs[:, 0].copy()
     states[0, 3] = 0.0
-    planner = make_planner("admm", {"stall_iterations": stall}, vehicle, timing)
+    planner = make_planner("admm", {"admm": {"stall_iterations": stall}}, vehicle, timing)
     alone = make_planner("independent", {}, vehicle, timing).plan(_problem(refs, states))
     controls, traj, gains = alone.controls.copy(), alone.states.copy(), alone.gains.copy()
-    out = solve_group(states, refs, controls, traj, gains, np.array([True, False]), np.array(planner.options.Q),
-                      np.array(planner.options.R), planner.bounds.umin, planner.bounds.umax, 0.1, 2.8,
-                      planner.geometry, planner.fparams, planner.iparams)
+    tr = planner.options.tracking
+    out = solve_group(states, refs, controls, traj, gains, np.array([True, False]), np.array(tr.Q), np.array(tr.R),
+                      planner.bounds.umin, planner.bounds.umax, 0.1, 2.8, planner.geometry, planner.params)
     return out, traj
 
 
@@ -142,15 +142,15 @@ def test_a_stalled_violation_stops_the_relinearisation_early(vehicle, timing, li
     loop stops once `stall_iterations` iterations bring no progress, at the plan it would have ended with."""
     (full, traj_full), (stalled, traj_stalled) = (_solve_pair_behind_parked(vehicle, timing, line, 5.5, s)
                                                   for s in (0, 3))
-    assert full[4] > 0.5 and abs(stalled[4] - full[4]) < 1e-3    # irreducible, and the same violation
-    assert stalled[0] <= 4 < full[0]
+    assert full.violation > 0.5 and abs(stalled.violation - full.violation) < 1e-3  # irreducible, the same
+    assert stalled.outer_iterations <= 4 < full.outer_iterations
     np.testing.assert_allclose(traj_stalled, traj_full, atol=1e-3)
 
 
 def test_stall_rule_leaves_a_clearable_pair_alone(vehicle, timing, line):
     (full, traj_full), (stalled, traj_stalled) = (_solve_pair_behind_parked(vehicle, timing, line, 8.0, s)
                                                   for s in (0, 3))
-    assert full[4] < 0.02 and full[:2] == stalled[:2]
+    assert full.violation < 0.02 and full[:2] == stalled[:2]
     np.testing.assert_array_equal(traj_stalled, traj_full)
 
 
@@ -163,7 +163,7 @@ def test_plans_in_conflict_are_solved_together_whatever_the_rule_grouping(vehicl
     refs = np.zeros((2, 21, 4))
     refs[0, :, 0], refs[0, :, 3] = 10.0 * t, 10.0                      # east from x = 0
     refs[1, :, 0], refs[1, :, 2], refs[1, :, 3] = 65.0 - 10.0 * t, np.pi, 10.0   # west from x = 65 m
-    planner = make_planner("admm", {"group_conflicts": group_conflicts}, vehicle, timing)
+    planner = make_planner("admm", {"group_conflicts": {"enabled": group_conflicts}}, vehicle, timing)
     plan = planner.plan(PlanningProblem(states=refs[:, 0].copy(), references=refs, vehicle_ids=np.arange(2),
                                         dt=0.1))
     worst = pair_values(plan.states[0], plan.states[1], planner.geometry)[0]

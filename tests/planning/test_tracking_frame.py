@@ -7,9 +7,9 @@ import pytest
 from scipy.optimize import minimize
 
 from codrive_cli.planning import PlanningProblem, make_planner
-from codrive_cli.planning.collision import make_geometry
-from codrive_cli.planning.ilqr import solve_tracking, tracking_cost
-from codrive_cli.planning.sqp import linearized_ocp, lq_objective
+from codrive_cli.planning.admm.collision import make_geometry
+from codrive_cli.planning.admm.ilqr import solve_tracking, tracking_cost
+from codrive_cli.planning.admm.sqp import linearized_ocp, lq_objective
 from codrive_cli.sim.bicycle import rollout
 
 Q = np.array([1.0, 10.0, 0.0, 0.1])  # along, across, theta, v
@@ -84,7 +84,7 @@ def test_cooperative_plans_keep_to_their_lanes_and_yield_in_the_path_frame(vehic
     keeps to its lane and the conflict is resolved along the paths."""
     states, refs = junction((18.0, 30.0))
     problem = PlanningProblem(states, refs, np.arange(8), 0.1)
-    plans = {frame: make_planner("admm", {"Q": tuple(Q), "tracking_frame": frame}, vehicle, timing).plan(problem)
+    plans = {frame: make_planner("admm", {"tracking": {"Q": tuple(Q), "frame": frame}}, vehicle, timing).plan(problem)
              for frame in ("world", "path")}
     for plan in plans.values():
         assert plan.stats["max_violation_m"] <= 0.02
