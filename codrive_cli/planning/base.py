@@ -27,7 +27,7 @@ class PlanningProblem:
     creeping: np.ndarray | None = None  # (N,) bool: crept in the previous cycle (planning/creep.py)
     reversed_m: np.ndarray | None = None       # (N,) [m] backed off so far in the present lock (planning/backoff.py)
     since_backoff_s: np.ndarray | None = None  # (N,) [s] since each last backed off (inf: never)
-    # (the last four: traffic_state.TrafficState.inputs, which carries them from cycle to cycle)
+    # (the last four: traffic.state.TrafficState.inputs, which carries them from cycle to cycle)
 
     def __post_init__(self) -> None:
         n = self.states.shape[0]
@@ -61,7 +61,7 @@ class PlanningProblem:
 @dataclass(frozen=True)
 class TrafficReport:
     """What one cycle's traffic mechanisms did, by vehicle id (empty for planners without them); the episode's
-    traffic state (traffic_state.TrafficState) is updated from it."""
+    traffic state (traffic.state.TrafficState) is updated from it."""
 
     creeping: tuple[int, ...] = ()          # creeping past standing vehicles (creep.py)
     backing: tuple[int, ...] = ()           # backing off to let a locked partner through (backoff.py)

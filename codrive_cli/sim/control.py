@@ -11,7 +11,7 @@ import numpy as np
 from codrive_cli.planning.admm.dynamics import steer_limits
 from codrive_cli.planning.base import PlanningProblem
 from codrive_cli.planning.episode_planner import episode_planner
-from codrive_cli.planning.traffic_state import TrafficState
+from codrive_cli.planning.traffic.state import TrafficState
 from codrive_cli.sim.world import World
 
 
@@ -21,7 +21,7 @@ def _wrap(angle: np.ndarray) -> np.ndarray:
 
 class PlanStage:
     """Stage, every re-plan: references to the stop lines (world.stop_s), the plan, the traffic mechanisms' state
-    (planning.traffic_state) and the speed floor backing off needs (world.speed_floor)."""
+    (planning.traffic.state) and the speed floor backing off needs (world.speed_floor)."""
 
     name, clock, after_step = "plan", "planning", False
 

@@ -11,7 +11,7 @@ Step k (t = k dT), each stage at its cadence, in this order:
   make_way    re-plan          sim/make_way.py        idle vehicles in a blocked one's way move on (make_way_after_s)
   stop_lines  re-plan          sim/stop_lines.py      junction stop lines and leader following (-> stop_s)
   plan        re-plan          sim/control.py         references and the fleet's plan; the traffic mechanisms'
-                                                      state (planning/traffic_state.py) (-> speed_floor)
+                                                      state (planning/traffic/state.py) (-> speed_floor)
   control     step             sim/control.py         the plan's control with its feedback gains (-> controls)
   step        step             sim/stepping.py        the exact bicycle from t to t + dT; trajectories, odometers
   serve       step, at t + dT  sim/serving.py         pickups and drop-offs within the pickup radius, next stops

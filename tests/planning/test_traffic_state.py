@@ -1,10 +1,10 @@
-"""The traffic mechanisms' state across cycles (planning.traffic_state): how long each vehicle has stood, who crept
+"""The traffic mechanisms' state across cycles (planning.traffic.state): how long each vehicle has stood, who crept
 or backed off in the last cycle, how far each has reversed in its present lock and when it last did."""
 
 import numpy as np
 
 from codrive_cli.planning.base import STANDING_SPEED, TrafficReport
-from codrive_cli.planning.traffic_state import TrafficState
+from codrive_cli.planning.traffic.state import TrafficState
 
 IDS = np.array([0, 1, 2])
 

@@ -13,4 +13,6 @@ Per planning cycle, in the order cooperative.AdmmPlanner runs them:
   6. the safety net (`safety.safety_net`, options `safety_net`): the vehicles of pairs still violated after
      planning brake, with the followers that braking endangers.
 The large-component caps and the stall stop are options of the re-linearisation loop itself (options `admm`).
+Their per-vehicle state across cycles (how long each has stood, who creeps or backs off, how far) has one owner,
+`state.TrafficState`; each cycle reports its decisions as a typed `base.TrafficReport` on the PlanResult.
 """
