@@ -36,9 +36,9 @@ def test_city_preset_fills_in_its_bundle(write_scenario):
 
 def test_the_scenario_overrides_the_preset_key_by_key(write_scenario):
     sc = load_scenario(write_scenario(admm_scenario(
-        preset="city", fleet={"size": 3, "wait_at": "lane"}, planner={"options": {"Q": [1, 1, 0, 0.1]}})))
-    assert sc.fleet.wait_at == "lane" and sc.planner.options["Q"] == [1, 1, 0, 0.1]
-    assert sc.planner.options["group_conflicts"] is True and sc.vehicle.lateral_grip == 7.0  # the rest stays
+        preset="city", fleet={"size": 3, "wait_at": "lane"}, planner={"options": {"tracking": {"Q": [1, 1, 0, 0.1]}}})))
+    assert sc.fleet.wait_at == "lane" and sc.planner.options["tracking"]["Q"] == [1, 1, 0, 0.1]
+    assert sc.planner.options["group_conflicts"]["enabled"] is True and sc.vehicle.lateral_grip == 7.0  # the rest stays
 
 
 def test_set_overrides_the_scenario_and_can_choose_the_preset(write_scenario):
@@ -56,7 +56,7 @@ def test_another_planner_gets_none_of_the_presets_planner_options(write_scenario
     assert sc.planner.name == "independent" and sc.planner.options == {}
     assert sc.following.mode == "leader"   # the rest of the bundle still applies
     admm = load_scenario(write_scenario(tiny_scenario(preset="city")), ["planner.name=admm"])
-    assert admm.planner.options["group_conflicts"] is True
+    assert admm.planner.options["group_conflicts"]["enabled"] is True
 
 
 def test_paper_preset_is_the_schemas_defaults(write_scenario):
