@@ -12,9 +12,6 @@ from typing import Any, Protocol
 
 import numpy as np
 
-FREE, TO_PICKUP, TO_DROPOFF, SCRIPTED = 0, 1, 2, 3
-STATUS_NAMES = {FREE: "free", TO_PICKUP: "to_pickup", TO_DROPOFF: "to_dropoff", SCRIPTED: "scripted"}
-
 
 @dataclass(frozen=True)
 class WorldView:
@@ -23,7 +20,7 @@ class WorldView:
     network: Any                 # codrive_cli.roads.RoadNetwork
     vehicle_ids: np.ndarray      # (N,) int
     vehicle_states: np.ndarray   # (N, 4) [x m, y m, theta rad, v m/s]
-    vehicle_status: np.ndarray   # (N,) int, FREE / TO_PICKUP / TO_DROPOFF / SCRIPTED
+    vehicle_status: np.ndarray   # (N,) int, codrive_cli.core.states FREE / TO_PICKUP / TO_DROPOFF / SCRIPTED
     vehicle_length: float        # [m]
     vehicle_width: float         # [m]
     request_ids: np.ndarray      # (U,) unassigned requests, int

@@ -1,7 +1,7 @@
 """Oriented-box geometry between vehicles: gaps, overlaps (collisions) and centre distances.
 
-A vehicle's box has length L and width W [m] and is centred `offset` [m] ahead of the state point (the rear
-axle of the bicycle model) along the heading theta.
+A vehicle's box (codrive_cli.core.boxes) has length L and width W [m] and is centred `offset` [m] ahead of the
+state point (the rear axle of the bicycle model) along the heading theta.
 """
 
 from __future__ import annotations
@@ -13,6 +13,8 @@ import numpy as np
 from numba import njit
 from scipy.spatial import cKDTree
 
+from codrive_cli.core.boxes import box_corners, box_gap
+
 
 class PairGeometry(NamedTuple):
     min_gap: float             # smallest box-to-box distance over all pairs [m] (0 when any overlap; inf if N < 2)
@@ -20,66 +22,12 @@ class PairGeometry(NamedTuple):
     overlaps: np.ndarray       # (K, 2) int64 pairs (i < j) whose boxes overlap
 
 
-@njit(cache=True, inline="always")
-def _corners(x, y, th, length, width, offset, out):
-    c, s = math.cos(th), math.sin(th)
-    cx, cy = x + offset * c, y + offset * s
-    hl, hw = 0.5 * length, 0.5 * width
-    signs = ((1.0, 1.0), (1.0, -1.0), (-1.0, -1.0), (-1.0, 1.0))
-    for k in range(4):
-        a, b = signs[k][0] * hl, signs[k][1] * hw
-        out[k, 0] = cx + a * c - b * s
-        out[k, 1] = cy + a * s + b * c
-
-
-@njit(cache=True)
-def _separated(p, q):
-    """Separating-axis test for two convex quadrilaterals (4, 2)."""
-    for poly in (p, q):
-        for k in range(4):
-            ex, ey = poly[(k + 1) % 4, 0] - poly[k, 0], poly[(k + 1) % 4, 1] - poly[k, 1]
-            nx, ny = -ey, ex
-            pmin, pmax, qmin, qmax = 1e300, -1e300, 1e300, -1e300
-            for m in range(4):
-                a = p[m, 0] * nx + p[m, 1] * ny
-                b = q[m, 0] * nx + q[m, 1] * ny
-                pmin, pmax = min(pmin, a), max(pmax, a)
-                qmin, qmax = min(qmin, b), max(qmax, b)
-            if pmax < qmin or qmax < pmin:
-                return True
-    return False
-
-
-@njit(cache=True)
-def _point_segment(px, py, ax, ay, bx, by):
-    ex, ey = bx - ax, by - ay
-    t = ((px - ax) * ex + (py - ay) * ey) / (ex * ex + ey * ey)
-    t = min(1.0, max(0.0, t))
-    dx, dy = px - (ax + t * ex), py - (ay + t * ey)
-    return math.sqrt(dx * dx + dy * dy)
-
-
-@njit(cache=True)
-def box_gap(p, q):
-    """Distance between two disjoint convex quadrilaterals, 0 if they overlap."""
-    if not _separated(p, q):
-        return 0.0
-    best = 1e300
-    for poly, other in ((p, q), (q, p)):
-        for m in range(4):
-            for k in range(4):
-                d = _point_segment(poly[m, 0], poly[m, 1], other[k, 0], other[k, 1],
-                                   other[(k + 1) % 4, 0], other[(k + 1) % 4, 1])
-                best = min(best, d)
-    return best
-
-
 @njit(cache=True)
 def _pair_geometry(states, length, width, offset):
     n = states.shape[0]
     corners = np.empty((n, 4, 2))
     for i in range(n):
-        _corners(states[i, 0], states[i, 1], states[i, 2], length, width, offset, corners[i])
+        box_corners(states[i, 0], states[i, 1], states[i, 2], length, width, offset, corners[i])
     reach = math.hypot(length, width)  # centres further apart than this cannot touch
     min_gap, min_center = np.inf, np.inf
     overlaps = np.empty((0, 2), np.int64)
@@ -104,11 +52,11 @@ def _pair_geometry(states, length, width, offset):
 
 
 @njit(cache=True)
-def _fleet_corners(states, length, width, offset):
+def _fleetbox_corners(states, length, width, offset):
     """(N, 4, 2) box corners of every vehicle [m]."""
     corners = np.empty((states.shape[0], 4, 2))
     for i in range(states.shape[0]):
-        _corners(states[i, 0], states[i, 1], states[i, 2], length, width, offset, corners[i])
+        box_corners(states[i, 0], states[i, 1], states[i, 2], length, width, offset, corners[i])
     return corners
 
 
@@ -124,7 +72,7 @@ def _pairs_array(hits):
 @njit(cache=True)
 def _listed_pair_geometry(states, pairs, length, width, offset):
     """Gap and overlap of the listed (i, j) pairs only. pairs: (K, 2) int64."""
-    corners = _fleet_corners(states, length, width, offset)
+    corners = _fleetbox_corners(states, length, width, offset)
     min_gap = np.inf
     hits = []
     for k in range(pairs.shape[0]):
@@ -147,7 +95,7 @@ def _grid_pair_geometry(states, length, width, offset, cell):
     closer than `cell` is examined (3 x 3 neighbouring cells). Exact whenever the nearest centres are closer than
     cell - reach; returns found=False otherwise (the caller falls back to a k-d tree)."""
     n = states.shape[0]
-    corners = _fleet_corners(states, length, width, offset)
+    corners = _fleetbox_corners(states, length, width, offset)
     cx, cy = np.empty(n), np.empty(n)
     for i in range(n):
         cx[i] = 0.5 * (corners[i, 0, 0] + corners[i, 2, 0])

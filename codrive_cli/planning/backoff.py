@@ -43,9 +43,9 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from codrive_cli.metrics.boxes import _corners, box_gap
+from codrive_cli.core.bicycle import step_state
+from codrive_cli.core.boxes import box_corners, box_gap
 from codrive_cli.planning.creep import MOVES_M, ROOM_TOLERANCE_M, keeps_clear, neighbours_of, plan_clearance
-from codrive_cli.sim.bicycle import step_state
 
 BACK_STEP_M = 0.25  # [m] resolution of the distance searched for
 IN_LINE_M = 1.75   # [m] a trailing car's rear axle off the axis of the one ahead, at most: half a lane
@@ -109,8 +109,8 @@ def sweep_clearance(plan, other, length, width, offset):
     theirs = np.empty((4, 2))
     best = np.inf
     for k in range(plan.shape[0]):
-        _corners(plan[k, 0], plan[k, 1], plan[k, 2], length, width, offset, mine)
-        _corners(other[k, 0], other[k, 1], other[k, 2], length, width, offset, theirs)
+        box_corners(plan[k, 0], plan[k, 1], plan[k, 2], length, width, offset, mine)
+        box_corners(other[k, 0], other[k, 1], other[k, 2], length, width, offset, theirs)
         best = min(best, box_gap(mine, theirs))
     return best
 

@@ -12,8 +12,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-PARKED_SPEED = 0.1  # [m/s] a vehicle with a zero-speed reference slower than this is parked
-STANDING_SPEED = 0.5  # [m/s] slower than this a vehicle stands: stood_s, and the admm planner's default hold speed
+from codrive_cli.core.states import PARKED_SPEED
 
 
 @dataclass(frozen=True)

@@ -200,7 +200,7 @@ class CentralizedPlanner:
         self.geometry = geometry_for(options, bounds.wheelbase)
 
     def plan(self, problem: PlanningProblem) -> PlanResult:
-        from codrive_cli.sim.bicycle import rollout
+        from codrive_cli.core.bicycle import rollout
 
         t0 = time.perf_counter()
         o, bnd = self.options, self.bounds

@@ -39,8 +39,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from codrive_cli.metrics.boxes import _corners, box_gap
-from codrive_cli.sim.bicycle import step_state
+from codrive_cli.core.bicycle import step_state
+from codrive_cli.core.boxes import box_corners, box_gap
 
 MOVES_M = 0.5            # [m] a plan shorter than this does not count as moving
 CREEP_LOOKAHEAD_M = 3.0  # [m] pure pursuit's look-ahead for a creeping vehicle
@@ -53,16 +53,16 @@ def plan_clearance(plan, pose, length, width, offset, brake_decel):
     braking straight to rest at brake_decel [m/s^2] from its last state (0 when the boxes overlap)."""
     mine = np.empty((4, 2))
     other = np.empty((4, 2))
-    _corners(pose[0], pose[1], pose[2], length, width, offset, other)
+    box_corners(pose[0], pose[1], pose[2], length, width, offset, other)
     best = np.inf
     for k in range(plan.shape[0]):
-        _corners(plan[k, 0], plan[k, 1], plan[k, 2], length, width, offset, mine)
+        box_corners(plan[k, 0], plan[k, 1], plan[k, 2], length, width, offset, mine)
         best = min(best, box_gap(mine, other))
     x, y, th, v = plan[-1, 0], plan[-1, 1], plan[-1, 2], max(plan[-1, 3], 0.0)
     stop = v * v / (2.0 * brake_decel) if brake_decel > 0 else 0.0
     for m in range(1, 5):
         s = stop * m / 4.0
-        _corners(x + s * math.cos(th), y + s * math.sin(th), th, length, width, offset, mine)
+        box_corners(x + s * math.cos(th), y + s * math.sin(th), th, length, width, offset, mine)
         best = min(best, box_gap(mine, other))
     return best
 

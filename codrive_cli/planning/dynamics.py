@@ -1,6 +1,6 @@
 """Jacobians of the exact discrete bicycle (CoDriveVLM eq. 23) for the iLQR and ADMM kernels.
 
-Notation as in `codrive_cli.sim.bicycle`: state z = [x m, y m, theta rad, v m/s], control u = [delta rad, a m/s^2],
+Notation as in `codrive_cli.core.bicycle`: state z = [x m, y m, theta rad, v m/s], control u = [delta rad, a m/s^2],
 wheelbase b [m], step dt [s], g = v dt sin(delta), r = sqrt(b^2 - g^2), f = b + v dt cos(delta) - r.
 
     A = d z+ / d z  (4, 4),  B = d z+ / d u  (4, 2)
@@ -16,7 +16,7 @@ import math
 import numpy as np
 from numba import njit
 
-from codrive_cli.sim.bicycle import step_state
+from codrive_cli.core.bicycle import step_state
 
 
 @njit(cache=True, inline="always")

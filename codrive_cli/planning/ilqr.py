@@ -34,8 +34,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
+from codrive_cli.core.bicycle import step_state
 from codrive_cli.planning.dynamics import accel_floor, linearize, steer_limit
-from codrive_cli.sim.bicycle import step_state
 
 
 class ILQRResult(NamedTuple):

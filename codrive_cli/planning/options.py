@@ -10,7 +10,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from codrive_cli.planning.base import STANDING_SPEED
+from codrive_cli.core.states import STANDING_SPEED
 
 
 class _Options(BaseModel):

@@ -34,8 +34,8 @@ import numpy as np
 from numba import njit
 from scipy.spatial import cKDTree
 
+from codrive_cli.core.bicycle import step_state
 from codrive_cli.planning.collision import pair_values
-from codrive_cli.sim.bicycle import step_state
 
 
 def candidate_pairs(traj: np.ndarray, distance: float, brake_decel: float = 0.0) -> np.ndarray:

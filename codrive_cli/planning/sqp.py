@@ -43,11 +43,11 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
+from codrive_cli.core.bicycle import step_state
 from codrive_cli.planning.admm import admm_solve, build_adjacency
 from codrive_cli.planning.collision import n_blocks, pair_rows_into, pair_values
 from codrive_cli.planning.dynamics import accel_floor, linearize, steer_limit
 from codrive_cli.planning.ilqr import add_state_gradient, add_state_hessian, tracking_cost
-from codrive_cli.sim.bicycle import step_state
 
 
 @njit(cache=True)

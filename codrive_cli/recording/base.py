@@ -11,11 +11,6 @@ from typing import Any, Protocol
 
 import numpy as np
 
-# request states, as logged
-WAITING, ASSIGNED, ONBOARD, ARRIVED, UNREACHABLE = 0, 1, 2, 3, 4
-REQUEST_STATE_NAMES = {WAITING: "waiting", ASSIGNED: "assigned", ONBOARD: "onboard", ARRIVED: "arrived",
-                       UNREACHABLE: "unreachable"}
-
 
 @dataclass(frozen=True)
 class StepFrame:
@@ -24,11 +19,11 @@ class StepFrame:
     t: float                      # [s]
     vehicle_ids: np.ndarray       # (N,) int
     states: np.ndarray            # (N, 4) [x m, y m, theta rad, v m/s]
-    status: np.ndarray            # (N,) int, codrive_cli.dispatch.base FREE / TO_PICKUP / TO_DROPOFF / SCRIPTED
+    status: np.ndarray            # (N,) int, codrive_cli.core.states FREE / TO_PICKUP / TO_DROPOFF / SCRIPTED
     request_ids: np.ndarray       # (R,) int, spawned requests so far
     request_origin: np.ndarray    # (R, 2) [m]
     request_destination: np.ndarray  # (R, 2) [m]
-    request_state: np.ndarray     # (R,) int, WAITING / ASSIGNED / ONBOARD / ARRIVED / UNREACHABLE
+    request_state: np.ndarray     # (R,) int, WAITING / ASSIGNED / ONBOARD / ARRIVED / UNREACHABLE (core.states)
     scalars: dict[str, float]     # e.g. response_rate, completion_rate, min_gap, mean_wait_s, plan_time_ms
 
 

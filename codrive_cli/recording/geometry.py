@@ -10,8 +10,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from codrive_cli.dispatch.base import FREE, SCRIPTED, TO_DROPOFF, TO_PICKUP
-from codrive_cli.recording.base import ARRIVED, ASSIGNED, ONBOARD, UNREACHABLE, WAITING
+from codrive_cli.core.states import ARRIVED, ASSIGNED, FREE, ONBOARD, SCRIPTED, TO_DROPOFF, TO_PICKUP, UNREACHABLE, WAITING
 
 # RGBA, following the paper's BEV legend: free green, occupied yellow/orange, scripted sky blue.
 VEHICLE_COLORS = {

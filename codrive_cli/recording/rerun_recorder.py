@@ -47,9 +47,9 @@ import pyarrow as pa
 import rerun as rr
 
 from codrive_cli.config.loader import run_id, scenario_hash
-from codrive_cli.dispatch.base import FREE
+from codrive_cli.core.states import ARRIVED, ASSIGNED, FREE, ONBOARD, REQUEST_STATE_NAMES
 from codrive_cli.recording import geometry as geo
-from codrive_cli.recording.base import ARRIVED, ASSIGNED, ONBOARD, REQUEST_STATE_NAMES, StepFrame
+from codrive_cli.recording.base import StepFrame
 from codrive_cli.recording.blueprint import (BEV_ROOT, DIALOGUE_ROOT, LOG_ROOT, MAP_ROOT, METRICS_ROOT,
                                              PLANNER_ROOT, episode_blueprint)
 from codrive_cli.recording.columns import column, offsets, times, values

@@ -242,7 +242,7 @@ def render_dispatch(world, size_px: tuple[int, int], px_per_m: float, box_offset
     Pooled service: `vehicle_labels` (N,) replace "V<id>" (e.g. "V3 2/4"); `next_stops`: per vehicle a list of
     ((x, y) [m], kind) with kind 0 pickup (ring) or 1 drop-off (filled circle), joined to the vehicle by a line.
     """
-    from codrive_cli.dispatch.base import FREE, SCRIPTED
+    from codrive_cli.core.states import FREE, SCRIPTED
 
     status = np.asarray(world.vehicle_status)
     states = np.asarray(world.vehicle_states, dtype=np.float64)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from codrive_cli.dispatch.base import FREE, SCRIPTED
+from codrive_cli.core.states import FREE, SCRIPTED
 from codrive_cli.service.model import FleetSchedules, Riders, ServiceConstraints
 
 _SLACK_M = 1.0   # searched a metre past each bound, so rounding never drops a leg that is exactly at it

@@ -13,8 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from codrive_cli.dispatch.base import FREE, SCRIPTED
-from codrive_cli.recording.base import ASSIGNED, WAITING
+from codrive_cli.core.states import ASSIGNED, FREE, SCRIPTED, WAITING
 from codrive_cli.service.batch import build_batch
 from codrive_cli.service.feasibility import best_insertion, evaluate_schedule
 from codrive_cli.service.model import DROPOFF, PICKUP, ServiceConstraints, VehicleState

@@ -7,7 +7,8 @@ import time
 
 import numpy as np
 
-from codrive_cli.planning.base import STANDING_SPEED, PlanningProblem
+from codrive_cli.core.states import STANDING_SPEED
+from codrive_cli.planning.base import PlanningProblem
 from codrive_cli.planning.dynamics import steer_limits
 from codrive_cli.planning.episode_planner import episode_planner
 from codrive_cli.sim.following import leader_stop_lines

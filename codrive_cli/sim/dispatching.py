@@ -14,8 +14,8 @@ from functools import lru_cache
 import numpy as np
 from scipy.spatial import cKDTree
 
+from codrive_cli.core.states import FREE
 from codrive_cli.dispatch import DispatchContext, WorldView, invalid_pairs_reason, make_dispatcher
-from codrive_cli.dispatch.base import FREE
 from codrive_cli.sim.fleet import DROPOFF, PICKUP
 from codrive_cli.sim.world import World
 

@@ -23,13 +23,13 @@ import numpy as np
 import pandas as pd
 
 from codrive_cli.config import Scenario, run_id, scenario_hash
+from codrive_cli.core.bicycle import step_fleet
+from codrive_cli.core.states import SCRIPTED
 from codrive_cli.dispatch import make_dispatcher
-from codrive_cli.dispatch.base import SCRIPTED
 from codrive_cli.io.atomic import write_json, write_parquet, write_text
 from codrive_cli.memory.snapshot import memory_fingerprint
 from codrive_cli.metrics.episode import request_summary
 from codrive_cli.recording import make_recorder
-from codrive_cli.sim.bicycle import step_fleet
 from codrive_cli.sim.control import PlanStage
 from codrive_cli.sim.dispatching import DispatchStage
 from codrive_cli.sim.journal import Journal

@@ -7,7 +7,7 @@ import math
 import numpy as np
 from scipy.spatial import cKDTree
 
-from codrive_cli.dispatch.base import FREE, SCRIPTED, TO_DROPOFF, TO_PICKUP
+from codrive_cli.core.states import FREE, SCRIPTED, TO_DROPOFF, TO_PICKUP
 from codrive_cli.roads.routing import Route, make_route
 from codrive_cli.sim.reference import hold_reference, sample_reference, speed_caps
 

@@ -19,10 +19,9 @@ import time
 
 import numpy as np
 
-from codrive_cli.dispatch.base import TO_DROPOFF, TO_PICKUP
+from codrive_cli.core.states import STANDING_SPEED, TO_DROPOFF, TO_PICKUP
 from codrive_cli.roads.builder import LANE_CHANGE_AHEAD_M
 from codrive_cli.roads.routing import attach_ends, make_route
-from codrive_cli.sim.make_way import STANDING_SPEED
 
 SPREAD_M = LANE_CHANGE_AHEAD_M   # a jam covers its lane this far either side: no lane change leaps over it [m]
 

@@ -24,11 +24,10 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from codrive_cli.dispatch.base import FREE, TO_DROPOFF, TO_PICKUP
+from codrive_cli.core.states import FREE, STANDING_SPEED, TO_DROPOFF, TO_PICKUP
 from codrive_cli.planning.collision import geometry_for
 from codrive_cli.planning.options import PLANNER_OPTIONS, CollisionOptions
 
-STANDING_SPEED = 0.5   # [m/s]
 LOOK_AHEAD_M = 14.0    # a blocked vehicle's route looked along, from its rear axle [m]
 MOVE_ON_M = (40.0, 60.0, 80.0, 100.0, 130.0, 160.0)   # a vehicle making way heads for the kerb this far ahead [m]
 ROOM_M = 12.0          # a kerb place with no standing vehicle this close leaves room to pull out [m]

@@ -11,11 +11,10 @@ import math
 
 import numpy as np
 
-from codrive_cli.dispatch.base import FREE, TO_DROPOFF, TO_PICKUP
+from codrive_cli.core.states import ARRIVED, FREE, TO_DROPOFF, TO_PICKUP, UNREACHABLE
 from codrive_cli.io.stream import TableStream
 from codrive_cli.metrics.boxes import pair_geometry
 from codrive_cli.recording import NullRecorder, StepFrame
-from codrive_cli.recording.base import ARRIVED, UNREACHABLE
 from codrive_cli.sim.world import World
 
 STEP_COLUMNS = ["t", "spawned", "waiting", "assigned", "onboard", "arrived", "picked", "n_free", "n_busy",

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from codrive_cli.dispatch.base import FREE
+from codrive_cli.core.states import FREE
 from codrive_cli.pooling.rebalancing import CellGrid, arrival_rates, plan_rebalancing
 from codrive_cli.service.metrics import OccupancyMeter, pooling_metrics
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from codrive_cli.recording.base import ARRIVED, ASSIGNED, ONBOARD, UNREACHABLE, WAITING
+from codrive_cli.core.states import ARRIVED, ASSIGNED, ONBOARD, UNREACHABLE, WAITING
 
 
 @dataclass(frozen=True)

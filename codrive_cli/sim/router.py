@@ -12,8 +12,7 @@ import time
 
 import numpy as np
 
-from codrive_cli.dispatch.base import SCRIPTED
-from codrive_cli.recording.base import ASSIGNED, WAITING
+from codrive_cli.core.states import ASSIGNED, SCRIPTED, WAITING
 from codrive_cli.roads.routing import attach_ends, lead_in, make_route
 from codrive_cli.sim.fleet import PICKUP
 from codrive_cli.sim.world import World

@@ -15,7 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from codrive_cli.dispatch.base import SCRIPTED, Decision, WorldView
+from codrive_cli.core.states import SCRIPTED
+from codrive_cli.dispatch.base import Decision, WorldView
 from codrive_cli.render.bev import encode_png, render_dispatch
 from codrive_cli.vlm import prompts
 from codrive_cli.vlm.answer import AnswerError, parse_pooled

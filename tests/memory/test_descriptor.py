@@ -4,7 +4,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from codrive_cli.dispatch.base import FREE, TO_PICKUP
+from codrive_cli.core.states import FREE, TO_PICKUP
 from codrive_cli.memory.descriptor import DIMENSION, bev_descriptor
 from codrive_cli.render import dispatch_view, palette
 from vlm_situation import make_context

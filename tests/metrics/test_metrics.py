@@ -6,7 +6,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from codrive_cli.metrics.boxes import box_gap, pair_geometry
+from codrive_cli.core.boxes import box_gap
+from codrive_cli.metrics.boxes import pair_geometry
 from codrive_cli.metrics.episode import distance_penalty_slots, request_summary
 
 NAN = float("nan")

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from codrive_cli.core.bicycle import step_fleet
 from codrive_cli.metrics.boxes import pair_geometry
 from codrive_cli.planning import PlanningProblem, make_planner
 from codrive_cli.planning.backoff import BackoffParams, backing_vehicles, cycle_reach_m, reverse_plan
-from codrive_cli.sim.bicycle import step_fleet
 
 BOX = (4.7, 1.8, 1.4)  # length, width, centre ahead of the rear axle [m] (the conftest vehicle)
 H, DT, WHEELBASE = 20, 0.1, 2.8

@@ -4,8 +4,8 @@ the closest-approach normals (AdmmOptions.brake_normal), and still stops for one
 import numpy as np
 import pytest
 
+from codrive_cli.core.bicycle import step_fleet
 from codrive_cli.planning import PlanningProblem, make_planner
-from codrive_cli.sim.bicycle import step_fleet
 
 H, DT = 20, 0.1
 

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
+from codrive_cli.core.bicycle import rollout
 from codrive_cli.planning import PlanningProblem, make_planner
 from codrive_cli.planning.collision import make_geometry, pair_values
-from codrive_cli.sim.bicycle import rollout
 
 
 class Fixed:

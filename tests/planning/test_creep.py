@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from codrive_cli.core.bicycle import step_fleet
 from codrive_cli.metrics.boxes import pair_geometry
 from codrive_cli.planning import PlanningProblem, make_planner
 from codrive_cli.planning.creep import braking_poses, creeping_vehicles, keeps_clear, plan_clearance
-from codrive_cli.sim.bicycle import step_fleet
 
 BOX = (4.7, 1.8, 1.4)  # length, width, centre ahead of the rear axle [m] (the conftest vehicle)
 

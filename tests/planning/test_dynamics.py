@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
+from codrive_cli.core.bicycle import step_state
 from codrive_cli.planning.dynamics import jacobians
-from codrive_cli.sim.bicycle import step_state
 
 
 def _step(z, u, dt=0.1, b=2.8):

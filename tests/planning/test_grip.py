@@ -4,13 +4,13 @@ v^2 tan(delta) / b stays within the tyres' grip, in every planner and in the pla
 import numpy as np
 import pytest
 
+from codrive_cli.core.bicycle import rollout
 from codrive_cli.planning import make_planner
 from codrive_cli.planning.base import PlanningProblem
 from codrive_cli.planning.centralized import solve_ocp
 from codrive_cli.planning.dynamics import steer_limit, steer_limits
 from codrive_cli.planning.ilqr import solve_tracking
 from codrive_cli.planning.collision import geometry_for
-from codrive_cli.sim.bicycle import rollout
 
 Q = np.array([1.0, 1.0, 0.0, 0.1])
 R = np.array([10.0, 0.1])

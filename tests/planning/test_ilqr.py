@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
+from codrive_cli.core.bicycle import rollout
 from codrive_cli.planning.ilqr import box_qp2, solve_tracking, tracking_cost
-from codrive_cli.sim.bicycle import rollout
 
 Q = np.array([1.0, 1.0, 0.0, 0.1])
 R = np.array([10.0, 0.1])

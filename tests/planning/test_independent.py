@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
+from codrive_cli.core.bicycle import rollout, step_state
 from codrive_cli.planning import PlanningProblem, make_planner
-from codrive_cli.sim.bicycle import rollout, step_state
 
 
 @pytest.fixture

@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 
 from codrive_cli.config import load_scenario
-from codrive_cli.sim.bicycle import step_fleet
+from codrive_cli.core.bicycle import step_fleet
 from codrive_cli.sim.episode import run_episode
 
 SAFETY = Path(__file__).resolve().parents[2] / "scenarios" / "safety"

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
+from codrive_cli.core.bicycle import rollout
 from codrive_cli.planning import PlanningProblem, make_planner
 from codrive_cli.planning.collision import make_geometry
 from codrive_cli.planning.ilqr import solve_tracking, tracking_cost
 from codrive_cli.planning.sqp import linearized_ocp, lq_objective
-from codrive_cli.sim.bicycle import rollout
 
 Q = np.array([1.0, 10.0, 0.0, 0.1])  # along, across, theta, v
 R = np.array([10.0, 0.1])

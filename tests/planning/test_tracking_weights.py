@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 
 from codrive_cli.config import load_scenario
+from codrive_cli.core.bicycle import step_fleet
 from codrive_cli.planning import make_planner
 from codrive_cli.planning.base import PlanningProblem
-from codrive_cli.sim.bicycle import step_fleet
 from codrive_cli.sim.reference import sample_reference, speed_caps
 
 CITY = Path(__file__).resolve().parents[2] / "scenarios" / "city" / "city-1000.yaml"

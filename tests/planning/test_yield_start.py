@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
+from codrive_cli.core.bicycle import rollout
 from codrive_cli.planning import PlanningProblem, make_planner
 from codrive_cli.planning.sqp import _give_way, yielder
-from codrive_cli.sim.bicycle import rollout
 
 REACH = 7.0
 CITY_Q = [1.0, 1.0, 20.0, 2.0]   # the city scenarios' tracking weights

@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from codrive_cli.dispatch.base import FREE, TO_DROPOFF
+from codrive_cli.core.states import FREE, TO_DROPOFF
 from codrive_cli.recording import geometry as geo
 
 

@@ -11,9 +11,9 @@ import pytest
 import rerun as rr
 
 from codrive_cli.config.schema import Scenario
-from codrive_cli.dispatch.base import FREE, TO_DROPOFF, TO_PICKUP
+from codrive_cli.core.states import ASSIGNED, FREE, TO_DROPOFF, TO_PICKUP, WAITING
 from codrive_cli.recording import geometry as geo
-from codrive_cli.recording.base import ASSIGNED, WAITING, StepFrame
+from codrive_cli.recording.base import StepFrame
 from codrive_cli.recording.rerun_recorder import RerunRecorder
 from codrive_cli.roads import load_network
 from rrd_reader import Recording

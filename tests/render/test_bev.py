@@ -6,9 +6,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from codrive_cli.dispatch.base import FREE, SCRIPTED, TO_DROPOFF, TO_PICKUP, WorldView
-from codrive_cli.render import decode_png, dispatch_view, encode_png, fit_view, grouping_view
-from codrive_cli.render import palette
+from codrive_cli.core.states import FREE, SCRIPTED, TO_DROPOFF, TO_PICKUP
+from codrive_cli.dispatch.base import WorldView
+from codrive_cli.render import decode_png, dispatch_view, encode_png, fit_view, grouping_view, palette
 from codrive_cli.render.bev import View
 from codrive_cli.roads import Lane
 

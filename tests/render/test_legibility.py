@@ -6,7 +6,8 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from codrive_cli.dispatch.base import FREE, TO_PICKUP, WorldView
+from codrive_cli.core.states import FREE, TO_PICKUP
+from codrive_cli.dispatch.base import WorldView
 from codrive_cli.render import palette, render_dispatch, render_grouping
 from codrive_cli.render.labels import intersects, place_labels
 from codrive_cli.render.markings import compute_markings

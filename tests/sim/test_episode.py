@@ -99,7 +99,7 @@ def test_scripted_head_on_collides_without_coordination(tmp_path):
 
 
 def test_executed_trajectory_satisfies_the_bicycle_dynamics(tmp_path):
-    from codrive_cli.sim.bicycle import step_fleet
+    from codrive_cli.core.bicycle import step_fleet
 
     sc = tiny_scenario(fleet={"size": 1, "scripted": [{"path": [[0, 0], [120, 0], [140, 20]], "start_speed": 0.0}]},
                        requests={"model": "none"}, timing={"duration_s": 30.0})

@@ -7,7 +7,7 @@ import pytest
 from scipy.sparse.csgraph import dijkstra
 
 from codrive_cli.config.schema import Scenario
-from codrive_cli.dispatch.base import FREE, TO_DROPOFF, TO_PICKUP
+from codrive_cli.core.states import FREE, TO_DROPOFF, TO_PICKUP
 from codrive_cli.recording import make_recorder
 from codrive_cli.sim.jams import SPREAD_M, JamAvoidance
 from codrive_cli.sim.journal import Journal

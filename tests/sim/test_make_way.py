@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from codrive_cli.config.schema import Scenario
-from codrive_cli.dispatch.base import FREE, TO_PICKUP
+from codrive_cli.core.states import FREE, TO_PICKUP
 from codrive_cli.sim.journal import Journal
 from codrive_cli.sim.make_way import ROOM_M, SPOT_M, MakeWay
 from codrive_cli.sim.router import Router

@@ -11,7 +11,8 @@ from types import SimpleNamespace
 import numpy as np
 
 from codrive_cli.config import validate
-from codrive_cli.dispatch.base import FREE, TO_PICKUP, DispatchContext, WorldView
+from codrive_cli.core.states import FREE, TO_PICKUP
+from codrive_cli.dispatch.base import DispatchContext, WorldView
 from codrive_cli.roads import Lane
 from support import tiny_scenario
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from codrive_cli.sim.bicycle import rollout, step_fleet
+from codrive_cli.core.bicycle import rollout, step_fleet
 
 B = 2.8
 

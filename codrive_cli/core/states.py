@@ -1,0 +1,18 @@
+"""The states a vehicle and a request go through, and the speeds below which a vehicle counts as still.
+
+Vehicle status (the episode's `fleet.status`, `WorldView.vehicle_status`): FREE (idle, may be dispatched),
+TO_PICKUP, TO_DROPOFF, SCRIPTED (follows a user-given path). Request state (as logged): WAITING, ASSIGNED,
+ONBOARD, ARRIVED, UNREACHABLE.
+"""
+
+from __future__ import annotations
+
+FREE, TO_PICKUP, TO_DROPOFF, SCRIPTED = 0, 1, 2, 3
+STATUS_NAMES = {FREE: "free", TO_PICKUP: "to_pickup", TO_DROPOFF: "to_dropoff", SCRIPTED: "scripted"}
+
+WAITING, ASSIGNED, ONBOARD, ARRIVED, UNREACHABLE = 0, 1, 2, 3, 4
+REQUEST_STATE_NAMES = {WAITING: "waiting", ASSIGNED: "assigned", ONBOARD: "onboard", ARRIVED: "arrived",
+                       UNREACHABLE: "unreachable"}
+
+PARKED_SPEED = 0.1  # [m/s] a vehicle with a zero-speed reference slower than this is parked
+STANDING_SPEED = 0.5  # [m/s] slower than this a vehicle stands: stood_s, and the admm planner's default hold speed
