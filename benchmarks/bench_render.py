@@ -14,7 +14,8 @@ import time
 
 import numpy as np
 
-from codrive_cli.dispatch.base import FREE, TO_PICKUP, WorldView
+from codrive_cli.core.states import FREE, TO_PICKUP
+from codrive_cli.dispatch.base import WorldView
 from codrive_cli.render import encode_png, render_dispatch
 from codrive_cli.roads import load_network
 
