@@ -13,8 +13,8 @@ from typing import Annotated, Any, Literal
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from codrive_cli.config.density import RecordingDensity, TrajectoryDensity
-from codrive_cli.config.demand import GeneratedDemand, TripTable
 from codrive_cli.config.service import Rebalancing, Service
+from codrive_cli.demand.options import GeneratedDemand, TripTable
 
 PositiveFloat = float
 

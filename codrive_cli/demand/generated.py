@@ -21,8 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.sparse.csgraph import connected_components
 
-from codrive_cli.config.demand import GeneratedDemand
 from codrive_cli.demand.errors import RequestFileError
+from codrive_cli.demand.options import GeneratedDemand
 from codrive_cli.demand.schedule import Schedule, specs_from_arrays
 
 MAX_CELLS = 2000   # the (C, C) destination table stays <= 32 MB

@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from codrive_cli.config.demand import TripTable
 from codrive_cli.demand.columns import detect, header, read_columns, read_zone_centroids
 from codrive_cli.demand.errors import TripTableError
+from codrive_cli.demand.options import TripTable
 from codrive_cli.demand.schedule import Schedule, Skips, specs_from_arrays
 from codrive_cli.demand.snapping import SnapIndex
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from codrive_cli.config.demand import GeneratedDemand
+from codrive_cli.demand.options import GeneratedDemand
 from codrive_cli.config.schema import Timing
 from codrive_cli.demand.generated import generated_schedule
 

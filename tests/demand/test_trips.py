@@ -4,7 +4,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from codrive_cli.config.demand import TripTable
+from codrive_cli.demand.options import TripTable
 from codrive_cli.demand import Schedule, TripTableError, build_schedule
 from codrive_cli.demand.columns import detect
 from codrive_cli.demand.trips import trips_schedule

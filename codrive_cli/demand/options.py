@@ -1,4 +1,5 @@
-"""Scenario config for real and generated demand: `requests.trips` (trip tables) and `requests.generated`.
+"""The demand's options models, composed by the scenario schema: `requests.trips` (trip tables) and
+`requests.generated`.
 
 A trip table's times are seconds (numeric columns) or datetimes (TLC tables); `start`/`end` take the same
 kind. Simulated time t_sim = (t - start) * time_scale. Geographic columns (lon/lat) need a map with a
@@ -12,7 +13,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-# Column roles a trip table can fill (see codrive_cli/demand/columns.py for the names detected per schema).
+# Column roles a trip table can fill (see columns.py for the names detected per schema).
 COLUMN_ROLES = ("t", "t_end", "o_lon", "o_lat", "d_lon", "d_lat", "ox", "oy", "dx", "dy", "o_zone", "d_zone",
                 "party")
 
