@@ -118,18 +118,3 @@ def scenario_hash(scenario: Scenario) -> str:
     payload = scenario.model_dump(mode="json", exclude={"output"})
     text = json.dumps(payload, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()
-
-
-def run_id(scenario: Scenario) -> str:
-    """`output.run_name`, else `<name>-<hash>`: the hash of the scenario and, for a run that reads the memory, of the
-    memory's content too (codrive_cli.memory.snapshot), so runs against different memories never share a folder."""
-    if scenario.output.run_name:
-        return scenario.output.run_name
-    digest = scenario_hash(scenario)
-    if scenario.memory.enabled:
-        from codrive_cli.memory.snapshot import memory_fingerprint
-
-        memory = memory_fingerprint(scenario)
-        if memory is not None:
-            digest = hashlib.sha256(f"{digest}+memory:{memory}".encode()).hexdigest()
-    return f"{scenario.name}-{digest[:10]}"

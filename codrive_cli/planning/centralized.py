@@ -142,7 +142,7 @@ def solve_ocp(states, refs, controls0, traj0, moving, Q, R, umin, umax, dt, b, g
     acceleration |v_k^2 tan(delta_k) / b| <= grip [m/s^2] when finite (the planners' steering bound); path_frame:
     Q's position weights along and across the reference heading (ilqr.py).
     Returns (controls, states, solve_time_s, success)."""
-    from codrive_cli.planning.sqp import _close
+    from codrive_cli.planning.sqp import come_within
 
     ca = _casadi()
     n, H = controls0.shape[:2]
@@ -170,7 +170,7 @@ def solve_ocp(states, refs, controls0, traj0, moving, Q, R, umin, umax, dt, b, g
         opti.set_initial(Z[i], traj0[i])
     for i in range(n):
         for j in range(i + 1, n):
-            if (moving[i] or moving[j]) and _close(traj0[i], traj0[j], pair_cutoff):
+            if (moving[i] or moving[j]) and come_within(traj0[i], traj0[j], pair_cutoff):
                 t_stop = max(traj0[i, -1, 3], traj0[j, -1, 3], 0.0) / geom[6] if geom[7] > 0 else 0.0
                 shifts = normal_shifts(traj0[i], traj0[j], geom, t_stop)
                 opti.subject_to(rows(Z[i], Z[j], t_stop, ca.DM(shifts)) >= 0)

@@ -51,7 +51,8 @@ from codrive_cli.planning.ilqr import add_state_gradient, add_state_hessian, tra
 
 
 @njit(cache=True)
-def _close(zi, zj, cutoff):
+def come_within(zi, zj, cutoff):
+    """True when two trajectories (H+1, 4) come within cutoff [m] of each other at a step k >= 1."""
     c2 = cutoff * cutoff
     for k in range(1, zi.shape[0]):
         if (zi[k, 0] - zj[k, 0]) ** 2 + (zi[k, 1] - zj[k, 1]) ** 2 < c2:
@@ -61,9 +62,9 @@ def _close(zi, zj, cutoff):
 
 @njit(cache=True)
 def _close_braking(zi, zj, cutoff, geom):
-    """_close, or terminal states within cutoff plus both braking distances (v^2 / 2 d): the braking envelope's
+    """come_within, or terminal states within cutoff plus both braking distances (v^2 / 2 d): the braking envelope's
     rows (collision.py) reach that far, so a pair closing at speed gets its rows before it is too late to brake."""
-    if _close(zi, zj, cutoff):
+    if come_within(zi, zj, cutoff):
         return True
     if geom[7] <= 0:
         return False
@@ -359,7 +360,7 @@ def interaction_labels(traj, moving, distance):
     parent = np.arange(n)
     for i in range(n):
         for j in range(i + 1, n):
-            if (moving[i] or moving[j]) and _close(traj[i], traj[j], distance):
+            if (moving[i] or moving[j]) and come_within(traj[i], traj[j], distance):
                 ri = _root(parent, i)
                 rj = _root(parent, j)
                 if ri != rj:

@@ -46,7 +46,7 @@ import numpy as np
 import pyarrow as pa
 import rerun as rr
 
-from codrive_cli.config.loader import run_id, scenario_hash
+from codrive_cli.config import scenario_hash
 from codrive_cli.core.states import ARRIVED, ASSIGNED, FREE, ONBOARD, REQUEST_STATE_NAMES
 from codrive_cli.recording import geometry as geo
 from codrive_cli.recording.base import StepFrame
@@ -356,7 +356,7 @@ class RerunRecorder:
         stream.set_log_tick_enabled(False)
         self._memory = stream.memory_recording()
         self._file = SegmentedRrd(self.path)
-        stream.send_recording_name(run_id(scenario))
+        stream.send_recording_name(self._run_dir.name)   # the run id: the episode records into <out>/<run_id>/
         stream.send_property("codrive", rr.AnyValues(rerun_sdk=RERUN_VERSION, scenario=scenario.name,
                                                      scenario_hash=scenario_hash(scenario), seed=scenario.seed))
         stream.log("meta/scenario", rr.TextDocument(json.dumps(scenario.model_dump(mode="json"), indent=2),

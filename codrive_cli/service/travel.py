@@ -18,6 +18,7 @@ once, then looked up by local index.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import scipy.sparse as sp
@@ -628,6 +629,12 @@ class RoadTravel:
         """All pairwise distances among `nodes` (K,), for one dispatch cycle."""
         unique, inverse = np.unique(np.asarray(nodes, np.int64).reshape(-1), return_inverse=True)
         return TravelTable(unique, self.node_distances(unique, unique, limit_m), self.speed_mps, inverse)
+
+
+@lru_cache(maxsize=4)
+def shared_road_travel(network, speed_mps: float) -> RoadTravel:
+    """One RoadTravel per (network, speed [m/s]), shared by the stages of a run: the network is contracted once."""
+    return RoadTravel(network, speed_mps)
 
 
 @dataclass(frozen=True)

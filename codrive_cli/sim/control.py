@@ -10,7 +10,7 @@ import numpy as np
 from codrive_cli.core.states import STANDING_SPEED
 from codrive_cli.planning.base import PlanningProblem
 from codrive_cli.planning.dynamics import steer_limits
-from codrive_cli.planning.episode_planner import episode_planner
+from codrive_cli.sim.episode_planner import episode_planner
 from codrive_cli.sim.following import leader_stop_lines
 from codrive_cli.sim.junctions import JunctionControl
 from codrive_cli.sim.jams import JamAvoidance

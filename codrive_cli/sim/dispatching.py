@@ -9,7 +9,6 @@ the fleet size: Euclidean pairs come from a KD-tree, road distances from bounded
 from __future__ import annotations
 
 import time
-from functools import lru_cache
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -18,13 +17,6 @@ from codrive_cli.core.states import FREE
 from codrive_cli.dispatch import DispatchContext, WorldView, invalid_pairs_reason, make_dispatcher
 from codrive_cli.sim.fleet import DROPOFF, PICKUP
 from codrive_cli.sim.world import World
-
-
-@lru_cache(maxsize=4)
-def _road_travel(network, speed_mps: float):
-    from codrive_cli.service.travel import RoadTravel
-
-    return RoadTravel(network, speed_mps)
 
 
 def candidate_mask(src_xy: np.ndarray, dst_xy: np.ndarray, radius_m: float | None,
@@ -51,7 +43,9 @@ def distance_matrix(kind: str, network, src_xy: np.ndarray, src_heading: np.ndar
     if kind == "road":
         if not len(src_xy) or not len(dst_xy):
             return np.full((len(src_xy), len(dst_xy)), np.inf)
-        travel = _road_travel(network, float(speed_mps))
+        from codrive_cli.service.travel import shared_road_travel
+
+        travel = shared_road_travel(network, float(speed_mps))
         d = travel.node_distances(network.nearest_nodes(src_xy, src_heading), network.nearest_nodes(dst_xy),
                                   limit_m=np.inf if limit_m is None else limit_m)
     else:

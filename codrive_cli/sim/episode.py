@@ -22,7 +22,7 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
-from codrive_cli.config import Scenario, run_id, scenario_hash
+from codrive_cli.config import Scenario, scenario_hash
 from codrive_cli.core.bicycle import step_fleet
 from codrive_cli.core.states import SCRIPTED
 from codrive_cli.dispatch import make_dispatcher
@@ -32,6 +32,7 @@ from codrive_cli.metrics.episode import request_summary
 from codrive_cli.recording import make_recorder
 from codrive_cli.sim.control import PlanStage
 from codrive_cli.sim.dispatching import DispatchStage
+from codrive_cli.sim.identity import run_id
 from codrive_cli.sim.journal import Journal
 from codrive_cli.sim.junctions import NO_JUNCTION_STATS
 from codrive_cli.sim.rebalancing_stage import PoolingStage

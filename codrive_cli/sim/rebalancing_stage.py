@@ -89,13 +89,13 @@ class PoolingStage:
 
 def direct_ride_s(world, frame) -> np.ndarray:
     """(n,) direct road ride time [s] at vehicle.v_ref of each completed request in the table, NaN otherwise."""
-    from codrive_cli.sim.dispatching import _road_travel
+    from codrive_cli.service.travel import shared_road_travel
 
     out = np.full(len(frame), np.nan)
     done = np.flatnonzero(frame["t_arrival"].notna().to_numpy())
     if not done.size:
         return out
-    travel = _road_travel(world.network, float(world.scenario.vehicle.v_ref))
+    travel = shared_road_travel(world.network, float(world.scenario.vehicle.v_ref))
     net = world.network
     o = net.nearest_nodes(frame[["origin_x", "origin_y"]].to_numpy(float)[done])
     d = net.nearest_nodes(frame[["destination_x", "destination_y"]].to_numpy(float)[done])

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from codrive_cli.config.loader import run_id
+from codrive_cli.sim.identity import run_id
 from codrive_cli.sweep.index import DONE, FAILED, record_failure, run_status
 
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")

@@ -29,8 +29,9 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from codrive_cli.config.loader import ScenarioError, load_raw, load_scenario, parse_override, run_id
+from codrive_cli.config.loader import ScenarioError, load_raw, load_scenario, parse_override
 from codrive_cli.config.schema import DistanceKind, Scenario
+from codrive_cli.sim.identity import run_id
 
 # Methods known by name beyond the dispatcher names (`methods: [codrivevlm]` or `--methods codrivevlm`).
 METHOD_PRESETS: dict[str, dict[str, Any]] = {

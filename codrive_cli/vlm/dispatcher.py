@@ -73,7 +73,7 @@ class VLMDispatcher:
         self.bank = self.reflector = None
         if scenario.memory.enabled:
             from codrive_cli.memory.bank import MemoryBank
-            from codrive_cli.memory.reflection import Reflector
+            from codrive_cli.vlm.reflection import Reflector
 
             self.bank = bank or MemoryBank.for_run(scenario.memory, run_dir)  # snapshot in, new items to run_dir
             self.reflector = Reflector(self.bank, scenario.memory, self.templates, self.client, Path(run_dir).name)
@@ -103,7 +103,7 @@ class VLMDispatcher:
         pairs, reason = self._validated(ctx, completion.text)
         record["parsed"] = pairs
         if self.reflector is not None:  # judged later, when the pickups are known (on_outcome)
-            from codrive_cli.memory.reflection import PendingDecision
+            from codrive_cli.vlm.reflection import PendingDecision
 
             kept = tuple(tuple(p) for p in pairs) if reason is None else ()
             self.reflector.track(PendingDecision(ctx.t, ctx, now.png, now.human, completion.text, kept, query, reason))

@@ -6,8 +6,8 @@ import json
 from typer.testing import CliRunner
 
 from codrive_cli.config import validate
-from codrive_cli.memory import cli_ops
-from codrive_cli.memory.cli import memory_app
+from codrive_cli.cli import memory_ops
+from codrive_cli.cli.memory import memory_app
 from codrive_cli.memory.snapshot import load_snapshot, memory_fingerprint, run_items
 from codrive_cli.sim.episode import run_episode
 from codrive_cli.vlm.stub_server import image_urls, reverse_order_reply
@@ -24,9 +24,9 @@ def scenario(tmp_path, api_base="http://127.0.0.1:9/v1", **memory):
 
 
 def test_seeded_memory_reaches_the_prompts_without_leaving_the_machine(tmp_path, stub, no_internet):
-    report = cli_ops.seed(scenario(tmp_path), episodes=2)
+    report = memory_ops.seed(scenario(tmp_path), episodes=2)
     assert report["added"] >= 2 and report["space"] == "offline-v1"
-    seeded = cli_ops.list_items(tmp_path / "memory_db", limit=100)
+    seeded = memory_ops.list_items(tmp_path / "memory_db", limit=100)
     assert {row["kind"] for row in seeded} == {"seed"} and all(row["pairs"] for row in seeded)
 
     server = stub(reverse_order_reply)
@@ -54,7 +54,7 @@ def test_memory_commands(tmp_path, write_scenario, no_internet):
     assert seeded.exit_code == 0, seeded.output
     assert "added" in seeded.output and "offline-v1" in seeded.output
     db = str(tmp_path / "db")
-    stats = cli_ops.stats(tmp_path / "db")
+    stats = memory_ops.stats(tmp_path / "db")
     n = stats["spaces"]["offline-v1"]["items"]
     assert n >= 1 and stats["images"] == n and stats["spaces"]["offline-v1"]["by_kind"] == {"seed": n}
     listed = runner.invoke(memory_app, ["list", "--path", db])
@@ -66,15 +66,15 @@ def test_memory_commands(tmp_path, write_scenario, no_internet):
     assert len(rows) == n and all((tmp_path / "out" / row["image"]).is_file() for row in rows)
     assert all(row["ai"].endswith(json.dumps(row["parsed"])) for row in rows)
     refused = runner.invoke(memory_app, ["clear", "--path", db], input="n\n")
-    assert refused.exit_code != 0 and cli_ops.stats(tmp_path / "db")["spaces"]["offline-v1"]["items"] == n
+    assert refused.exit_code != 0 and memory_ops.stats(tmp_path / "db")["spaces"]["offline-v1"]["items"] == n
     cleared = runner.invoke(memory_app, ["clear", "--path", db, "--yes"])
     assert cleared.exit_code == 0 and f"removed {n} items" in cleared.output
-    assert cli_ops.stats(tmp_path / "db")["spaces"] == {} and no_internet == []
+    assert memory_ops.stats(tmp_path / "db")["spaces"] == {} and no_internet == []
 
 
 def test_runs_learn_into_their_own_folder_and_merge_folds_it_in(tmp_path, stub, no_internet):
     # Reverse-order pairing is valid but far from optimal: the episode's outcomes must trigger reflections.
-    cli_ops.seed(scenario(tmp_path), episodes=1)
+    memory_ops.seed(scenario(tmp_path), episodes=1)
     store = tmp_path / "memory_db"
     before = load_snapshot(store)
     server = stub(reverse_order_reply)
@@ -86,7 +86,7 @@ def test_runs_learn_into_their_own_folder_and_merge_folds_it_in(tmp_path, stub, 
 
     # The shared store is untouched; the reflections sit in the run's folder, with their images.
     assert load_snapshot(store).fingerprint == before.fingerprint and before.fingerprint is not None
-    assert {row["kind"] for row in cli_ops.list_items(store, limit=1000)} == {"seed"}
+    assert {row["kind"] for row in memory_ops.list_items(store, limit=1000)} == {"seed"}
     learned = run_items(first.run_dir)
     assert [item.kind for _, item, *_ in learned] == ["reflection"] * first.summary["reflections"]
     assert all(png is not None for *_, png in learned)
@@ -94,10 +94,11 @@ def test_runs_learn_into_their_own_folder_and_merge_folds_it_in(tmp_path, stub, 
     merged = CliRunner().invoke(memory_app, ["merge", str(tmp_path / "results"), "--path", str(store)])
     assert merged.exit_code == 0, merged.output
     assert f"merged {len(learned)} items from 1 runs" in merged.output
-    stored = {row["id"]: row["kind"] for row in cli_ops.list_items(store, limit=1000)}
+    stored = {row["id"]: row["kind"] for row in memory_ops.list_items(store, limit=1000)}
     assert {item.id for _, item, *_ in learned} <= {i for i, kind in stored.items() if kind == "reflection"}
     again = CliRunner().invoke(memory_app, ["merge", str(tmp_path / "results"), "--path", str(store)])
-    assert f"merged 0 items from 1 runs" in again.output and len(cli_ops.list_items(store, limit=1000)) == len(stored)
+    assert f"merged 0 items from 1 runs" in again.output
+    assert len(memory_ops.list_items(store, limit=1000)) == len(stored)
 
     # Another memory content, another run id: the same scenario does not reuse the first run's folder.
     assert load_snapshot(store).fingerprint != before.fingerprint

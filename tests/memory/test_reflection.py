@@ -4,7 +4,7 @@ import pytest
 
 from codrive_cli.config.schema import Memory
 from codrive_cli.memory.bank import MemoryBank
-from codrive_cli.memory.reflection import PendingDecision, Reflector, judge
+from codrive_cli.vlm.reflection import PendingDecision, Reflector, judge
 from codrive_cli.render import dispatch_view, encode_png
 from codrive_cli.vlm.client import VLMClient
 from codrive_cli.vlm.prompts import Templates

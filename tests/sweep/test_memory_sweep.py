@@ -8,7 +8,7 @@ import pytest
 import yaml
 from support import tiny_scenario
 
-from codrive_cli.memory import cli_ops
+from codrive_cli.cli import memory_ops
 from codrive_cli.memory.snapshot import load_snapshot, run_items
 from codrive_cli.metrics.episode import without_timing   # wall-clock fields differ between any two runs
 from codrive_cli.sweep import load_sweep, restrict, run_sweep
@@ -38,7 +38,7 @@ def test_one_or_two_processes_give_the_same_summaries_and_leave_the_memory_alone
              "image_px": [320, 240]},
         memory={"path": str(tmp_path / "memory_db"), "k": 2, "reflect_with": "rule"})
     path = write_scenario(base, "tiny.yaml")
-    cli_ops.seed(load_sweep_scenario(path), episodes=1)
+    memory_ops.seed(load_sweep_scenario(path), episodes=1)
     before = load_snapshot(tmp_path / "memory_db").fingerprint
     sweep = tmp_path / "sweep.yaml"
     sweep.write_text(yaml.safe_dump({"base": "tiny.yaml", "methods": ["codrivevlm"], "seeds": [3, 4],

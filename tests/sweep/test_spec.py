@@ -6,7 +6,7 @@ import pytest
 import yaml
 from support import REPO, tiny_scenario
 
-from codrive_cli.config.loader import run_id
+from codrive_cli.sim.identity import run_id
 from codrive_cli.sweep import SweepError, expand, load_sweep, restrict
 
 

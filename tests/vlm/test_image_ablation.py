@@ -3,9 +3,10 @@ dispatch, grouping, few-shot items and reflection alike, and the prompt says tha
 
 import numpy as np
 
-from codrive_cli.config import run_id, validate
+from codrive_cli.config import validate
 from codrive_cli.planning.base import PlanningProblem
 from codrive_cli.sim.episode import run_episode
+from codrive_cli.sim.identity import run_id
 from codrive_cli.vlm.dispatcher import VLMDispatcher, make_vlm_dispatcher
 from codrive_cli.vlm.grouping import VLMGrouping
 from codrive_cli.vlm.stub_server import image_urls, reverse_order_reply

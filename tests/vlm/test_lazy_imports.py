@@ -8,7 +8,7 @@ HEAVY = ("torch", "chromadb", "litellm", "open_clip", "sentence_transformers", "
 
 CODE = """
 import sys
-import codrive_cli.memory.cli, codrive_cli.vlm.dispatcher, codrive_cli.vlm.grouping, codrive_cli.memory.bank
+import codrive_cli.cli.memory, codrive_cli.vlm.dispatcher, codrive_cli.vlm.grouping, codrive_cli.memory.bank
 from codrive_cli.config import validate
 from codrive_cli.sim.episode import run_episode
 sys.path.insert(0, {tests!r})

@@ -100,7 +100,7 @@ def run(
 
 def _mount() -> None:
     """Commands owned by their packages; each module imports its heavy dependencies lazily."""
-    from codrive_cli.memory.cli import memory_app
+    from codrive_cli.cli.memory import memory_app
     from codrive_cli.recording.view import view_command
     from codrive_cli.report.cli import report_command
     from codrive_cli.sweep.cli import sweep_command
@@ -109,7 +109,7 @@ def _mount() -> None:
     app.command("report", epilog="Example: codrive report results/paper_table2")(report_command)
     app.command("view", epilog="Example: codrive view results/default-1a2b3c4d5e")(view_command)
     app.add_typer(memory_app, name="memory", help="Manage the multimodal decision memory (Chroma + CLIP).")
-    from codrive_cli.osm.cli import map_app
+    from codrive_cli.cli.maps import map_app
 
     app.add_typer(map_app, name="map", help="Road maps: import OpenStreetMap extracts as OpenDRIVE.")
     from codrive_cli.warmup import warmup_command

@@ -1,4 +1,4 @@
-"""`codrive memory ...`: a Typer sub-app over codrive_cli.memory.cli_ops (mounted by the main CLI)."""
+"""`codrive memory ...`: a Typer sub-app over codrive_cli.cli.memory_ops (mounted by the main CLI)."""
 
 from __future__ import annotations
 
@@ -25,14 +25,14 @@ def seed(
 ) -> None:
     """Build memory items from episodes dispatched by `optimal`, with annotated answers."""
     from codrive_cli.config import ScenarioError, load_scenario
-    from codrive_cli.memory import cli_ops
+    from codrive_cli.cli import memory_ops
 
     try:
         scenario_obj = load_scenario(scenario, set_)
     except ScenarioError as exc:
         Console(stderr=True).print(f"[bold red]error:[/] {exc}", highlight=False)
         raise typer.Exit(2)
-    report = cli_ops.seed(scenario_obj, episodes, path)
+    report = memory_ops.seed(scenario_obj, episodes, path)
     Console().print(f"added {report['added']} items from {episodes} episodes to space {report['space']!r} "
                     f"({report['items_in_space']} in total) under {report['path']}")
 
@@ -47,12 +47,12 @@ def merge(
     Runs read a snapshot of the memory and write what they learn to their own folder; nothing reaches the shared
     memory until this command. Items merged before are skipped, so merging twice adds nothing.
     """
-    from codrive_cli.memory import cli_ops
+    from codrive_cli.cli import memory_ops
 
     if not Path(results_dir).is_dir():
         Console(stderr=True).print(f"[bold red]error:[/] results folder not found: {results_dir}", highlight=False)
         raise typer.Exit(2)
-    report = cli_ops.merge(results_dir, path)
+    report = memory_ops.merge(results_dir, path)
     Console().print(f"merged {report['added']} items from {report['runs']} runs into {report['path']} "
                     f"({report['skipped']} already there)")
 
@@ -65,10 +65,10 @@ def list_(
     limit: int = typer.Option(20, min=1),
 ) -> None:
     """List stored items."""
-    from codrive_cli.memory import cli_ops
+    from codrive_cli.cli import memory_ops
 
     table = Table("space", "id", "kind", "t [s]", "pairs", "source")
-    for row in cli_ops.list_items(path, space, limit, kind):
+    for row in memory_ops.list_items(path, space, limit, kind):
         table.add_row(row["space"], row["id"][:12], row["kind"], f"{row['t']:.1f}", json.dumps(row["pairs"]),
                       row["source"])
     Console().print(table)
@@ -77,9 +77,9 @@ def list_(
 @memory_app.command(epilog="Example: codrive memory stats --path memory_db")
 def stats(path: Path = typer.Option(_DEFAULT_PATH, help=_PATH_HELP)) -> None:
     """Items per embedding space and kind, images, size on disk."""
-    from codrive_cli.memory import cli_ops
+    from codrive_cli.cli import memory_ops
 
-    report = cli_ops.stats(path)
+    report = memory_ops.stats(path)
     table = Table("space", "items", "by kind")
     for name, info in report["spaces"].items():
         table.add_row(name, str(info["items"]), ", ".join(f"{k} {v}" for k, v in info["by_kind"].items()))
@@ -94,11 +94,11 @@ def clear(
     yes: bool = typer.Option(False, "--yes", help="do not ask for confirmation"),
 ) -> None:
     """Delete stored items and their images."""
-    from codrive_cli.memory import cli_ops
+    from codrive_cli.cli import memory_ops
 
     if not yes:
         typer.confirm(f"delete {'space ' + space if space else 'all items'} under {path}?", abort=True)
-    Console().print(f"removed {cli_ops.clear(path, space)} items")
+    Console().print(f"removed {memory_ops.clear(path, space)} items")
 
 
 @memory_app.command(epilog="Example: codrive memory export exported/ --path memory_db")
@@ -108,6 +108,6 @@ def export(
     space: Optional[str] = typer.Option(None, help="only this embedding space"),
 ) -> None:
     """Export items (JSON lines) and their images."""
-    from codrive_cli.memory import cli_ops
+    from codrive_cli.cli import memory_ops
 
-    Console().print(f"exported {cli_ops.export(path, out, space)} items to {out}")
+    Console().print(f"exported {memory_ops.export(path, out, space)} items to {out}")

@@ -20,7 +20,7 @@ def seed(scenario, episodes: int, path: Path | None = None) -> dict:
     Uses the scenario's memory settings (embedder, path unless `path` is given). Returns a summary dict.
     """
     from codrive_cli.memory.bank import MemoryBank
-    from codrive_cli.memory.seed import seed_memory, teacher_examples
+    from codrive_cli.cli.memory_seed import seed_memory, teacher_examples
 
     cfg = scenario.memory if path is None else scenario.memory.model_copy(update={"path": Path(path)})
     bank = MemoryBank(cfg)

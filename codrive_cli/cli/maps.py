@@ -1,4 +1,4 @@
-"""`codrive map ...`: a Typer sub-app over codrive_cli.osm (mounted by the main CLI)."""
+"""`codrive map ...`: a Typer sub-app over codrive_cli.osm and codrive_cli.roads (mounted by the main CLI)."""
 
 from __future__ import annotations
 
