@@ -1,4 +1,24 @@
-"""CoDrive: closed-loop autonomous mobility-on-demand experiments (CoDriveVLM, Liu et al. 2025)."""
+"""CoDrive: closed-loop autonomous mobility-on-demand experiments (CoDriveVLM, Liu et al. 2025).
+
+The subpackages form layers, top to bottom. A package imports only from its own layer or below, never in a
+cycle, lazy imports included (tests/test_architecture.py holds every import to this map):
+
+    cli                           the `codrive` command and its sub-commands (memory seeding runs episodes)
+    sweep, report, warmup         many episodes, resumably; reports over finished runs; compiling the kernels
+    sim                           the closed-loop episode: spawn, dispatch, route, plan, step, serve, record
+    recording                     the rerun recording of an episode
+    config                        the scenario schema, composing the options models of the packages below
+    vlm                           the VLM dispatcher and collision-risk grouping, reflection on their decisions
+    memory                        the few-shot memory store
+    render                        bird's-eye views of the fleet
+    pooling                       pooled dispatchers (insertion, RTV) and idle rebalancing
+    service                       pooled service: schedules, travel times, feasibility
+    dispatch                      which free vehicle serves which waiting request
+    demand, planning, metrics     request schedules; motion planners; episode metrics
+    roads                         road networks, routes
+    osm                           OpenStreetMap import
+    io, core                      atomic writes; domain states and constants, the bicycle model, vehicle boxes
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,9 @@
-"""The `codrive` command line: a thin layer over the library (no logic lives here)."""
+"""The `codrive` command line: a thin layer over the library, on top of every other package.
+
+Sub-commands live in their packages where those sit high enough (`sweep`, `report`, `view`, `warmup`); the ones
+of lower packages live here: `memory` (memory.py over memory_ops.py; memory_seed.py runs the teacher episodes)
+and `map` (maps.py, over osm and roads).
+"""
 
 from __future__ import annotations
 

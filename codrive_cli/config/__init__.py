@@ -1,4 +1,9 @@
-"""Scenario configuration: schema (frozen pydantic models) and YAML loading."""
+"""Scenario configuration: schema (frozen pydantic models) and YAML loading.
+
+The schema composes the options models that their packages own (demand.options, planning.options) and calls
+their validators (the dispatcher registry, the OSM source parser); it never imports planners, memory or demand
+generators.
+"""
 
 from codrive_cli.config.loader import ScenarioError, load_scenario, scenario_hash, validate
 from codrive_cli.config.schema import Scenario

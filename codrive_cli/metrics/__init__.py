@@ -1,1 +1,1 @@
-"""Episode metrics: paper metrics, peer metrics, and vehicle geometry."""
+"""Episode metrics: paper metrics, peer metrics, and gaps and collisions between vehicles."""

@@ -1,0 +1,1 @@
+"""Pooled service: stop schedules, road travel times and distances, insertion feasibility, service metrics."""
