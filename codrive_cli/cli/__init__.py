@@ -127,7 +127,3 @@ _mount()
 
 def main() -> None:
     app()
-
-
-if __name__ == "__main__":
-    main()
