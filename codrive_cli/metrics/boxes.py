@@ -52,7 +52,7 @@ def _pair_geometry(states, length, width, offset):
 
 
 @njit(cache=True)
-def _fleetbox_corners(states, length, width, offset):
+def _fleet_corners(states, length, width, offset):
     """(N, 4, 2) box corners of every vehicle [m]."""
     corners = np.empty((states.shape[0], 4, 2))
     for i in range(states.shape[0]):
@@ -72,7 +72,7 @@ def _pairs_array(hits):
 @njit(cache=True)
 def _listed_pair_geometry(states, pairs, length, width, offset):
     """Gap and overlap of the listed (i, j) pairs only. pairs: (K, 2) int64."""
-    corners = _fleetbox_corners(states, length, width, offset)
+    corners = _fleet_corners(states, length, width, offset)
     min_gap = np.inf
     hits = []
     for k in range(pairs.shape[0]):
@@ -95,7 +95,7 @@ def _grid_pair_geometry(states, length, width, offset, cell):
     closer than `cell` is examined (3 x 3 neighbouring cells). Exact whenever the nearest centres are closer than
     cell - reach; returns found=False otherwise (the caller falls back to a k-d tree)."""
     n = states.shape[0]
-    corners = _fleetbox_corners(states, length, width, offset)
+    corners = _fleet_corners(states, length, width, offset)
     cx, cy = np.empty(n), np.empty(n)
     for i in range(n):
         cx[i] = 0.5 * (corners[i, 0, 0] + corners[i, 2, 0])
