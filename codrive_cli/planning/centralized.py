@@ -202,7 +202,7 @@ class CentralizedPlanner:
         self.geometry = geometry_for(options.collision, bounds.wheelbase)
 
     def plan(self, problem: PlanningProblem) -> PlanResult:
-        from codrive_cli.sim.bicycle import rollout
+        from codrive_cli.core.bicycle import rollout
 
         t0 = time.perf_counter()
         tr, ip, bnd = self.options.tracking, self.options.ipopt, self.bounds

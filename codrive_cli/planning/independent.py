@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import time
 
-import numpy as np
 
 from codrive_cli.planning.admm.ilqr import solve_tracking
 from codrive_cli.planning.base import Bounds, PlanningProblem, PlanResult

@@ -22,7 +22,7 @@ from typing import Any, ClassVar, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from codrive_cli.planning.base import STANDING_SPEED
+from codrive_cli.core.states import STANDING_SPEED
 
 
 class _Options(BaseModel):

@@ -10,8 +10,8 @@ import numpy as np
 
 from codrive_cli.planning.admm.dynamics import steer_limits
 from codrive_cli.planning.base import PlanningProblem
-from codrive_cli.planning.episode_planner import episode_planner
 from codrive_cli.planning.traffic.state import TrafficState
+from codrive_cli.sim.episode_planner import episode_planner
 from codrive_cli.sim.world import World
 
 

@@ -38,14 +38,15 @@ from typing import Callable
 
 import numpy as np
 
-from codrive_cli.config import Scenario, run_id, scenario_hash
+from codrive_cli.config import Scenario, scenario_hash
+from codrive_cli.core.states import SCRIPTED
 from codrive_cli.dispatch import make_dispatcher
-from codrive_cli.dispatch.base import SCRIPTED
 from codrive_cli.io.atomic import write_json, write_parquet, write_text
 from codrive_cli.memory.snapshot import memory_fingerprint
 from codrive_cli.recording import make_recorder
 from codrive_cli.sim.control import ControlStage, PlanStage
 from codrive_cli.sim.dispatching import DispatchStage
+from codrive_cli.sim.identity import run_id
 from codrive_cli.sim.jams import JamAvoidance
 from codrive_cli.sim.journal import Journal
 from codrive_cli.sim.make_way import MakeWay

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from codrive_cli.dispatch.base import FREE
+from codrive_cli.core.states import FREE
 from codrive_cli.pooling.rebalancing import CellGrid, arrival_rates, plan_rebalancing
 from codrive_cli.service.metrics import OccupancyMeter, pooling_metrics
 
@@ -94,13 +94,13 @@ class PoolingStage:
 
 def direct_ride_s(world, frame) -> np.ndarray:
     """(n,) direct road ride time [s] at vehicle.v_ref of each completed request in the table, NaN otherwise."""
-    from codrive_cli.sim.dispatching import _road_travel
+    from codrive_cli.service.travel import shared_road_travel
 
     out = np.full(len(frame), np.nan)
     done = np.flatnonzero(frame["t_arrival"].notna().to_numpy())
     if not done.size:
         return out
-    travel = _road_travel(world.network, float(world.scenario.vehicle.v_ref))
+    travel = shared_road_travel(world.network, float(world.scenario.vehicle.v_ref))
     net = world.network
     o = net.nearest_nodes(frame[["origin_x", "origin_y"]].to_numpy(float)[done])
     d = net.nearest_nodes(frame[["destination_x", "destination_y"]].to_numpy(float)[done])

@@ -1,12 +1,12 @@
 """Step stage, every step: the fleet moves from t to t + dT under world.controls through the exact bicycle
-(sim/bicycle.py), no slower than world.speed_floor; the trajectory table gets the state and control of t, and the
+(core/bicycle.py), no slower than world.speed_floor; the trajectory table gets the state and control of t, and the
 odometers the distance driven (empty: nobody on board). Reports the fleet's kilometres."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from codrive_cli.sim.bicycle import step_fleet
+from codrive_cli.core.bicycle import step_fleet
 
 
 class StepStage:

@@ -7,7 +7,7 @@ import pytest
 from scipy.optimize import minimize
 
 from codrive_cli.planning.admm.ilqr import box_qp2, solve_tracking, tracking_cost
-from codrive_cli.sim.bicycle import rollout
+from codrive_cli.core.bicycle import rollout
 
 Q = np.array([1.0, 1.0, 0.0, 0.1])
 R = np.array([10.0, 0.1])

@@ -3,7 +3,8 @@ or backed off in the last cycle, how far each has reversed in its present lock a
 
 import numpy as np
 
-from codrive_cli.planning.base import STANDING_SPEED, TrafficReport
+from codrive_cli.core.states import STANDING_SPEED
+from codrive_cli.planning.base import TrafficReport
 from codrive_cli.planning.traffic.state import TrafficState
 
 IDS = np.array([0, 1, 2])

@@ -9,7 +9,7 @@ z = [x, y, theta, v] at the rear axle, inputs u = [delta, a]):
          u_min <= u_{i,tau} <= u_max                     input bounds
          h_{ij,r}(z_{i,tau}, z_{j,tau}) >= 0             every pair (i, j) and collision row r
 
-with Q = diag(Q), R = diag(R) (options.Tracking), f the bicycle of sim/bicycle.step_state (`dynamics.py`: its
+with Q = diag(Q), R = diag(R) (options.Tracking), f the bicycle of core/bicycle.step_state (`dynamics.py`: its
 Jacobians A = df/dz, B = df/du), and h the rows of the authors' collision model, ego circles against the other's
 ellipse (`collision.py`: h = a (||S R_j (c_o - q_j)|| - 1 - margin), in metres).
 
@@ -34,7 +34,7 @@ iterations). The outer loop re-linearises, line-searches the exact rollout on th
 shrinks the trust region (sigma) where no step is accepted.
 
 Which function implements which:
-  - f, A, B: `dynamics.linearize` (Jacobians of sim/bicycle.step_state), input bounds `dynamics.steer_limit`,
+  - f, A, B: `dynamics.linearize` (Jacobians of core/bicycle.step_state), input bounds `dynamics.steer_limit`,
     `dynamics.accel_floor`;
   - the warm start, each vehicle's own box-constrained iLQR on the tracking cost: `ilqr.solve_tracking`;
   - the collision rows h and their linearisation (c, beta), with our braking envelope: `collision.pair_values`,

@@ -36,7 +36,7 @@ from numba import njit, prange
 
 from codrive_cli.planning.admm.dynamics import accel_floor, linearize, steer_limit
 from codrive_cli.planning.admm.lqr import q_expansion
-from codrive_cli.sim.bicycle import step_state
+from codrive_cli.core.bicycle import step_state
 
 
 class ILQRResult(NamedTuple):

@@ -42,7 +42,7 @@ from codrive_cli.planning.admm.collision import n_blocks, pair_rows_into, pair_v
 from codrive_cli.planning.admm.consensus import admm_solve, build_adjacency
 from codrive_cli.planning.admm.dynamics import accel_floor, linearize, steer_limit
 from codrive_cli.planning.admm.ilqr import add_state_gradient, add_state_hessian, tracking_cost
-from codrive_cli.sim.bicycle import step_state
+from codrive_cli.core.bicycle import step_state
 
 
 class AdmmParams(NamedTuple):

@@ -35,7 +35,7 @@ from numba import njit
 from scipy.spatial import cKDTree
 
 from codrive_cli.planning.admm.collision import Geometry, pair_values
-from codrive_cli.sim.bicycle import step_state
+from codrive_cli.core.bicycle import step_state
 
 
 def candidate_pairs(traj: np.ndarray, distance: float, brake_decel: float = 0.0) -> np.ndarray:
@@ -53,7 +53,7 @@ def candidate_pairs(traj: np.ndarray, distance: float, brake_decel: float = 0.0)
 @njit(cache=True)
 def close_mask(traj, pairs, distance, brake_decel=0.0):
     """(P,) bool: the pair's rear axles come within `distance` [m] at some step k >= 1, or (brake_decel > 0
-    [m/s^2]) their terminal states within distance plus both braking distances v^2 / 2 d (sqp._close_braking)."""
+    [m/s^2]) their terminal states within distance plus both braking distances v^2 / 2 d (admm.sqp.come_close_braking)."""
     P = pairs.shape[0]
     out = np.zeros(P, dtype=np.bool_)
     d2 = distance * distance

@@ -18,7 +18,7 @@ from numba import njit, prange
 
 from codrive_cli.planning.admm.collision import pair_values
 from codrive_cli.planning.admm.sqp import come_close_braking, merit_terms, relinearize
-from codrive_cli.sim.bicycle import step_state
+from codrive_cli.core.bicycle import step_state
 
 
 class GroupStats(NamedTuple):

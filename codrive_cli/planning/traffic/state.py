@@ -14,7 +14,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from codrive_cli.planning.base import STANDING_SPEED, TrafficReport
+from codrive_cli.core.states import STANDING_SPEED
+from codrive_cli.planning.base import TrafficReport
 
 
 class Started(NamedTuple):

@@ -1,4 +1,9 @@
-"""The `codrive` command line: a thin layer over the library (no logic lives here)."""
+"""The `codrive` command line: a thin layer over the library, on top of every other package.
+
+Sub-commands live in their packages where those sit high enough (`sweep`, `report`, `view`, `warmup`); the ones
+of lower packages live here: `memory` (memory.py over memory_ops.py; memory_seed.py runs the teacher episodes)
+and `map` (maps.py, over osm and roads).
+"""
 
 from __future__ import annotations
 
@@ -123,7 +128,7 @@ def schema(
 
 def _mount() -> None:
     """Commands owned by their packages; each module imports its heavy dependencies lazily."""
-    from codrive_cli.memory.cli import memory_app
+    from codrive_cli.cli.memory import memory_app
     from codrive_cli.recording.view import view_command
     from codrive_cli.report.cli import report_command
     from codrive_cli.sweep.cli import sweep_command
@@ -132,7 +137,7 @@ def _mount() -> None:
     app.command("report", epilog="Example: codrive report results/paper_table2")(report_command)
     app.command("view", epilog="Example: codrive view results/default-1a2b3c4d5e")(view_command)
     app.add_typer(memory_app, name="memory", help="Manage the multimodal decision memory (Chroma + CLIP).")
-    from codrive_cli.osm.cli import map_app
+    from codrive_cli.cli.maps import map_app
 
     app.add_typer(map_app, name="map", help="Road maps: import OpenStreetMap extracts as OpenDRIVE.")
     from codrive_cli.warmup import warmup_command
@@ -145,7 +150,3 @@ _mount()
 
 def main() -> None:
     app()
-
-
-if __name__ == "__main__":
-    main()
