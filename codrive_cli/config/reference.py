@@ -59,6 +59,11 @@ def unit(description: str) -> str:
     return found.group(1) if found else ""
 
 
+def _prose(text: str) -> str:
+    """Text for a Markdown page: brackets escaped, so that "[x m, y m] [1/unit^2]" reads as text, not a reference link."""
+    return text.replace("[", "\\[").replace("]", "\\]")
+
+
 def _slug(title: str) -> str:
     """The anchor MkDocs and GitHub give a heading."""
     return re.sub(r"\s+", "-", re.sub(r"[^\w\s-]", "", title).strip().lower())
@@ -140,13 +145,13 @@ class _Page:
         prefix = "" if title == "Top level" else title.split(" (")[0] + "."
         lines = [f"## {title}", ""]
         if node.get("description"):
-            lines += [" ".join(node["description"].split()), ""]
+            lines += [_prose(" ".join(node["description"].split())), ""]
         lines += ["| field | type | default | unit | description |", "| --- | --- | --- | --- | --- |"]
         required = set(node.get("required", ()))
         for key, prop in node.get("properties", {}).items():
             description = prop.get("description", "")
-            cells = [f"`{key}`", self.type_of(prop, prefix + key), self.default_of(prop, key in required),
-                     unit(description), description]
+            cells = [f"`{key}`", _prose(self.type_of(prop, prefix + key)), self.default_of(prop, key in required),
+                     unit(description), _prose(description)]
             lines.append("| " + " | ".join(cell.replace("|", "\\|") for cell in cells) + " |")
         for branch in node.get("allOf", ()):   # planner.options, one model per planner name
             (field, choice), = branch["if"]["properties"].items()
