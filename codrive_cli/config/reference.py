@@ -150,7 +150,7 @@ class _Page:
         required = set(node.get("required", ()))
         for key, prop in node.get("properties", {}).items():
             description = prop.get("description", "")
-            cells = [f"`{key}`", _prose(self.type_of(prop, prefix + key)), self.default_of(prop, key in required),
+            cells = [f"`{key}`", self.type_of(prop, prefix + key), self.default_of(prop, key in required),
                      unit(description), _prose(description)]
             lines.append("| " + " | ".join(cell.replace("|", "\\|") for cell in cells) + " |")
         for branch in node.get("allOf", ()):   # planner.options, one model per planner name
