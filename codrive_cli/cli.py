@@ -15,6 +15,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from codrive_cli.config import ScenarioError, load_scenario
+from codrive_cli.io.paths import folder_problem, output_folder
 
 app = typer.Typer(
     help="CoDrive: closed-loop autonomous mobility-on-demand experiments.\n\n"
@@ -69,7 +70,8 @@ def print_summary(summary: dict, run_dir: Path) -> None:
 def run(
     scenario: Path = typer.Argument(..., help="scenario YAML file"),
     set_: list[str] = typer.Option([], "--set", help="override a field: dotted.key=value (repeatable)"),
-    out: Optional[Path] = typer.Option(None, "--out", help="results folder (default: the scenario's output.dir)"),
+    out: Optional[Path] = typer.Option(None, "--out", help="results folder (default: the scenario's output.dir)",
+                                       callback=output_folder),
     no_record: bool = typer.Option(False, "--no-record", help="do not write the rerun .rrd recording"),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar"),
 ) -> None:
@@ -83,6 +85,8 @@ def run(
         sc = load_scenario(scenario, set_)
     except ScenarioError as exc:
         fail(str(exc))
+    if out is None and (problem := folder_problem(sc.output.dir)):
+        fail(f"output.dir: {problem}")
     from codrive_cli.warmup import ensure_compiled
 
     ensure_compiled(console)   # a first run says it compiles, once, instead of a frozen bar

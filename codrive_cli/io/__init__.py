@@ -1,1 +1,1 @@
-"""Small I/O helpers (atomic writes)."""
+"""Small I/O helpers: atomic writes, checks of output paths."""

@@ -10,6 +10,8 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from codrive_cli.io.paths import output_folder
+
 memory_app = typer.Typer(help="The few-shot memory of the VLM dispatcher (a Chroma store on disk).",
                          no_args_is_help=True, add_completion=False)
 _DEFAULT_PATH = Path("memory_db")
@@ -20,7 +22,8 @@ _PATH_HELP = "memory folder (Chroma store + images)"
 def seed(
     scenario: Path = typer.Argument(..., help="scenario YAML: map, fleet, requests, vlm and memory settings"),
     episodes: int = typer.Option(3, min=1, help="episodes dispatched by optimal (seeds seed, seed+1, ...)"),
-    path: Optional[Path] = typer.Option(None, help=f"{_PATH_HELP} (default: the scenario's memory.path)"),
+    path: Optional[Path] = typer.Option(None, help=f"{_PATH_HELP} (default: the scenario's memory.path)",
+                                        callback=output_folder),
     set_: list[str] = typer.Option([], "--set", help="override a scenario field: dotted.key=value (repeatable)"),
 ) -> None:
     """Build memory items from episodes dispatched by `optimal`, with annotated answers."""
@@ -40,7 +43,7 @@ def seed(
 @memory_app.command(epilog="Example: codrive memory merge results/paper_fewshot --path memory_db")
 def merge(
     results_dir: Path = typer.Argument(..., help="a results folder: runs whose <run>/memory/ holds new items"),
-    path: Path = typer.Option(_DEFAULT_PATH, help=_PATH_HELP),
+    path: Path = typer.Option(_DEFAULT_PATH, help=_PATH_HELP, callback=output_folder),
 ) -> None:
     """Fold the reflections (and stored decisions) of finished runs into the memory, in run-id order.
 
@@ -103,7 +106,7 @@ def clear(
 
 @memory_app.command(epilog="Example: codrive memory export exported/ --path memory_db")
 def export(
-    out: Path = typer.Argument(..., help="folder for items.jsonl and images/"),
+    out: Path = typer.Argument(..., help="folder for items.jsonl and images/", callback=output_folder),
     path: Path = typer.Option(_DEFAULT_PATH, help=_PATH_HELP),
     space: Optional[str] = typer.Option(None, help="only this embedding space"),
 ) -> None:

@@ -9,10 +9,13 @@ import typer
 from rich.console import Console
 from rich.markup import escape
 
+from codrive_cli.io.paths import output_folder
+
 
 def report_command(
     results_dir: Path = typer.Argument(..., help="a results folder: a sweep's out, or any folder of run folders"),
-    out: Optional[Path] = typer.Option(None, "--out", help="report folder (default: RESULTS_DIR/report)"),
+    out: Optional[Path] = typer.Option(None, "--out", help="report folder (default: RESULTS_DIR/report)",
+                                       callback=output_folder),
     metrics: Optional[str] = typer.Option(None, "--metrics", help="table rows, comma separated (default: RR,CR,"
                                           "T_atr,T_atc,DP,collisions; also min_gap, wait_p90, empty_km_share, "
                                           "vkt_km, dispatch_time_ms_mean, plan_time_ms_median)"),

@@ -11,6 +11,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from codrive_cli.config.loader import ScenarioError
+from codrive_cli.io.paths import folder_problem, output_folder
 
 
 def sweep_command(
@@ -23,7 +24,8 @@ def sweep_command(
     seeds: Optional[str] = typer.Option(None, "--seeds", help="N (seeds 0..N-1) or a list: 0,7,9"),
     grid: list[str] = typer.Option([], "--grid", help="replace or add a grid axis: dotted.key=v1,v2 (repeatable)"),
     set_: list[str] = typer.Option([], "--set", help="override a field in every run: dotted.key=value (repeatable)"),
-    out: Optional[Path] = typer.Option(None, "--out", help="results folder (default: the sweep's out)"),
+    out: Optional[Path] = typer.Option(None, "--out", help="results folder (default: the sweep's out)",
+                                       callback=output_folder),
     dry_run: bool = typer.Option(False, "--dry-run", help="list the runs and their status; run nothing"),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar"),
     max_cost_usd: Optional[float] = typer.Option(None, "--max-cost-usd", min=0.0, help="provider spend of the whole "
@@ -39,6 +41,8 @@ def sweep_command(
     console = Console(stderr=True)
     try:
         spec = restrict(load_sweep(sweep_file), methods=methods, seeds=seeds, grid=grid, overrides=set_, out=out)
+        if problem := folder_problem(spec.out):
+            raise SweepError(f"{sweep_file}: out: {problem}")
         if dry_run:
             runs, status = plan(spec)
             table = Table("run", "status", "method", "seed", "grid",
