@@ -2,21 +2,33 @@
 PY ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
+UV := $(BIN)/uv
+UV_VERSION := 0.13.8
+LOCK := requirements.lock
 export LITELLM_LOCAL_MODEL_COST_MAP := True
+# uv reads no pip configuration: hand it the wheel folders and indexes pip is set up with here (none: PyPI alone)
+pip_config = $(shell $(PY) -m pip config get global.$(1) 2>/dev/null)
+SOURCES := $(addprefix --find-links=,$(call pip_config,find-links)) \
+           $(addprefix --extra-index-url=,$(call pip_config,extra-index-url)) --index-strategy=unsafe-best-match
 
-.PHONY: install install-light run test bench clean
+.PHONY: install install-light lock run test bench clean
 
-$(BIN)/python:
+$(UV):
 	$(PY) -m venv $(VENV)
-	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet --disable-pip-version-check uv==$(UV_VERSION)
 
-install: $(BIN)/python  ## everything: CLIP memory, CasADi reference, Ray, tests
-	$(BIN)/pip install --quiet -e ".[all]"
+install: $(UV)  ## everything at the versions of requirements.lock: CLIP memory, CasADi reference, Ray, tests
+	$(UV) pip sync --python $(BIN)/python $(SOURCES) $(LOCK)
+	$(UV) pip install --python $(BIN)/python --no-deps --no-build-isolation -e .
 	$(BIN)/python -m codrive_cli.warmup  # compile the numba kernels now, not during the first run
 
-install-light: $(BIN)/python  ## rule-based and VLM runs without torch, casadi or ray
-	$(BIN)/pip install --quiet -e ".[test]"
+install-light: $(UV)  ## rule-based and VLM runs without torch, casadi or ray, at the lock's versions
+	$(UV) pip install --python $(BIN)/python $(SOURCES) --constraint $(LOCK) -e ".[test]"
 	$(BIN)/python -m codrive_cli.warmup
+
+lock: $(UV)  ## after a change to the dependencies in pyproject.toml: resolve again, keeping every pin that fits
+	$(UV) pip compile --python $(BIN)/python $(SOURCES) --extra all --no-annotate \
+	    --custom-compile-command "make lock" pyproject.toml -o $(LOCK)
 
 run:
 	$(BIN)/codrive run scenarios/default.yaml
