@@ -6,9 +6,13 @@ calling process as runs finish. `execute_run` never raises for a failing episode
 
 from __future__ import annotations
 
+import ctypes
 import multiprocessing
 import os
 import shutil
+import signal
+import sys
+import threading
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -19,6 +23,8 @@ from codrive_cli.config.loader import run_id
 from codrive_cli.sweep.index import DONE, FAILED, record_failure, run_status
 
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
+PR_SET_PDEATHSIG = 1   # prctl(2): the signal a process gets when its parent dies (Linux)
+WATCH_S = 0.5          # how often a worker without PR_SET_PDEATHSIG looks for its parent [s]
 
 
 @dataclass(frozen=True)
@@ -57,10 +63,35 @@ def _lost(run, out: Path, exc: BaseException) -> Outcome:
     return Outcome(run.run_id, FAILED, record_failure(out / run.run_id, run.run_id, run.scenario, exc), 0.0)
 
 
-def _single_threaded_worker() -> None:
-    """Parallel episodes each get one core: numeric libraries must not start a thread per core each."""
-    for name in THREAD_VARIABLES:
+def _start_worker(parent: int) -> None:
+    """Pool initializer: one core per episode, and a worker that ends with the sweep `parent` (its pid)."""
+    for name in THREAD_VARIABLES:   # numeric libraries must not start a thread per core in each worker
         os.environ.setdefault(name, "1")
+    _end_with_parent(parent)
+
+
+def _end_with_parent(parent: int) -> None:
+    """A sweep killed outright (SIGKILL, out of memory) cannot stop its workers: they would go on running
+    their episodes, and a resumed sweep would redo those runs in the same folders beside them. On Linux the
+    kernel kills the worker the moment its parent dies (PR_SET_PDEATHSIG), before it can write another file;
+    elsewhere a thread ends it within WATCH_S of the parent's death."""
+    if not (sys.platform.startswith("linux") and _kill_me_with_parent()):
+        threading.Thread(target=_watch_parent, args=(parent,), name="watch-sweep", daemon=True).start()
+    if os.getppid() != parent:   # the sweep died before the above took hold
+        os._exit(1)
+
+
+def _kill_me_with_parent() -> bool:
+    try:
+        return ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+def _watch_parent(parent: int) -> None:
+    while os.getppid() == parent:
+        time.sleep(WATCH_S)
+    os._exit(1)
 
 
 OnDone = Callable[[object, Outcome], None]
@@ -72,12 +103,12 @@ def run_inline(runs, out: Path, on_done: OnDone, **_) -> None:
 
 
 def run_local(runs, out: Path, on_done: OnDone, jobs: int | None = None, **_) -> None:
-    """A pool of `jobs` fresh ("spawn") processes, each running one episode at a time."""
+    """A pool of `jobs` fresh ("spawn") processes, each running one episode at a time, none outliving this one."""
     if not runs:
         return
     jobs = max(1, min(jobs or os.cpu_count() or 1, len(runs)))
     pool = ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_single_threaded_worker)
+                               initializer=_start_worker, initargs=(os.getpid(),))
     try:
         futures = {pool.submit(execute_run, run.scenario, str(out), os.getcwd()): run for run in runs}
         for future in as_completed(futures):
