@@ -19,6 +19,7 @@ from __future__ import annotations
 import os
 import tempfile
 import time
+from functools import partial
 from pathlib import Path
 from typing import Callable
 
@@ -91,33 +92,59 @@ def _plan_a_lock() -> None:
     hold_reference(states[0], H)   # a taxi without a route (waiting at the kerb): first needed a minute into a city run
 
 
-def warmup(step: Callable[[str], None] | None = None) -> float:
-    """Compile and cache the kernels of an ordinary run; returns the seconds it took."""
+def _episode(planner: str) -> None:
     from codrive_cli.sim.episode import run_episode
 
-    start = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="codrive-warmup-") as tmp:
-        for planner in PLANNERS:
-            if step is not None:
-                step(f"{planner} planner")
-            run_episode(_scenario(planner), out_dir=Path(tmp), record=False)
-        if step is not None:
-            step("threaded planners")
-        _plan_in_parallel()
-        if step is not None:
-            step("creep and back-off")
-        _plan_a_lock()
-        if step is not None:
-            step("pooled dispatchers")
-        from codrive_cli.pooling.dispatchers import compile_kernels
+        run_episode(_scenario(planner), out_dir=Path(tmp), record=False)
 
-        compile_kernels()   # the pooled dispatchers' kernels (insertion, rtv)
+
+def _pooled() -> None:
+    from codrive_cli.pooling.dispatchers import compile_kernels
+
+    compile_kernels()   # the pooled dispatchers' kernels (insertion, rtv)
+
+
+PARTS = (*((f"{planner} planner", partial(_episode, planner)) for planner in PLANNERS),
+         ("threaded planners", _plan_in_parallel), ("creep and back-off", _plan_a_lock),
+         ("pooled dispatchers", _pooled))
+# with two processes: the episodes' kernels in one, the planners' and pooled dispatchers' own in the other (the
+# admm episode then loads what the other process cached meanwhile); about the same compile time each
+LANES = ((0, 1), (2, 3, 4))
+
+
+def _run_parts(indices: tuple[int, ...]) -> None:
+    for index in indices:
+        PARTS[index][1]()
+
+
+def warmup(step: Callable[[str], None] | None = None, jobs: int = 1) -> float:
+    """Compile and cache the kernels of an ordinary run; returns the seconds it took.
+
+    jobs > 1: compile in separate processes (LANES), which fills the cache but leaves this process's kernels
+    uncompiled: for `codrive warmup`, not for a run about to start.
+    """
+    start = time.perf_counter()
+    if jobs > 1:
+        from concurrent.futures import ProcessPoolExecutor
+        from multiprocessing import get_context
+
+        if step is not None:
+            step(f"{min(jobs, len(LANES))} processes")
+        with ProcessPoolExecutor(min(jobs, len(LANES)), mp_context=get_context("spawn")) as pool:
+            for done in [pool.submit(_run_parts, lane) for lane in LANES]:
+                done.result()
+    else:
+        for name, part in PARTS:
+            if step is not None:
+                step(name)
+            part()
     cache_dir().mkdir(parents=True, exist_ok=True)
     (cache_dir() / MARKER).write_text(f"{time.time():.0f}\n")
     return time.perf_counter() - start
 
 
-def ensure_compiled(console=None) -> None:
+def ensure_compiled(console=None, jobs: int = 1) -> None:
     """On the first run of this installation, compile first, with a line of its own (nothing when warm)."""
     if is_compiled():
         return
@@ -127,7 +154,7 @@ def ensure_compiled(console=None) -> None:
     with console.status("first run: compiling the numerical kernels (once, about a minute; "
                         "`make install` does it ahead)") as status:
         seconds = warmup(lambda part: status.update(
-            f"first run: compiling the numerical kernels: {part} (once, about a minute)"))
+            f"first run: compiling the numerical kernels: {part} (once, about a minute)"), jobs)
     console.print(f"compiled and cached in {seconds:.0f} s under {cache_dir()}")
 
 
@@ -142,7 +169,7 @@ def warmup_command() -> None:
     if is_compiled():
         console.print(f"already compiled: {cache_dir()}")
         return
-    ensure_compiled(console)
+    ensure_compiled(console, jobs=min(len(LANES), os.cpu_count() or 1))
 
 
 if __name__ == "__main__":   # make install: python -m codrive_cli.warmup
