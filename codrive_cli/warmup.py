@@ -108,9 +108,10 @@ def _pooled() -> None:
 PARTS = (*((f"{planner} planner", partial(_episode, planner)) for planner in PLANNERS),
          ("threaded planners", _plan_in_parallel), ("creep and back-off", _plan_a_lock),
          ("pooled dispatchers", _pooled))
-# with two processes: the episodes' kernels in one, the planners' and pooled dispatchers' own in the other (the
-# admm episode then loads what the other process cached meanwhile); about the same compile time each
-LANES = ((0, 1), (2, 3, 4))
+# with two processes, each a run of parts of about equal compile time (CPU seconds measured one after the other:
+# independent 41, admm 12, threaded 81, creep and back-off 4, pooled 39): the episodes and the pooled dispatchers
+# in one, the threaded planners and creep in the other
+LANES = ((0, 1, 4), (2, 3))
 
 
 def _run_parts(indices: tuple[int, ...]) -> None:
