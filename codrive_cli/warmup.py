@@ -108,10 +108,9 @@ def _pooled() -> None:
 PARTS = (*((f"{planner} planner", partial(_episode, planner)) for planner in PLANNERS),
          ("threaded planners", _plan_in_parallel), ("creep and back-off", _plan_a_lock),
          ("pooled dispatchers", _pooled))
-# with two processes, each a run of parts of about equal compile time (CPU seconds measured one after the other:
-# independent 41, admm 12, threaded 81, creep and back-off 4, pooled 39): the episodes and the pooled dispatchers
-# in one, the threaded planners and creep in the other
-LANES = ((0, 1, 4), (2, 3))
+# with two processes: the threaded planners in one (81 s of CPU after the admm episode, about 130 s on their own),
+# all the rest in the other (independent 41 s, admm 12, creep and back-off 4, pooled dispatchers 39)
+LANES = ((0, 1, 3, 4), (2,))
 
 
 def _run_parts(indices: tuple[int, ...]) -> None:
