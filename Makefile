@@ -6,10 +6,10 @@ UV := $(BIN)/uv
 UV_VERSION := 0.13.8
 LOCK := requirements.lock
 export LITELLM_LOCAL_MODEL_COST_MAP := True
-# uv reads no pip configuration: hand it the wheel folders and indexes pip is set up with here (none: PyPI alone)
+# uv reads no pip configuration: hand it the wheel folders and indexes pip is set up with here (none: the default index alone)
 pip_config = $(shell $(PY) -m pip config get global.$(1) 2>/dev/null)
-SOURCES := $(addprefix --find-links=,$(call pip_config,find-links)) \
-           $(addprefix --extra-index-url=,$(call pip_config,extra-index-url)) --index-strategy=unsafe-best-match
+SOURCES = $(addprefix --find-links=,$(call pip_config,find-links)) \
+          $(addprefix --extra-index-url=,$(call pip_config,extra-index-url)) --index-strategy=unsafe-best-match
 
 .PHONY: install install-light lock run test bench clean
 
