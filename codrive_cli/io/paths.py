@@ -26,18 +26,18 @@ def folder_problem(path: Path) -> str | None:
     """Why `path` cannot be (or become) a folder to write into; None when it can."""
     path = Path(path)
     if path.exists() and not path.is_dir():
-        return f"{path} is a file, not a folder"
+        return f"cannot write into {path}: it is a file, not a folder"
     blocking = _file_above(path)
-    return None if blocking is None else f"{path} cannot be created: {blocking} is a file, not a folder"
+    return None if blocking is None else f"cannot create {path}: {blocking} is a file, not a folder"
 
 
 def file_problem(path: Path) -> str | None:
     """Why a file cannot be written at `path`; None when it can."""
     path = Path(path)
     if path.is_dir():
-        return f"{path} is a folder, not a file"
+        return f"cannot write {path}: it is a folder, not a file"
     blocking = _file_above(path)
-    return None if blocking is None else f"{path} cannot be written: {blocking} is a file, not a folder"
+    return None if blocking is None else f"cannot write {path}: {blocking} is a file, not a folder"
 
 
 def output_folder(value: Optional[Path]) -> Optional[Path]:

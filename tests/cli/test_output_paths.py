@@ -13,16 +13,15 @@ from support import tiny_scenario
 runner = CliRunner()
 
 
-def flat(output: str) -> str:
-    """Typer's error box as one line: borders dropped, wrapped lines joined."""
-    return " ".join(output.replace("│", " ").replace("╭", " ").replace("╰", " ").split())
+def squashed(text: str) -> str:
+    """Without whitespace and box borders: Typer's error box wraps long paths anywhere."""
+    return "".join(text.replace("│", "").split())
 
 
 def assert_refused(result, option: str, reason: str, before: set, root) -> None:
     assert result.exit_code == 2, result.output
     assert result.exception is None or isinstance(result.exception, SystemExit)   # no traceback
-    text = flat(result.output)
-    assert option in text and reason in text, text
+    assert squashed(option) in squashed(result.output) and squashed(reason) in squashed(result.output), result.output
     assert set(root.rglob("*")) == before   # nothing written
 
 
@@ -39,7 +38,8 @@ def test_run_out_that_is_a_file(tmp_path, write_scenario, blocker, below):
     out = blocker / "sub" if below else blocker
     before = set(tmp_path.rglob("*"))
     result = runner.invoke(app, ["run", str(scenario), "--out", str(out), "--no-record", "-q"])
-    assert_refused(result, "'--out'", f"{blocker} is a file, not a folder", before, tmp_path)
+    reason = f"cannot create {out}: {blocker} is a file" if below else f"cannot write into {out}: it is a file"
+    assert_refused(result, "'--out'", reason, before, tmp_path)
     assert blocker.read_text() == "a file, not a folder\n"
 
 
@@ -72,6 +72,6 @@ def test_report_and_memory_export_into_a_file(tmp_path, blocker):
 def test_map_import_onto_a_folder_or_below_a_file(tmp_path, blocker):
     before = set(tmp_path.rglob("*"))
     onto = runner.invoke(app, ["map", "import", "pyrosm:test", "-o", str(tmp_path)])
-    assert_refused(onto, "'--out'", "is a folder, not a file", before, tmp_path)
+    assert_refused(onto, "'--out'", f"cannot write {tmp_path}: it is a folder, not a file", before, tmp_path)
     below = runner.invoke(app, ["map", "import", "pyrosm:test", "-o", str(blocker / "town.xodr")])
     assert_refused(below, "'--out'", f"{blocker} is a file, not a folder", before, tmp_path)
