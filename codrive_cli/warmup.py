@@ -11,7 +11,8 @@ them), then one cycle with a lock that creep and back-off act on, and the refere
 (kernels that a city run first needs minutes in, a first back-off often after its 10-minute mark; compiling
 inside a run raises its peak RSS: a `city-1000` run that compiled its kernels peaked 80 MB above one that loaded
 them), then the pooled dispatchers' kernels; every kernel an ordinary run needs is compiled and cached on the way
-(checked on `city-1000`: after the warm-up, no new cache entry in 1,500 s).
+(checked on `city-1000`: after the warm-up, no new cache entry in 1,500 s). `codrive warmup` runs these parts in
+two processes (LANES), sharing the cache folder; a first run compiles in its own process.
 """
 
 from __future__ import annotations
@@ -108,7 +109,7 @@ def _pooled() -> None:
 PARTS = (*((f"{planner} planner", partial(_episode, planner)) for planner in PLANNERS),
          ("threaded planners", _plan_in_parallel), ("creep and back-off", _plan_a_lock),
          ("pooled dispatchers", _pooled))
-# with two processes: the threaded planners in one (81 s of CPU after the admm episode, about 130 s on their own),
+# with two processes: the threaded planners in one (81 s of CPU after the admm episode, 100-115 s on their own),
 # all the rest in the other (independent 41 s, admm 12, creep and back-off 4, pooled dispatchers 39)
 LANES = ((0, 1, 3, 4), (2,))
 
