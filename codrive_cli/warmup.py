@@ -11,7 +11,8 @@ them), then one cycle with a lock that creep and back-off act on, and the refere
 (kernels that a city run first needs minutes in, a first back-off often after its 10-minute mark; compiling
 inside a run raises its peak RSS: a `city-1000` run that compiled its kernels peaked 80 MB above one that loaded
 them), then the pooled dispatchers' kernels; every kernel an ordinary run needs is compiled and cached on the way
-(checked on `city-1000`: after the warm-up, no new cache entry in 1,500 s).
+(checked on `city-1000`: after the warm-up, no new cache entry in 1,500 s). `codrive warmup` runs these parts in
+two processes (LANES), sharing the cache folder; a first run compiles in its own process.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from __future__ import annotations
 import os
 import tempfile
 import time
+from functools import partial
 from pathlib import Path
 from typing import Callable
 
@@ -92,33 +94,59 @@ def _plan_a_lock() -> None:
     hold_reference(states[0], H)   # a taxi without a route (waiting at the kerb): first needed a minute into a city run
 
 
-def warmup(step: Callable[[str], None] | None = None) -> float:
-    """Compile and cache the kernels of an ordinary run; returns the seconds it took."""
+def _episode(planner: str) -> None:
     from codrive_cli.sim.episode import run_episode
 
-    start = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="codrive-warmup-") as tmp:
-        for planner in PLANNERS:
-            if step is not None:
-                step(f"{planner} planner")
-            run_episode(_scenario(planner), out_dir=Path(tmp), record=False)
-        if step is not None:
-            step("threaded planners")
-        _plan_in_parallel()
-        if step is not None:
-            step("creep and back-off")
-        _plan_a_lock()
-        if step is not None:
-            step("pooled dispatchers")
-        from codrive_cli.pooling.dispatchers import compile_kernels
+        run_episode(_scenario(planner), out_dir=Path(tmp), record=False)
 
-        compile_kernels()   # the pooled dispatchers' kernels (insertion, rtv)
+
+def _pooled() -> None:
+    from codrive_cli.pooling.dispatchers import compile_kernels
+
+    compile_kernels()   # the pooled dispatchers' kernels (insertion, rtv)
+
+
+PARTS = (*((f"{planner} planner", partial(_episode, planner)) for planner in PLANNERS),
+         ("threaded planners", _plan_in_parallel), ("creep and back-off", _plan_a_lock),
+         ("pooled dispatchers", _pooled))
+# with two processes: the threaded planners in one (81 s of CPU after the admm episode, 100-115 s on their own),
+# all the rest in the other (independent 41 s, admm 12, creep and back-off 4, pooled dispatchers 39)
+LANES = ((0, 1, 3, 4), (2,))
+
+
+def _run_parts(indices: tuple[int, ...]) -> None:
+    for index in indices:
+        PARTS[index][1]()
+
+
+def warmup(step: Callable[[str], None] | None = None, jobs: int = 1) -> float:
+    """Compile and cache the kernels of an ordinary run; returns the seconds it took.
+
+    jobs > 1: compile in separate processes (LANES), which fills the cache but leaves this process's kernels
+    uncompiled: for `codrive warmup`, not for a run about to start.
+    """
+    start = time.perf_counter()
+    if jobs > 1:
+        from concurrent.futures import ProcessPoolExecutor
+        from multiprocessing import get_context
+
+        if step is not None:
+            step(f"{min(jobs, len(LANES))} processes")
+        with ProcessPoolExecutor(min(jobs, len(LANES)), mp_context=get_context("spawn")) as pool:
+            for done in [pool.submit(_run_parts, lane) for lane in LANES]:
+                done.result()
+    else:
+        for name, part in PARTS:
+            if step is not None:
+                step(name)
+            part()
     cache_dir().mkdir(parents=True, exist_ok=True)
     (cache_dir() / MARKER).write_text(f"{time.time():.0f}\n")
     return time.perf_counter() - start
 
 
-def ensure_compiled(console=None) -> None:
+def ensure_compiled(console=None, jobs: int = 1) -> None:
     """On the first run of this installation, compile first, with a line of its own (nothing when warm)."""
     if is_compiled():
         return
@@ -128,7 +156,7 @@ def ensure_compiled(console=None) -> None:
     with console.status("first run: compiling the numerical kernels (once, about a minute; "
                         "`make install` does it ahead)") as status:
         seconds = warmup(lambda part: status.update(
-            f"first run: compiling the numerical kernels: {part} (once, about a minute)"))
+            f"first run: compiling the numerical kernels: {part} (once, about a minute)"), jobs)
     console.print(f"compiled and cached in {seconds:.0f} s under {cache_dir()}")
 
 
@@ -143,7 +171,7 @@ def warmup_command() -> None:
     if is_compiled():
         console.print(f"already compiled: {cache_dir()}")
         return
-    ensure_compiled(console)
+    ensure_compiled(console, jobs=min(len(LANES), os.cpu_count() or 1))
 
 
 if __name__ == "__main__":   # make install: python -m codrive_cli.warmup
