@@ -83,7 +83,7 @@ RUN_HELP = (
 
 
 @app.command(help=RUN_HELP, epilog="Example: codrive run scenarios/paper/20x40.yaml --set "
-                                   "map=../shared/maps/Town10HD.xodr --set dispatcher.name=mixed_first --out results/")
+                                   "map=Town10HD.xodr --set dispatcher.name=mixed_first --out results/")
 def run(
     scenario: Path = typer.Argument(..., help="scenario YAML file"),
     set_: list[str] = typer.Option([], "--set", help="override a field: dotted.key=value (repeatable)"),

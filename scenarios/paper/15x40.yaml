@@ -1,6 +1,6 @@
 # yaml-language-server: $schema=../../docs/reference/scenario.schema.json
 # Paper setting 15 vehicles x 40 requests (CoDriveVLM Table II). The paper used CARLA's Town10HD:
-#   codrive run scenarios/paper/15x40.yaml --set map=../shared/maps/Town10HD.xodr
+#   codrive run scenarios/paper/15x40.yaml --set map=Town10HD.xodr   (CARLA's OpenDRIVE file)
 name: paper-15x40
 map: builtin:default
 seed: 0

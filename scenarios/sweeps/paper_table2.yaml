@@ -8,9 +8,9 @@
 #   codrive sweep scenarios/sweeps/paper_table2.yaml --methods distance_first,idle_first,fcfs,mixed_first,optimal,vlm,codrivevlm \
 #     --set vlm.model=openai/gpt-4o
 # (`vlm`: VLM dispatch only; `codrivevlm`: VLM dispatch + VLM collision-risk subgraphs + few-shot memory), or
-# uncomment them below. The paper ran on CARLA's Town10HD: add --set map=../shared/maps/Town10HD.xodr, e.g.
+# uncomment them below. The paper ran on CARLA's Town10HD: add --set map=Town10HD.xodr (CARLA's OpenDRIVE file), e.g.
 #   codrive sweep scenarios/sweeps/paper_table2.yaml --seeds 3 -j 2 --set output.record=false \
-#     --set map=../shared/maps/Town10HD.xodr --out results/paper_table2_town10hd
+#     --set map=Town10HD.xodr --out results/paper_table2_town10hd
 #
 # Every method sees the same distance matrix: Euclidean, the paper's (`optimal` would otherwise match on road
 # distance, a different problem). Compare on road distance with --grid dispatcher.distance=euclidean,road.

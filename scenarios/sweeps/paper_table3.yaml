@@ -10,7 +10,7 @@
 #   codrive sweep scenarios/sweeps/paper_table3.yaml --grid vlm.model=... --set vlm.replay=results/paper_table3 \
 #     --out results/paper_table3_replay
 # The paper's full method adds few-shot memory and VLM subgraphs: --methods codrivevlm (seed a memory first,
-# see paper_fewshot.yaml). The paper ran on CARLA's Town10HD: add --set map=../shared/maps/Town10HD.xodr.
+# see paper_fewshot.yaml). The paper ran on CARLA's Town10HD: add --set map=Town10HD.xodr (CARLA's OpenDRIVE file).
 name: paper_table3
 base: ../paper/20x40.yaml
 methods:
