@@ -29,6 +29,10 @@ dispatcher:
   name: distance_first
   radius_m: 1500.0              # candidate vehicles within 1.5 km of a request ...
   max_candidates: 20            # ... the 20 nearest: dispatch stays linear in the fleet
+planner:
+  options:
+    backoff:
+      distance_m: 10.0          # a car blocking a locked one backs off up to 10 m per lock (default 5)
 output:
   dir: results
   record: true

@@ -27,11 +27,6 @@ dispatcher:
   name: distance_first
   radius_m: 1500.0              # candidate vehicles within 1.5 km of a request ...
   max_candidates: 20            # ... the 20 nearest: dispatch stays linear in the fleet
-planner:
-  options:
-    backoff:
-      distance_m: 5.0           # a car blocking a locked one backs off up to 5 m per lock here, as this district
-                                # was measured with (the preset's 10 m is what the other city scenarios run)
 output:
   dir: results
   record: true

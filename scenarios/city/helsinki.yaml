@@ -27,6 +27,10 @@ timing:
   duration_s: 600.0
 dispatcher:
   name: distance_first
+planner:
+  options:
+    backoff:
+      distance_m: 10.0          # a car blocking a locked one backs off up to 10 m per lock (default 5)
 output:
   dir: results
   record: false

@@ -123,3 +123,11 @@ def test_paper_table2_compares_optimal_on_the_papers_euclidean_distance():
     runs = expand(restrict(load_sweep(REPO / "scenarios" / "sweeps" / "paper_table2.yaml"), seeds="1"))
     assert {r.method for r in runs} >= {"distance_first", "optimal"}
     assert {r.scenario.dispatcher.distance for r in runs} == {"euclidean"}
+
+
+@pytest.mark.parametrize("path", sorted((REPO / "scenarios" / "sweeps").glob("*.yaml")), ids=lambda p: p.stem)
+def test_every_shipped_sweep_expands(path):
+    """Every point of every shipped sweep is a valid scenario (the pooling sweeps switch a city scenario to the
+    `independent` planner, which takes none of the city preset's cooperative options)."""
+    runs = expand(restrict(load_sweep(path), seeds="1"))
+    assert runs and len({r.run_id for r in runs}) == len(runs)

@@ -28,6 +28,7 @@ planner:                        # a scenario that names another planner gets non
     creep:
       after_s: 4.0              # a car locked by standing ones edges past them at body clearance
     backoff:
-      after_s: 10.0             # one whose body blocks a locked car backs off (the only reversing) ...
-      distance_m: 10.0          # ... up to 10 m per lock, then stands 6 s so that the other goes first ...
+      after_s: 10.0             # one whose body blocks a locked car backs off (the only reversing), up to
+                                # backoff.distance_m (5 m; the real-city scenarios give 10) per lock, then stands
+                                # 6 s so that the other goes first ...
       queue: 3                  # ... with up to 2 cars queued close behind it, where they stand in its way back
