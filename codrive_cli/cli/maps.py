@@ -10,7 +10,8 @@ from rich.console import Console
 
 from codrive_cli.io.paths import output_file
 
-map_app = typer.Typer(help="Road maps: import OpenStreetMap extracts as OpenDRIVE.", no_args_is_help=True,
+map_app = typer.Typer(help="Road maps: import OpenStreetMap extracts as OpenDRIVE, export maps to SUMO.",
+                      no_args_is_help=True,
                       add_completion=False)
 _console = Console(stderr=True)
 
@@ -69,3 +70,24 @@ def info_command(
         rows.append(("suggested preset", "city (preset: city in the scenario, or --set preset=city)"))
     for key, value in rows:
         Console().print(f"{key:>22}: {value}", highlight=False, markup=False)
+
+
+@map_app.command("export", epilog="Examples: codrive map export builtin:city-13 -o city-13.net.xml\n\n"
+                                  "codrive map export ../shared/maps/Town10HD.xodr -o town10.net.xml")
+def export_command(
+    spec: str = typer.Argument(..., help="a map as a scenario names it: builtin:..., osm:<source> or an .xodr path"),
+    out: Path = typer.Option(..., "-o", "--out", help="the SUMO network to write (.net.xml)", callback=output_file),
+    speed: float = typer.Option(50.0 / 3.6, min=0.1, help="speed limit of every edge [m/s] (our maps have none)"),
+    netconvert_arg: list[str] = typer.Option([], "--netconvert-arg", help="extra netconvert argument (repeatable)"),
+) -> None:
+    """Export a map's lane network to a SUMO network (plain XML through netconvert), in the map's own frame."""
+    from codrive_cli.roads import MapError, load_network
+    from codrive_cli.roads.sumo_export import export_sumo
+
+    try:
+        report = export_sumo(load_network(spec), out, speed, tuple(netconvert_arg))
+    except MapError as exc:
+        _console.print(f"[bold red]error:[/] {exc}", highlight=False)
+        raise typer.Exit(2) from None
+    _console.print(f"{report.out}: {report.nodes} junctions, {report.edges} edges with {report.lanes} lanes, "
+                   f"{report.connections} lane connections; SUMO xy = our xy; {report.seconds:.1f} s", highlight=False)
