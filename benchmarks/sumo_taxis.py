@@ -1,17 +1,18 @@
 """The peer's side of benchmarks/bench_vs_sumo.py: the same city and requests as SUMO taxi-device input.
 
-    net = build_net(scratch)                                    # the OSM import, as a SUMO .net.xml
+    net = build_net(scratch)                                    # the OSM import, as a SUMO .net.xml (or our own
+                                                                # network through codrive_cli.roads.sumo_export)
     mapper = EdgeMapper(net, network.georef)                     # our frame [m] -> (edge id, position on edge)
     write_routes(routes, mapper, mapper(fleet_xy), t_spawn, mapper(origin_xy), mapper(dest_xy), scenario.vehicle)
     cmd = sumo_command(net, routes, out, duration_s=600, dispatch_period_s=2)    # then run it
-    completed = completed_rides(out / "tripinfo.xml")
+    waits = ride_waits(out / "tripinfo.xml")                     # one per completed ride
     stats = run_statistics(out / "stats.xml")
 
-The .net.xml comes from the same OSM input and the same netconvert options as `codrive map import`
-(codrive_cli/osm/convert.py), with `--output-file` in place of `--opendrive-output`, so both sides drive the
-same roads. Taxis are passenger cars of our vehicle's length, width, acceleration bounds and top speed (v_ref),
-of line "taxi", with the taxi device; each passenger is a person with one
-`<ride lines="taxi"/>`. Idle taxis (idle algorithm `stop`) stay in the simulation: they drive to the end of
+For an OSM city the .net.xml comes from the same OSM input and the same netconvert options as `codrive map
+import` (codrive_cli/osm/convert.py), with `--output-file` in place of `--opendrive-output`, so both sides drive
+the same roads; any other map is our lane network exported (`codrive map export`, in our own frame). Taxis are
+passenger cars of our vehicle's length, width, acceleration bounds and top speed (v_ref), of line "taxi", with
+the taxi device; each passenger is a person with one `<ride lines="taxi"/>`. Idle taxis (idle algorithm `stop`) stay in the simulation: they drive to the end of
 their edge and park beside the lane (stop-output shows parking="1" for idling, pickup and drop-off stops),
 much as ours wait at the kerb.
 """
@@ -188,16 +189,16 @@ def sumo_command(net: Path, routes: Path, out: Path, duration_s: float, dispatch
             "--seed", "0"]
 
 
-def completed_rides(tripinfo: Path) -> int:
-    """Persons whose taxi ride ended (tripinfo lists finished persons only)."""
-    if not tripinfo.is_file():
-        return 0
-    done = 0
-    for _, elem in ET.iterparse(str(tripinfo)):
-        if elem.tag == "personinfo":
-            done += 1
-            elem.clear()
-    return done
+def ride_waits(tripinfo: Path) -> np.ndarray:
+    """Waits [s] from the request to the pickup of the persons whose taxi ride ended (tripinfo lists finished
+    persons only): their rides' waitingTime."""
+    waits = []
+    if tripinfo.is_file():
+        for _, elem in ET.iterparse(str(tripinfo)):
+            if elem.tag == "personinfo":
+                waits.append(sum(float(ride.get("waitingTime", 0.0)) for ride in elem.iter("ride")))
+                elem.clear()
+    return np.array(waits, float)
 
 
 def run_statistics(stats: Path) -> dict:

@@ -143,7 +143,7 @@ def _mount() -> None:
     app.add_typer(memory_app, name="memory", help="Manage the multimodal decision memory (Chroma + CLIP).")
     from codrive_cli.cli.maps import map_app
 
-    app.add_typer(map_app, name="map", help="Road maps: import OpenStreetMap extracts as OpenDRIVE.")
+    app.add_typer(map_app, name="map", help="Road maps: import OpenStreetMap extracts, export maps to SUMO.")
     from codrive_cli.warmup import warmup_command
 
     app.command("warmup", epilog="Example: codrive warmup")(warmup_command)

@@ -8,8 +8,10 @@ are ours and its shape is the left border of its leftmost lane, so netconvert (s
 our centreline. The lane graph's links (a lane's last node to the next lane's first node, directly or through
 junction connector lanes) are the connections, lane to lane, and nothing else (no guessed turns, no U-turns);
 lane changes stay inside an edge, as SUMO does them. A SUMO node is where connected edge ends meet: the ends
-joined by a connection, and the two directions of a road section, are one node, placed at the mean of their lane
-ends; netconvert draws the junction inside and the connections' internal lanes. Both frames coincide: no offset
+joined by a connection, the two directions of a road section, and the two halves of a street that the .xodr
+draws as two one-way roads where it runs on into the next road, are one node, placed where its lanes point to
+(a corner's node at the corner); netconvert draws the junction and the connections' internal lanes (their
+curves are netconvert's, not our connector lanes'). Both frames coincide: no offset
 (`--offset.disable-normalization`), so our xy is SUMO's xy; a georeferenced map keeps its projection in the
 net's `<location>` (netOffset = -offset), so that sumolib's convertLonLat2XY lands in our frame too.
 
