@@ -17,7 +17,8 @@ from scipy.spatial import cKDTree
 
 from codrive_cli.roads.georef import Georeference
 from codrive_cli.roads.routing import Route, make_route
-from codrive_cli.roads.search import Landmarks, PathResult, astar, bounded_distances, build_landmarks, path_cost
+from codrive_cli.roads.search import (Landmarks, PathResult, SearchWorkspace, astar, bounded_distances, build_landmarks,
+                                     path_cost, search_workspace)
 
 # Same-direction lanes are stacked this far apart at most when counting lanes to a node's right [lane widths].
 _NEIGHBOUR_TOLERANCE = 0.5
@@ -125,6 +126,7 @@ class RoadNetwork:
         self._heading_sin = np.sin(self.node_heading)
         self._spawn_nodes: np.ndarray | None = None
         self._landmarks: Landmarks | None = None
+        self._workspace: SearchWorkspace | None = None
         self._kerb_nodes: np.ndarray | None = None
         self.node_width = _frozen(np.array([lane.width for lane in self.lanes])[self.node_lane])
 
@@ -188,9 +190,10 @@ class RoadNetwork:
         """shortest_path's nodes with their cost [m] (length_m: inf where the goal is unreachable)."""
         if self._landmarks is None:  # built on the first query: maps that never route pay nothing
             self._landmarks = build_landmarks(self.graph, self.node_xy)
+            self._workspace = search_workspace(len(self.node_xy), self.graph.nnz)
         indptr, indices, lengths = self._csr
         return astar(indptr, indices, lengths if weights is None else weights, self.node_xy, int(start), int(goal),
-                     self._landmarks)
+                     self._landmarks, self._workspace)
 
     def weighted_by(self, node_cost: np.ndarray) -> np.ndarray:
         """Edge costs (E,) in CSR order: each edge's length plus the rise of node_cost (P,) [m] >= 0 along it, so a

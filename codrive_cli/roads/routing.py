@@ -16,8 +16,10 @@ from functools import cached_property
 
 import numpy as np
 from numba import njit
-from scipy.signal import savgol_filter
 from scipy.spatial import cKDTree
+
+from codrive_cli.roads.smoothing import (arc_length, densify, drop_duplicates, gradient, savgol_design, savgol_interp,
+                                        unwrap)
 
 _EMPTY_NODES = np.zeros(0, dtype=np.int64)
 
@@ -82,23 +84,6 @@ class Route:
         return int(self.kdtree.query(np.asarray(xy, dtype=np.float64))[1])
 
 
-def densify(points: np.ndarray, step_m: float) -> np.ndarray:
-    """Insert points on straight segments so consecutive points are at most step_m apart.
-
-    points: (M, 2) [m] -> (M', 2) [m]; the original points are kept.
-    """
-    seg = np.diff(points, axis=0)
-    seg_len = np.hypot(seg[:, 0], seg[:, 1])
-    pieces = np.maximum(1, np.ceil(seg_len / step_m - 1e-9).astype(np.int64))
-    if np.all(pieces == 1):
-        return points
-    # Output point j (after the first) lies on segment seg_of[j] at fraction (k + 1) / pieces.
-    seg_of = np.repeat(np.arange(len(pieces)), pieces)
-    k = np.arange(len(seg_of)) - np.repeat(np.cumsum(pieces) - pieces, pieces)
-    t = ((k + 1) / pieces[seg_of])[:, None]
-    return np.vstack((points[:1], points[seg_of] + t * seg[seg_of]))
-
-
 def make_route(
     points: np.ndarray, step_m: float = 1.0, window: int = 15, order: int = 3, nodes=None
 ) -> Route:
@@ -109,13 +94,12 @@ def make_route(
     min(order, window-1); the first and last points stay exact (the vehicle must reach the goal),
     and the smoothed curve is densified again so the <= step_m bound holds on the result.
     Headings come from the smoothed path (unwrapped). Handles M = 1 and 2.
+    Compiled kernels (roads/smoothing.py) that compute what scipy.signal.savgol_filter(mode='interp') would.
     """
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     if pts.shape[0] == 0:
         raise ValueError("make_route needs at least one point")
-    keep = np.ones(pts.shape[0], dtype=bool)
-    keep[1:] = np.hypot(*np.diff(pts, axis=0).T) > 1e-9
-    pts = densify(pts[keep], step_m)
+    pts = densify(drop_duplicates(np.ascontiguousarray(pts)), float(step_m))
 
     m = pts.shape[0]
     win = min(window, m - 1)
@@ -123,17 +107,15 @@ def make_route(
         win -= 1
     poly = min(order, win - 1)
     if win >= 3 and poly >= 1:
-        smooth = savgol_filter(pts, win, poly, axis=0)  # x and y together: one filter design
+        smooth = savgol_interp(pts, *savgol_design(win, poly))
         smooth[0], smooth[-1] = pts[0], pts[-1]
-        pts = densify(smooth, step_m)
+        pts = densify(smooth, float(step_m))
 
-    seg = np.diff(pts, axis=0)
-    seg_len = np.hypot(seg[:, 0], seg[:, 1])
-    s = np.concatenate(([0.0], np.cumsum(seg_len)))
+    s = arc_length(pts)
     if pts.shape[0] == 1:
         heading = np.zeros(1)
     else:
-        heading = np.unwrap(np.arctan2(np.gradient(pts[:, 1]), np.gradient(pts[:, 0])))
+        heading = unwrap(np.arctan2(gradient(pts[:, 1]), gradient(pts[:, 0])))
         heading -= 2 * math.pi * round(heading[0] / (2 * math.pi))  # first heading in (-pi, pi]
     node_idx = _EMPTY_NODES if nodes is None else np.asarray(nodes, dtype=np.int64)
     return Route(xy=pts, heading=heading, s=s, nodes=node_idx)

@@ -26,7 +26,8 @@ class PathResult(NamedTuple):
 
 
 class Landmarks(NamedTuple):
-    """from_l: (L, P) float64 road distance [m] from each landmark to every node; to_l: (L, P) from every node to it."""
+    """from_l: (P, L) float64 road distance [m] from each landmark to every node; to_l: (P, L) from every node to
+    it. Node-major: the bounds of one node, read on every relaxation, share a cache line."""
 
     nodes: np.ndarray
     from_l: np.ndarray
@@ -34,6 +35,31 @@ class Landmarks(NamedTuple):
 
 
 NO_LANDMARKS = Landmarks(np.zeros(0, np.int64), np.zeros((0, 0)), np.zeros((0, 0)))
+
+
+class SearchWorkspace(NamedTuple):
+    """Scratch arrays of `astar` on a graph of P nodes and E edges, reused from one search to the next.
+
+    cost (P,) [m] inf, parent (P,) -1, closed (P,) False, bound (P,) [m] nan (the heuristic, once computed) between
+    searches: a search resets only the nodes it labelled, listed in touched (P,). heap_key (E + 1,) [m] and
+    heap_node (E + 1,): the open list (each edge is relaxed at most once, from its closed tail, so it never holds
+    more). Not for concurrent searches (the kernel holds the GIL).
+    """
+
+    cost: np.ndarray
+    parent: np.ndarray
+    closed: np.ndarray
+    bound: np.ndarray
+    touched: np.ndarray
+    heap_key: np.ndarray
+    heap_node: np.ndarray
+
+
+def search_workspace(nodes: int, edges: int) -> SearchWorkspace:
+    """A fresh SearchWorkspace for a graph of `nodes` nodes and `edges` edges."""
+    return SearchWorkspace(np.full(nodes, np.inf), np.full(nodes, -1, np.int64), np.zeros(nodes, np.bool_),
+                           np.full(nodes, np.nan), np.empty(nodes, np.int64), np.empty(edges + 1),
+                           np.empty(edges + 1, np.int64))
 
 
 def build_landmarks(graph, node_xy: np.ndarray, count: int = 8) -> Landmarks:
@@ -54,28 +80,73 @@ def build_landmarks(graph, node_xy: np.ndarray, count: int = 8) -> Landmarks:
     nodes = np.array(chosen, dtype=np.int64)
     from_l = dijkstra(graph, directed=True, indices=nodes)
     to_l = dijkstra(graph.T.tocsr(), directed=True, indices=nodes)
-    return Landmarks(nodes, np.ascontiguousarray(from_l), np.ascontiguousarray(to_l))
+    return Landmarks(nodes, np.ascontiguousarray(from_l.T), np.ascontiguousarray(to_l.T))
+
+
+@njit(cache=True, inline="always")
+def _before(key_a, node_a, key_b, node_b):
+    """(key_a, node_a) < (key_b, node_b) as Python orders tuples: by key, ties by node."""
+    return key_a < key_b or (key_a == key_b and node_a < node_b)
+
+
+@njit(cache=True, inline="always")
+def _heap_push(key, node, size, k, v):
+    """Add (k, v) to the binary min-heap key / node of `size` entries; returns the new size."""
+    i = size
+    while i > 0:
+        up = (i - 1) // 2
+        if not _before(k, v, key[up], node[up]):
+            break
+        key[i], node[i] = key[up], node[up]
+        i = up
+    key[i], node[i] = k, v
+    return size + 1
+
+
+@njit(cache=True, inline="always")
+def _heap_pop(key, node, size):
+    """Remove the least (key, node) entry of the heap: returns (its node, the new size)."""
+    top = node[0]
+    size -= 1
+    if size > 0:
+        k, v = key[size], node[size]
+        i = 0
+        while True:
+            c = 2 * i + 1
+            if c >= size:
+                break
+            if c + 1 < size and _before(key[c + 1], node[c + 1], key[c], node[c]):
+                c += 1
+            if not _before(key[c], node[c], k, v):
+                break
+            key[i], node[i] = key[c], node[c]
+            i = c
+        key[i], node[i] = k, v
+    return top, size
 
 
 @njit(cache=True)
-def _astar(indptr, indices, weights, node_xy, from_l, to_l, start, goal):
-    n = node_xy.shape[0]
-    cost = np.full(n, np.inf)
-    parent = np.full(n, -1, dtype=np.int64)
-    closed = np.zeros(n, dtype=np.bool_)
+def _astar(indptr, indices, weights, node_xy, from_l, to_l, start, goal, cost, parent, closed, bound, touched,
+           heap_key, heap_node):
+    """A* from start to goal with the Euclidean and landmark bounds: (path (L,) int64, cost [m]).
+
+    The open list pops the least (f, node) pair as a heap of Python tuples would, so the search expands the same
+    nodes in the same order whatever the heap's layout. The workspace arrays are reset on return (SearchWorkspace).
+    """
     gx = node_xy[goal, 0]
     gy = node_xy[goal, 1]
-    n_landmarks = from_l.shape[0]
+    n_landmarks = from_l.shape[1]
     from_goal = np.empty(n_landmarks)
     to_goal = np.empty(n_landmarks)
     for k in range(n_landmarks):
-        from_goal[k] = from_l[k, goal]
-        to_goal[k] = to_l[k, goal]
+        from_goal[k] = from_l[goal, k]
+        to_goal[k] = to_l[goal, k]
     cost[start] = 0.0
-    h0 = np.hypot(node_xy[start, 0] - gx, node_xy[start, 1] - gy)
-    heap = [(h0, np.int64(start))]
-    while len(heap) > 0:
-        _, u = heapq.heappop(heap)
+    touched[0] = start
+    labelled = 1
+    size = _heap_push(heap_key, heap_node, 0, np.hypot(node_xy[start, 0] - gx, node_xy[start, 1] - gy), start)
+    while size > 0:
+        u, size = _heap_pop(heap_key, heap_node, size)
         if closed[u]:
             continue
         if u == goal:
@@ -87,30 +158,41 @@ def _astar(indptr, indices, weights, node_xy, from_l, to_l, start, goal):
                 continue
             new_cost = cost[u] + weights[e]
             if new_cost < cost[v]:
+                if cost[v] == np.inf:
+                    touched[labelled] = v
+                    labelled += 1
                 cost[v] = new_cost
                 parent[v] = u
-                h = np.hypot(node_xy[v, 0] - gx, node_xy[v, 1] - gy)
-                for k in range(n_landmarks):  # nan (inf - inf: no information) never wins a comparison
-                    ahead = from_goal[k] - from_l[k, v]
-                    back = to_l[k, v] - to_goal[k]
-                    if ahead > h:
-                        h = ahead
-                    if back > h:
-                        h = back
-                heapq.heappush(heap, (new_cost + h, v))
-    if not np.isfinite(cost[goal]):
-        return np.zeros(0, dtype=np.int64), np.inf
-    count = 1
-    v = goal
-    while v != start:
-        v = parent[v]
-        count += 1
-    path = np.empty(count, dtype=np.int64)
-    v = goal
-    for i in range(count - 1, -1, -1):
-        path[i] = v
-        v = parent[v]
-    return path, cost[goal]
+                h = bound[v]
+                if np.isnan(h):
+                    h = np.hypot(node_xy[v, 0] - gx, node_xy[v, 1] - gy)
+                    for k in range(n_landmarks):  # nan (inf - inf: no information) never wins a comparison
+                        ahead = from_goal[k] - from_l[v, k]
+                        back = to_l[v, k] - to_goal[k]
+                        if ahead > h:
+                            h = ahead
+                        if back > h:
+                            h = back
+                    bound[v] = h
+                size = _heap_push(heap_key, heap_node, size, new_cost + h, v)
+    total = cost[goal]
+    if np.isfinite(total):
+        count = 1
+        v = goal
+        while v != start:
+            v = parent[v]
+            count += 1
+        path = np.empty(count, dtype=np.int64)
+        v = goal
+        for i in range(count - 1, -1, -1):
+            path[i] = v
+            v = parent[v]
+    else:
+        path = np.zeros(0, dtype=np.int64)
+    for i in range(labelled):
+        v = touched[i]
+        cost[v], parent[v], closed[v], bound[v] = np.inf, -1, False, np.nan
+    return path, total
 
 
 @njit(cache=True)
@@ -184,10 +266,13 @@ def bounded_distances(indptr, indices, weights, sources, targets, limit_m: float
                               len(targets), float(limit_m))
 
 
-def astar(indptr, indices, weights, node_xy, start: int, goal: int, landmarks: Landmarks = NO_LANDMARKS) -> PathResult:
+def astar(indptr, indices, weights, node_xy, start: int, goal: int, landmarks: Landmarks = NO_LANDMARKS,
+          workspace: SearchWorkspace | None = None) -> PathResult:
     """A* shortest path from start to goal; node_xy: (P, 2) float64 [m] for the Euclidean heuristic, landmarks
-    (build_landmarks) for the tighter ALT bound."""
+    (build_landmarks) for the tighter ALT bound, workspace (search_workspace) to reuse between searches (a fresh
+    one otherwise)."""
+    if workspace is None:
+        workspace = search_workspace(len(node_xy), len(indices))
     nodes, length = _astar(indptr, indices, weights, node_xy, landmarks.from_l, landmarks.to_l,
-                           np.int64(start), np.int64(goal))
+                           np.int64(start), np.int64(goal), *workspace)
     return PathResult(nodes=nodes, length_m=float(length))
-

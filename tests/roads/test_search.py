@@ -74,3 +74,68 @@ def test_landmarks_tell_unreachable_goals_apart():
     landmarks = build_landmarks(graph, xy, count=2)
     assert astar(graph.indptr, graph.indices, graph.data, xy, 2, 0, landmarks).nodes.size == 0
     assert astar(graph.indptr, graph.indices, graph.data, xy, 0, 2, landmarks).length_m == pytest.approx(2.0)
+
+
+def _reference_astar(indptr, indices, weights, xy, from_l, to_l, start, goal):
+    """A* with a heap of Python (f, node) tuples, the kernel's bounds: (nodes, cost)."""
+    import heapq
+
+    n = len(xy)
+    cost, parent, closed = np.full(n, np.inf), np.full(n, -1), np.zeros(n, bool)
+    gx, gy = xy[goal]
+    cost[start] = 0.0
+    heap = [(np.hypot(xy[start, 0] - gx, xy[start, 1] - gy), start)]
+    while heap:
+        _, u = heapq.heappop(heap)
+        if closed[u]:
+            continue
+        if u == goal:
+            break
+        closed[u] = True
+        for e in range(indptr[u], indptr[u + 1]):
+            v = int(indices[e])
+            if closed[v] or not cost[u] + weights[e] < cost[v]:
+                continue
+            cost[v], parent[v] = cost[u] + weights[e], u
+            h = np.hypot(xy[v, 0] - gx, xy[v, 1] - gy)
+            for k in range(from_l.shape[1]):
+                h = max(h, from_l[goal, k] - from_l[v, k], to_l[v, k] - to_l[goal, k])  # nan never wins
+            heapq.heappush(heap, (cost[v] + h, v))
+    if not np.isfinite(cost[goal]):
+        return [], np.inf
+    path = [goal]
+    while path[-1] != start:
+        path.append(int(parent[path[-1]]))
+    return path[::-1], cost[goal]
+
+
+def test_astar_expands_like_a_heap_of_tuples_and_leaves_its_workspace_clean():
+    """On a grid of equal blocks (many equally short paths) the kernel returns the very path and cost of the
+    tuple-heap reference, with and without landmarks, reusing one workspace throughout."""
+    from codrive_cli.roads.search import build_landmarks, search_workspace
+
+    rng = np.random.default_rng(4)
+    side = 9
+    xy = np.array([(i % side, i // side) for i in range(side * side)], dtype=float) * 10.0
+    edges = []
+    for i in range(side * side):
+        for j in (i + 1, i + side):
+            if (j == i + 1 and j % side == 0) or j >= side * side:
+                continue
+            for a, b in ((i, j), (j, i)):
+                if rng.random() < 0.9:  # some one-way streets
+                    edges.append((a, b, 10.0 + float(rng.choice([0.0, 0.0, 0.1, 5.0]))))
+    graph = sp.csr_matrix((np.array(edges)[:, 2], (np.array(edges)[:, 0].astype(int), np.array(edges)[:, 1].astype(int))),
+                          shape=(side * side, side * side))
+    csr = (graph.indptr.astype(np.int32), graph.indices.astype(np.int32), graph.data)
+    workspace = search_workspace(side * side, graph.nnz)
+    for landmarks in (None, build_landmarks(graph, xy, count=3)):
+        tables = (np.zeros((0, 0)), np.zeros((0, 0))) if landmarks is None else (landmarks.from_l, landmarks.to_l)
+        for _ in range(150):
+            start, goal = (int(v) for v in rng.integers(0, side * side, 2))
+            args = (*csr, xy, start, goal) + (() if landmarks is None else (landmarks,))
+            got = astar(*args, workspace=workspace)
+            nodes, cost = _reference_astar(*csr, xy, *tables, start, goal)
+            assert got.nodes.tolist() == nodes and got.length_m == cost
+    assert np.all(workspace.cost == np.inf) and np.all(workspace.parent == -1)
+    assert not workspace.closed.any() and np.all(np.isnan(workspace.bound))
