@@ -40,16 +40,15 @@ NO_LANDMARKS = Landmarks(np.zeros(0, np.int64), np.zeros((0, 0)), np.zeros((0, 0
 class SearchWorkspace(NamedTuple):
     """Scratch arrays of `astar` on a graph of P nodes and E edges, reused from one search to the next.
 
-    cost (P,) [m] inf, parent (P,) -1, closed (P,) False, bound (P,) [m] nan (the heuristic, once computed) between
-    searches: a search resets only the nodes it labelled, listed in touched (P,). heap_key (E + 1,) [m] and
-    heap_node (E + 1,): the open list (each edge is relaxed at most once, from its closed tail, so it never holds
-    more). Not for concurrent searches (the kernel holds the GIL).
+    cost (P,) [m] inf, parent (P,) -1 and closed (P,) False between searches: a search resets only the nodes it
+    labelled, listed in touched (P,). heap_key (E + 1,) [m] and heap_node (E + 1,): the open list's heap (an edge
+    is relaxed at most once, from its closed tail, so it never holds more). Not for concurrent searches (the
+    kernel holds the GIL).
     """
 
     cost: np.ndarray
     parent: np.ndarray
     closed: np.ndarray
-    bound: np.ndarray
     touched: np.ndarray
     heap_key: np.ndarray
     heap_node: np.ndarray
@@ -58,8 +57,7 @@ class SearchWorkspace(NamedTuple):
 def search_workspace(nodes: int, edges: int) -> SearchWorkspace:
     """A fresh SearchWorkspace for a graph of `nodes` nodes and `edges` edges."""
     return SearchWorkspace(np.full(nodes, np.inf), np.full(nodes, -1, np.int64), np.zeros(nodes, np.bool_),
-                           np.full(nodes, np.nan), np.empty(nodes, np.int64), np.empty(edges + 1),
-                           np.empty(edges + 1, np.int64))
+                           np.empty(nodes, np.int64), np.empty(edges + 1), np.empty(edges + 1, np.int64))
 
 
 def build_landmarks(graph, node_xy: np.ndarray, count: int = 8) -> Landmarks:
@@ -126,12 +124,14 @@ def _heap_pop(key, node, size):
 
 
 @njit(cache=True)
-def _astar(indptr, indices, weights, node_xy, from_l, to_l, start, goal, cost, parent, closed, bound, touched,
-           heap_key, heap_node):
+def _astar(indptr, indices, weights, node_xy, from_l, to_l, start, goal, cost, parent, closed, touched, heap_key,
+           heap_node):
     """A* from start to goal with the Euclidean and landmark bounds: (path (L,) int64, cost [m]).
 
     The open list pops the least (f, node) pair as a heap of Python tuples would, so the search expands the same
-    nodes in the same order whatever the heap's layout. The workspace arrays are reset on return (SearchWorkspace).
+    nodes in the same order whatever the heap's layout. Its least new entry waits outside the heap (held): along a
+    lane it is usually the next one expanded, which then costs no heap push and pop. The workspace arrays are
+    reset on return (SearchWorkspace).
     """
     gx = node_xy[goal, 0]
     gy = node_xy[goal, 1]
@@ -144,9 +144,13 @@ def _astar(indptr, indices, weights, node_xy, from_l, to_l, start, goal, cost, p
     cost[start] = 0.0
     touched[0] = start
     labelled = 1
-    size = _heap_push(heap_key, heap_node, 0, np.hypot(node_xy[start, 0] - gx, node_xy[start, 1] - gy), start)
-    while size > 0:
-        u, size = _heap_pop(heap_key, heap_node, size)
+    size = 0   # the open list: the heap and the held entry, if any
+    held, held_key, held_node = True, np.hypot(node_xy[start, 0] - gx, node_xy[start, 1] - gy), np.int64(start)
+    while held or size > 0:
+        if held and (size == 0 or _before(held_key, held_node, heap_key[0], heap_node[0])):
+            u, held = held_node, False
+        else:
+            u, size = _heap_pop(heap_key, heap_node, size)
         if closed[u]:
             continue
         if u == goal:
@@ -163,18 +167,22 @@ def _astar(indptr, indices, weights, node_xy, from_l, to_l, start, goal, cost, p
                     labelled += 1
                 cost[v] = new_cost
                 parent[v] = u
-                h = bound[v]
-                if np.isnan(h):
-                    h = np.hypot(node_xy[v, 0] - gx, node_xy[v, 1] - gy)
-                    for k in range(n_landmarks):  # nan (inf - inf: no information) never wins a comparison
-                        ahead = from_goal[k] - from_l[v, k]
-                        back = to_l[v, k] - to_goal[k]
-                        if ahead > h:
-                            h = ahead
-                        if back > h:
-                            h = back
-                    bound[v] = h
-                size = _heap_push(heap_key, heap_node, size, new_cost + h, v)
+                h = np.hypot(node_xy[v, 0] - gx, node_xy[v, 1] - gy)
+                for k in range(n_landmarks):  # nan (inf - inf: no information) never wins a comparison
+                    ahead = from_goal[k] - from_l[v, k]
+                    back = to_l[v, k] - to_goal[k]
+                    if ahead > h:
+                        h = ahead
+                    if back > h:
+                        h = back
+                f = new_cost + h
+                if not held:
+                    held, held_key, held_node = True, f, v
+                elif _before(f, v, held_key, held_node):
+                    size = _heap_push(heap_key, heap_node, size, held_key, held_node)
+                    held_key, held_node = f, v
+                else:
+                    size = _heap_push(heap_key, heap_node, size, f, v)
     total = cost[goal]
     if np.isfinite(total):
         count = 1
@@ -191,7 +199,7 @@ def _astar(indptr, indices, weights, node_xy, from_l, to_l, start, goal, cost, p
         path = np.zeros(0, dtype=np.int64)
     for i in range(labelled):
         v = touched[i]
-        cost[v], parent[v], closed[v], bound[v] = np.inf, -1, False, np.nan
+        cost[v], parent[v], closed[v] = np.inf, -1, False
     return path, total
 
 
