@@ -107,12 +107,26 @@ def _pooled() -> None:
     compile_kernels()   # the pooled dispatchers' kernels (insertion, rtv)
 
 
+def _routing() -> None:
+    """Road searches a city run first needs minutes in: jam-aware re-routing's path costs (sim/jams.py), and the
+    direct ride times of the pooling metrics at its end (sim/rebalancing_stage.py)."""
+    import numpy as np
+
+    from codrive_cli.roads.loader import load_network
+    from codrive_cli.service.travel import shared_road_travel
+
+    network = load_network("builtin:default")
+    nodes = np.array(network.spawn_nodes()[:4])   # writable, contiguous: as a run passes them
+    network.path_cost(nodes)
+    shared_road_travel(network, 10.0).pair_distances(nodes, nodes[::-1].copy())
+
+
 PARTS = (*((f"{planner} planner", partial(_episode, planner)) for planner in PLANNERS),
          ("threaded planners", _plan_in_parallel), ("creep and back-off", _plan_a_lock),
-         ("pooled dispatchers", _pooled))
+         ("pooled dispatchers", _pooled), ("road searches", _routing))
 # with two processes: the threaded planners in one (81 s of CPU after the admm episode, 100-115 s on their own),
 # all the rest in the other (independent 41 s, admm 12, creep and back-off 4, pooled dispatchers 39)
-LANES = ((0, 1, 3, 4), (2,))
+LANES = ((0, 1, 3, 4, 5), (2,))
 
 
 def _run_parts(indices: tuple[int, ...]) -> None:

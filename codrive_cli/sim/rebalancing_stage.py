@@ -104,7 +104,5 @@ def direct_ride_s(world, frame) -> np.ndarray:
     net = world.network
     o = net.nearest_nodes(frame[["origin_x", "origin_y"]].to_numpy(float)[done])
     d = net.nearest_nodes(frame[["destination_x", "destination_y"]].to_numpy(float)[done])
-    for k in range(0, len(done), 256):
-        block = travel.node_times(o[k:k + 256], d[k:k + 256])
-        out[done[k:k + 256]] = np.diag(block)
+    out[done] = travel.pair_distances(o, d) / travel.speed_mps   # node_times' diagonal, one search per origin hub
     return out
