@@ -127,6 +127,7 @@ class RoadNetwork:
         self._spawn_nodes: np.ndarray | None = None
         self._landmarks: Landmarks | None = None
         self._workspace: SearchWorkspace | None = None
+        self._edge_source: np.ndarray | None = None
         self._kerb_nodes: np.ndarray | None = None
         self.node_width = _frozen(np.array([lane.width for lane in self.lanes])[self.node_lane])
 
@@ -200,8 +201,9 @@ class RoadNetwork:
         path pays a costly stretch of nodes once, on entering it, however it enters (along the lane or by a lane
         change into its middle), and again only where the cost rises further."""
         indptr, indices, lengths = self._csr
-        source = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))
-        return lengths + np.maximum(node_cost[indices] - node_cost[source], 0.0)
+        if self._edge_source is None:
+            self._edge_source = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))   # each edge's tail node
+        return lengths + np.maximum(node_cost[indices] - node_cost[self._edge_source], 0.0)
 
     def path_cost(self, nodes: np.ndarray, weights: np.ndarray | None = None) -> float:
         """Sum of the edge costs (default: lengths [m]) along consecutive nodes; inf where two are not linked."""
