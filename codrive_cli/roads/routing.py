@@ -99,7 +99,7 @@ def make_route(
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     if pts.shape[0] == 0:
         raise ValueError("make_route needs at least one point")
-    pts = densify(drop_duplicates(np.ascontiguousarray(pts)), float(step_m))
+    pts = densify(drop_duplicates(np.require(pts, requirements="CW")), float(step_m))   # the kernels' one layout
 
     m = pts.shape[0]
     win = min(window, m - 1)

@@ -45,7 +45,7 @@ def savgol_design(window: int, order: int) -> SavgolDesign:
     """The cached SavgolDesign of an odd window and order < window.
 
     The coefficients are scipy.signal.savgol_coeffs(window, order) computed as it does (the least-squares
-    solution of a Vandermonde system by scipy.linalg.lstsq), without importing scipy.signal (seconds).
+    solution of a Vandermonde system by scipy.linalg.lstsq), without importing scipy.signal (a few seconds).
     """
     from scipy.linalg import lstsq
 
