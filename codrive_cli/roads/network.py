@@ -17,7 +17,8 @@ from scipy.spatial import cKDTree
 
 from codrive_cli.roads.georef import Georeference
 from codrive_cli.roads.routing import Route, make_route
-from codrive_cli.roads.search import Landmarks, PathResult, astar, bounded_distances, build_landmarks, path_cost
+from codrive_cli.roads.search import (Landmarks, PathResult, SearchWorkspace, astar, bounded_distances, build_landmarks,
+                                     path_cost, search_workspace)
 
 # Same-direction lanes are stacked this far apart at most when counting lanes to a node's right [lane widths].
 _NEIGHBOUR_TOLERANCE = 0.5
@@ -125,6 +126,8 @@ class RoadNetwork:
         self._heading_sin = np.sin(self.node_heading)
         self._spawn_nodes: np.ndarray | None = None
         self._landmarks: Landmarks | None = None
+        self._workspace: SearchWorkspace | None = None
+        self._edge_source: np.ndarray | None = None
         self._kerb_nodes: np.ndarray | None = None
         self.node_width = _frozen(np.array([lane.width for lane in self.lanes])[self.node_lane])
 
@@ -188,17 +191,19 @@ class RoadNetwork:
         """shortest_path's nodes with their cost [m] (length_m: inf where the goal is unreachable)."""
         if self._landmarks is None:  # built on the first query: maps that never route pay nothing
             self._landmarks = build_landmarks(self.graph, self.node_xy)
+            self._workspace = search_workspace(len(self.node_xy), self.graph.nnz)
         indptr, indices, lengths = self._csr
         return astar(indptr, indices, lengths if weights is None else weights, self.node_xy, int(start), int(goal),
-                     self._landmarks)
+                     self._landmarks, self._workspace)
 
     def weighted_by(self, node_cost: np.ndarray) -> np.ndarray:
         """Edge costs (E,) in CSR order: each edge's length plus the rise of node_cost (P,) [m] >= 0 along it, so a
         path pays a costly stretch of nodes once, on entering it, however it enters (along the lane or by a lane
         change into its middle), and again only where the cost rises further."""
         indptr, indices, lengths = self._csr
-        source = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))
-        return lengths + np.maximum(node_cost[indices] - node_cost[source], 0.0)
+        if self._edge_source is None:
+            self._edge_source = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))   # each edge's tail node
+        return lengths + np.maximum(node_cost[indices] - node_cost[self._edge_source], 0.0)
 
     def path_cost(self, nodes: np.ndarray, weights: np.ndarray | None = None) -> float:
         """Sum of the edge costs (default: lengths [m]) along consecutive nodes; inf where two are not linked."""
