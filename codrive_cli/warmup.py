@@ -42,6 +42,7 @@ def _scenario(planner: str):
     return validate({"name": f"warmup-{planner}", "map": "builtin:default", "seed": 0, "fleet": {"size": 3},
                      "requests": {"model": "paper", "total": 4, "origin_distance": [15, 150]},
                      "timing": {"duration_s": 6.0}, "dispatcher": {"name": "optimal", "distance": "road"},
+                     "junctions": {"control": "keep_clear"}, "following": {"mode": "leader"},   # their kernels too
                      "planner": {"name": planner}, "output": {"record": False, "save_images": False}})
 
 

@@ -18,53 +18,37 @@ dead) and back by `headway_s` times i's speed.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import cKDTree
+
+from codrive_cli.sim.leader_kernel import LeaderParams, leader_stops
+from codrive_cli.sim.route_pack import LOCATE_WINDOW_M, RoutePack
 
 LANE_HALF_WIDTH_M = 1.5        # a rear axle this close to the route is on it [m]
 SAME_WAY_RAD = np.radians(60.0)
 SAMPLE_M = 1.5                 # route sampling for the search [m]
 
 
-def leader_stop_lines(fleet, cfg, vehicle, t: float) -> np.ndarray:
+def leader_stop_lines(fleet, cfg, vehicle, t: float, routes: RoutePack | None = None) -> np.ndarray:
     """(N,) arc length [m] along each vehicle's route where its rear axle is to stop for its leader (inf: none).
 
     fleet: sim.fleet.Fleet (states (N, 4) [x m, y m, theta rad, v m/s], routes, progress); cfg: config Following;
-    vehicle: config VehicleParams (length, wheelbase, decel_comfort)."""
-    n = len(fleet)
-    stop = np.full(n, np.inf)
-    states = fleet.states
+    vehicle: config VehicleParams (length, wheelbase, decel_comfort); routes: the fleet's routes packed, with
+    ahead_m of at least routes_ahead_m(cfg) (brought up to date here; a fresh pack if None). The search runs in
+    sim/leader_kernel.py: the route is sampled every SAMPLE_M from 0.5 m ahead of the rear axle to look_ahead_m, and
+    the first sample with a same-way rear axle on it (the lowest vehicle id there) gives the leader."""
+    if routes is None:
+        routes = RoutePack(len(fleet), routes_ahead_m(cfg))
+    if routes.ahead_m < routes_ahead_m(cfg):
+        raise ValueError(f"the route pack reaches {routes.ahead_m} m ahead, leaders need {routes_ahead_m(cfg)} m")
+    progress = np.asarray(fleet.progress, np.int64)
+    routes.update(fleet.routes, progress)
     front_m = 0.5 * (vehicle.length + vehicle.wheelbase)
-    rear_m = vehicle.length - front_m
-    owners, s_at, xy_at, heading_at = [], [], [], []
-    for i in range(n):
-        route = fleet.routes[i]
-        if route is None or len(route.xy) < 2 or t < fleet.start_at[i] - 1e-9:
-            continue
-        s_now = route.s[route.locate(states[i, :2], int(fleet.progress[i]))]
-        s = np.arange(s_now + 0.5, min(s_now + cfg.look_ahead_m, route.length) + 1e-9, SAMPLE_M)
-        if not len(s):
-            continue
-        owners.append(np.full(len(s), i))
-        s_at.append(s)
-        xy_at.append(np.column_stack((np.interp(s, route.s, route.xy[:, 0]), np.interp(s, route.s, route.xy[:, 1]))))
-        heading_at.append(np.interp(s, route.s, route.heading))
-    if not owners:
-        return stop
-    owner, s_at = np.concatenate(owners), np.concatenate(s_at)
-    xy_at, heading_at = np.concatenate(xy_at), np.concatenate(heading_at)
-    hits = cKDTree(states[:, :2]).query_ball_point(xy_at, LANE_HALF_WIDTH_M)
-    a = vehicle.decel_comfort
-    for p in np.argsort(owner * 1e6 + s_at, kind="stable"):   # each vehicle's samples in order along its route
-        i = owner[p]
-        if np.isfinite(stop[i]):
-            continue
-        for j in hits[p]:
-            if j == i or abs((states[j, 2] - heading_at[p] + np.pi) % (2 * np.pi) - np.pi) > SAME_WAY_RAD:
-                continue
-            v_lead, v_own = max(states[j, 3], 0.0), max(states[i, 3], 0.0)
-            along = (states[j, 0] - xy_at[p, 0]) * np.cos(heading_at[p]) + (states[j, 1] - xy_at[p, 1]) * np.sin(
-                heading_at[p])
-            stop[i] = (s_at[p] + along - rear_m - front_m - cfg.gap_m + v_lead * v_lead / (2.0 * a)
-                       - cfg.headway_s * v_own)
-            break
-    return stop
+    params = LeaderParams(float(cfg.look_ahead_m), SAMPLE_M, LANE_HALF_WIDTH_M, float(SAME_WAY_RAD), float(cfg.gap_m),
+                          float(cfg.headway_s), front_m, vehicle.length - front_m, float(vehicle.decel_comfort))
+    active = np.asarray(fleet.start_at) - 1e-9 <= t
+    return leader_stops(fleet.states, active, progress, routes.lo, routes.first, routes.size, routes.rows, params)
+
+
+def routes_ahead_m(cfg) -> float:
+    """How far beyond a vehicle's progress index the search reads its route [m] (RoutePack.ahead_m): it locates the
+    vehicle up to LOCATE_WINDOW_M on and looks look_ahead_m on from there (and 1 m spare)."""
+    return LOCATE_WINDOW_M + float(cfg.look_ahead_m) + 1.0

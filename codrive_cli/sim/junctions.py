@@ -64,6 +64,8 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import Delaunay, QhullError, cKDTree
 
 from codrive_cli.roads.routing import locate_index
+from codrive_cli.sim.junction_kernel import ApproachParams, NextPassages, next_passages
+from codrive_cli.sim.route_pack import PerVehicle, RoutePack
 from codrive_cli.sim.signals import SignalTimer, junction_axes
 
 LINK_M = 4.0            # junction nodes this close belong to one junction [m]
@@ -72,6 +74,7 @@ STANDING_SPEED = 1.0    # a vehicle slower than this stands: in the way inside a
 HEAD_ON_DEG = 135.0     # passages whose headings at their closest approach differ this much meet head on
 LANE_HALF_WIDTH_M = 1.6  # a vehicle's rear axle this close to the exit lane's centre line is on it [m]
 MAX_CONNECTOR_NODES = 500  # a junction connector longer than this many nodes is not followed (a malformed map)
+BOX_MARGIN_M = 1e-6     # a point this far outside a box's bounding box is outside it (find_simplex's own first test)
 
 
 def junction_labels(node_xy: np.ndarray, in_junction: np.ndarray) -> np.ndarray:
@@ -108,27 +111,23 @@ class Passage:
 
 
 def route_passages(route, labels: np.ndarray, node_xy: np.ndarray, tail_m: float) -> tuple[Passage, ...]:
-    """The junction passages of `route` (routing.Route with its graph nodes), in route order."""
+    """The junction passages of `route` (routing.Route with its graph nodes), in route order: one per run of its
+    nodes in one junction."""
     nodes = route.nodes
     if len(nodes) == 0 or len(route.xy) < 2:
         return ()
     junction = labels[nodes]
+    starts = np.flatnonzero(np.diff(junction, prepend=-2))        # first node of each run of one label
+    ends = np.append(starts[1:], len(nodes)) - 1
     passages, hint, s_hint = [], 0, 0.0
     step = np.hypot(*np.diff(node_xy[nodes], axis=0).T)
     s_node = np.concatenate(([0.0], np.cumsum(step)))   # arc length along the nodes: a search window for locate
-    a = 0
-    while a < len(nodes):
-        if junction[a] < 0:
-            a += 1
-            continue
-        b = a
-        while b + 1 < len(nodes) and junction[b + 1] == junction[a]:
-            b += 1
+    for a, b in zip(starts[junction[starts] >= 0].tolist(), ends[junction[starts] >= 0].tolist()):
         i_in = _locate(route, node_xy[nodes[a]], hint, s_node[a] - s_hint + 10.0)
         i_out = _locate(route, node_xy[nodes[b]], i_in, s_node[b] - s_node[a] + 10.0)
         i_tail = int(np.searchsorted(route.s, route.s[i_out] + tail_m))
         passages.append(Passage(int(junction[a]), i_in, i_out, min(i_tail, len(route.s) - 1)))
-        hint, s_hint, a = i_out, s_node[b], b + 1
+        hint, s_hint = i_out, s_node[b]
     return tuple(passages)
 
 
@@ -185,9 +184,12 @@ class _Claim:
 
 
 class JunctionControl:
-    """Admission at every junction of the world's network (module docstring); `stop_lines` once per re-plan."""
+    """Admission at every junction of the world's network (module docstring); `stop_lines` once per re-plan.
 
-    def __init__(self, world, router=None):
+    routes: the fleet's routes packed for kernels (route_pack.RoutePack), shared with leader following; its own
+    if None."""
+
+    def __init__(self, world, router=None, routes: RoutePack | None = None):
         sc = world.scenario
         self.world, self.cfg, self.router = world, sc.junctions, router
         net = world.network
@@ -202,6 +204,12 @@ class JunctionControl:
         self.accel = v.accel_max
         self.replan_s = sc.timing.replan_s
         self._passages: dict[int, tuple[object, tuple[Passage, ...]]] = {}   # vid -> (route, its passages)
+        n = len(world.fleet)
+        self.routes = routes if routes is not None else RoutePack(n)
+        self._passage_rows = PerVehicle(n, 2)   # [s_in, s_tail] [m] of each vehicle's passages, for the kernel
+        self._passages_of: list = [None] * n    # the routes whose passages those are
+        self._approach = ApproachParams(self.front_m, float(self.decel), float(self.replan_s),
+                                        float(self.cfg.approach_margin_m))
         self._admitted: dict[int, tuple[object, Passage]] = {}
         self._asked_at: dict[tuple[int, int, int], float] = {}                # (vid, route id, i_in) -> t
         self.holds = 0          # vehicle-cycles held at a stop line
@@ -233,8 +241,10 @@ class JunctionControl:
         in_exit = np.abs(fleet.states[:, 3]) < self.cfg.exit_speed   # occupies exit space
         inside: dict[int, list[_Claim]] = {}
         asking: dict[int, list[_Claim]] = {}
-        for vid in range(n):
-            claim = self._claim(vid, t)
+        found = self._next_passages()
+        near = (found.passage >= 0) & (~(found.gap > found.reach) | (found.gap <= 0.0))   # the others: no claim
+        for vid in np.flatnonzero(near).tolist():
+            claim = self._claim(vid, t, found)
             if claim is None:
                 continue
             admitted = self._admitted.get(vid)
@@ -288,29 +298,35 @@ class JunctionControl:
         return claim.route.s[claim.passage.i_in] - self.front_m - self.cfg.stop_gap_m
 
     # --- per vehicle ---------------------------------------------------------------------------------------
-    def _claim(self, vid: int, t: float) -> _Claim | None:
-        """The vehicle's next passage if it is inside it or close enough to ask for it, else None."""
+    def _next_passages(self) -> NextPassages:
+        """Each vehicle's next passage (junction_kernel.next_passages), the routes and their passages packed first
+        where they changed."""
+        fleet = self.world.fleet
+        progress = np.asarray(fleet.progress, np.int64)
+        self.routes.update(fleet.routes, progress)
+        changed = [vid for vid, (route, packed) in enumerate(zip(fleet.routes, self._passages_of))
+                   if route is not packed]
+        for vid in changed:
+            route = self._passages_of[vid] = fleet.routes[vid]
+            passages = () if route is None else self.passages(vid, route)
+            self._passage_rows.set(vid, np.array([(route.s[p.i_in], route.s[p.i_tail]) for p in passages],
+                                                 np.float64).reshape(-1, 2))
+        return next_passages(fleet.states, progress, self.routes.lo, self.routes.first, self.routes.size,
+                             self.routes.rows, self._passage_rows.first, self._passage_rows.size,
+                             self._passage_rows.rows, self._approach)
+
+    def _claim(self, vid: int, t: float, found: NextPassages) -> _Claim | None:
+        """The vehicle's next passage (found: this cycle's next_passages) if it is inside it or close enough to ask
+        for it, else None."""
         fleet = self.world.fleet
         route = fleet.routes[vid]
-        if route is None:
-            return None
-        passages = self.passages(vid, route)
-        if not passages:
-            return None
+        p = self.passages(vid, route)[found.passage[vid]]
         state = fleet.states[vid]
-        idx = route.locate(state[:2], int(fleet.progress[vid]))
-        s_now = route.s[idx]
-        for p in passages:
-            if route.s[p.i_tail] > s_now:
-                break
-        else:
-            return None
-        gap = route.s[p.i_in] - s_now - self.front_m
+        s_now = found.s_now[vid]
+        gap = found.gap[vid]
         if gap <= 0.0 and not self._inside(vid, p, route, s_now, state):
             gap = 1e-3           # across the line unadmitted: it asks (and, refused, stops where it is)
-        v = max(float(state[3]), 0.0)
-        reach = v * v / (2.0 * self.decel) + v * self.replan_s + self.cfg.approach_margin_m
-        if gap > reach:
+        if gap > found.reach[vid]:
             return None
         lo = max(p.i_in, int(np.searchsorted(route.s, s_now - self.rear_m)))
         claim = _Claim(vid, route, p, route.xy[lo:p.i_tail + 1], gap, float(s_now), lo, float(state[3]))
@@ -376,7 +392,12 @@ class JunctionControl:
         if s_now >= route.s[p.i_out]:
             return True
         box = self.boxes[p.junction]
-        return box is not None and bool(box.find_simplex(np.asarray(state[:2], float)) >= 0)
+        if box is None:
+            return False
+        xy = np.asarray(state[:2], float)
+        if (xy < box.min_bound - BOX_MARGIN_M).any() or (xy > box.max_bound + BOX_MARGIN_M).any():
+            return False     # outside its bounding box, as find_simplex would find first (it costs more)
+        return bool(box.find_simplex(xy) >= 0)
 
     def _exit_clear(self, claim: _Claim, admitted: list[_Claim], tree: cKDTree, occupied: np.ndarray) -> bool:
         """Whether the exit lane has room for this vehicle and every admitted one bound for the same exit."""

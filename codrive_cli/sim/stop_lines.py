@@ -2,15 +2,17 @@
 
 The nearer of two stop lines (arc length along each vehicle's route): a junction's (sim/junctions.py, unless
 junctions.control is none) and the one behind its leader (sim/following.py, with following.mode: leader). The plan
-stage builds the references from world.stop_s.
+stage builds the references from world.stop_s. Both rules run in kernels over the stretches of the fleet's routes
+ahead of the vehicles, packed once here (sim/route_pack.py).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from codrive_cli.sim.following import leader_stop_lines
+from codrive_cli.sim.following import leader_stop_lines, routes_ahead_m
 from codrive_cli.sim.junctions import NO_JUNCTION_STATS, JunctionControl
+from codrive_cli.sim.route_pack import RoutePack
 
 
 class StopLines:
@@ -20,13 +22,14 @@ class StopLines:
         self.world = world
         sc = world.scenario
         self.every = sc.timing.replan_steps
-        self.junctions = JunctionControl(world, router) if sc.junctions.control != "none" else None
+        self.routes = RoutePack(len(world.fleet), routes_ahead_m(sc.following))
+        self.junctions = JunctionControl(world, router, self.routes) if sc.junctions.control != "none" else None
 
     def __call__(self, t: float) -> None:
         w = self.world
         stop_s = self.junctions.stop_lines(t) if self.junctions is not None else None
         if w.scenario.following.mode == "leader":
-            behind = leader_stop_lines(w.fleet, w.scenario.following, w.scenario.vehicle, t)
+            behind = leader_stop_lines(w.fleet, w.scenario.following, w.scenario.vehicle, t, self.routes)
             stop_s = behind if stop_s is None else np.minimum(stop_s, behind)
         w.stop_s = stop_s
 

@@ -16,6 +16,8 @@ def test_the_first_run_compiles_once_and_says_so(tmp_path, monkeypatch):
     from codrive_cli.planning.admm import ilqr
     from codrive_cli.planning.traffic import starts
     assert starts.solve_groups.signatures and ilqr.ilqr_batch.signatures   # the threaded kernels too
+    from codrive_cli.sim import junction_kernel, leader_kernel
+    assert leader_kernel.leader_stops.signatures and junction_kernel.next_passages.signatures   # the stop lines'
     second = io.StringIO()
     warmup.ensure_compiled(Console(file=second, width=200))
     assert second.getvalue() == ""   # once only

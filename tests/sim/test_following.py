@@ -65,3 +65,95 @@ def test_a_follower_stops_behind_a_standing_car_in_its_lane_without_leaving_it(t
     bumper_gap = 60.0 - REAR - (end["x"] + FRONT)
     assert 1.0 < bumper_gap < 4.0
     assert follower["y"].abs().max() < 0.3     # it stayed in its lane
+
+
+def _reference_stop_lines(fleet, cfg, vehicle, t):
+    """The rule as first written, in numpy and Python loops over a k-d tree: what the kernel must reproduce."""
+    from scipy.spatial import cKDTree
+
+    from codrive_cli.sim.following import LANE_HALF_WIDTH_M, SAME_WAY_RAD, SAMPLE_M
+
+    n = len(fleet)
+    stop = np.full(n, np.inf)
+    states = fleet.states
+    front_m = 0.5 * (vehicle.length + vehicle.wheelbase)
+    rear_m = vehicle.length - front_m
+    owners, s_at, xy_at, heading_at = [], [], [], []
+    for i in range(n):
+        route = fleet.routes[i]
+        if route is None or len(route.xy) < 2 or t < fleet.start_at[i] - 1e-9:
+            continue
+        s_now = route.s[route.locate(states[i, :2], int(fleet.progress[i]))]
+        s = np.arange(s_now + 0.5, min(s_now + cfg.look_ahead_m, route.length) + 1e-9, SAMPLE_M)
+        if not len(s):
+            continue
+        owners.append(np.full(len(s), i))
+        s_at.append(s)
+        xy_at.append(np.column_stack((np.interp(s, route.s, route.xy[:, 0]), np.interp(s, route.s, route.xy[:, 1]))))
+        heading_at.append(np.interp(s, route.s, route.heading))
+    if not owners:
+        return stop
+    owner, s_at = np.concatenate(owners), np.concatenate(s_at)
+    xy_at, heading_at = np.concatenate(xy_at), np.concatenate(heading_at)
+    hits = cKDTree(states[:, :2]).query_ball_point(xy_at, LANE_HALF_WIDTH_M)
+    a = vehicle.decel_comfort
+    for p in np.argsort(owner * 1e6 + s_at, kind="stable"):
+        i = owner[p]
+        if np.isfinite(stop[i]):
+            continue
+        for j in hits[p]:
+            if j == i or abs((states[j, 2] - heading_at[p] + np.pi) % (2 * np.pi) - np.pi) > SAME_WAY_RAD:
+                continue
+            v_lead, v_own = max(states[j, 3], 0.0), max(states[i, 3], 0.0)
+            along = (states[j, 0] - xy_at[p, 0]) * np.cos(heading_at[p]) + (states[j, 1] - xy_at[p, 1]) * np.sin(
+                heading_at[p])
+            stop[i] = (s_at[p] + along - rear_m - front_m - cfg.gap_m + v_lead * v_lead / (2.0 * a)
+                       - cfg.headway_s * v_own)
+            break
+    return stop
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_kernel_gives_the_reference_stop_lines_to_the_bit_on_random_traffic(seed):
+    # Vehicles crowd a few curved routes (some short, one of a single point), beside them, across them and on
+    # them both ways, some not started yet. Every other call the fleet gets new routes, in between it moves on
+    # along them (the packed windows of its routes, kept short here, move with it).
+    from codrive_cli.sim.following import routes_ahead_m
+    from codrive_cli.sim.route_pack import RoutePack
+
+    rng = np.random.default_rng(seed)
+    n = 80
+    routes = []
+    for _ in range(6):
+        length = rng.uniform(3.0, 300.0)
+        u = np.linspace(0.0, 1.0, 12)
+        bend = rng.uniform(-0.02, 0.02)
+        points = np.column_stack((length * u, bend * (length * u) ** 2)) + rng.uniform(0.0, 20.0, 2)
+        routes.append(make_route(points, step_m=rng.uniform(0.5, 1.5)))
+    routes.append(make_route(np.array([[5.0, 5.0]])))
+    packed, leaders = RoutePack(n, routes_ahead_m(Following(look_ahead_m=60.0)), spare_m=5.0), 0
+    for call in range(6):
+        if call % 2 == 0:
+            fleet_routes = [routes[k] if k < len(routes) else None for k in rng.integers(0, len(routes) + 2, n)]
+            at = [routes[rng.integers(0, len(routes) - 1)] for _ in range(n)]
+            at = [(route, rng.integers(0, len(route.s))) for route in at]
+            progress = np.array([0 if r is None else rng.integers(0, len(r.s)) for r in fleet_routes])
+        else:
+            at = [(route, min(k + rng.integers(0, 30), len(route.s) - 1)) for route, k in at]
+            progress = np.array([0 if r is None else min(p + rng.integers(0, 30), len(r.s) - 1)
+                                 for r, p in zip(fleet_routes, progress)])
+        states = np.zeros((n, 4))
+        for i, (route, k) in enumerate(at):
+            states[i, :2] = route.xy[k] + rng.normal(0.0, 0.8, 2)
+            states[i, 2] = route.heading[k] + rng.choice([0.0, 0.0, np.pi, np.pi / 2]) + rng.normal(0.0, 0.5)
+            states[i, 3] = rng.uniform(-1.0, 12.0)
+        fleet = _Fleet(states, fleet_routes)
+        fleet.progress = progress
+        fleet.start_at = rng.choice([0.0, 5.0], n)
+        cfg = Following(mode="leader", gap_m=rng.uniform(0.5, 3.0), headway_s=rng.uniform(0.0, 1.5),
+                        look_ahead_m=rng.uniform(5.0, 60.0))
+        expected = _reference_stop_lines(fleet, cfg, VEHICLE, 2.0)
+        np.testing.assert_array_equal(leader_stop_lines(fleet, cfg, VEHICLE, 2.0, packed), expected)
+        np.testing.assert_array_equal(leader_stop_lines(fleet, cfg, VEHICLE, 2.0), expected)
+        leaders += np.isfinite(expected).sum()
+    assert leaders >= 30

@@ -361,3 +361,109 @@ def test_keep_clear_with_merge_in_turn_holds_a_car_bound_for_the_exit_of_one_ins
         stop = JunctionControl(world).stop_lines(0.0)
         assert np.isinf(stop[0])
         assert np.isfinite(stop[1]) == (merge_in_turn and merges)
+
+
+def _random_routes(town, rng, count):
+    """Routes between random points of the grid town (some through several junctions, some short)."""
+    routes = []
+    while len(routes) < count:
+        start, goal = rng.uniform(-10.0, 2 * SPACING + 10.0, (2, 2))
+        route = town.route(start, goal, rng.uniform(-np.pi, np.pi))
+        if route is not None:
+            routes.append(route)
+    return routes
+
+
+def _reference_passages(route, labels, node_xy, tail_m):
+    """route_passages as first written: a walk over the route's nodes."""
+    from codrive_cli.sim.junctions import Passage
+    from codrive_cli.roads.routing import locate_index
+
+    def locate(xy, hint, window_m):
+        return int(locate_index(route.xy, route.s, float(xy[0]), float(xy[1]), int(hint), float(window_m)))
+
+    nodes = route.nodes
+    if len(nodes) == 0 or len(route.xy) < 2:
+        return ()
+    junction = labels[nodes]
+    passages, hint, s_hint = [], 0, 0.0
+    step = np.hypot(*np.diff(node_xy[nodes], axis=0).T)
+    s_node = np.concatenate(([0.0], np.cumsum(step)))
+    a = 0
+    while a < len(nodes):
+        if junction[a] < 0:
+            a += 1
+            continue
+        b = a
+        while b + 1 < len(nodes) and junction[b + 1] == junction[a]:
+            b += 1
+        i_in = locate(node_xy[nodes[a]], hint, s_node[a] - s_hint + 10.0)
+        i_out = locate(node_xy[nodes[b]], i_in, s_node[b] - s_node[a] + 10.0)
+        i_tail = int(np.searchsorted(route.s, route.s[i_out] + tail_m))
+        passages.append(Passage(int(junction[a]), i_in, i_out, min(i_tail, len(route.s) - 1)))
+        hint, s_hint, a = i_out, s_node[b], b + 1
+    return tuple(passages)
+
+
+def test_route_passages_are_the_runs_of_junction_nodes_along_the_route(town):
+    # The town's own junctions, and random labels (neighbouring junctions, one-node junctions, routes starting or
+    # ending in one) against the node walk.
+    rng = np.random.default_rng(0)
+    labels = junction_labels(town.node_xy, town.node_in_junction)
+    routes = _random_routes(town, rng, 12)
+    assert sum(len(route_passages(r, labels, town.node_xy, 4.7)) for r in routes) >= 12
+    for labelling in [labels] + [rng.integers(-1, 3, len(labels)) for _ in range(3)]:
+        for route in routes:
+            assert route_passages(route, labelling, town.node_xy, 4.7) == _reference_passages(
+                route, labelling, town.node_xy, 4.7)
+
+
+def test_the_next_passage_kernel_matches_a_walk_over_each_vehicle_and_its_passages(town):
+    # Vehicles spread along random routes (off them a little, some behind their progress index, some reversing),
+    # some without a route; every other call they move on (the packed windows of their routes, kept short here, move
+    # with them). Each one's next passage, arc length, gap and reach, as the per-vehicle walk computes them.
+    from codrive_cli.sim.junction_kernel import ApproachParams, next_passages
+    from codrive_cli.sim.route_pack import PerVehicle, RoutePack
+
+    rng = np.random.default_rng(1)
+    labels = junction_labels(town.node_xy, town.node_in_junction)
+    routes = _random_routes(town, rng, 10)
+    n = 60
+    params = ApproachParams(3.8, 2.0, 2.0, 5.0)
+    packed, passage_rows, near = RoutePack(n, spare_m=5.0), PerVehicle(n, 2), 0
+    for call in range(6):
+        if call % 2 == 0:
+            fleet_routes = [routes[k] if k < len(routes) else None for k in rng.integers(0, len(routes) + 2, n)]
+            at = [rng.integers(0, len(routes[0].s) if r is None else len(r.s)) for r in fleet_routes]
+        else:
+            at = [min(k + rng.integers(0, 40), len(routes[0].s if r is None else r.s) - 1)
+                  for r, k in zip(fleet_routes, at)]
+        states, progress = np.zeros((n, 4)), np.zeros(n, np.int64)
+        for i, (route, k) in enumerate(zip(fleet_routes, at)):
+            xy = (routes[0] if route is None else route).xy[k]
+            states[i] = [*(xy + rng.normal(0.0, 0.5, 2)), 0.0, rng.uniform(-1.0, 12.0)]
+            progress[i] = max(k - rng.integers(0, 40), 0)
+        moved = packed.update(fleet_routes, progress)
+        all_passages = [() if r is None else route_passages(r, labels, town.node_xy, 4.7) for r in fleet_routes]
+        for i in moved:
+            route = fleet_routes[i]
+            passage_rows.set(i, np.array([(route.s[p.i_in], route.s[p.i_tail]) for p in all_passages[i]],
+                                         np.float64).reshape(-1, 2))
+        found = next_passages(states, progress, packed.lo, packed.first, packed.size, packed.rows, passage_rows.first,
+                              passage_rows.size, passage_rows.rows, params)
+        for i, (route, passages) in enumerate(zip(fleet_routes, all_passages)):
+            if route is None or not passages:
+                assert found.passage[i] == -1
+                continue
+            s_now = route.s[route.locate(states[i, :2], int(progress[i]))]
+            ahead = [k for k, p in enumerate(passages) if route.s[p.i_tail] > s_now]
+            if not ahead:
+                assert found.passage[i] == -1
+                continue
+            p = passages[ahead[0]]
+            v = max(float(states[i, 3]), 0.0)
+            assert (found.passage[i], found.s_now[i]) == (ahead[0], s_now)
+            assert found.gap[i] == route.s[p.i_in] - s_now - params.front_m
+            assert found.reach[i] == v * v / (2.0 * params.decel) + v * params.replan_s + params.approach_margin_m
+        near += (found.passage >= 0).sum()
+    assert near >= 60
