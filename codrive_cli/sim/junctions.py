@@ -63,8 +63,8 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import Delaunay, QhullError, cKDTree
 
-from codrive_cli.roads.routing import locate_index
-from codrive_cli.sim.junction_kernel import ApproachParams, NextPassages, next_passages
+from codrive_cli.sim.junction_kernel import (ApproachParams, NextPassages, close_span, closest_pair, next_passages,
+                                             occupied_near, passage_indices)
 from codrive_cli.sim.route_pack import PerVehicle, RoutePack
 from codrive_cli.sim.signals import SignalTimer, junction_axes
 
@@ -112,27 +112,12 @@ class Passage:
 
 def route_passages(route, labels: np.ndarray, node_xy: np.ndarray, tail_m: float) -> tuple[Passage, ...]:
     """The junction passages of `route` (routing.Route with its graph nodes), in route order: one per run of its
-    nodes in one junction."""
-    nodes = route.nodes
-    if len(nodes) == 0 or len(route.xy) < 2:
+    nodes in one junction (junction_kernel.passage_indices)."""
+    if len(route.nodes) == 0 or len(route.xy) < 2:
         return ()
-    junction = labels[nodes]
-    starts = np.flatnonzero(np.diff(junction, prepend=-2))        # first node of each run of one label
-    ends = np.append(starts[1:], len(nodes)) - 1
-    passages, hint, s_hint = [], 0, 0.0
-    step = np.hypot(*np.diff(node_xy[nodes], axis=0).T)
-    s_node = np.concatenate(([0.0], np.cumsum(step)))   # arc length along the nodes: a search window for locate
-    for a, b in zip(starts[junction[starts] >= 0].tolist(), ends[junction[starts] >= 0].tolist()):
-        i_in = _locate(route, node_xy[nodes[a]], hint, s_node[a] - s_hint + 10.0)
-        i_out = _locate(route, node_xy[nodes[b]], i_in, s_node[b] - s_node[a] + 10.0)
-        i_tail = int(np.searchsorted(route.s, route.s[i_out] + tail_m))
-        passages.append(Passage(int(junction[a]), i_in, i_out, min(i_tail, len(route.s) - 1)))
-        hint, s_hint = i_out, s_node[b]
-    return tuple(passages)
-
-
-def _locate(route, xy, hint: int, window_m: float) -> int:
-    return int(locate_index(route.xy, route.s, float(xy[0]), float(xy[1]), int(hint), float(window_m)))
+    rows = passage_indices(np.ascontiguousarray(route.xy, np.float64), np.ascontiguousarray(route.s, np.float64),
+                           np.asarray(route.nodes, np.int64), np.asarray(labels, np.int64), node_xy, float(tail_m))
+    return tuple(Passage(*row) for row in rows.tolist())
 
 
 def passages_conflict(path_a: np.ndarray, path_b: np.ndarray, clearance_m: float) -> bool:
@@ -148,19 +133,14 @@ def same_entry(entry_a, entry_b) -> bool:
 def conflict_span(path_a: np.ndarray, path_b: np.ndarray, clearance_m: float) -> tuple[int, int] | None:
     """Where polylines (K, 2), (L, 2) [m] come within clearance_m: (the first such index on path_a, the last on
     path_b), or None when they stay apart."""
-    if len(path_a) == 0 or len(path_b) == 0:
-        return None
-    close = ((path_a[:, None, :] - path_b[None, :, :]) ** 2).sum(axis=2) < clearance_m * clearance_m
-    if not close.any():
-        return None
-    return int(np.flatnonzero(close.any(axis=1))[0]), int(np.flatnonzero(close.any(axis=0))[-1])
+    first, last = close_span(_points(path_a), _points(path_b), clearance_m * clearance_m)
+    return None if first < 0 else (first, last)
 
 
 def head_on(a: "_Claim", b: "_Claim") -> bool:
     """Whether two passages meet head on: at their paths' closest approach the headings are more than HEAD_ON_DEG
     apart (two opposing left turns), rather than crossing or merging."""
-    d2 = ((a.path[:, None, :] - b.path[None, :, :]) ** 2).sum(axis=2)
-    i, j = np.unravel_index(int(np.argmin(d2)), d2.shape)
+    i, j = closest_pair(_points(a.path), _points(b.path))
     turn = a.route.heading[a.lo + i] - b.route.heading[b.lo + j]
     return abs((turn + math.pi) % (2.0 * math.pi) - math.pi) > math.radians(HEAD_ON_DEG)
 
@@ -255,7 +235,7 @@ class JunctionControl:
             else:
                 asking.setdefault(claim.passage.junction, []).append(claim)
         self._admitted = {c.vid: (c.route, c.passage) for claims in inside.values() for c in claims}
-        tree = cKDTree(fleet.states[:, :2]) if asking else None
+        states = fleet.states
         for junction, claims in asking.items():
             claims.sort(key=lambda c: (self._asked_at[self._key(c)], c.gap_m, c.vid))
             admitted = inside.setdefault(junction, [])
@@ -268,7 +248,7 @@ class JunctionControl:
                     stop[claim.vid] = self._stop_line(claim)
                     continue
                 clear = self._way_clear(claim, admitted, reserved)
-                if clear and self._exit_clear(claim, admitted, tree, in_exit):
+                if clear and self._exit_clear(claim, admitted, states, in_exit):
                     admitted.append(claim)
                     self._admitted[claim.vid] = (claim.route, claim.passage)
                     continue
@@ -277,7 +257,7 @@ class JunctionControl:
                 if clear:        # waits for exit space only: it holds back nobody, and may take another exit
                     key = self._key(claim)
                     exit_waits[key] = self._exit_wait.get(key, t)
-                    if self._may_detour(exit_waits[key], t) and self._detour(claim, t, tree, in_exit):
+                    if self._may_detour(exit_waits[key], t) and self._detour(claim, t, states, in_exit):
                         del exit_waits[key]
                     continue
                 waited_s = t - self._asked_at[self._key(claim)]
@@ -399,7 +379,7 @@ class JunctionControl:
             return False     # outside its bounding box, as find_simplex would find first (it costs more)
         return bool(box.find_simplex(xy) >= 0)
 
-    def _exit_clear(self, claim: _Claim, admitted: list[_Claim], tree: cKDTree, occupied: np.ndarray) -> bool:
+    def _exit_clear(self, claim: _Claim, admitted: list[_Claim], states: np.ndarray, occupied: np.ndarray) -> bool:
         """Whether the exit lane has room for this vehicle and every admitted one bound for the same exit."""
         route, p = claim.route, claim.passage
         exit_xy = route.xy[p.i_out]
@@ -410,13 +390,13 @@ class JunctionControl:
         s_out = route.s[p.i_out]
         lo = int(np.searchsorted(route.s, s_out - self.front_m))
         hi = int(np.searchsorted(route.s, s_out + need))
-        return not _occupied_on(route.xy[lo:hi + 1], claim.vid, tree, occupied)
+        return not _occupied_on(route.xy[lo:hi + 1], claim.vid, states, occupied)
 
     # --- detours ---------------------------------------------------------------------------------------------
     def _may_detour(self, since: float, t: float) -> bool:
         return self.router is not None and self.cfg.detour_after_s is not None and t - since >= self.cfg.detour_after_s
 
-    def _detour(self, claim: _Claim, t: float, tree: cKDTree, occupied: np.ndarray) -> bool:
+    def _detour(self, claim: _Claim, t: float, states: np.ndarray, occupied: np.ndarray) -> bool:
         """Send a vehicle kept out of a full exit through another exit of the junction that has room (the first,
         in the lane graph's order, from the lane it waits on), and from there on a new shortest route to its
         stop. Whether it was re-routed."""
@@ -436,7 +416,7 @@ class JunctionControl:
             if first == nodes[k] or self.labels[first] != junction:
                 continue
             through = self._connector(int(first), junction)
-            if through is not None and self._room_after(through[-1], claim.vid, tree, occupied) \
+            if through is not None and self._room_after(through[-1], claim.vid, states, occupied) \
                     and self.router.detour(t, claim.vid, nodes[:k], through):
                 self.detours += 1
                 return True
@@ -456,14 +436,14 @@ class JunctionControl:
             path.append(node)
         return np.asarray(path, dtype=np.int64) if node is not None and self.labels[node] != junction else None
 
-    def _room_after(self, exit_node: int, vid: int, tree: cKDTree, occupied: np.ndarray) -> bool:
+    def _room_after(self, exit_node: int, vid: int, states: np.ndarray, occupied: np.ndarray) -> bool:
         """Whether the lane from exit_node on is clear of vehicles occupying it (other than vid) for exit_space_m."""
         xy, node, covered, points = self.node_xy, exit_node, 0.0, [self.node_xy[exit_node]]
         while covered < self.cfg.exit_space_m and (after := self._next_node(node)) is not None:
             covered += math.dist(xy[node], xy[after])
             node = after
             points.append(xy[node])
-        return not _occupied_on(np.asarray(points), vid, tree, occupied)
+        return not _occupied_on(np.asarray(points), vid, states, occupied)
 
     def stats(self) -> dict[str, int]:
         """The counts summary.json reports."""
@@ -478,8 +458,12 @@ class JunctionControl:
 NO_JUNCTION_STATS = {"junction_holds": 0, "junction_detours": 0, "signal_switches": 0}   # junctions.control: none
 
 
-def _occupied_on(points: np.ndarray, vid: int, tree: cKDTree, occupied: np.ndarray) -> bool:
-    """Whether an occupying vehicle other than vid has its rear axle on the lane through points (K, 2) [m]."""
-    if len(points) == 0:
-        return False
-    return any(j != vid and occupied[j] for near in tree.query_ball_point(points, LANE_HALF_WIDTH_M) for j in near)
+def _occupied_on(points: np.ndarray, vid: int, states: np.ndarray, occupied: np.ndarray) -> bool:
+    """Whether an occupying vehicle (occupied (N,)) other than vid has its rear axle (states (N, 4)) on the lane
+    through points (K, 2) [m]."""
+    return bool(occupied_near(_points(points), states, occupied, vid, LANE_HALF_WIDTH_M))
+
+
+def _points(xy: np.ndarray) -> np.ndarray:
+    """(K, 2) float64 C-contiguous, as the kernels take points (a view where it already is)."""
+    return np.ascontiguousarray(xy, np.float64).reshape(-1, 2)

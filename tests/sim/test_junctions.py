@@ -467,3 +467,34 @@ def test_the_next_passage_kernel_matches_a_walk_over_each_vehicle_and_its_passag
             assert found.reach[i] == v * v / (2.0 * params.decel) + v * params.replan_s + params.approach_margin_m
         near += (found.passage >= 0).sum()
     assert near >= 60
+
+
+def test_the_geometry_kernels_answer_as_numpy_and_a_kd_tree_do_on_random_paths():
+    # Where two random polylines come within a clearance (numpy's distance matrix), their closest pair of points (its
+    # argmin), and whether an occupying vehicle stands within a lane half-width of one (a k-d tree's ball query).
+    from scipy.spatial import cKDTree
+
+    from codrive_cli.sim.junction_kernel import closest_pair, occupied_near
+    from codrive_cli.sim.junctions import LANE_HALF_WIDTH_M, conflict_span
+
+    rng = np.random.default_rng(2)
+    spans = occupied = 0
+    for _ in range(300):
+        a = np.cumsum(rng.normal(0.0, 1.0, (int(rng.integers(0, 15)), 2)), axis=0)
+        b = np.cumsum(rng.normal(0.0, 1.0, (int(rng.integers(1, 15)), 2)), axis=0) + rng.uniform(-3.0, 3.0, 2)
+        clearance = rng.uniform(0.5, 3.0)
+        close = ((a[:, None, :] - b[None, :, :]) ** 2).sum(axis=2) < clearance * clearance
+        expected = (None if not close.any() else
+                    (int(np.flatnonzero(close.any(axis=1))[0]), int(np.flatnonzero(close.any(axis=0))[-1])))
+        assert conflict_span(a, b, clearance) == expected
+        spans += expected is not None
+        if len(a):
+            d2 = ((a[:, None, :] - b[None, :, :]) ** 2).sum(axis=2)
+            assert closest_pair(a, b) == np.unravel_index(int(np.argmin(d2)), d2.shape)
+        states = np.column_stack((rng.uniform(-8.0, 8.0, (30, 2)), np.zeros((30, 2))))
+        in_exit, vid = rng.random(30) < 0.5, int(rng.integers(0, 30))
+        near = cKDTree(states[:, :2]).query_ball_point(b, LANE_HALF_WIDTH_M)
+        expected = any(j != vid and in_exit[j] for hits in near for j in hits)
+        assert occupied_near(b, states, in_exit, vid, LANE_HALF_WIDTH_M) == expected
+        occupied += expected
+    assert 50 < spans < 250 and 50 < occupied < 250
