@@ -45,7 +45,8 @@ def leader_stop_lines(fleet, cfg, vehicle, t: float, routes: RoutePack | None = 
     params = LeaderParams(float(cfg.look_ahead_m), SAMPLE_M, LANE_HALF_WIDTH_M, float(SAME_WAY_RAD), float(cfg.gap_m),
                           float(cfg.headway_s), front_m, vehicle.length - front_m, float(vehicle.decel_comfort))
     active = np.asarray(fleet.start_at) - 1e-9 <= t
-    return leader_stops(fleet.states, active, progress, routes.lo, routes.first, routes.size, routes.rows, params)
+    states = np.ascontiguousarray(fleet.states, np.float64)
+    return leader_stops(states, active, progress, routes.lo, routes.first, routes.size, routes.rows, params)
 
 
 def routes_ahead_m(cfg) -> float:

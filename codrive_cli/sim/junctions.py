@@ -235,7 +235,7 @@ class JunctionControl:
             else:
                 asking.setdefault(claim.passage.junction, []).append(claim)
         self._admitted = {c.vid: (c.route, c.passage) for claims in inside.values() for c in claims}
-        states = fleet.states
+        states = np.ascontiguousarray(fleet.states, np.float64)
         for junction, claims in asking.items():
             claims.sort(key=lambda c: (self._asked_at[self._key(c)], c.gap_m, c.vid))
             admitted = inside.setdefault(junction, [])
@@ -291,9 +291,9 @@ class JunctionControl:
             passages = () if route is None else self.passages(vid, route)
             self._passage_rows.set(vid, np.array([(route.s[p.i_in], route.s[p.i_tail]) for p in passages],
                                                  np.float64).reshape(-1, 2))
-        return next_passages(fleet.states, progress, self.routes.lo, self.routes.first, self.routes.size,
-                             self.routes.rows, self._passage_rows.first, self._passage_rows.size,
-                             self._passage_rows.rows, self._approach)
+        routes, rows = self.routes, self._passage_rows
+        return next_passages(np.ascontiguousarray(fleet.states, np.float64), progress, routes.lo, routes.first,
+                             routes.size, routes.rows, rows.first, rows.size, rows.rows, self._approach)
 
     def _claim(self, vid: int, t: float, found: NextPassages) -> _Claim | None:
         """The vehicle's next passage (found: this cycle's next_passages) if it is inside it or close enough to ask

@@ -4,7 +4,7 @@ Why. The stop-line kernels (sim/leader_kernel.py, sim/junction_kernel.py) run ov
 and what they read of a route is the stretch from the vehicle's progress index on: to locate it (Route.locate
 searches LOCATE_WINDOW_M ahead) and to look for its leader. So each vehicle's window of its route is copied in once,
 when it gets the route, and again only when it has outrun the window: a cycle copies a few windows, not the
-fleet's routes (1.5 million route points on `city-1000`).
+fleet's routes (on the `city-13` district a route between random points has some 2,000 points).
 """
 
 from __future__ import annotations
@@ -70,9 +70,11 @@ class RoutePack(PerVehicle):
         """Bring the windows up to date with the routes (N,) (None: none) and progress indices (N,); returns the ids
         of the vehicles whose window moved (a new route, or one outrun)."""
         progress = np.asarray(progress, np.int64)
-        stale = outrun_windows(progress, self.lo, self.first, self.size, self.whole, self.rows, self.ahead_m)
-        moved = [i for i, (new, old, out) in enumerate(zip(routes, self.routes, stale.tolist()))
-                 if out or new is not old]
+        outrun = np.flatnonzero(outrun_windows(progress, self.lo, self.first, self.size, self.whole, self.rows,
+                                               self.ahead_m)).tolist()
+        moved = [i for i, (new, old) in enumerate(zip(routes, self.routes)) if new is not old]
+        if outrun:
+            moved = sorted(set(moved).union(outrun))
         for i in moved:
             route = self.routes[i] = routes[i]
             if route is None:
