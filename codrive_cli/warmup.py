@@ -7,7 +7,7 @@ which on a first run compiles before the episode starts, saying so, with its own
 Warming up runs two short episodes (the `independent` and `admm` planners, road-distance dispatch) on the
 embedded town, in a temporary folder, then one planning cycle of PARALLEL_FROM vehicles (the threaded iLQR batch
 and subgraph solves, which a 3-vehicle episode never reaches: the first 1,000-vehicle city run spent 44 s on
-them), then one cycle with a lock that creep and back-off act on, and the reference of a taxi without a route
+them), then one cycle with a lock that creep and back-off act on
 (kernels that a city run first needs minutes in, a first back-off often after its 10-minute mark; compiling
 inside a run raises its peak RSS: a `city-1000` run that compiled its kernels peaked 80 MB above one that loaded
 them), then the pooled dispatchers' kernels; every kernel an ordinary run needs is compiled and cached on the way
@@ -73,7 +73,6 @@ def _plan_a_lock() -> None:
     import numpy as np
 
     from codrive_cli.planning import PlanningProblem, make_planner
-    from codrive_cli.sim.reference import hold_reference
 
     sc = _scenario("admm")
     H = int(round(sc.timing.horizon_s / sc.timing.dt))
@@ -91,7 +90,6 @@ def _plan_a_lock() -> None:
     options = {"creep": {"after_s": 4.0}, "backoff": {"after_s": 10.0, "distance_m": 10.0},
                "yield_start": {"enabled": True}}
     make_planner("admm", options, sc.vehicle, sc.timing).plan(problem)
-    hold_reference(states[0], H)   # a taxi without a route (waiting at the kerb): first needed a minute into a city run
 
 
 def _episode(planner: str) -> None:

@@ -1,6 +1,6 @@
 """Plan and control stages: every T_e the planner re-plans the whole fleet (plan); at every step each vehicle applies
 the plan's control with its feedback gains, u = u_plan[j] + K[j] (z - z_plan[j]), clipped to the input box
-(control)."""
+(control, one kernel over the fleet: sim/feedback.py)."""
 
 from __future__ import annotations
 
@@ -12,11 +12,8 @@ from codrive_cli.planning.admm.dynamics import steer_limits
 from codrive_cli.planning.base import PlanningProblem
 from codrive_cli.planning.traffic.state import TrafficState
 from codrive_cli.sim.episode_planner import episode_planner
+from codrive_cli.sim.feedback import AccelBox, feedback_controls
 from codrive_cli.sim.world import World
-
-
-def _wrap(angle: np.ndarray) -> np.ndarray:
-    return (angle + np.pi) % (2 * np.pi) - np.pi
 
 
 class PlanStage:
@@ -110,11 +107,7 @@ class ControlStage:
         """(N, 2) [delta rad, a m/s^2] for step k."""
         plan = self.planning.plan
         j = min(k - self.planning.plan_step, plan.controls.shape[1] - 1)
-        error = self.world.fleet.states - plan.states[:, j]
-        error[:, 2] = _wrap(error[:, 2])
-        u = plan.controls[:, j] + np.einsum("nij,nj->ni", plan.gains[:, j], error)
-        v = self.world.scenario.vehicle
-        steer = steer_limits(self.world.fleet.states[:, 3], v.steer_max, v.lateral_grip, v.wheelbase)
-        u[:, 0] = np.clip(u[:, 0], -steer, steer)   # the tyres' grip, as the planner assumed
-        u[:, 1] = np.clip(u[:, 1], v.accel_min, v.accel_max)
-        return u
+        v, states = self.world.scenario.vehicle, self.world.fleet.states
+        steer = steer_limits(states[:, 3], v.steer_max, v.lateral_grip, v.wheelbase)   # the tyres' grip, as planned
+        return feedback_controls(states, plan.states, plan.controls, plan.gains, j, steer,
+                                 AccelBox(float(v.accel_min), float(v.accel_max)))

@@ -125,19 +125,21 @@ class Episode:
         w, timing = self.world, self.sc.timing
         n_steps = timing.steps(timing.duration_s)
         report_every = max(1, timing.steps(1.0))
-        clock, stage_s, router = time.perf_counter, self.stage_s, self.router
+        clock, stage_s, router, dt = time.perf_counter, self.stage_s, self.router, w.dt
+        schedule = [(stage, stage.name, stage.every, stage.after_step) for stage in self.stages]   # read once
         wall_start = clock()
         for k in range(n_steps):
             w.k = k
-            for stage in self.stages:
-                if k % stage.every == 0:
+            now, after = k * dt, (k + 1) * dt
+            for stage, name, every, after_step in schedule:
+                if k % every == 0:
                     start, routed = clock(), router.time_s
-                    stage((k + 1) * w.dt if stage.after_step else k * w.dt)
+                    stage(after if after_step else now)
                     routing = router.time_s - routed
-                    stage_s[stage.name] += clock() - start - routing
+                    stage_s[name] += clock() - start - routing
                     self.routing_s += routing
             if self.progress is not None and (k + 1) % report_every == 0:
-                self.progress((k + 1) * w.dt)
+                self.progress(after)
             self.wall_time_s = clock() - wall_start
         w.k = n_steps
         return n_steps

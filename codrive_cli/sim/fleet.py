@@ -9,7 +9,7 @@ from scipy.spatial import cKDTree
 
 from codrive_cli.core.states import FREE, SCRIPTED, TO_DROPOFF, TO_PICKUP
 from codrive_cli.roads.routing import Route, make_route
-from codrive_cli.sim.reference import hold_reference, sample_reference, speed_caps
+from codrive_cli.sim.reference import sample_reference, speed_caps
 
 
 PICKUP, DROPOFF = 0, 1   # kinds of schedule stop
@@ -22,7 +22,8 @@ class Fleet:
     request: (N,) id of the request of the next stop, -1 if none; idle_since: (N,) [s];
     odometer / empty_odometer: (N,) distance driven, in total and without a passenger [m].
     stops: per vehicle, its schedule: (request id, PICKUP | DROPOFF) in visiting order; onboard: per vehicle,
-    the request ids riding. A vehicle's route always leads to its first stop.
+    the request ids riding (changed through board / alight, which keep n_onboard (N,) int, their counts).
+    A vehicle's route always leads to its first stop.
     """
 
     def __init__(self, states: np.ndarray, status: np.ndarray, vehicle, speeds: np.ndarray | None = None,
@@ -37,6 +38,7 @@ class Fleet:
         self.empty_odometer = np.zeros(n)
         self.stops: list[list[tuple[int, int]]] = [[] for _ in range(n)]
         self.onboard: list[list[int]] = [[] for _ in range(n)]
+        self.n_onboard = np.zeros(n, np.int64)
         self.target_xy = np.full((n, 2), np.nan)   # the first stop's point [m], NaN without one
         self.routes: list[Route | None] = [None] * n
         self.progress = np.zeros(n, np.int64)
@@ -62,7 +64,17 @@ class Fleet:
 
     def occupied(self) -> np.ndarray:
         """(N,) bool: a passenger is on board."""
-        return np.fromiter((bool(o) for o in self.onboard), bool, len(self))
+        return self.n_onboard > 0
+
+    def board(self, vid: int, rid: int) -> None:
+        """Request rid gets on vehicle vid."""
+        self.onboard[vid].append(rid)
+        self.n_onboard[vid] += 1
+
+    def alight(self, vid: int, rid: int) -> None:
+        """Request rid gets off vehicle vid."""
+        self.onboard[vid].remove(rid)
+        self.n_onboard[vid] -= 1
 
     def refresh_status(self, vid: int) -> None:
         """Status and `request` from the schedule: free, or heading to the first stop's pickup / drop-off."""
@@ -87,18 +99,23 @@ class Fleet:
         """(N, horizon+1, 4) reference states: along each route, or holding position; stop_s: (N,) stop lines
         along the routes [m] (inf: none), met at the comfortable deceleration."""
         refs = np.empty((len(self), horizon + 1, 4))
+        following = np.fromiter(map(_has_route, self.routes), bool, len(self)) & ~(t < self.start_at - 1e-9)
+        holding = ~following
+        refs[holding, :, :3] = self.states[holding, None, :3]   # at rest where they are (hold_reference)
+        refs[holding, :, 3] = 0.0
         accel = 0.7 * self.vehicle.accel_max
-        for i in range(len(self)):
+        for i in np.flatnonzero(following).tolist():
             route, state = self.routes[i], self.states[i]
-            if route is None or t < self.start_at[i] - 1e-9:
-                refs[i] = hold_reference(state, horizon)
-                continue
             idx = route.locate(state[:2], int(self.progress[i]))
             self.progress[i] = idx
             refs[i] = sample_reference(route.xy, route.heading, route.s, self.caps[i], float(route.s[idx]),
                                        float(state[3]), horizon, dt, accel, float(state[2]),
                                        np.inf if stop_s is None else float(stop_s[i]), self.vehicle.decel_comfort)
         return refs
+
+
+def _has_route(route: Route | None) -> bool:
+    return route is not None
 
 
 class FleetSizeError(ValueError):

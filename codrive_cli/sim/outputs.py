@@ -2,12 +2,14 @@
 
 Memory stays flat over an episode: the step and trajectory tables go to disk in parts (io.stream), collisions
 and the distance penalty are tracked as running values. Density options (output.recording, output.trajectories)
-thin what a long, large run writes: a recording period, a set of vehicles kept at full rate.
+thin what a long, large run writes: a recording period, a set of vehicles kept at full rate. The trajectory rows
+of each step are copied into preallocated blocks and handed to their stream a part at a time (TrajectoryBuffer).
 """
 
 from __future__ import annotations
 
 import math
+import time
 from typing import Callable
 
 import numpy as np
@@ -37,6 +39,47 @@ def _selection(spec, n: int) -> np.ndarray:
     return np.array(sorted(v for v in spec if 0 <= v < n), np.int64)
 
 
+class TrajectoryBuffer:
+    """Trajectory rows (TRAJECTORY_COLUMNS) gathered in one preallocated block and handed to `stream` when a part's
+    worth of rows is there or its stream's part_wall_s has passed since the last hand-over (so a killed run loses
+    no more than the stream alone would), and at the end (`hand_over`)."""
+
+    def __init__(self, stream: TableStream):
+        self.stream = stream
+        self._new_block(stream.rows_per_part)
+        self._handed = time.monotonic()
+
+    def _new_block(self, rows: int) -> None:
+        # a fresh block each time: the stream keeps the handed arrays until it writes its part
+        self.t, self.vehicle, self.values, self.size = np.empty(rows), np.empty(rows, np.int64), \
+            np.empty((rows, 6)), 0
+
+    def append(self, t: float, vehicles: np.ndarray, states: np.ndarray, controls: np.ndarray) -> None:
+        """Rows at time t [s] of `vehicles` (M,) with their states (M, 4) and controls (M, 2)."""
+        m = len(vehicles)
+        if self.size + m > len(self.t):
+            self.hand_over()
+            if m > len(self.t):
+                self._new_block(m)
+        rows = slice(self.size, self.size + m)
+        self.t[rows] = t
+        self.vehicle[rows] = vehicles
+        self.values[rows, :4] = states
+        self.values[rows, 4:] = controls
+        self.size += m
+        if self.size >= self.stream.rows_per_part or time.monotonic() - self._handed > self.stream.part_wall_s:
+            self.hand_over()
+
+    def hand_over(self) -> None:
+        """Give the stream the rows gathered so far (it writes them as a part by its own rule)."""
+        if self.size:
+            n, v = self.size, self.values
+            self.stream.append(t=self.t[:n], vehicle=self.vehicle[:n], x=v[:n, 0], y=v[:n, 1], theta=v[:n, 2],
+                               v=v[:n, 3], delta=v[:n, 4], a=v[:n, 5])
+            self._new_block(len(self.t))
+        self._handed = time.monotonic()   # after the stream's part, so that the next hand-over writes one too
+
+
 class StepLog:
     """Record stage, every step after the bicycle step; the step stage writes the trajectory table through it.
     plan_ms(k): the planner's compute time [ms] of a plan made at step k (NaN when none was)."""
@@ -51,6 +94,7 @@ class StepLog:
         self.steps = TableStream(run_dir / "steps.parquet", STEP_COLUMNS, rows_per_part=2_000)
         self.trajectories = TableStream(run_dir / "trajectories.parquet", TRAJECTORY_COLUMNS,
                                         rows_per_part=max(20_000, 50 * n))
+        self.trajectory_rows = TrajectoryBuffer(self.trajectories)
         self.traj_every = _every(out.trajectories.period_s, dt)
         self.traj_full = _selection(out.trajectories.full_rate_vehicles, n)
         self.rec_every = _every(out.recording.period_s, dt)
@@ -66,15 +110,10 @@ class StepLog:
     def trajectory(self, k: int, previous: np.ndarray, controls: np.ndarray) -> None:
         """The state at t = k dT and the control held over [t, t + dT)."""
         if k % self.traj_every == 0:
-            rows = self.world.fleet.ids
+            self.trajectory_rows.append(k * self.world.dt, self.world.fleet.ids, previous, controls)
         elif self.traj_full.size:
             rows = self.traj_full
-        else:
-            return
-        t = np.full(len(rows), k * self.world.dt)
-        s, u = previous[rows], controls[rows]
-        self.trajectories.append(t=t, vehicle=rows, x=s[:, 0], y=s[:, 1], theta=s[:, 2], v=s[:, 3],
-                                 delta=u[:, 0], a=u[:, 1])
+            self.trajectory_rows.append(k * self.world.dt, rows, previous[rows], controls[rows])
 
     def __call__(self, t: float) -> None:
         w, sc = self.world, self.world.scenario
@@ -91,21 +130,22 @@ class StepLog:
         slot = int(math.floor((t - w.dt) / sc.metrics.slot_s + 1e-9))
         self.slot_min[slot] = min(self.slot_min.get(slot, math.inf), geo.min_center_distance)
         speeds = fleet.states[:, 3]
-        self.min_speed = min(self.min_speed, float(speeds.min()))
-        self.reversing_samples += int((speeds < -0.1).sum())
+        min_speed = float(speeds.min())
+        self.min_speed = min(self.min_speed, min_speed)
+        self.reversing_samples += int(np.count_nonzero(speeds < -0.1))
         c = req.counts()
-        status = fleet.status
+        by_status = np.bincount(fleet.status, minlength=max(FREE, TO_PICKUP, TO_DROPOFF) + 1)
         spawned = c["spawned"]
         waiting = req.waiting_ids()
         self.steps.append(
             t=t, spawned=spawned, waiting=c["waiting"], assigned=c["assigned"], onboard=c["onboard"],
-            arrived=c["arrived"], picked=c["picked"], n_free=int((status == FREE).sum()),
-            n_busy=int(((status == TO_PICKUP) | (status == TO_DROPOFF)).sum()),
+            arrived=c["arrived"], picked=c["picked"], n_free=int(by_status[FREE]),
+            n_busy=int(by_status[TO_PICKUP] + by_status[TO_DROPOFF]),
             response_rate=c["picked"] / spawned if spawned else 0.0,
             completion_rate=c["arrived"] / spawned if spawned else 0.0,
             min_gap=geo.min_gap, min_center_distance=geo.min_center_distance,
             mean_wait_s=float(np.mean(t - req.t_spawn[waiting])) if waiting.size else 0.0,
-            mean_speed=float(speeds.mean()), min_speed=float(speeds.min()), collisions=float(self.collisions),
+            mean_speed=float(speeds.mean()), min_speed=min_speed, collisions=float(self.collisions),
             plan_time_ms=plan_ms)
         if self.recording:
             self._record(t, k, geo, plan_ms, c)
@@ -154,4 +194,5 @@ class StepLog:
 
     def close(self) -> None:
         self.steps.close()
+        self.trajectory_rows.hand_over()
         self.trajectories.close()

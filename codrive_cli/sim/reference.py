@@ -69,11 +69,3 @@ def sample_reference(xy, heading, s, cap, s0, v0, horizon, dt, a_acc, theta_now,
         out[k, 2] -= shift
     return out
 
-
-@njit(cache=True)
-def hold_reference(state, horizon):
-    """Reference for a vehicle that stays where it is: (horizon+1, 4) at rest."""
-    out = np.empty((horizon + 1, 4))
-    for k in range(horizon + 1):
-        out[k, 0], out[k, 1], out[k, 2], out[k, 3] = state[0], state[1], state[2], 0.0
-    return out

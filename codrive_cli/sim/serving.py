@@ -39,11 +39,11 @@ class ServeStage:
                 rid, kind = stops.pop(0)
                 if kind == PICKUP:
                     req.pick(rid, t)
-                    fleet.onboard[vid].append(rid)
+                    fleet.board(vid, rid)
                     picked_any = True
                 else:
                     req.arrive(rid, t)
-                    fleet.onboard[vid].remove(rid)
+                    fleet.alight(vid, rid)
             self.router.next_stop(t, int(vid))
         if picked_any and self.on_pickup is not None:
             self.on_pickup(t)

@@ -62,7 +62,7 @@ def world_with_rider_on_board(capacity, max_wait_s, max_detour_ratio=2.0):
     req.destination[0] = far
     req.assign(0, 0, 0.0)
     req.pick(0, 0.0)
-    fleet.onboard[0] = [0]
+    fleet.board(0, 0)
     fleet.stops[0] = [(0, DROPOFF)]
     fleet.refresh_status(0)
     return world, sc

@@ -1,0 +1,113 @@
+"""The per-step stages' fast paths against the plain forms they replace: the feedback law's kernel against numpy,
+the trajectory buffer against rows appended one step at a time, the fleet's references and occupancy against the
+per-vehicle loop."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from codrive_cli.config import validate
+from codrive_cli.io.stream import TableStream
+from codrive_cli.planning.admm.dynamics import steer_limits
+from codrive_cli.sim.feedback import AccelBox, feedback_controls
+from codrive_cli.sim.outputs import TRAJECTORY_COLUMNS, TrajectoryBuffer
+from codrive_cli.sim.reference import sample_reference
+from codrive_cli.sim.world import build_world
+from support import tiny_scenario
+
+
+def _numpy_feedback(states, plan_states, plan_controls, gains, steer, box):
+    """The feedback law as numpy writes it (the reference)."""
+    error = states - plan_states
+    error[:, 2] = (error[:, 2] + np.pi) % (2 * np.pi) - np.pi
+    u = plan_controls + np.einsum("nij,nj->ni", gains, error)
+    u[:, 0] = np.clip(u[:, 0], -steer, steer)
+    u[:, 1] = np.clip(u[:, 1], box.accel_min, box.accel_max)
+    return u
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_feedback_kernel_is_bit_identical_to_numpy(seed):
+    rng = np.random.default_rng(seed)
+    n, H = int(rng.integers(50, 400)), 12
+    plan_states = rng.normal(size=(n, H + 1, 4)) * [50.0, 50.0, 4.0, 5.0]
+    plan_controls = rng.normal(size=(n, H, 2)) * [0.3, 2.0]
+    gains = rng.normal(size=(n, H, 2, 4)) * 10.0 ** rng.uniform(-3, 2, (n, H, 2, 4))
+    gains[rng.random(gains.shape) < 0.1] = 0.0
+    j = int(rng.integers(0, H))
+    states = plan_states[:, j] + rng.normal(size=(n, 4)) * 10.0 ** rng.uniform(-6, 1, (n, 4))
+    states[:, 2] += rng.integers(-3, 4, n) * 2 * np.pi   # headings wound several turns
+    states[rng.random(n) < 0.2, 3] = 0.0                 # standing: the widest steering bound
+    steer = steer_limits(states[:, 3], 0.6, 4.0, 2.8)
+    box = AccelBox(-6.0, 3.0)
+    fast = feedback_controls(states, plan_states, plan_controls, gains, j, steer, box)
+    slow = _numpy_feedback(states.copy(), plan_states[:, j], plan_controls[:, j], gains[:, j], steer, box)
+    assert np.array_equal(fast.view(np.int64), slow.view(np.int64))   # the sign of zero too
+    assert np.any(fast[:, 1] == -6.0) and np.any(fast[:, 1] == 3.0) and np.any(np.abs(fast[:, 0]) == steer)
+
+
+def test_trajectory_buffer_writes_the_rows_of_each_step_in_order(tmp_path):
+    rng = np.random.default_rng(0)
+    buffered = TableStream(tmp_path / "a.parquet", TRAJECTORY_COLUMNS, rows_per_part=25)
+    direct = TableStream(tmp_path / "b.parquet", TRAJECTORY_COLUMNS, rows_per_part=25)
+    buffer = TrajectoryBuffer(buffered)
+    for k in range(40):
+        rows = np.arange(8) if k % 3 == 0 else np.array([1, 5])
+        states, controls = rng.normal(size=(len(rows), 4)), rng.normal(size=(len(rows), 2))
+        buffer.append(0.1 * k, rows, states, controls)
+        direct.append(t=np.full(len(rows), 0.1 * k), vehicle=rows, x=states[:, 0], y=states[:, 1],
+                      theta=states[:, 2], v=states[:, 3], delta=controls[:, 0], a=controls[:, 1])
+    buffer.hand_over()
+    a, b = pd.read_parquet(buffered.close()), pd.read_parquet(direct.close())
+    assert len(a) == 14 * 8 + 26 * 2
+    pd.testing.assert_frame_equal(a, b)
+
+
+def _loop_references(fleet, t, horizon, dt, stop_s):
+    """The references as the per-vehicle loop built them (hold in place, else along the route)."""
+    refs = np.empty((len(fleet), horizon + 1, 4))
+    progress = fleet.progress.copy()
+    for i in range(len(fleet)):
+        route, state = fleet.routes[i], fleet.states[i]
+        if route is None or t < fleet.start_at[i] - 1e-9:
+            refs[i, :, :3], refs[i, :, 3] = state[:3], 0.0
+            continue
+        idx = route.locate(state[:2], int(progress[i]))
+        progress[i] = idx
+        refs[i] = sample_reference(route.xy, route.heading, route.s, fleet.caps[i], float(route.s[idx]),
+                                   float(state[3]), horizon, dt, 0.7 * fleet.vehicle.accel_max, float(state[2]),
+                                   float(stop_s[i]), fleet.vehicle.decel_comfort)
+    return refs, progress
+
+
+def test_fleet_references_equal_the_per_vehicle_loop():
+    world = build_world(validate(tiny_scenario(fleet={"size": 6})))
+    fleet, net = world.fleet, world.network
+    rng = np.random.default_rng(2)
+    for vid in (0, 2, 3, 5):   # four routed, two standing without a route
+        target = world.places.xy[rng.integers(len(world.places.xy))]
+        route = net.route(fleet.states[vid, :2], target, float(fleet.states[vid, 2]))
+        assert route is not None
+        fleet.set_route(vid, route)
+    fleet.start_at[3] = 50.0   # routed but not started yet: holds
+    fleet.states[:, 3] = rng.uniform(0, 8, len(fleet))
+    stop_s = np.array([np.inf, np.inf, 12.0, np.inf, np.inf, 3.0])
+    expected, progress = _loop_references(fleet, 10.0, 20, 0.1, stop_s)
+    refs = fleet.references(10.0, 20, 0.1, stop_s)
+    assert np.array_equal(refs, expected)
+    assert np.array_equal(fleet.progress, progress)
+    assert np.all(refs[[1, 3, 4], :, 3] == 0.0) and np.any(refs[[0, 2, 5], 1:, 3] > 0.0)
+
+
+def test_occupancy_follows_boarding_and_alighting():
+    world = build_world(validate(tiny_scenario(fleet={"size": 4})))
+    fleet = world.fleet
+    fleet.board(1, 7)
+    fleet.board(1, 8)
+    fleet.board(3, 9)
+    fleet.alight(1, 7)
+    fleet.alight(3, 9)
+    assert fleet.onboard == [[], [8], [], []]
+    assert fleet.occupied().tolist() == [bool(o) for o in fleet.onboard] == [False, True, False, False]
