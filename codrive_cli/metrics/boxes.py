@@ -206,5 +206,6 @@ def pair_geometry(states: np.ndarray, length: float, width: float, offset: float
         min_center = float(nearest[:, 1].min())
         pairs = tree.query_pairs(min_center + reach + 1e-9, output_type="ndarray").astype(np.int64)
         min_gap, overlaps = _listed_pair_geometry(states, pairs.reshape(-1, 2), length, width, offset)
-    order = np.lexsort((overlaps[:, 1], overlaps[:, 0])) if len(overlaps) else np.zeros(0, np.int64)
-    return PairGeometry(float(min_gap), float(min_center), overlaps[order])
+    if len(overlaps):
+        overlaps = overlaps[np.lexsort((overlaps[:, 1], overlaps[:, 0]))]
+    return PairGeometry(float(min_gap), float(min_center), overlaps)

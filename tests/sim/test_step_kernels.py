@@ -14,6 +14,7 @@ from codrive_cli.planning.admm.dynamics import steer_limits
 from codrive_cli.sim.feedback import AccelBox, feedback_controls
 from codrive_cli.sim.outputs import TRAJECTORY_COLUMNS, TrajectoryBuffer
 from codrive_cli.sim.reference import sample_reference
+from codrive_cli.sim.route_points import RoutePoints
 from codrive_cli.sim.world import build_world
 from support import tiny_scenario
 
@@ -82,23 +83,29 @@ def _loop_references(fleet, t, horizon, dt, stop_s):
     return refs, progress
 
 
-def test_fleet_references_equal_the_per_vehicle_loop():
+@pytest.mark.parametrize("room", [4096, 16])   # 16: the packed routes compact at almost every new route
+def test_fleet_references_equal_the_per_vehicle_loop(room):
     world = build_world(validate(tiny_scenario(fleet={"size": 6})))
     fleet, net = world.fleet, world.network
+    fleet.route_points = RoutePoints(len(fleet), room)
     rng = np.random.default_rng(2)
-    for vid in (0, 2, 3, 5):   # four routed, two standing without a route
+    for vid in (0, 2, 3, 5, 0, 2, 1, 5):   # routes replaced, one dropped: four routed, two stand without a route
         target = world.places.xy[rng.integers(len(world.places.xy))]
         route = net.route(fleet.states[vid, :2], target, float(fleet.states[vid, 2]))
         assert route is not None
         fleet.set_route(vid, route)
+    fleet.set_route(1, None)
     fleet.start_at[3] = 50.0   # routed but not started yet: holds
     fleet.states[:, 3] = rng.uniform(0, 8, len(fleet))
     stop_s = np.array([np.inf, np.inf, 12.0, np.inf, np.inf, 3.0])
-    expected, progress = _loop_references(fleet, 10.0, 20, 0.1, stop_s)
-    refs = fleet.references(10.0, 20, 0.1, stop_s)
-    assert np.array_equal(refs, expected)
-    assert np.array_equal(fleet.progress, progress)
+    for t in (10.0, 12.0):
+        expected, progress = _loop_references(fleet, t, 20, 0.1, stop_s)
+        refs = fleet.references(t, 20, 0.1, stop_s)
+        assert np.array_equal(refs, expected)
+        assert np.array_equal(fleet.progress, progress)
+        fleet.states[:, :2] = expected[:, 15, :2]   # on along the routes: progress moves
     assert np.all(refs[[1, 3, 4], :, 3] == 0.0) and np.any(refs[[0, 2, 5], 1:, 3] > 0.0)
+    assert np.any(fleet.progress > 0)
 
 
 def test_occupancy_follows_boarding_and_alighting():
