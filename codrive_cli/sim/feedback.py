@@ -3,8 +3,9 @@ input box.
 
 The arithmetic is numpy's, operation for operation, so the controls are bit-identical to the vectorised form
 `u = controls + einsum("nij,nj->ni", K, error)` with the heading error wrapped by `(e + pi) % (2 pi) - pi`, then
-`np.clip`: numpy's einsum sums the four products of a row in two lanes, (p0 + p2) + (p1 + p3), and np.clip keeps
-the bound unless the value lies strictly beyond it.
+`np.clip`: numpy's einsum sums the four products of a row in two lanes, (p0 + p2) + (p1 + p3), into an output
+that starts at +0.0 (so a sum of zeros is +0.0), and np.clip keeps the bound unless the value lies strictly beyond
+it.
 """
 
 from __future__ import annotations
@@ -47,8 +48,8 @@ def feedback_controls(states, plan_states, plan_controls, gains, j, steer_limit,
             error[c] = states[a, c] - plan_states[a, j, c]
         error[2] = (error[2] + math.pi) % two_pi - math.pi
         for r in range(2):
-            feedback = (gains[a, j, r, 0] * error[0] + gains[a, j, r, 2] * error[2]) \
-                + (gains[a, j, r, 1] * error[1] + gains[a, j, r, 3] * error[3])
+            feedback = 0.0 + ((gains[a, j, r, 0] * error[0] + gains[a, j, r, 2] * error[2])
+                              + (gains[a, j, r, 1] * error[1] + gains[a, j, r, 3] * error[3]))
             out[a, r] = plan_controls[a, j, r] + feedback
         out[a, 0] = _clip(out[a, 0], -steer_limit[a], steer_limit[a])
         out[a, 1] = _clip(out[a, 1], box.accel_min, box.accel_max)

@@ -41,6 +41,9 @@ def test_feedback_kernel_is_bit_identical_to_numpy(seed):
     states = plan_states[:, j] + rng.normal(size=(n, 4)) * 10.0 ** rng.uniform(-6, 1, (n, 4))
     states[:, 2] += rng.integers(-3, 4, n) * 2 * np.pi   # headings wound several turns
     states[rng.random(n) < 0.2, 3] = 0.0                 # standing: the widest steering bound
+    on_plan = rng.random(n) < 0.2                        # exactly on the plan: every product a signed zero
+    states[on_plan] = plan_states[on_plan, j]
+    plan_controls[rng.random((n, H, 2)) < 0.2] = -0.0
     steer = steer_limits(states[:, 3], 0.6, 4.0, 2.8)
     box = AccelBox(-6.0, 3.0)
     fast = feedback_controls(states, plan_states, plan_controls, gains, j, steer, box)
