@@ -95,12 +95,15 @@ def circle_vs_ellipse(xi, yi, ti, xj, yj, tj, o, e, geom):
 
     Returns (h, dh/dx_i, dh/dy_i, dh/dtheta_i, dh/do, dh/dx_j, dh/dy_j, dh/dtheta_j, dh/de).
     """
+    return circle_vs_ellipse_cs(xi, yi, math.cos(ti), math.sin(ti), xj, yj, math.cos(tj), math.sin(tj), o, e, geom)
+
+
+@njit(cache=True, inline="always")
+def circle_vs_ellipse_cs(xi, yi, ci, si, xj, yj, cj, sj, o, e, geom):
+    """circle_vs_ellipse with the headings given by their cosines and sines (ci, si of i's; cj, sj of j's): a
+    pair's rows share them, and the trigonometry was most of a row's cost."""
     a = geom.semi_major
     b = geom.semi_minor
-    ci = math.cos(ti)
-    si = math.sin(ti)
-    cj = math.cos(tj)
-    sj = math.sin(tj)
     dx = xi + o * ci - xj - e * cj
     dy = yi + o * si - yj - e * sj
     lon = cj * dx + sj * dy          # along j's heading
@@ -133,14 +136,15 @@ def _braking(v, tau, decel):
 
 
 @njit(cache=True, inline="always")
-def _row(zi, zj, r, geom):
-    """Step row r of pair (i, j) at states zi, zj (4,): (h, gradient w.r.t. zi (4), gradient w.r.t. zj (4))."""
+def _row(zi, zj, r, ci, si, cj, sj, geom):
+    """Step row r of pair (i, j) at states zi, zj (4,) with headings' cosines and sines ci, si, cj, sj: (h,
+    gradient w.r.t. zi (4), gradient w.r.t. zj (4))."""
     e = geom.ellipse_offset
     o = circle_offset(geom, r)
     if r < 2:  # ego i, ellipse j
-        h, a0, a1, a2, _, b0, b1, b2, _ = circle_vs_ellipse(zi[0], zi[1], zi[2], zj[0], zj[1], zj[2], o, e, geom)
+        h, a0, a1, a2, _, b0, b1, b2, _ = circle_vs_ellipse_cs(zi[0], zi[1], ci, si, zj[0], zj[1], cj, sj, o, e, geom)
     else:
-        h, b0, b1, b2, _, a0, a1, a2, _ = circle_vs_ellipse(zj[0], zj[1], zj[2], zi[0], zi[1], zi[2], o, e, geom)
+        h, b0, b1, b2, _, a0, a1, a2, _ = circle_vs_ellipse_cs(zj[0], zj[1], cj, sj, zi[0], zi[1], ci, si, o, e, geom)
     return h, a0, a1, a2, 0.0, b0, b1, b2, 0.0
 
 
@@ -152,26 +156,29 @@ def stopping_time(zi, zj, geom):
 
 
 @njit(cache=True, inline="always")
-def _separating_row(ze, zo, o, se, dse, so, dso, ne, no, geom):
-    """Braking row of ego circle o (ego ze moved se forward) against the owner's ellipse (zo moved so forward).
-
-    The normal is the ellipse level-set gradient of the configuration with the ego moved ne and the owner no
-    forward (0, 0: the terminal one; normal_shifts). Returns (h, gradient w.r.t. ze (4), gradient w.r.t. zo (4))
-    with the normal held fixed.
-    """
+def _separating_normal(ze, zo, ce, sne, co, sno, o, ne, no, geom):
+    """The separating line of ego circle o (ego ze) against the owner's ellipse (zo), headings' cosines and sines
+    ce, sne (ego) and co, sno (owner) given: the ellipse level-set unit normal (nx, ny) of the configuration with
+    the ego moved ne and the owner no forward (0, 0: the terminal one; normal_shifts), and the inflated ellipse's
+    support along it [m]. A row's braking samples share it (it is held fixed, as in Gauss-Newton)."""
     a = geom.semi_major
     b = geom.semi_minor
-    e = geom.ellipse_offset
-    ce, sne = math.cos(ze[2]), math.sin(ze[2])
-    co, sno = math.cos(zo[2]), math.sin(zo[2])
-    g = circle_vs_ellipse(ze[0], ze[1], ze[2], zo[0], zo[1], zo[2], o + ne, e + no, geom)
+    g = circle_vs_ellipse_cs(ze[0], ze[1], ce, sne, zo[0], zo[1], co, sno, o + ne, geom.ellipse_offset + no, geom)
     norm = math.sqrt(g[1] * g[1] + g[2] * g[2])
     nx, ny = (g[1] / norm, g[2] / norm) if norm > 1e-12 else (co, sno)
     n_lon = co * nx + sno * ny
     n_lat = -sno * nx + co * ny
     support = (1.0 + geom.margin) * math.sqrt((a * n_lon) ** 2 + (b * n_lat) ** 2)
+    return nx, ny, support
+
+
+@njit(cache=True, inline="always")
+def _separating_row(ze, zo, ce, sne, co, sno, o, se, dse, so, dso, nx, ny, support, geom):
+    """Braking row of ego circle o (ego ze moved se forward) against the owner's ellipse (zo moved so forward),
+    on the separating line (nx, ny, support) of `_separating_normal`. Returns (h, gradient w.r.t. ze (4),
+    gradient w.r.t. zo (4)) with the normal held fixed."""
     oe = o + se
-    oo = e + so
+    oo = geom.ellipse_offset + so
     dx = ze[0] + oe * ce - zo[0] - oo * co
     dy = ze[1] + oe * sne - zo[1] - oo * sno
     h = nx * dx + ny * dy - support
@@ -186,12 +193,13 @@ CLOSEST_ITERATIONS = 30  # golden-section steps for the closest approach of a br
 
 
 @njit(cache=True, inline="always")
-def _braked_row(ze, zo, o, tau, geom):
-    """Step-row value h [m] of ego circle o against the owner's ellipse once both braked for tau [s], and the
-    distances [m] they moved."""
+def _braked_row(ze, zo, ce, sne, co, sno, o, tau, geom):
+    """Step-row value h [m] of ego circle o against the owner's ellipse once both braked for tau [s] (straight
+    ahead: the headings' cosines and sines ce, sne, co, sno stay), and the distances [m] they moved."""
     se = _braking(ze[3], tau, geom.brake_decel)[0]
     so = _braking(zo[3], tau, geom.brake_decel)[0]
-    h = circle_vs_ellipse(ze[0], ze[1], ze[2], zo[0], zo[1], zo[2], o + se, geom.ellipse_offset + so, geom)[0]
+    h = circle_vs_ellipse_cs(ze[0], ze[1], ce, sne, zo[0], zo[1], co, sno, o + se, geom.ellipse_offset + so,
+                             geom)[0]
     return h, se, so
 
 
@@ -206,20 +214,25 @@ def normal_shifts(zi, zj, geom, t_stop):
         return out
     H = zi.shape[0] - 1
     ratio = 0.5 * (math.sqrt(5.0) - 1.0)
+    ci, si, cj, sj = math.cos(zi[H, 2]), math.sin(zi[H, 2]), math.cos(zj[H, 2]), math.sin(zj[H, 2])
     for r in range(4):
-        ze, zo = (zi[H], zj[H]) if r < 2 else (zj[H], zi[H])
+        if r < 2:
+            ze, zo, ce, sne, co, sno = zi[H], zj[H], ci, si, cj, sj
+        else:
+            ze, zo, ce, sne, co, sno = zj[H], zi[H], cj, sj, ci, si
         o = circle_offset(geom, r)
         lo, hi = 0.0, t_stop
         for _ in range(CLOSEST_ITERATIONS):
             a = hi - ratio * (hi - lo)
             b = lo + ratio * (hi - lo)
-            if _braked_row(ze, zo, o, a, geom)[0] < _braked_row(ze, zo, o, b, geom)[0]:
+            if (_braked_row(ze, zo, ce, sne, co, sno, o, a, geom)[0]
+                    < _braked_row(ze, zo, ce, sne, co, sno, o, b, geom)[0]):
                 hi = b
             else:
                 lo = a
-        best, se, so = _braked_row(ze, zo, o, 0.5 * (lo + hi), geom)
+        best, se, so = _braked_row(ze, zo, ce, sne, co, sno, o, 0.5 * (lo + hi), geom)
         for tau in (0.0, t_stop):          # the closest approach may be at either end
-            h, e0, e1 = _braked_row(ze, zo, o, tau, geom)
+            h, e0, e1 = _braked_row(ze, zo, ce, sne, co, sno, o, tau, geom)
             if h < best:
                 best, se, so = h, e0, e1
         if best > 0.0:
@@ -229,19 +242,43 @@ def normal_shifts(zi, zj, geom, t_stop):
 
 
 @njit(cache=True, inline="always")
-def _block_row(zi, zj, k, r, H, geom, t_stop, shifts):
-    """Row r of block k: (h, gradient w.r.t. zi (4 values), gradient w.r.t. zj (4 values))."""
-    if k < H:
-        return _row(zi[k + 1], zj[k + 1], r, geom)
+def _step_trig(zi, zj, k):
+    """Cosines and sines of both headings at step k: (ci, si, cj, sj)."""
+    return math.cos(zi[k, 2]), math.sin(zi[k, 2]), math.cos(zj[k, 2]), math.sin(zj[k, 2])
+
+
+@njit(cache=True, inline="always")
+def _separating_normals(zi, zj, geom, shifts, trig):
+    """(4, 3) [nx, ny, support] of the four braking rows (`_separating_normal`) at the terminal states, whose
+    headings' trig (ci, si, cj, sj) is given."""
+    H = zi.shape[0] - 1
+    ci, si, cj, sj = trig
+    out = np.empty((4, 3))
+    for r in range(4):
+        o = circle_offset(geom, r)
+        if r < 2:
+            out[r, 0], out[r, 1], out[r, 2] = _separating_normal(zi[H], zj[H], ci, si, cj, sj, o, shifts[r, 0],
+                                                                 shifts[r, 1], geom)
+        else:
+            out[r, 0], out[r, 1], out[r, 2] = _separating_normal(zj[H], zi[H], cj, sj, ci, si, o, shifts[r, 0],
+                                                                 shifts[r, 1], geom)
+    return out
+
+
+@njit(cache=True, inline="always")
+def _braking_row(zi, zj, k, r, H, geom, t_stop, trig, normals):
+    """Braking row r of block k >= H: (h, gradient w.r.t. zi (4 values), gradient w.r.t. zj (4 values))."""
     decel = geom.brake_decel
     tau = (k - H + 1) * t_stop / geom.brake_samples
-    si, dsi = _braking(zi[H, 3], tau, decel)
-    sj, dsj = _braking(zj[H, 3], tau, decel)
+    si_, dsi = _braking(zi[H, 3], tau, decel)
+    sj_, dsj = _braking(zj[H, 3], tau, decel)
     o = circle_offset(geom, r)
+    ci, si, cj, sj = trig
+    nx, ny, support = normals[r, 0], normals[r, 1], normals[r, 2]
     if r < 2:
-        return _separating_row(zi[H], zj[H], o, si, dsi, sj, dsj, shifts[r, 0], shifts[r, 1], geom)
-    h, b0, b1, b2, b3, a0, a1, a2, a3 = _separating_row(zj[H], zi[H], o, sj, dsj, si, dsi, shifts[r, 0],
-                                                        shifts[r, 1], geom)
+        return _separating_row(zi[H], zj[H], ci, si, cj, sj, o, si_, dsi, sj_, dsj, nx, ny, support, geom)
+    h, b0, b1, b2, b3, a0, a1, a2, a3 = _separating_row(zj[H], zi[H], cj, sj, ci, si, o, sj_, dsj, si_, dsi, nx, ny,
+                                                        support, geom)
     return h, a0, a1, a2, a3, b0, b1, b2, b3
 
 
@@ -258,22 +295,34 @@ def pair_rows_into(zi, zj, geom, coef_i, coef_j, bound):
     rows_at_braking_time(zi, zj, geom, t_stop, normal_shifts(zi, zj, geom, t_stop), coef_i, coef_j, bound)
 
 
+@njit(cache=True, inline="always")
+def _store_row(row, k, r, coef_i, coef_j, bound):
+    h, a0, a1, a2, a3, b0, b1, b2, b3 = row
+    coef_i[k, r, 0] = a0
+    coef_i[k, r, 1] = a1
+    coef_i[k, r, 2] = a2
+    coef_i[k, r, 3] = a3
+    coef_j[k, r, 0] = b0
+    coef_j[k, r, 1] = b1
+    coef_j[k, r, 2] = b2
+    coef_j[k, r, 3] = b3
+    bound[k, r] = -h
+
+
 @njit(cache=True)
 def rows_at_braking_time(zi, zj, geom, t_stop, shifts, coef_i, coef_j, bound):
     """pair_rows_into with the braking times tau_m = m t_stop / M and the normals' shifts (4, 2) given."""
     H = zi.shape[0] - 1
-    for k in range(coef_i.shape[0]):
+    for k in range(min(H, coef_i.shape[0])):
+        ci, si, cj, sj = _step_trig(zi, zj, k + 1)
         for r in range(4):
-            h, a0, a1, a2, a3, b0, b1, b2, b3 = _block_row(zi, zj, k, r, H, geom, t_stop, shifts)
-            coef_i[k, r, 0] = a0
-            coef_i[k, r, 1] = a1
-            coef_i[k, r, 2] = a2
-            coef_i[k, r, 3] = a3
-            coef_j[k, r, 0] = b0
-            coef_j[k, r, 1] = b1
-            coef_j[k, r, 2] = b2
-            coef_j[k, r, 3] = b3
-            bound[k, r] = -h
+            _store_row(_row(zi[k + 1], zj[k + 1], r, ci, si, cj, sj, geom), k, r, coef_i, coef_j, bound)
+    if coef_i.shape[0] > H:
+        trig = _step_trig(zi, zj, H)
+        normals = _separating_normals(zi, zj, geom, shifts, trig)
+        for k in range(H, coef_i.shape[0]):
+            for r in range(4):
+                _store_row(_braking_row(zi, zj, k, r, H, geom, t_stop, trig, normals), k, r, coef_i, coef_j, bound)
 
 
 @njit(cache=True)
@@ -282,14 +331,23 @@ def pair_values(zi, zj, geom):
     H = zi.shape[0] - 1
     best = np.inf
     total = 0.0
-    t_stop = stopping_time(zi, zj, geom)
-    shifts = normal_shifts(zi, zj, geom, t_stop)
-    for k in range(H + geom.brake_samples):
+    for k in range(H):
+        ci, si, cj, sj = _step_trig(zi, zj, k + 1)
         for r in range(4):
-            h = _block_row(zi, zj, k, r, H, geom, t_stop, shifts)[0]
+            h = _row(zi[k + 1], zj[k + 1], r, ci, si, cj, sj, geom)[0]
             best = min(best, h)
             if h < 0.0:
                 total -= h
+    if geom.brake_samples > 0:
+        t_stop = stopping_time(zi, zj, geom)
+        trig = _step_trig(zi, zj, H)
+        normals = _separating_normals(zi, zj, geom, normal_shifts(zi, zj, geom, t_stop), trig)
+        for k in range(H, H + geom.brake_samples):
+            for r in range(4):
+                h = _braking_row(zi, zj, k, r, H, geom, t_stop, trig, normals)[0]
+                best = min(best, h)
+                if h < 0.0:
+                    total -= h
     return best, total
 
 
