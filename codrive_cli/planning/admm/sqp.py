@@ -367,7 +367,7 @@ def relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, 
                 break
             alpha *= 0.5
         if not accepted:  # the model misled: shrink the trust region and solve again from the same point
-            if -min_h < viol_tol and sig > 20.0 * sigma:  # clear already, and two smaller regions failed too
+            if -min_h < viol_tol:  # clear already: the model finds nothing better
                 break
             stalled += 1
             if stall_limit > 0 and stalled >= stall_limit and best_worst >= viol_tol:

@@ -214,7 +214,9 @@ def solve_group(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, 
     Returns GroupStats.
     """
     cutoff = params.pair_cutoff
-    viol = merit_terms(traj, controls, refs, moving, Q, R, params.path_frame, geom, cutoff)[1]
+    cost, viol, min_row = merit_terms(traj, controls, refs, moving, Q, R, params.path_frame, geom, cutoff)
+    if min_row > params.row_activation:   # every row is off at the iLQR plans: they already solve the subgraph
+        return GroupStats(0, 0, 0.0, 0.0, 0.0, min_row, cost, 0)
     if viol <= 0.0:
         out = relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, dt, b, geom, params)
         return GroupStats(out.outer_iterations, out.admm_iterations, out.primal, out.dual, out.violation,
