@@ -72,14 +72,12 @@ class AdmmPlanner:
         o, bnd, dt = self.options, self.bounds, float(problem.dt)
         tr = o.tracking
         refs = problem.unwrapped_references()
-        warm = solve_tracking(problem.states, refs, tr.Q, tr.R, bnd.umin, bnd.umax, dt, bnd.wheelbase,
-                              tr.max_iterations, tr.tolerance, v_min=bnd.v_min, parallel=o.admm.parallel == "threads",
-                              grip=bnd.grip, path_frame=tr.path_frame)
-        controls, states, gains = warm.controls, warm.states, warm.gains
+        parked = problem.parked()
+        controls, states, gains = self._tracking_plans(problem, refs, parked)
         near = candidate_pairs(states, o.admm.interaction_distance)
         near = near[close_mask(states, near, o.admm.interaction_distance)]
         violated = pair_min_rows(states, near, self.geometry) < 0.0
-        held = held_vehicles(states, problem.parked(), near, violated, o.hold.speed)
+        held = held_vehicles(states, parked, near, violated, o.hold.speed)
         yielding = self._yielding(problem)
         creep, waiting, creep_states, creep_controls = self._creepers(problem, refs, states, controls, near,
                                                                       violated, yielding)
@@ -100,6 +98,25 @@ class AdmmPlanner:
         groups = merge_groups(problem.vehicle_ids, groups)
         return Prepared(refs, controls, states, gains, fixed, creep, back, groups,
                         interaction_blocks(groups, near, ~fixed))
+
+    def _tracking_plans(self, problem: PlanningProblem, refs: np.ndarray, parked: np.ndarray) -> tuple:
+        """(controls, states, gains): each vehicle's iLQR plan on its reference; a parked vehicle's plan is to stand
+        (braking to rest, no gains), as it holds: two thirds of a city fleet of 1,000 stand parked at a time, and
+        their iLQR solves were most of the warm start's work for a plan that `held` then replaced."""
+        o, bnd = self.options, self.bounds
+        tr = o.tracking
+        n, horizon = problem.size, problem.horizon
+        controls, gains = np.zeros((n, horizon, 2)), np.zeros((n, horizon, 2, 4))
+        states = np.repeat(problem.states[:, None, :].astype(np.float64), horizon + 1, axis=1)
+        solved = np.flatnonzero(~parked)
+        if len(solved):
+            warm = solve_tracking(problem.states[solved], refs[solved], tr.Q, tr.R, bnd.umin, bnd.umax,
+                                  float(problem.dt), bnd.wheelbase, tr.max_iterations, tr.tolerance, v_min=bnd.v_min,
+                                  parallel=o.admm.parallel == "threads", grip=bnd.grip, path_frame=tr.path_frame)
+            controls[solved], states[solved], gains[solved] = warm.controls, warm.states, warm.gains
+        brake_into(states, controls, gains, np.flatnonzero(parked), False, bnd.umin, bnd.umax, float(problem.dt),
+                   bnd.wheelbase)
+        return controls, states, gains
 
     def _conflicts(self, problem: PlanningProblem, plans: np.ndarray) -> np.ndarray:
         """(C, 2) pairs of moving vehicles whose tracking plans (N, H+1, 4) violate their collision rows, braking
