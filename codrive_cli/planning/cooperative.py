@@ -287,18 +287,16 @@ def interaction_blocks(groups: list[list[int]], near: np.ndarray, moving: np.nda
     link = moving[i] & moving[j] & (group_of[i] == group_of[j])
     graph = coo_matrix((np.ones(int(link.sum())), (i[link], j[link])), shape=(n, n))
     _, label = connected_components(graph, directed=False)
-    obstacle_of: dict[int, set[int]] = {}
-    for a, b in near[moving[i] ^ moving[j]]:
-        m, h = (a, b) if moving[a] else (b, a)
-        obstacle_of.setdefault(int(label[m]), set()).add(int(h))
-    order = np.argsort(label[moving], kind="stable")
-    members_all = np.flatnonzero(moving)[order]
-    cuts = np.flatnonzero(np.diff(label[members_all])) + 1
-    blocks = []
-    for members in np.split(members_all, cuts):
-        if len(members) == 0:
-            continue
-        obstacles = sorted(obstacle_of.get(int(label[members[0]]), ()))
-        if len(members) + len(obstacles) > 1:
-            blocks.append(np.concatenate([members, np.asarray(obstacles, dtype=np.int64)]).astype(np.int64))
+    mixed = near[moving[i] ^ moving[j]]
+    mover = np.where(moving[mixed[:, 0]], mixed[:, 0], mixed[:, 1])
+    obstacle = np.where(moving[mixed[:, 0]], mixed[:, 1], mixed[:, 0])
+    # each component's obstacles, unique and ascending: (label, obstacle) pairs sorted by both
+    copies = np.unique(np.stack([label[mover], obstacle], axis=1), axis=0).reshape(-1, 2)
+    members_all = np.flatnonzero(moving)[np.argsort(label[moving], kind="stable")]
+    comp_labels, first = np.unique(label[members_all], return_index=True)
+    size = np.diff(np.append(first, len(members_all)))
+    obstacles_from = np.searchsorted(copies[:, 0], comp_labels)
+    obstacles_to = np.searchsorted(copies[:, 0], comp_labels, side="right")
+    blocks = [np.concatenate([members_all[f:f + m], copies[a:b, 1]]).astype(np.int64)
+              for f, m, a, b in zip(first, size, obstacles_from, obstacles_to) if m + b - a > 1]
     return sorted(blocks, key=len, reverse=True)

@@ -1,4 +1,4 @@
-"""Collision-risk subgraphs: the authors' distance rule, external groupings, and their union-find merge.
+"""Collision-risk subgraphs: the authors' distance rule, external groupings, and their merge (connected components).
 
 Rule (the authors' code; docs/planner.md): vehicles i, j are linked when their Manhattan distance is below a safe
 distance,
@@ -16,54 +16,49 @@ from dataclasses import dataclass
 from typing import Iterable, Sequence
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from codrive_cli.planning.base import Grouping, PlanningProblem
 
 
-class UnionFind:
-    """Disjoint sets over 0..n-1 with path halving and union by size."""
-
-    def __init__(self, n: int):
-        self.parent = list(range(n))
-        self.size = [1] * n
-
-    def find(self, a: int) -> int:
-        parent = self.parent
-        while parent[a] != a:
-            parent[a] = parent[parent[a]]
-            a = parent[a]
-        return a
-
-    def union(self, a: int, b: int) -> None:
-        ra, rb = self.find(a), self.find(b)
-        if ra == rb:
-            return
-        if self.size[ra] < self.size[rb]:
-            ra, rb = rb, ra
-        self.parent[rb] = ra
-        self.size[ra] += self.size[rb]
-
-    def components(self) -> list[list[int]]:
-        """Sets in order of their smallest member, members ascending."""
-        groups: dict[int, list[int]] = {}
-        for a in range(len(self.parent)):
-            groups.setdefault(self.find(a), []).append(a)
-        return list(groups.values())
+def components(n: int, edges: np.ndarray) -> list[list[int]]:
+    """Connected components of the graph on 0..n-1 with edges (E, 2): lists in order of their smallest member,
+    members ascending (scipy's labels number the components in that order)."""
+    if len(edges) == 0:
+        return [[i] for i in range(n)]
+    graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+    count, label = connected_components(graph, directed=False)
+    order = np.argsort(label, kind="stable")
+    cuts = np.flatnonzero(np.diff(label[order])) + 1
+    return [part.tolist() for part in np.split(order, cuts)]
 
 
 def merge_groups(vehicle_ids: Sequence[int], groups: Iterable[Iterable[int]]) -> list[list[int]]:
-    """Merge overlapping id lists by union-find; every vehicle in no list becomes a singleton; unknown ids ignored.
+    """Merge overlapping id lists (components of the graph linking each list's members); every vehicle in no list
+    becomes a singleton; unknown ids ignored.
 
     Returns lists of indices into vehicle_ids (not ids), each ascending, ordered by their first index.
     """
-    index = {int(v): i for i, v in enumerate(vehicle_ids)}
-    uf = UnionFind(len(index))
+    ids = np.asarray(vehicle_ids, dtype=np.int64).reshape(-1)
+    if len(ids) == 0:
+        return []
+    order = np.argsort(ids, kind="stable")
+    sorted_ids = ids[order]
+    heads, tails = [], []
     for group in groups:
-        members = [index[int(v)] for v in group if int(v) in index]
-        for m in members[1:]:
-            uf.union(members[0], m)
-    return uf.components()
+        members = np.asarray(group if isinstance(group, np.ndarray) else list(group), dtype=np.int64)
+        if len(members) < 2:     # a singleton links nothing (most of the rule's groups)
+            continue
+        at = np.minimum(np.searchsorted(sorted_ids, members), len(ids) - 1)
+        index = order[at[sorted_ids[at] == members]]
+        if len(index) > 1:
+            heads.append(np.full(len(index) - 1, index[0]))
+            tails.append(index[1:])
+    if not heads:
+        return [[i] for i in range(len(ids))]
+    return components(len(ids), np.stack([np.concatenate(heads), np.concatenate(tails)], axis=1))
 
 
 @dataclass(frozen=True)
@@ -99,11 +94,8 @@ class RuleGrouping:
         return np.sort(pairs[keep], axis=1)
 
     def groups(self, problem: PlanningProblem) -> list[list[int]]:
-        uf = UnionFind(problem.size)
-        for i, j in self.edges(problem):
-            uf.union(int(i), int(j))
-        ids = problem.vehicle_ids
-        return [[int(ids[m]) for m in comp] for comp in uf.components()]
+        ids = np.asarray(problem.vehicle_ids)
+        return [ids[comp].tolist() for comp in components(problem.size, self.edges(problem))]
 
 
 @dataclass(frozen=True)

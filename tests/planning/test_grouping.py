@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from codrive_cli.planning import PlanningProblem
-from codrive_cli.planning.grouping import RuleGrouping, SingleGroup, UnionFind, UnionOf, merge_groups
+from codrive_cli.planning.grouping import RuleGrouping, SingleGroup, UnionOf, components, merge_groups
 
 
 def _problem(rows):
@@ -14,12 +14,31 @@ def _problem(rows):
     return PlanningProblem(states, refs, np.arange(10, 10 + len(rows)), 0.1)
 
 
-def test_union_find_components():
-    uf = UnionFind(6)
-    uf.union(0, 3)
-    uf.union(3, 5)
-    uf.union(1, 2)
-    assert uf.components() == [[0, 3, 5], [1, 2], [4]]
+def test_components_in_order_of_smallest_member():
+    assert components(6, np.array([[3, 5], [0, 3], [2, 1]])) == [[0, 3, 5], [1, 2], [4]]
+    assert components(3, np.empty((0, 2), dtype=np.int64)) == [[0], [1], [2]]
+
+
+def test_merge_groups_matches_a_union_find_on_random_groups():
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        ids = rng.permutation(40)[:rng.integers(1, 30)] + 100
+        groups = [rng.choice(np.arange(95, 145), size=rng.integers(1, 5)).tolist() for _ in range(rng.integers(0, 12))]
+        parent = list(range(len(ids)))          # the reference: a plain union-find over indices
+
+        def find(a):
+            while parent[a] != a:
+                a = parent[a]
+            return a
+        index = {int(v): i for i, v in enumerate(ids)}
+        for group in groups:
+            members = [index[v] for v in group if v in index]
+            for m in members[1:]:
+                parent[max(find(m), find(members[0]))] = min(find(m), find(members[0]))
+        expected: dict[int, list[int]] = {}
+        for i in range(len(ids)):
+            expected.setdefault(find(i), []).append(i)
+        assert merge_groups(ids, groups) == sorted(expected.values())
 
 
 def test_merge_overlapping_groups_keeps_singletons_and_ignores_unknown_ids():
