@@ -87,7 +87,7 @@ def main() -> None:
                         help="override a scenario field for every size (repeatable), e.g. junctions.control=admission")
     args = parser.parse_args()
     ensure_compiled()   # compile here, not inside a measured run (where it lands on the run's time and peak RSS)
-    rows, stage_rows, rss_rows = [], [], []
+    rows, stage_rows, rss_rows, path_rows = [], [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         for n in (int(s) for s in args.sizes.split(",")):
             r = run_size(n, args.duration, args.planner, not args.no_record, Path(tmp) / str(n), args.timeout,
@@ -104,6 +104,8 @@ def main() -> None:
                          f"{s['min_gap']:.2f}" if s["min_gap"] is not None else "-",
                          f"{s['completion_rate']:.0%}"])
             rss_rows.append([n] + [f"{v:.0f}" for _, v in sorted((float(k), v) for k, v in r["rss_mb"].items())])
+            if "plan_cooperative_vehicle_cycles" in s:
+                path_rows.append(planning_paths(n, s))
             wall = sum(s[f"wall_{k}_s"] for k in STAGES)
             stage_rows.append([n] + [f"{100 * s[f'wall_{k}_s'] / wall:.0f} %" for k in STAGES])
     print(f"\ncity closed loop ({args.planner}, {args.duration:.0f} s simulated, scenarios/city/city-1000.yaml "
@@ -112,9 +114,30 @@ def main() -> None:
                                   "RSS@60min [MB]", ".rrd MB/sim-min", "collisions", "min gap [m]", "CR"]))
     print("\nwall time by stage")
     print(tabulate(stage_rows, headers=["N", *STAGES]))
+    if path_rows:
+        print("\nwhere the planning time goes: vehicle-cycles by path (share), and the cost model's constants: the "
+              "iLQR warm start per tracked vehicle-cycle, the cooperative solve per ADMM iteration of one moving "
+              "member, the rest of the planner (pairs, holds, grouping, the safety net) per vehicle-cycle")
+        print(tabulate(path_rows, headers=["N", "cycles", "parked", "fixed (held, creep, back)", "free (iLQR only)",
+                                           "cooperative", "ADMM its x members / cycle", "iLQR [us/veh]",
+                                           "ADMM [us/veh-it]", "rest [us/veh]", "iLQR / ADMM / rest [s]"]))
     print(f"\npeak RSS [MB] by simulated minute (every {RSS_EVERY_S // 60} min)")
     width = max((len(r) - 1 for r in rss_rows), default=0)
     print(tabulate(rss_rows, headers=["N", *(f"{(k + 1) * RSS_EVERY_S // 60}" for k in range(width))]))
+
+
+def planning_paths(n: int, s: dict) -> list:
+    """One row of the planning-path table from a summary (planning/cooperative.py's per-cycle path statistics)."""
+    parked, fixed = s["plan_parked_vehicle_cycles"], s["plan_fixed_vehicle_cycles"]
+    free, coop = s["plan_free_vehicle_cycles"], s["plan_cooperative_vehicle_cycles"]
+    total = fixed + free + coop
+    cycles = total / n
+    tracking, admm = s["wall_plan_tracking_s"], s["wall_plan_admm_s"]
+    rest = s["wall_plan_prepare_s"] - tracking + s["wall_plan_net_s"]
+    work = s["plan_admm_vehicle_iterations"]
+    return [n, f"{cycles:.0f}", f"{parked / total:.0%}", f"{(fixed - parked) / total:.0%}", f"{free / total:.0%}",
+            f"{coop / total:.0%}", f"{work / cycles:.0f}", f"{1e6 * tracking / max(total - parked, 1):.1f}",
+            f"{1e6 * admm / work:.2f}" if work else "-", f"{1e6 * rest / total:.1f}", f"{tracking:.1f} / {admm:.1f} / {rest:.1f}"]
 
 
 if __name__ == "__main__":

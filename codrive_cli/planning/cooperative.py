@@ -66,6 +66,7 @@ class AdmmPlanner:
         self.stop_geometry = self.geometry._replace(closest_normals=True)
         self.box = (vehicle.length, vehicle.width, 0.5 * vehicle.wheelbase)
         self.params = admm_params(options, bounds)
+        self._tracking_time_s = 0.0   # the last cycle's iLQR warm start [s]
 
     def prepare(self, problem: PlanningProblem) -> "Prepared":
         """Steps 1-4 of the module docstring: warm starts, held vehicles, subgraphs and the blocks to solve."""
@@ -73,7 +74,9 @@ class AdmmPlanner:
         tr = o.tracking
         refs = problem.unwrapped_references()
         parked = problem.parked()
+        t0 = time.perf_counter()
         controls, states, gains = self._tracking_plans(problem, refs, parked)
+        self._tracking_time_s = time.perf_counter() - t0
         near = candidate_pairs(states, o.admm.interaction_distance)
         near = near[close_mask(states, near, o.admm.interaction_distance)]
         violated = pair_min_rows(states, near, self.geometry) < 0.0
@@ -233,6 +236,16 @@ class AdmmPlanner:
             "max_violation_m": float(per.violation.max(initial=0.0)),
             "pairs": int(per.pairs.sum()),
         }
+        in_blocks = sum(int((~held[b]).sum()) for b in blocks)
+        stats.update({   # the planning paths (bench_city's cost model): counts of vehicles and their times
+            "tracking_time_s": self._tracking_time_s,
+            "vehicles_parked": int(problem.parked().sum()),
+            "vehicles_fixed": int(held.sum()),
+            "vehicles_cooperative": in_blocks,
+            "vehicles_free": int((~held).sum()) - in_blocks,
+            "admm_work": int(np.dot(per.admm_iterations, [int((~held[b]).sum()) for b in blocks])) if blocks else 0,
+        })
+        t_net = time.perf_counter()
         fallbacks, reason = (), ""
         if o.safety_net.enabled:
             tolerance = o.safety_net.tolerance
@@ -243,6 +256,7 @@ class AdmmPlanner:
                       f" ({net['unresolved']} pairs still violated)" if len(net["fallback"]) else "")
             stats["net_min_row_m"] = net["worst_after"]
             stats["max_violation_m"] = max(stats["max_violation_m"], -min(net["worst_after"], 0.0))
+        stats["net_time_s"] = time.perf_counter() - t_net
         stats["cost"] = float(tracking_costs(states, controls, refs, Q, R, o.tracking.path_frame).sum())
         stats["solve_time_s"] = time.perf_counter() - t0
         traffic = TrafficReport(tuple(int(i) for i in ids[creep]), tuple(int(i) for i in ids[back.vehicles]),

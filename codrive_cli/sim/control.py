@@ -35,6 +35,7 @@ class PlanStage:
         self.plan = None
         self.plan_step = 0
         self.times_ms: list[float] = []
+        self.paths: dict[str, float] = {}      # the planner's per-path counts and times, summed over cycles
         n = len(world.fleet.states)
         self.traffic = TrafficState.new(n)
         self.safety_fallbacks = 0              # vehicle-cycles braked by the safety net
@@ -58,6 +59,9 @@ class PlanStage:
                                               "backoff")
         self._floor_speeds()
         self.times_ms.append(1e3 * (time.perf_counter() - start))
+        for key in PATH_STATS:
+            if key in self.plan.stats:
+                self.paths[key] = self.paths.get(key, 0.0) + self.plan.stats[key]
         self.plan_step = w.k
         for rt, rec in self._grouping_records:
             self.journal.dialogue(rt, "grouping", rec)
@@ -87,9 +91,26 @@ class PlanStage:
 
     def metrics(self) -> dict:
         plan_ms = np.array(self.times_ms)
+        paths = {PATH_STATS[key]: (round(value, 6) if key.endswith("_s") else int(value))
+                 for key, value in self.paths.items()}
         return {"safety_fallbacks": self.safety_fallbacks, "creeps": self.creeps, "backoffs": self.backoffs,
                 "plan_time_ms_median": float(np.median(plan_ms)) if plan_ms.size else 0.0,
-                "plan_time_ms_p95": float(np.quantile(plan_ms, 0.95)) if plan_ms.size else 0.0}
+                "plan_time_ms_p95": float(np.quantile(plan_ms, 0.95)) if plan_ms.size else 0.0, **paths}
+
+
+# The cooperative planner's per-cycle path statistics (planning/cooperative.py), summed over cycles into these
+# summary fields: vehicle-cycles by path, ADMM iterations x moving members, and wall-clock seconds per part.
+PATH_STATS = {
+    "vehicles_parked": "plan_parked_vehicle_cycles",
+    "vehicles_fixed": "plan_fixed_vehicle_cycles",
+    "vehicles_free": "plan_free_vehicle_cycles",
+    "vehicles_cooperative": "plan_cooperative_vehicle_cycles",
+    "admm_work": "plan_admm_vehicle_iterations",
+    "tracking_time_s": "wall_plan_tracking_s",
+    "prepare_time_s": "wall_plan_prepare_s",
+    "admm_time_s": "wall_plan_admm_s",
+    "net_time_s": "wall_plan_net_s",
+}
 
 
 class ControlStage:
