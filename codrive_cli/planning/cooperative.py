@@ -66,20 +66,21 @@ class AdmmPlanner:
         self.stop_geometry = self.geometry._replace(closest_normals=True)
         self.box = (vehicle.length, vehicle.width, 0.5 * vehicle.wheelbase)
         self.params = admm_params(options, bounds)
+        self._tracking_time_s = 0.0   # the last cycle's iLQR warm start [s]
 
     def prepare(self, problem: PlanningProblem) -> "Prepared":
         """Steps 1-4 of the module docstring: warm starts, held vehicles, subgraphs and the blocks to solve."""
         o, bnd, dt = self.options, self.bounds, float(problem.dt)
         tr = o.tracking
         refs = problem.unwrapped_references()
-        warm = solve_tracking(problem.states, refs, tr.Q, tr.R, bnd.umin, bnd.umax, dt, bnd.wheelbase,
-                              tr.max_iterations, tr.tolerance, v_min=bnd.v_min, parallel=o.admm.parallel == "threads",
-                              grip=bnd.grip, path_frame=tr.path_frame)
-        controls, states, gains = warm.controls, warm.states, warm.gains
+        parked = problem.parked()
+        t0 = time.perf_counter()
+        controls, states, gains = self._tracking_plans(problem, refs, parked)
+        self._tracking_time_s = time.perf_counter() - t0
         near = candidate_pairs(states, o.admm.interaction_distance)
         near = near[close_mask(states, near, o.admm.interaction_distance)]
         violated = pair_min_rows(states, near, self.geometry) < 0.0
-        held = held_vehicles(states, problem.parked(), near, violated, o.hold.speed)
+        held = held_vehicles(states, parked, near, violated, o.hold.speed)
         yielding = self._yielding(problem)
         creep, waiting, creep_states, creep_controls = self._creepers(problem, refs, states, controls, near,
                                                                       violated, yielding)
@@ -100,6 +101,25 @@ class AdmmPlanner:
         groups = merge_groups(problem.vehicle_ids, groups)
         return Prepared(refs, controls, states, gains, fixed, creep, back, groups,
                         interaction_blocks(groups, near, ~fixed))
+
+    def _tracking_plans(self, problem: PlanningProblem, refs: np.ndarray, parked: np.ndarray) -> tuple:
+        """(controls, states, gains): each vehicle's iLQR plan on its reference; a parked vehicle's plan is to stand
+        (braking to rest, no gains), as it holds: two thirds of a city fleet of 1,000 stand parked at a time, and
+        their iLQR solves were most of the warm start's work for a plan that `held` then replaced."""
+        o, bnd = self.options, self.bounds
+        tr = o.tracking
+        n, horizon = problem.size, problem.horizon
+        controls, gains = np.zeros((n, horizon, 2)), np.zeros((n, horizon, 2, 4))
+        states = np.repeat(problem.states[:, None, :].astype(np.float64), horizon + 1, axis=1)
+        solved = np.flatnonzero(~parked)
+        if len(solved):
+            warm = solve_tracking(problem.states[solved], refs[solved], tr.Q, tr.R, bnd.umin, bnd.umax,
+                                  float(problem.dt), bnd.wheelbase, tr.max_iterations, tr.tolerance, v_min=bnd.v_min,
+                                  parallel=o.admm.parallel == "threads", grip=bnd.grip, path_frame=tr.path_frame)
+            controls[solved], states[solved], gains[solved] = warm.controls, warm.states, warm.gains
+        brake_into(states, controls, gains, np.flatnonzero(parked), False, bnd.umin, bnd.umax, float(problem.dt),
+                   bnd.wheelbase)
+        return controls, states, gains
 
     def _conflicts(self, problem: PlanningProblem, plans: np.ndarray) -> np.ndarray:
         """(C, 2) pairs of moving vehicles whose tracking plans (N, H+1, 4) violate their collision rows, braking
@@ -216,6 +236,16 @@ class AdmmPlanner:
             "max_violation_m": float(per.violation.max(initial=0.0)),
             "pairs": int(per.pairs.sum()),
         }
+        in_blocks = sum(int((~held[b]).sum()) for b in blocks)
+        stats.update({   # the planning paths (bench_city's cost model): counts of vehicles and their times
+            "tracking_time_s": self._tracking_time_s,
+            "vehicles_parked": int(problem.parked().sum()),
+            "vehicles_fixed": int(held.sum()),
+            "vehicles_cooperative": in_blocks,
+            "vehicles_free": int((~held).sum()) - in_blocks,
+            "admm_work": int(np.dot(per.admm_iterations, [int((~held[b]).sum()) for b in blocks])) if blocks else 0,
+        })
+        t_net = time.perf_counter()
         fallbacks, reason = (), ""
         if o.safety_net.enabled:
             tolerance = o.safety_net.tolerance
@@ -226,6 +256,7 @@ class AdmmPlanner:
                       f" ({net['unresolved']} pairs still violated)" if len(net["fallback"]) else "")
             stats["net_min_row_m"] = net["worst_after"]
             stats["max_violation_m"] = max(stats["max_violation_m"], -min(net["worst_after"], 0.0))
+        stats["net_time_s"] = time.perf_counter() - t_net
         stats["cost"] = float(tracking_costs(states, controls, refs, Q, R, o.tracking.path_frame).sum())
         stats["solve_time_s"] = time.perf_counter() - t0
         traffic = TrafficReport(tuple(int(i) for i in ids[creep]), tuple(int(i) for i in ids[back.vehicles]),
@@ -270,18 +301,16 @@ def interaction_blocks(groups: list[list[int]], near: np.ndarray, moving: np.nda
     link = moving[i] & moving[j] & (group_of[i] == group_of[j])
     graph = coo_matrix((np.ones(int(link.sum())), (i[link], j[link])), shape=(n, n))
     _, label = connected_components(graph, directed=False)
-    obstacle_of: dict[int, set[int]] = {}
-    for a, b in near[moving[i] ^ moving[j]]:
-        m, h = (a, b) if moving[a] else (b, a)
-        obstacle_of.setdefault(int(label[m]), set()).add(int(h))
-    order = np.argsort(label[moving], kind="stable")
-    members_all = np.flatnonzero(moving)[order]
-    cuts = np.flatnonzero(np.diff(label[members_all])) + 1
-    blocks = []
-    for members in np.split(members_all, cuts):
-        if len(members) == 0:
-            continue
-        obstacles = sorted(obstacle_of.get(int(label[members[0]]), ()))
-        if len(members) + len(obstacles) > 1:
-            blocks.append(np.concatenate([members, np.asarray(obstacles, dtype=np.int64)]).astype(np.int64))
+    mixed = near[moving[i] ^ moving[j]]
+    mover = np.where(moving[mixed[:, 0]], mixed[:, 0], mixed[:, 1])
+    obstacle = np.where(moving[mixed[:, 0]], mixed[:, 1], mixed[:, 0])
+    # each component's obstacles, unique and ascending: (label, obstacle) pairs sorted by both
+    copies = np.unique(np.stack([label[mover], obstacle], axis=1), axis=0).reshape(-1, 2)
+    members_all = np.flatnonzero(moving)[np.argsort(label[moving], kind="stable")]
+    comp_labels, first = np.unique(label[members_all], return_index=True)
+    size = np.diff(np.append(first, len(members_all)))
+    obstacles_from = np.searchsorted(copies[:, 0], comp_labels)
+    obstacles_to = np.searchsorted(copies[:, 0], comp_labels, side="right")
+    blocks = [np.concatenate([members_all[f:f + m], copies[a:b, 1]]).astype(np.int64)
+              for f, m, a, b in zip(first, size, obstacles_from, obstacles_to) if m + b - a > 1]
     return sorted(blocks, key=len, reverse=True)
