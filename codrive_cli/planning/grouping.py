@@ -30,9 +30,10 @@ def components(n: int, edges: np.ndarray) -> list[list[int]]:
         return [[i] for i in range(n)]
     graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
     count, label = connected_components(graph, directed=False)
-    order = np.argsort(label, kind="stable")
-    cuts = np.flatnonzero(np.diff(label[order])) + 1
-    return [part.tolist() for part in np.split(order, cuts)]
+    out: list[list[int]] = [[] for _ in range(count)]
+    for member, component in enumerate(label.tolist()):   # plain lists: most components are singletons
+        out[component].append(member)
+    return out
 
 
 def merge_groups(vehicle_ids: Sequence[int], groups: Iterable[Iterable[int]]) -> list[list[int]]:
@@ -48,9 +49,10 @@ def merge_groups(vehicle_ids: Sequence[int], groups: Iterable[Iterable[int]]) ->
     sorted_ids = ids[order]
     heads, tails = [], []
     for group in groups:
-        members = np.asarray(group if isinstance(group, np.ndarray) else list(group), dtype=np.int64)
-        if len(members) < 2:     # a singleton links nothing (most of the rule's groups)
+        group = group if isinstance(group, (list, tuple, np.ndarray)) else list(group)
+        if len(group) < 2:     # a singleton links nothing (most of the rule's groups)
             continue
+        members = np.asarray(group, dtype=np.int64)
         at = np.minimum(np.searchsorted(sorted_ids, members), len(ids) - 1)
         index = order[at[sorted_ids[at] == members]]
         if len(index) > 1:
@@ -94,8 +96,8 @@ class RuleGrouping:
         return np.sort(pairs[keep], axis=1)
 
     def groups(self, problem: PlanningProblem) -> list[list[int]]:
-        ids = np.asarray(problem.vehicle_ids)
-        return [ids[comp].tolist() for comp in components(problem.size, self.edges(problem))]
+        ids = np.asarray(problem.vehicle_ids).tolist()
+        return [[ids[m] for m in comp] for comp in components(problem.size, self.edges(problem))]
 
 
 @dataclass(frozen=True)
