@@ -116,7 +116,8 @@ def route_passages(route, labels: np.ndarray, node_xy: np.ndarray, tail_m: float
     if len(route.nodes) == 0 or len(route.xy) < 2:
         return ()
     rows = passage_indices(np.ascontiguousarray(route.xy, np.float64), np.ascontiguousarray(route.s, np.float64),
-                           np.asarray(route.nodes, np.int64), np.asarray(labels, np.int64), node_xy, float(tail_m))
+                           np.asarray(route.nodes, np.int64), np.asarray(labels, np.int64), _points(node_xy),
+                           float(tail_m))
     return tuple(Passage(*row) for row in rows.tolist())
 
 
