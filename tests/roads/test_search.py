@@ -125,9 +125,9 @@ def test_astar_expands_like_a_heap_of_tuples_and_leaves_its_workspace_clean():
             for a, b in ((i, j), (j, i)):
                 if rng.random() < 0.9:  # some one-way streets
                     edges.append((a, b, 10.0 + float(rng.choice([0.0, 0.0, 0.1, 5.0]))))
-    graph = sp.csr_matrix((np.array(edges)[:, 2], (np.array(edges)[:, 0].astype(int), np.array(edges)[:, 1].astype(int))),
-                          shape=(side * side, side * side))
-    csr = (graph.indptr.astype(np.int32), graph.indices.astype(np.int32), graph.data)
+    src, dst, weight = np.array(edges).T
+    graph = sp.csr_matrix((weight, (src.astype(int), dst.astype(int))), shape=(side * side, side * side))
+    csr = _csr(edges, side * side)
     workspace = search_workspace(side * side, graph.nnz)
     for landmarks in (None, build_landmarks(graph, xy, count=3)):
         tables = (np.zeros((0, 0)), np.zeros((0, 0))) if landmarks is None else (landmarks.from_l, landmarks.to_l)
