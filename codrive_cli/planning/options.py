@@ -84,9 +84,9 @@ class Admm(_Options):
     relaxation: float = Field(1.6, ge=1.0, lt=2.0, description="ADMM over-relaxation factor [-]; default 1.6")
     adapt_every: int = Field(25, ge=0, description="rebalance rho every this many ADMM iterations [-]; 0 = fixed "
                              "rho; default 25")
-    iterations: int = Field(50, ge=1, le=100000, description="ADMM iteration cap per re-linearisation [-] (an "
-                            "inexact inner solve: the line search and the next linearisation correct it; 200 "
-                            "spent 4x the ADMM time of 50 on city-1000 for the same service); default 50")
+    iterations: int = Field(200, ge=1, le=100000, description="ADMM iteration cap per re-linearisation [-] (an "
+                            "inexact inner solve: the line search and the next linearisation correct it); "
+                            "default 200 (preset city: 50)")
     outer_iterations: int = Field(12, ge=1, le=1000, description="re-linearisation cap [-]; default 12")
     large_component: int = Field(8, ge=1, description="components with more moving vehicles than this are large "
                                  "[vehicles]; default 8")

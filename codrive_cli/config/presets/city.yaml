@@ -23,6 +23,9 @@ planner:                        # a scenario that names another planner gets non
                                 # 0.1; R as the paper's), so cars turn onto kerb hops and curves on time
     collision:
       brake_normal: closest     # braking past a taxi parked at the kerb is no conflict: no swerving past it
+    admm:
+      iterations: 50            # an inexact inner solve per re-linearisation (default 200): on city-1000 for
+                                # 600 s the ADMM took 2.4x less time than at 200, same completion, 0 collisions
     group_conflicts:
       enabled: true             # cars whose plans conflict are solved together, whatever the rule grouping says
     creep:
