@@ -9,8 +9,7 @@ from scipy.spatial import cKDTree
 
 from codrive_cli.core.states import FREE, SCRIPTED, TO_DROPOFF, TO_PICKUP
 from codrive_cli.roads.routing import Route, make_route
-from codrive_cli.sim.reference import speed_caps
-from codrive_cli.sim.route_points import LOCATE_WINDOW_M, ReferenceParams, RoutePoints
+from codrive_cli.sim.reference import sample_reference, speed_caps
 
 
 PICKUP, DROPOFF = 0, 1   # kinds of schedule stop
@@ -44,7 +43,6 @@ class Fleet:
         self.routes: list[Route | None] = [None] * n
         self.progress = np.zeros(n, np.int64)
         self.caps: list[np.ndarray | None] = [None] * n
-        self.route_points = RoutePoints(n)   # the routes and caps again, packed for the references kernel
         self.vehicle = vehicle
         self.speeds = np.full(n, vehicle.v_ref) if speeds is None else np.asarray(speeds, float)
         self.start_at = np.zeros(n) if start_at is None else np.asarray(start_at, float)
@@ -96,16 +94,28 @@ class Fleet:
         self.caps[vid] = None if route is None else speed_caps(route.s, route.heading, float(self.speeds[vid]),
                                                                v.lateral_accel_max, v.decel_comfort,
                                                                self._limits(route))
-        self.route_points.set(vid, route, self.caps[vid])
 
     def references(self, t: float, horizon: int, dt: float, stop_s: np.ndarray | None = None) -> np.ndarray:
         """(N, horizon+1, 4) reference states: along each route, or holding position; stop_s: (N,) stop lines
         along the routes [m] (inf: none), met at the comfortable deceleration."""
-        following = (self.route_points.count > 0) & ~(t < self.start_at - 1e-9)
-        stop_s = np.full(len(self), np.inf) if stop_s is None else np.ascontiguousarray(stop_s, dtype=np.float64)
-        v = self.vehicle
-        params = ReferenceParams(int(horizon), float(dt), 0.7 * v.accel_max, float(v.decel_comfort), LOCATE_WINDOW_M)
-        return self.route_points.references(following, self.progress, self.states, stop_s, params)
+        refs = np.empty((len(self), horizon + 1, 4))
+        following = np.fromiter(map(_has_route, self.routes), bool, len(self)) & ~(t < self.start_at - 1e-9)
+        holding = ~following
+        refs[holding, :, :3] = self.states[holding, None, :3]   # at rest where they are
+        refs[holding, :, 3] = 0.0
+        accel = 0.7 * self.vehicle.accel_max
+        for i in np.flatnonzero(following).tolist():
+            route, state = self.routes[i], self.states[i]
+            idx = route.locate(state[:2], int(self.progress[i]))
+            self.progress[i] = idx
+            refs[i] = sample_reference(route.xy, route.heading, route.s, self.caps[i], float(route.s[idx]),
+                                       float(state[3]), horizon, dt, accel, float(state[2]),
+                                       np.inf if stop_s is None else float(stop_s[i]), self.vehicle.decel_comfort)
+        return refs
+
+
+def _has_route(route: Route | None) -> bool:
+    return route is not None
 
 
 class FleetSizeError(ValueError):

@@ -14,7 +14,6 @@ from codrive_cli.planning.admm.dynamics import steer_limits
 from codrive_cli.sim.feedback import AccelBox, feedback_controls
 from codrive_cli.sim.outputs import TRAJECTORY_COLUMNS, TrajectoryBuffer
 from codrive_cli.sim.reference import sample_reference
-from codrive_cli.sim.route_points import RoutePoints
 from codrive_cli.sim.world import build_world
 from support import tiny_scenario
 
@@ -86,11 +85,9 @@ def _loop_references(fleet, t, horizon, dt, stop_s):
     return refs, progress
 
 
-@pytest.mark.parametrize("room", [4096, 16])   # 16: the packed routes compact at almost every new route
-def test_fleet_references_equal_the_per_vehicle_loop(room):
+def test_fleet_references_equal_the_per_vehicle_loop():
     world = build_world(validate(tiny_scenario(fleet={"size": 6})))
     fleet, net = world.fleet, world.network
-    fleet.route_points = RoutePoints(len(fleet), room)
     rng = np.random.default_rng(2)
     for vid in (0, 2, 3, 5, 0, 2, 1, 5):   # routes replaced, one dropped: four routed, two stand without a route
         target = world.places.xy[rng.integers(len(world.places.xy))]
