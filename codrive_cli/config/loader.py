@@ -77,6 +77,11 @@ def _resolve_relative(data: dict, base: Path) -> None:
     od = traffic.get("od") if isinstance(traffic, dict) else None
     if isinstance(od, dict):
         od.update({key: fix(od[key]) for key in ("table", "zones") if isinstance(od.get(key), str)})
+    sumo = traffic.get("sumo") if isinstance(traffic, dict) else None
+    if isinstance(sumo, dict):
+        sumo.update({key: fix(sumo[key]) for key in ("routes", "net") if isinstance(sumo.get(key), str)})
+        if isinstance(sumo.get("routes"), list):
+            sumo["routes"] = [fix(path) if isinstance(path, str) else path for path in sumo["routes"]]
 
 
 def _dotted(loc: Iterable) -> str:

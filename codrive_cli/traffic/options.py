@@ -63,6 +63,22 @@ class OdFlow(_Frozen):
     zone_radius_m: float = Field(300.0, gt=0, description="a zone's lane nodes lie this close to its centroid [m]")
 
 
+class SumoRoutes(_Frozen):
+    """SUMO route files for the map's SUMO network (traffic/sumo_routes.py): each passenger car's vehicle, trip or
+    flow starts at the lane node nearest its first edge at departPos and ends at the one nearest its last edge at
+    arrivalPos; our A* drives it between them (the file's intermediate edges are not followed)."""
+
+    routes: Path | tuple[Path, ...] = Field(description="SUMO route file(s) (.rou.xml): their vehicles, trips and "
+                                            "flows, with the routes and vehicle types they name")
+    net: Path = Field(description="the SUMO network (.net.xml) the routes refer to, e.g. from codrive map export")
+    snap_radius_m: float = Field(10.0, gt=0, description="a trip's end lies this close to a lane node of ours "
+                                 "heading its way [m]")
+
+    @property
+    def files(self) -> tuple[Path, ...]:
+        return self.routes if isinstance(self.routes, tuple) else (self.routes,)
+
+
 class Insertion(_Frozen):
     """Where a vehicle enters: at its origin's lane node, once no vehicle is within room_m of it."""
 
@@ -74,10 +90,12 @@ class Insertion(_Frozen):
 class Traffic(_Frozen):
     """Background vehicles: a flow over the map, human-driven or (cav_share) cooperative."""
 
-    model: Literal["generated", "od"] = Field("generated", description="where trips come from: generated over the "
-                                              "map like requests.model: generated, or an origin-destination table")
+    model: Literal["generated", "od", "sumo"] = Field(
+        "generated", description="where trips come from: generated over the map like requests.model: generated, an "
+        "origin-destination table, or SUMO route files")
     generated: GeneratedFlow = Field(GeneratedFlow(), description="the generated flow (model: generated)")
     od: OdFlow | None = Field(None, description="the origin-destination table (model: od)")
+    sumo: SumoRoutes | None = Field(None, description="the SUMO route files (model: sumo)")
     drivers: Drivers = Field(Drivers(), description="the human drivers")
     prediction: Literal["idm", "constant_speed"] = Field(
         "idm", description="how the cooperative planner predicts a human-driven vehicle over its horizon: IDM "
@@ -92,4 +110,6 @@ class Traffic(_Frozen):
     def _source(self):
         if self.model == "od" and self.od is None:
             raise ValueError("traffic.model: od needs traffic.od (table and zones)")
+        if self.model == "sumo" and self.sumo is None:
+            raise ValueError("traffic.model: sumo needs traffic.sumo (routes and net)")
         return self
