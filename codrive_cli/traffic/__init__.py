@@ -7,5 +7,6 @@ road, fundamental diagram).
 - `ring`: the validation harness: IDM + pure pursuit + the exact bicycle on a circular single-lane road.
 - `drive`: the human driver in the closed loop: the obstacle ahead on its route, its controls, its prediction.
 - `flows`: background trips (generated over the map or from an OD table) and the map's room for them.
+- `sumo_routes`: background trips from SUMO route files (.rou.xml) on the map's SUMO network.
 - `options`: the scenario's `traffic` section.
 """

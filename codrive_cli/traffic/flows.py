@@ -4,7 +4,8 @@ cooperative; and the check that the map has room for the flow.
 Origins and destinations are lane nodes outside junctions in the largest strongly connected part of the road
 graph (RoadNetwork.spawn_nodes), so every trip is routable. `generated` draws them with the gravity model of
 `requests.model: generated` (demand/generated.py) over those nodes; `od` replays an origin-destination table as a
-Poisson process per row, each end at a random lane node of its zone.
+Poisson process per row, each end at a random lane node of its zone; `sumo` reads SUMO route files, each end at the
+lane node nearest its edge position (traffic/sumo_routes.py).
 """
 
 from __future__ import annotations
@@ -78,6 +79,10 @@ def background_trips(cfg, timing, network, rng: np.random.Generator) -> Backgrou
         origin = places.nodes[tree.query(np.array([s.origin for s in schedule.specs]).reshape(-1, 2))[1]]
         destination = places.nodes[tree.query(np.array([s.destination for s in schedule.specs]).reshape(-1, 2))[1]]
         events = [e["event"].replace("generated demand", "background traffic") for e in schedule.events]
+    elif cfg.model == "sumo":
+        from codrive_cli.traffic.sumo_routes import sumo_trips   # here: it imports this module
+
+        t, origin, destination, events = sumo_trips(cfg.sumo, timing.duration_s, places, rng)
     else:
         t, origin, destination, events = od_trips(cfg.od, timing.duration_s, places, rng)
     cooperative = rng.random(len(t)) < cfg.cav_share
@@ -183,6 +188,15 @@ def expected_on_map(trips: BackgroundTrips, network, duration_s: float, cruise_s
     return len(trips) / duration_s * float(length.mean()) / (FREE_FLOW_SHARE * cruise_speed)
 
 
+def _flow_field(cfg) -> str:
+    """The field that sets the background flow's size, for messages."""
+    if cfg.model == "generated":
+        return "traffic.generated.trips_per_hour"
+    if cfg.model == "sumo":
+        return f"traffic.sumo.routes ({', '.join(str(p) for p in cfg.sumo.files)})"
+    return f"traffic.od.table ({cfg.od.table})"
+
+
 def pool_size(cfg, trips: BackgroundTrips, network, duration_s: float, taxis: int, vehicle) -> int:
     """How many background vehicles may be on the map at once (traffic.max_vehicles, or three times the expected
     number, and at least 10). Raises TrafficError, naming the field, when the map has no room for them beside the
@@ -192,8 +206,7 @@ def pool_size(cfg, trips: BackgroundTrips, network, duration_s: float, taxis: in
     lane_m = float(network.total_lane_length_m)
     jam = lane_m / (vehicle.length + cfg.drivers.min_gap_m)
     room = MOVING_SHARE * jam - taxis
-    field_name = "traffic.max_vehicles" if cfg.max_vehicles is not None else (
-        "traffic.generated.trips_per_hour" if cfg.model == "generated" else f"traffic.od.table ({cfg.od.table})")
+    field_name = "traffic.max_vehicles" if cfg.max_vehicles is not None else _flow_field(cfg)
     need = cfg.max_vehicles if cfg.max_vehicles is not None else expected
     if need > room:
         raise TrafficError(f"{field_name}: map {network.name!r} has no room for the background flow: "
