@@ -301,3 +301,9 @@ PLANNER_OPTIONS: dict[str, type[_PlannerOptions]] = {
     "admm": AdmmOptions,
     "centralized": CentralizedOptions,
 }
+
+
+def collision_options(planner) -> Collision:
+    """The collision model of a scenario's `planner` section (its planner's defaults where it has none)."""
+    options = PLANNER_OPTIONS[planner.name].model_validate(dict(planner.options or {}))
+    return getattr(options, "collision", Collision())

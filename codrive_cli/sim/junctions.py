@@ -64,7 +64,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import Delaunay, QhullError, cKDTree
 
 from codrive_cli.core.states import HUMAN
-from codrive_cli.planning.options import PLANNER_OPTIONS, Collision
+from codrive_cli.planning.options import collision_options
 from codrive_cli.sim.junction_kernel import (ApproachParams, NextPassages, close_span, closest_pair, next_passages,
                                              occupied_near, passage_indices)
 from codrive_cli.sim.route_pack import PerVehicle, RoutePack
@@ -207,8 +207,7 @@ class JunctionControl:
         # a human driver's passage and another conflict wherever they come within the planner's collision
         # ellipse (its long semi-axis, margin included): only the other can adapt, and a cooperative vehicle that
         # must keep that ellipse clear of a driver passing close at a corner swerved off its route into its path
-        collision = getattr(PLANNER_OPTIONS[sc.planner.name].model_validate(dict(sc.planner.options or {})),
-                            "collision", Collision())
+        collision = collision_options(sc.planner)
         self.human_clearance_m = max(self.cfg.clearance_m,
                                      (1.0 + collision.safety_margin) * collision.ellipse_semi_axes[0])
         # ... and, running side by side, within its half width (and a margin): straight on in adjacent lanes is no
