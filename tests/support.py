@@ -24,3 +24,16 @@ def tiny_scenario(**sections) -> dict:
         else:
             data[key] = value
     return data
+
+
+def rejected_run(scenario_path: Path, out: Path) -> str:
+    """`codrive run SCENARIO --out OUT` through Typer's runner, asserted to exit 2 before writing anything in OUT;
+    returns its output on one line (the error message, wrapped by rich, unwrapped)."""
+    from typer.testing import CliRunner
+
+    from codrive_cli.cli import app
+
+    result = CliRunner().invoke(app, ["run", str(scenario_path), "--out", str(out), "--no-record", "-q"])
+    assert result.exit_code == 2, result.output
+    assert not out.exists() or not any(out.iterdir())   # nothing written
+    return " ".join(result.output.split())

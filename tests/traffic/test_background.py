@@ -7,9 +7,7 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
-from typer.testing import CliRunner
 
-from codrive_cli.cli import app
 from codrive_cli.config import validate
 from codrive_cli.core.states import OFF_MAP
 from codrive_cli.planning import PlanningProblem, make_planner
@@ -19,9 +17,8 @@ from codrive_cli.planning.options import Collision
 from codrive_cli.sim.episode import run_episode
 from codrive_cli.sim.world import build_world
 from codrive_cli.traffic.flows import TrafficError
-from support import tiny_scenario
+from support import rejected_run, tiny_scenario
 
-runner = CliRunner()
 
 
 def mixed(**traffic) -> dict:
@@ -133,12 +130,8 @@ def test_an_od_table_with_an_unknown_zone_exits_2_naming_the_row(tmp_path, write
     zones = write(tmp_path / "zones.csv", "zone,x,y\nnorth,100,300\nsouth,100,20\n")
     table = write(tmp_path / "od.csv", "origin,destination,vehicles_per_hour\nnorth,south,200\nnorth,east,50\n")
     path = write_scenario(mixed(model="od", od={"table": table.name, "zones": zones.name}))
-    out = tmp_path / "out"
-    result = runner.invoke(app, ["run", str(path), "--out", str(out), "--no-record", "-q"])
-    text = " ".join(result.output.split())
-    assert result.exit_code == 2, result.output
+    text = rejected_run(path, tmp_path / "out")
     assert "row 3" in text and "destination zone 'east' is not in the zone table" in text
-    assert not out.exists() or not any(out.iterdir())   # nothing written
 
 
 @pytest.mark.parametrize("zones, table, reason", [
@@ -158,9 +151,7 @@ def test_bad_od_input_names_the_file_row_and_reason(tmp_path, zones, table, reas
 
 def test_a_flow_the_map_has_no_room_for_exits_2_naming_the_field(tmp_path, write_scenario):
     path = write_scenario(mixed(generated={"trips_per_hour": 2.0e6, "min_trip_m": 80.0}))
-    result = runner.invoke(app, ["run", str(path), "--out", str(tmp_path / "out"), "--no-record", "-q"])
-    text = " ".join(result.output.split())
-    assert result.exit_code == 2, result.output
+    text = rejected_run(path, tmp_path / "out")
     assert "traffic.generated.trips_per_hour: map 'builtin:default' has no room for the background flow" in text
 
 

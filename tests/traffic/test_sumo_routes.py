@@ -7,9 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from typer.testing import CliRunner
 
-from codrive_cli.cli import app
 from codrive_cli.config import validate
 from codrive_cli.roads.georef import Georeference
 from codrive_cli.roads.loader import load_network
@@ -17,9 +15,8 @@ from codrive_cli.sim.world import build_world
 from codrive_cli.traffic.flows import TrafficError, lane_places
 from codrive_cli.traffic.options import SumoRoutes
 from codrive_cli.traffic.sumo_routes import SumoNet, _to_map, read_net, sumo_trips
-from support import tiny_scenario
+from support import rejected_run, tiny_scenario
 
-runner = CliRunner()
 DURATION_S = 120.0
 # Edges of the default town (roads/sumo_export.py names them road_section_f|b): 15_0_f runs east along y = 300 with
 # two lanes (lane 0 the rightmost, y = 294.75), 10_0_b west along y = 150, 11_0_b south along x = 150, all 126 m.
@@ -190,9 +187,5 @@ def test_a_route_file_with_an_unknown_edge_exits_2_naming_the_vehicle_and_edge(n
                                           '</vehicle></routes>')
     (tmp_path / "town.net.xml").write_bytes(net_path.read_bytes())
     path = write_scenario(scenario("bad.rou.xml", "town.net.xml"))   # relative to the scenario's folder
-    out = tmp_path / "out"
-    result = runner.invoke(app, ["run", str(path), "--out", str(out), "--no-record", "-q"])
-    text = " ".join(result.output.split())
-    assert result.exit_code == 2, result.output
+    text = rejected_run(path, tmp_path / "out")
     assert "vehicle 'veh42'" in text and "edge '99_0_f' is not in the network" in text
-    assert not out.exists() or not any(out.iterdir())   # nothing written
