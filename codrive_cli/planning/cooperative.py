@@ -35,14 +35,12 @@ import time
 from typing import NamedTuple
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 from codrive_cli.planning.admm.collision import geometry_for
 from codrive_cli.planning.admm.ilqr import PARALLEL_FROM, solve_tracking, tracking_costs
 from codrive_cli.planning.admm.sqp import admm_params
 from codrive_cli.planning.base import Bounds, Grouping, PlanningProblem, PlanResult, TrafficReport
-from codrive_cli.planning.grouping import merge_groups, with_rule_net
+from codrive_cli.planning.grouping import component_labels, merge_groups, with_rule_net
 from codrive_cli.planning.options import AdmmOptions
 from codrive_cli.planning.traffic.backoff import Backoff, BackoffParams, backing_vehicles, no_backoff
 from codrive_cli.planning.traffic.creep import CREEP_LOOKAHEAD_M, Creep, creeping_vehicles, pursuit_plan
@@ -305,8 +303,8 @@ def interaction_blocks(groups: list[list[int]], near: np.ndarray, moving: np.nda
         group_of[members] = g
     i, j = near[:, 0], near[:, 1]
     link = moving[i] & moving[j] & (group_of[i] == group_of[j])
-    graph = coo_matrix((np.ones(int(link.sum())), (i[link], j[link])), shape=(n, n))
-    _, label = connected_components(graph, directed=False)
+    _, label = component_labels(n, np.ascontiguousarray(i[link], dtype=np.int64),
+                                np.ascontiguousarray(j[link], dtype=np.int64))
     mixed = near[moving[i] ^ moving[j]]
     mover = np.where(moving[mixed[:, 0]], mixed[:, 0], mixed[:, 1])
     obstacle = np.where(moving[mixed[:, 0]], mixed[:, 1], mixed[:, 0])

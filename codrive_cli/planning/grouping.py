@@ -16,20 +16,53 @@ from dataclasses import dataclass
 from typing import Iterable, Sequence
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
+from numba import njit
 from scipy.spatial import cKDTree
 
 from codrive_cli.planning.base import Grouping, PlanningProblem
 
 
+@njit(cache=True)
+def component_labels(n, heads, tails):
+    """(count, labels (n,)) of the connected components of the undirected graph on 0..n-1 with edges
+    (heads[e], tails[e]): components numbered in the order of their smallest member, as scipy's
+    connected_components numbers them (union-find over the edges instead of a sparse matrix: a cycle's few
+    hundred edges cost less than the matrix's construction)."""
+    parent = np.arange(n)
+    for e in range(heads.shape[0]):
+        a = heads[e]
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        b = tails[e]
+        while parent[b] != b:
+            parent[b] = parent[parent[b]]
+            b = parent[b]
+        if a < b:
+            parent[b] = a
+        elif b < a:
+            parent[a] = b
+    labels = np.empty(n, dtype=np.int64)
+    count = 0
+    for i in range(n):   # a root is its component's smallest member: the roots come in the order wanted
+        r = parent[i]
+        while parent[r] != r:
+            r = parent[r]
+        if r == i:
+            labels[i] = count
+            count += 1
+        else:
+            labels[i] = labels[r]
+    return count, labels
+
+
 def components(n: int, edges: np.ndarray) -> list[list[int]]:
     """Connected components of the graph on 0..n-1 with edges (E, 2): lists in order of their smallest member,
-    members ascending (scipy's labels number the components in that order)."""
+    members ascending."""
     if len(edges) == 0:
         return [[i] for i in range(n)]
-    graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
-    count, label = connected_components(graph, directed=False)
+    edges = np.asarray(edges, dtype=np.int64)
+    count, label = component_labels(n, np.ascontiguousarray(edges[:, 0]), np.ascontiguousarray(edges[:, 1]))
     out: list[list[int]] = [[] for _ in range(count)]
     for member, component in enumerate(label.tolist()):   # plain lists: most components are singletons
         out[component].append(member)

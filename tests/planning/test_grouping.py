@@ -86,3 +86,21 @@ def test_chains_form_one_subgraph_and_external_groupings_merge():
 
     assert merge_groups(problem.vehicle_ids, UnionOf((RULE, Vlm())).groups(problem)) == [[0, 1, 2, 3]]
     assert merge_groups(problem.vehicle_ids, Vlm().groups(problem)) == [[0], [1], [2, 3]]
+
+
+def test_component_labels_number_components_as_scipy_does():
+    """The union-find kernel against scipy's connected_components on random sparse graphs (labels equal)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from codrive_cli.planning.grouping import component_labels
+
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        n = int(rng.integers(1, 60))
+        edges = rng.integers(0, n, size=(int(rng.integers(0, 2 * n)), 2))
+        count, labels = component_labels(n, edges[:, 0].copy(), edges[:, 1].copy())
+        graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+        ref_count, ref = connected_components(graph, directed=False)
+        assert count == ref_count
+        np.testing.assert_array_equal(labels, ref)

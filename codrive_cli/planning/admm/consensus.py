@@ -23,8 +23,9 @@ step 3 keeps in consensus (both copies are equal after every round). It is the d
 Hong & Wang (2015) with the multiplier sign constraint moved from the local step into the pairwise consensus
 step: their local step carries a hinge [.]_+ whose active set changes the quadratic, ours is a plain LQR whose
 quadratic part rho * sum c c' + rho_u I is fixed within a re-linearisation, so each vehicle factors once and
-runs only the cached affine pass (`lqr.py`) per iteration. Every `adapt_every` iterations rho is doubled or
-halved when the primal and dual residuals differ by 10x (residual balancing); only then do vehicles refactor.
+runs only the cached affine pass (`lqr.bicycle_affine_into`) per iteration, over the rows switched on only
+(`active_rows`). Every `adapt_every` iterations rho is doubled or halved when the primal and dual residuals differ
+by 10x (residual balancing); only then do vehicles refactor.
 The cap M / rho on t is the prox of an exact l1 penalty M [beta - s]_+: the linearised problem stays solvable when
 the rows are infeasible (the multipliers are bounded by M), and it equals the hard constraint when M exceeds them.
 
@@ -49,7 +50,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from codrive_cli.planning.admm.lqr import lqr_affine_into, lqr_factor_into
+from codrive_cli.planning.admm.lqr import bicycle_affine_into, lqr_factor_into
 
 
 class Adjacency(NamedTuple):
@@ -82,9 +83,69 @@ def build_adjacency(pair_veh, n):
     return Adjacency(count, adj_pair, adj_side)
 
 
+class ActiveRows(NamedTuple):
+    """The rows each active vehicle works on, packed: vehicle i's are entries start[i]:start[i+1], in the order of
+    its (pair, side) list, then block, then row (the order of dense loops over all rows, so sums accumulate alike)."""
+
+    start: np.ndarray    # (n+1,) int
+    own: np.ndarray      # (E,) int: flat index of the row (p, s, k, row) into (P, 2, NB, 4) arrays
+    partner: np.ndarray  # (E,) int: the entry of the same row on the neighbour's side; -1 if the neighbour is not
+                         # active (it sends nothing)
+    beta: np.ndarray     # (E,) [m] the row's bound
+    step: np.ndarray     # (E,) int: the state step min(k + 1, H) the row reads
+    coef: np.ndarray     # (E, 4) the row's gradient on the vehicle's state
+
+
 @njit(cache=True)
-def _factor_all(A, B, W, Rd, active, coef, beta, adj_start, adj_pair, adj_side, rho, rho_u, K, Quu_inv):
-    """Per vehicle: factor W_k + rho sum_rows c c', R = diag(Rd) + rho_u I (lqr.lqr_factor_into)."""
+def active_rows(active, pair_veh, coef, beta, adj_start, adj_pair, adj_side, H):
+    """ActiveRows of the rows switched on (beta > -inf) of every active vehicle. coef (P, 2, NB, 4, 4), beta
+    (P, NB, 4)."""
+    n = active.shape[0]
+    P, NB = beta.shape[0], beta.shape[1]
+    entry = np.full(P * 2 * NB * 4, -1, dtype=np.int64)   # flat row -> its entry
+    count = 0
+    for i in range(n):
+        if not active[i]:
+            continue
+        for e in range(adj_start[i], adj_start[i + 1]):
+            p = adj_pair[e]
+            s = adj_side[e]
+            for k in range(NB):
+                for row in range(4):
+                    if beta[p, k, row] != -np.inf:
+                        entry[((p * 2 + s) * NB + k) * 4 + row] = count
+                        count += 1
+    start = np.zeros(n + 1, dtype=np.int64)
+    own = np.empty(count, dtype=np.int64)
+    partner = np.empty(count, dtype=np.int64)
+    bound = np.empty(count)
+    step = np.empty(count, dtype=np.int64)
+    rows = np.empty((count, 4))
+    q = 0
+    for i in range(n):
+        if active[i]:
+            for e in range(adj_start[i], adj_start[i + 1]):
+                p = adj_pair[e]
+                s = adj_side[e]
+                for k in range(NB):
+                    for row in range(4):
+                        if beta[p, k, row] == -np.inf:
+                            continue
+                        own[q] = ((p * 2 + s) * NB + k) * 4 + row
+                        partner[q] = entry[((p * 2 + 1 - s) * NB + k) * 4 + row]
+                        bound[q] = beta[p, k, row]
+                        step[q] = min(k + 1, H)
+                        for c in range(4):
+                            rows[q, c] = coef[p, s, k, row, c]
+                        q += 1
+        start[i + 1] = q
+    return ActiveRows(start, own, partner, bound, step, rows)
+
+
+@njit(cache=True)
+def _factor_all(A, B, W, Rd, active, rows, rho, rho_u, K, Quu_inv):
+    """Per vehicle: factor W_k + rho sum_rows c c', R = diag(Rd) + rho_u I (lqr.lqr_factor_into); rows:
+    ActiveRows."""
     n = A.shape[0]
     H = A.shape[1]
     Wk = np.zeros((H + 1, 4, 4))
@@ -97,17 +158,13 @@ def _factor_all(A, B, W, Rd, active, coef, beta, adj_start, adj_pair, adj_side, 
             continue
         Wk[:] = W[i]
         Wk[0] = 0.0
-        for e in range(adj_start[i], adj_start[i + 1]):
-            p = adj_pair[e]
-            s = adj_side[e]
-            for k in range(coef.shape[2]):
-                for row in range(4):
-                    if beta[p, k, row] == -np.inf:
-                        continue
-                    for a in range(4):
-                        ca = rho * coef[p, s, k, row, a]
-                        for bb in range(4):
-                            Wk[min(k + 1, H), a, bb] += ca * coef[p, s, k, row, bb]
+        for q in range(rows.start[i], rows.start[i + 1]):
+            c = rows.coef[q]
+            kk = rows.step[q]
+            for a in range(4):
+                ca = rho * c[a]
+                for bb in range(4):
+                    Wk[kk, a, bb] += ca * c[bb]
         lqr_factor_into(A[i], B[i], Wk, Rm, K[i], Quu_inv[i], Pm)
 
 
@@ -122,27 +179,41 @@ def admm_solve(A, B, W, w, Rd, r, lo, hi, moving, pair_veh, coef, beta, adj_star
     residuals differ by more than 10x, and each vehicle refactors (0 = never). The cap is penalty / rho.
     history: (max_iter, 3) receives [primal m, dual m, rho] per iteration. Returns (iterations, final rho).
     Vehicles with moving=False or without rows are left at du = dz = 0.
+
+    The rounds run over the rows switched on only (`active_rows`, listed once: most rows of a pair are clearer
+    than the activation distance), in the order of the dense loops over (pair, side), block and row, so that the
+    result is the same to the bit.
     """
     n = A.shape[0]
     H = A.shape[1]
     P = pair_veh.shape[0]
+    NB = coef.shape[2]
     active = np.zeros(n, dtype=np.bool_)
     for i in range(n):
         active[i] = moving[i] and adj_start[i + 1] > adj_start[i]
         du[i] = 0.0
         dz[i] = 0.0
         K[i] = 0.0
+    rows = active_rows(active, pair_veh, coef, beta, adj_start, adj_pair, adj_side, H)
     Quu_inv = np.empty((n, H, 2, 2))
-    _factor_all(A, B, W, Rd, active, coef, beta, adj_start, adj_pair, adj_side, rho, rho_u, K, Quu_inv)
+    _factor_all(A, B, W, Rd, active, rows, rho, rho_u, K, Quu_inv)
     wl = np.empty((H + 1, 4))
     rl = np.empty((H, 2))
     kff = np.empty((H, 2))
-    NB = coef.shape[2]
-    msg = np.zeros((P, 2, NB, 4))
+    y_f = y.reshape(P * 2 * NB * 4)
+    u_f = u.reshape(P * 2 * NB * 4)
+    E = rows.own.shape[0]
+    ys = np.empty(E)   # the entries' shares and scaled multipliers, packed (scattered back at the end)
+    us = np.empty(E)
+    for q in range(E):
+        ys[q] = y_f[rows.own[q]]
+        us[q] = u_f[rows.own[q]]
+    msg = np.empty(E)
+    cz_row = np.empty(E)   # c' dz of each entry, from round 2 for round 3
     iters = 0
     for it in range(max_iter):
         cap = penalty / rho
-        # 1. local LQR affine passes
+        # 1. local LQR affine passes (inactive vehicles send nothing: they have no entries)
         for i in range(n):
             if not active[i]:
                 continue
@@ -152,61 +223,40 @@ def admm_solve(A, B, W, w, Rd, r, lo, hi, moving, pair_veh, coef, beta, adj_star
             for k in range(H):
                 for c in range(2):
                     rl[k, c] = r[i, k, c] + rho_u * (m_in[i, k, c] - w_in[i, k, c])
-            for e in range(adj_start[i], adj_start[i + 1]):
-                p = adj_pair[e]
-                s = adj_side[e]
-                for k in range(NB):
-                    for row in range(4):
-                        if beta[p, k, row] == -np.inf:
-                            continue
-                        g = rho * (u[p, s, k, row] - y[p, s, k, row])
-                        for c in range(4):
-                            wl[min(k + 1, H), c] += g * coef[p, s, k, row, c]
-            lqr_affine_into(A[i], B[i], K[i], Quu_inv[i], wl, rl, kff, du[i], dz[i])
-        # 2. messages to neighbours: relaxed row value plus own scaled multiplier
-        for i in range(n):
-            for e in range(adj_start[i], adj_start[i + 1]):
-                p = adj_pair[e]
-                s = adj_side[e]
-                for k in range(NB):
-                    for row in range(4):
-                        if beta[p, k, row] == -np.inf:
-                            continue
-                        v = 0.0
-                        if active[i]:
-                            cz = 0.0
-                            for c in range(4):
-                                cz += coef[p, s, k, row, c] * dz[i, min(k + 1, H), c]
-                            v = relax * cz + (1.0 - relax) * y[p, s, k, row] + u[p, s, k, row]
-                        msg[p, s, k, row] = v
+            for q in range(rows.start[i], rows.start[i + 1]):
+                g = rho * (us[q] - ys[q])
+                kk = rows.step[q]
+                for c in range(4):
+                    wl[kk, c] += g * rows.coef[q, c]
+            bicycle_affine_into(A[i], B[i], K[i], Quu_inv[i], wl, rl, kff, du[i], dz[i])
+            # 2. messages to neighbours: relaxed row value plus own scaled multiplier (they read only the
+            # vehicle's own rows and dz, so they follow its LQR pass at once)
+            for q in range(rows.start[i], rows.start[i + 1]):
+                kk = rows.step[q]
+                cz = 0.0
+                for c in range(4):
+                    cz += rows.coef[q, c] * dz[i, kk, c]
+                cz_row[q] = cz
+                msg[q] = relax * cz + (1.0 - relax) * ys[q] + us[q]
         # 3-4. local prox and dual updates, each vehicle on its own rows
         primal = 0.0
         dual = 0.0
         for i in range(n):
             if not active[i]:
                 continue
-            for e in range(adj_start[i], adj_start[i + 1]):
-                p = adj_pair[e]
-                s = adj_side[e]
-                nb_moving = active[pair_veh[p, 1 - s]]
-                for k in range(NB):
-                    for row in range(4):
-                        if beta[p, k, row] == -np.inf:
-                            continue
-                        own = msg[p, s, k, row]
-                        if nb_moving:
-                            t = 0.5 * (beta[p, k, row] - own - msg[p, 1 - s, k, row])
-                        else:
-                            t = beta[p, k, row] - own
-                        t = min(max(t, 0.0), cap)
-                        y_new = own + t
-                        cz = 0.0
-                        for c in range(4):
-                            cz += coef[p, s, k, row, c] * dz[i, min(k + 1, H), c]
-                        dual = max(dual, abs(y_new - y[p, s, k, row]))
-                        primal = max(primal, abs(cz - y_new))
-                        y[p, s, k, row] = y_new
-                        u[p, s, k, row] = -t
+            for q in range(rows.start[i], rows.start[i + 1]):
+                own = msg[q]
+                o = rows.partner[q]
+                if o >= 0:
+                    t = 0.5 * (rows.beta[q] - own - msg[o])
+                else:
+                    t = rows.beta[q] - own
+                t = min(max(t, 0.0), cap)
+                y_new = own + t
+                dual = max(dual, abs(y_new - ys[q]))
+                primal = max(primal, abs(cz_row[q] - y_new))
+                ys[q] = y_new
+                us[q] = -t
             for k in range(H):
                 for c in range(2):
                     v = relax * du[i, k, c] + (1.0 - relax) * w_in[i, k, c] + m_in[i, k, c]
@@ -230,14 +280,16 @@ def admm_solve(A, B, W, w, Rd, r, lo, hi, moving, pair_veh, coef, beta, adj_star
             if scale != 1.0:
                 rho *= scale
                 rho_u *= scale
-                for p in range(P):  # scaled multipliers u = lambda / rho
-                    for s in range(2):
-                        for k in range(NB):
-                            for row in range(4):
-                                u[p, s, k, row] /= scale
+                for f in range(u_f.shape[0]):  # scaled multipliers u = lambda / rho (the rows switched off too)
+                    u_f[f] /= scale
+                for q in range(E):
+                    us[q] /= scale
                 for i in range(n):
                     for k in range(H):
                         for c in range(2):
                             m_in[i, k, c] /= scale
-                _factor_all(A, B, W, Rd, active, coef, beta, adj_start, adj_pair, adj_side, rho, rho_u, K, Quu_inv)
+                _factor_all(A, B, W, Rd, active, rows, rho, rho_u, K, Quu_inv)
+    for q in range(E):
+        y_f[rows.own[q]] = ys[q]
+        u_f[rows.own[q]] = us[q]
     return iters, rho

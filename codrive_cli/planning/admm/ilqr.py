@@ -35,7 +35,7 @@ import numpy as np
 from numba import njit, prange
 
 from codrive_cli.planning.admm.dynamics import accel_floor, linearize, steer_limit
-from codrive_cli.planning.admm.lqr import q_expansion
+from codrive_cli.planning.admm.lqr import bicycle_q_expansion
 from codrive_cli.core.bicycle import step_state
 
 
@@ -165,22 +165,20 @@ def backward_pass(states, controls, ref, Q, R, path_frame, A, B, umin, umax, v_m
         Ak = A[k]
         Bk = B[k]
         # Quu (regularised by mu) and Qux: the Riccati step shared with lqr.py
-        h00, h01, h11 = q_expansion(Vxx, Ak, Bk, 2.0 * R[0] + mu, 0.0, 2.0 * R[1] + mu, VA, VB, Qux)
-        for i in range(4):
-            s = 0.0
-            for l in range(4):
-                s += Ak[l, i] * Vx[l]
-            Qx[i] = s
-            for j in range(4):
-                s = 0.0
-                for l in range(4):
-                    s += Ak[l, i] * VA[l, j]
-                Qxx[i, j] = s
-        qu0 = 2.0 * R[0] * controls[k, 0]
-        qu1 = 2.0 * R[1] * controls[k, 1]
-        for l in range(4):
-            qu0 += Bk[l, 0] * Vx[l]
-            qu1 += Bk[l, 1] * Vx[l]
+        # (A and B of the bicycle: lqr.bicycle_q_expansion; Qx = A' Vx and Qxx = A' V A likewise, less the terms
+        # multiplied by 0 or 1 in the general sums)
+        h00, h01, h11 = bicycle_q_expansion(Vxx, Ak, Bk, 2.0 * R[0] + mu, 0.0, 2.0 * R[1] + mu, VA, VB, Qux)
+        Qx[0] = Vx[0]
+        Qx[1] = Vx[1]
+        Qx[2] = Ak[0, 2] * Vx[0] + Ak[1, 2] * Vx[1] + Vx[2]
+        Qx[3] = Ak[0, 3] * Vx[0] + Ak[1, 3] * Vx[1] + Ak[2, 3] * Vx[2] + Vx[3]
+        for j in range(4):
+            Qxx[0, j] = VA[0, j]
+            Qxx[1, j] = VA[1, j]
+            Qxx[2, j] = Ak[0, 2] * VA[0, j] + Ak[1, 2] * VA[1, j] + VA[2, j]
+            Qxx[3, j] = Ak[0, 3] * VA[0, j] + Ak[1, 3] * VA[1, j] + Ak[2, 3] * VA[2, j] + VA[3, j]
+        qu0 = 2.0 * R[0] * controls[k, 0] + Bk[0, 0] * Vx[0] + Bk[1, 0] * Vx[1] + Bk[2, 0] * Vx[2]
+        qu1 = 2.0 * R[1] * controls[k, 1] + Bk[3, 1] * Vx[3]
         v = states[k, 3]
         d0, d1, f0, f1 = box_qp2(h00, h01, h11, qu0, qu1, -steer_limit(v, -umin[0], grip, b) - controls[k, 0],
                                  steer_limit(v, umax[0], grip, b) - controls[k, 0],

@@ -69,6 +69,35 @@ def q_expansion(V, A, B, r00, r01, r11, VA, VB, Qux):
     return q00, q01, q11
 
 
+@njit(cache=True, inline="always")
+def bicycle_q_expansion(V, A, B, r00, r01, r11, VA, VB, Qux):
+    """q_expansion for the bicycle's Jacobians (the structure of `bicycle_affine_into`): the same products in the
+    same order, less the terms multiplied by 0 or 1, so the same values (up to the sign of an exact zero)."""
+    a02 = A[0, 2]
+    a03 = A[0, 3]
+    a12 = A[1, 2]
+    a13 = A[1, 3]
+    a23 = A[2, 3]
+    b00 = B[0, 0]
+    b10 = B[1, 0]
+    b20 = B[2, 0]
+    b31 = B[3, 1]
+    for i in range(4):
+        VA[i, 0] = V[i, 0]
+        VA[i, 1] = V[i, 1]
+        VA[i, 2] = V[i, 0] * a02 + V[i, 1] * a12 + V[i, 2]
+        VA[i, 3] = V[i, 0] * a03 + V[i, 1] * a13 + V[i, 2] * a23 + V[i, 3]
+        VB[i, 0] = V[i, 0] * b00 + V[i, 1] * b10 + V[i, 2] * b20
+        VB[i, 1] = V[i, 3] * b31
+    q00 = r00 + b00 * VB[0, 0] + b10 * VB[1, 0] + b20 * VB[2, 0]
+    q01 = r01 + b00 * VB[0, 1] + b10 * VB[1, 1] + b20 * VB[2, 1]
+    q11 = r11 + b31 * VB[3, 1]
+    for j in range(4):
+        Qux[0, j] = b00 * VA[0, j] + b10 * VA[1, j] + b20 * VA[2, j]
+        Qux[1, j] = b31 * VA[3, j]
+    return q00, q01, q11
+
+
 @njit(cache=True)
 def lqr_factor_into(A, B, W, R, K, Quu_inv, P):
     """Riccati recursion; writes K (H, 2, 4), Quu_inv (H, 2, 2), P (H+1, 4, 4). No temporaries in the loop."""
@@ -144,6 +173,52 @@ def lqr_affine_into(A, B, K, Quu_inv, w, r, kff, du, dx):
             for j in range(4):
                 s += A[k, i, j] * dx[k, j]
             dx[k + 1, i] = s + B[k, i, 0] * du[k, 0] + B[k, i, 1] * du[k, 1]
+
+
+@njit(cache=True)
+def bicycle_affine_into(A, B, K, Quu_inv, w, r, kff, du, dx):
+    """lqr_affine_into for the bicycle's Jacobians (dynamics.write_jacobians), reading only their entries that are
+    not 0 or 1 by construction: A = I except A[0:2, 2:4] and A[2, 3]; B = 0 except B[0:3, 0] and B[3, 1]. The
+    sums keep lqr_affine_into's order, less its terms multiplied by 0 or 1, so the result is the same (up to the
+    sign of an exact zero) in two thirds of the time; the ADMM runs it once per vehicle and iteration."""
+    H = A.shape[0]
+    p0 = w[H, 0]
+    p1 = w[H, 1]
+    p2 = w[H, 2]
+    p3 = w[H, 3]
+    for k in range(H - 1, -1, -1):
+        Ak = A[k]
+        Bk = B[k]
+        qu0 = r[k, 0] + Bk[0, 0] * p0 + Bk[1, 0] * p1 + Bk[2, 0] * p2
+        qu1 = r[k, 1] + Bk[3, 1] * p3
+        kff[k, 0] = -(Quu_inv[k, 0, 0] * qu0 + Quu_inv[k, 0, 1] * qu1)
+        kff[k, 1] = -(Quu_inv[k, 1, 0] * qu0 + Quu_inv[k, 1, 1] * qu1)
+        n0 = w[k, 0] + p0 + K[k, 0, 0] * qu0 + K[k, 1, 0] * qu1
+        n1 = w[k, 1] + p1 + K[k, 0, 1] * qu0 + K[k, 1, 1] * qu1
+        n2 = w[k, 2] + Ak[0, 2] * p0 + Ak[1, 2] * p1 + p2 + K[k, 0, 2] * qu0 + K[k, 1, 2] * qu1
+        n3 = (w[k, 3] + Ak[0, 3] * p0 + Ak[1, 3] * p1 + Ak[2, 3] * p2 + p3
+              + K[k, 0, 3] * qu0 + K[k, 1, 3] * qu1)
+        p0, p1, p2, p3 = n0, n1, n2, n3
+    x0 = 0.0
+    x1 = 0.0
+    x2 = 0.0
+    x3 = 0.0
+    for i in range(4):
+        dx[0, i] = 0.0
+    for k in range(H):
+        d0 = kff[k, 0] + K[k, 0, 0] * x0 + K[k, 0, 1] * x1 + K[k, 0, 2] * x2 + K[k, 0, 3] * x3
+        d1 = kff[k, 1] + K[k, 1, 0] * x0 + K[k, 1, 1] * x1 + K[k, 1, 2] * x2 + K[k, 1, 3] * x3
+        du[k, 0] = d0
+        du[k, 1] = d1
+        n0 = x0 + A[k, 0, 2] * x2 + A[k, 0, 3] * x3 + B[k, 0, 0] * d0
+        n1 = x1 + A[k, 1, 2] * x2 + A[k, 1, 3] * x3 + B[k, 1, 0] * d0
+        n2 = x2 + A[k, 2, 3] * x3 + B[k, 2, 0] * d0
+        n3 = x3 + B[k, 3, 1] * d1
+        x0, x1, x2, x3 = n0, n1, n2, n3
+        dx[k + 1, 0] = x0
+        dx[k + 1, 1] = x1
+        dx[k + 1, 2] = x2
+        dx[k + 1, 3] = x3
 
 
 def lqr_factor(A: np.ndarray, B: np.ndarray, W: np.ndarray, R: np.ndarray) -> LQRFactor:
