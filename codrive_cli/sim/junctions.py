@@ -57,6 +57,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from scipy.sparse import coo_matrix
@@ -80,7 +81,7 @@ SIDE_MARGIN_M = 0.3     # side by side, a human driver's passage and another con
 LANE_HALF_WIDTH_M = 1.6  # a vehicle's rear axle this close to the exit lane's centre line is on it [m]
 MAX_CONNECTOR_NODES = 500  # a junction connector longer than this many nodes is not followed (a malformed map)
 FORESEE_S = 8.0         # a human driver looks out for vehicles this far from the junction in time [s]
-BOX_MARGIN_M = 1e-6     # a point this far outside a box's bounding box is outside it (find_simplex's own first test)
+BOX_MARGIN_M = 1e-6     # a point this far outside a box's bounding box is outside it
 
 
 def junction_labels(node_xy: np.ndarray, in_junction: np.ndarray) -> np.ndarray:
@@ -95,15 +96,44 @@ def junction_labels(node_xy: np.ndarray, in_junction: np.ndarray) -> np.ndarray:
     return labels
 
 
-def junction_boxes(labels: np.ndarray, node_xy: np.ndarray) -> list[Delaunay | None]:
-    """Per junction id, a triangulation of its nodes' convex hull (None where the nodes are collinear)."""
+class HullBox(NamedTuple):
+    """A junction's box: the convex hull of its nodes as half-planes, normals . xy <= offsets inside."""
+
+    lo: np.ndarray       # (2,) bounding box [m]
+    hi: np.ndarray       # (2,)
+    normals: np.ndarray  # (F, 2) outward unit normals of the hull's edges
+    offsets: np.ndarray  # (F,) [m]
+
+
+HULL_TOLERANCE_M = 1e-9   # a point this close outside a hull edge is on it (inside, as find_simplex's own eps)
+
+
+def junction_boxes(labels: np.ndarray, node_xy: np.ndarray) -> list[HullBox | None]:
+    """Per junction id, the convex hull of its nodes from their Delaunay triangulation (None where the nodes are
+    collinear). A city junction has a few hundred nodes: find_simplex on their triangulation cost about 1 ms a
+    point, the hull's few dozen edges a few microseconds."""
     boxes = []
     for label in range(int(labels.max(initial=-1)) + 1):
         try:
-            boxes.append(Delaunay(node_xy[labels == label]))
+            tri = Delaunay(node_xy[labels == label])
         except (QhullError, ValueError):   # fewer than 3 nodes, or all on one line
             boxes.append(None)
+            continue
+        a, b = tri.points[tri.convex_hull[:, 0]], tri.points[tri.convex_hull[:, 1]]
+        normals = np.stack([b[:, 1] - a[:, 1], a[:, 0] - b[:, 0]], axis=1)
+        normals /= np.linalg.norm(normals, axis=1)[:, None]
+        offsets = (normals * a).sum(axis=1)
+        outward = (normals * tri.points.mean(axis=0)).sum(axis=1) <= offsets   # the centroid lies inside
+        normals[~outward], offsets[~outward] = -normals[~outward], -offsets[~outward]
+        boxes.append(HullBox(tri.min_bound, tri.max_bound, normals, offsets))
     return boxes
+
+
+def inside_box(box: HullBox, xy: np.ndarray) -> bool:
+    """Whether the point xy (2,) [m] lies in the box (its hull, within HULL_TOLERANCE_M)."""
+    if (xy < box.lo - BOX_MARGIN_M).any() or (xy > box.hi + BOX_MARGIN_M).any():
+        return False     # outside its bounding box: no need to test the edges
+    return bool((box.normals @ xy <= box.offsets + HULL_TOLERANCE_M).all())
 
 
 @dataclass(frozen=True)
@@ -457,10 +487,7 @@ class JunctionControl:
         box = self.boxes[p.junction]
         if box is None:
             return False
-        xy = np.asarray(state[:2], float)
-        if (xy < box.min_bound - BOX_MARGIN_M).any() or (xy > box.max_bound + BOX_MARGIN_M).any():
-            return False     # outside its bounding box, as find_simplex would find first (it costs more)
-        return bool(box.find_simplex(xy) >= 0)
+        return inside_box(box, np.asarray(state[:2], float))
 
     def _exit_clear(self, claim: _Claim, admitted: list[_Claim], states: np.ndarray, occupied: np.ndarray) -> bool:
         """Whether the exit lane has room for this vehicle and every admitted one bound for the same exit."""

@@ -230,3 +230,28 @@ def test_bicycle_affine_pass_equals_the_general_one():
         lqr_affine_into(A, B, factor.K, factor.Quu_inv, w, r, *ref)
         for a, c in zip(out, ref):
             np.testing.assert_array_equal(a, c)
+
+
+def test_bicycle_riccati_step_and_fused_step_equal_the_general_ones():
+    """bicycle_q_expansion against q_expansion, and dynamics.step_jacobians against step_state with
+    write_jacobians, bit for bit, on random bicycle states (the iLQR's backward and forward passes use them)."""
+    from codrive_cli.core.bicycle import step_state
+    from codrive_cli.planning.admm.dynamics import step_jacobians, write_jacobians
+    from codrive_cli.planning.admm.lqr import bicycle_q_expansion, q_expansion
+
+    rng = np.random.default_rng(9)
+    for _ in range(200):
+        x, y, th, v = rng.uniform(-50, 50), rng.uniform(-50, 50), rng.uniform(-4, 4), rng.uniform(0, 15)
+        delta, a = rng.uniform(-0.6, 0.6), rng.uniform(-5, 3)
+        A, B, A2, B2 = np.empty((4, 4)), np.empty((4, 2)), np.empty((4, 4)), np.empty((4, 2))
+        write_jacobians(th, v, delta, 0.1, 2.8, A, B)
+        assert step_jacobians(x, y, th, v, delta, a, 0.1, 2.8, A2, B2) == step_state(x, y, th, v, delta, a, 0.1, 2.8)
+        np.testing.assert_array_equal(A, A2)
+        np.testing.assert_array_equal(B, B2)
+        M = rng.standard_normal((4, 4))
+        V = M @ M.T
+        outs = [(np.empty((4, 4)), np.empty((4, 2)), np.empty((2, 4))) for _ in range(2)]
+        q = q_expansion(V, A, B, 20.0, 0.0, 0.4, *outs[0])
+        assert bicycle_q_expansion(V, A, B, 20.0, 0.0, 0.4, *outs[1]) == q
+        for general, bicycle in zip(*outs):
+            np.testing.assert_array_equal(general, bicycle)

@@ -498,3 +498,28 @@ def test_the_geometry_kernels_answer_as_numpy_and_a_kd_tree_do_on_random_paths()
         assert occupied_near(b, states, in_exit, vid, LANE_HALF_WIDTH_M) == expected
         occupied += expected
     assert 50 < spans < 250 and 50 < occupied < 250
+
+
+def test_junction_boxes_hold_the_points_their_triangulations_do(town):
+    """inside_box (the hull's edges) against the triangulation's find_simplex it replaced, on random points in and
+    around every junction box of the grid town (points on a hull edge, where find_simplex's walk is itself
+    unsure, are left out)."""
+    from scipy.spatial import Delaunay
+
+    from codrive_cli.sim.junctions import HULL_TOLERANCE_M, inside_box, junction_boxes
+
+    labels = junction_labels(town.node_xy, town.node_in_junction)
+    boxes = junction_boxes(labels, town.node_xy)
+    rng = np.random.default_rng(5)
+    checked = 0
+    for label, box in enumerate(boxes):
+        if box is None:
+            continue
+        tri = Delaunay(town.node_xy[labels == label])
+        span = box.hi - box.lo
+        for xy in box.lo - 0.2 * span + rng.random((300, 2)) * 1.4 * span:
+            if np.abs(box.normals @ xy - box.offsets).min() < 1e3 * HULL_TOLERANCE_M:
+                continue
+            assert inside_box(box, xy) == (tri.find_simplex(xy) >= 0)
+            checked += 1
+    assert checked > 1000

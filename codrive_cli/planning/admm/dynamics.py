@@ -48,6 +48,37 @@ def write_jacobians(theta, v, delta, dt, b, A, B):
 
 
 @njit(cache=True, inline="always")
+def step_jacobians(x, y, theta, v, delta, a, dt, b, A, B):
+    """core.bicycle.step_state and write_jacobians at the same (theta, v, delta) at once, sharing their sines,
+    cosines and square root (the same expressions, so the same values): writes A (4, 4), B (4, 2), returns the
+    next state (x, y, theta, v)."""
+    sd = math.sin(delta)
+    cd = math.cos(delta)
+    g = v * dt * sd
+    r = math.sqrt(b * b - g * g)
+    f = b + v * dt * cd - r
+    df_dv = dt * cd + g / r * dt * sd
+    df_dd = -v * dt * sd + g / r * v * dt * cd
+    st = math.sin(theta)
+    ct = math.cos(theta)
+    for i in range(4):
+        for j in range(4):
+            A[i, j] = 1.0 if i == j else 0.0
+        B[i, 0] = 0.0
+        B[i, 1] = 0.0
+    A[0, 2] = -f * st
+    A[0, 3] = df_dv * ct
+    A[1, 2] = f * ct
+    A[1, 3] = df_dv * st
+    A[2, 3] = dt * sd / r
+    B[0, 0] = df_dd * ct
+    B[1, 0] = df_dd * st
+    B[2, 0] = v * dt * cd / r
+    B[3, 1] = dt
+    return x + f * ct, y + f * st, theta + math.asin(g / b), v + dt * a
+
+
+@njit(cache=True, inline="always")
 def accel_floor(v, v_min, dt, amin, amax):
     """Smallest admissible acceleration [m/s^2] at speed v [m/s]: amin, raised so that v + dt a >= v_min (the
     state-dependent bound a >= (v_min - v) / dt: braking stops at v_min instead of reversing), at most amax."""

@@ -34,7 +34,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
-from codrive_cli.planning.admm.dynamics import accel_floor, linearize, steer_limit
+from codrive_cli.planning.admm.dynamics import accel_floor, step_jacobians, steer_limit
 from codrive_cli.planning.admm.lqr import bicycle_q_expansion
 from codrive_cli.core.bicycle import step_state
 
@@ -161,12 +161,12 @@ def backward_pass(states, controls, ref, Q, R, path_frame, A, B, umin, umax, v_m
     add_state_hessian(ref[H], Q, path_frame, Vxx, 0.0)
     exp1 = 0.0
     exp2 = 0.0
+    symmetric = -umin[0] == umax[0]   # then the steering bounds are -hi, hi: one grip limit per step
     for k in range(H - 1, -1, -1):
         Ak = A[k]
         Bk = B[k]
-        # Quu (regularised by mu) and Qux: the Riccati step shared with lqr.py
-        # (A and B of the bicycle: lqr.bicycle_q_expansion; Qx = A' Vx and Qxx = A' V A likewise, less the terms
-        # multiplied by 0 or 1 in the general sums)
+        # Quu (regularised by mu) and Qux: the Riccati step shared with lqr.py, for the bicycle's A and B
+        # (lqr.bicycle_q_expansion); Qx = A' Vx and Qxx = A' V A likewise, without the terms multiplied by 0 or 1
         h00, h01, h11 = bicycle_q_expansion(Vxx, Ak, Bk, 2.0 * R[0] + mu, 0.0, 2.0 * R[1] + mu, VA, VB, Qux)
         Qx[0] = Vx[0]
         Qx[1] = Vx[1]
@@ -180,8 +180,9 @@ def backward_pass(states, controls, ref, Q, R, path_frame, A, B, umin, umax, v_m
         qu0 = 2.0 * R[0] * controls[k, 0] + Bk[0, 0] * Vx[0] + Bk[1, 0] * Vx[1] + Bk[2, 0] * Vx[2]
         qu1 = 2.0 * R[1] * controls[k, 1] + Bk[3, 1] * Vx[3]
         v = states[k, 3]
-        d0, d1, f0, f1 = box_qp2(h00, h01, h11, qu0, qu1, -steer_limit(v, -umin[0], grip, b) - controls[k, 0],
-                                 steer_limit(v, umax[0], grip, b) - controls[k, 0],
+        hi = steer_limit(v, umax[0], grip, b)
+        lo = -hi if symmetric else -steer_limit(v, -umin[0], grip, b)
+        d0, d1, f0, f1 = box_qp2(h00, h01, h11, qu0, qu1, lo - controls[k, 0], hi - controls[k, 0],
                                  accel_floor(states[k, 3], v_min, dt, umin[1], umax[1]) - controls[k, 1],
                                  umax[1] - controls[k, 1])
         kff[k, 0] = d0
@@ -221,29 +222,33 @@ def backward_pass(states, controls, ref, Q, R, path_frame, A, B, umin, umax, v_m
 
 
 @njit(cache=True)
-def forward_pass(states, controls, kff, K, alpha, umin, umax, v_min, grip, dt, b, new_states, new_controls):
+def forward_pass(states, controls, kff, K, alpha, umin, umax, v_min, grip, dt, b, new_states, new_controls, A, B):
     """Closed-loop rollout u = u_k + alpha kff_k + K_k (z - z_k), clamped to the box and the speed floor; writes
-    new_states, new_controls. With alpha = 0 and K = 0 it projects `controls` onto the bounds."""
+    new_states, new_controls and the Jacobians A (H, 4, 4), B (H, 4, 2) along them (dynamics.step_jacobians: the
+    next backward pass linearises there if the step is taken). With alpha = 0 and K = 0 it projects `controls`
+    onto the bounds."""
     H = controls.shape[0]
+    symmetric = -umin[0] == umax[0]   # then the steering bounds are -hi, hi: one grip limit per step
     for i in range(4):
         new_states[0, i] = states[0, i]
     for k in range(H):
+        v = new_states[k, 3]
+        hi = steer_limit(v, umax[0], grip, b)
+        lo = -hi if symmetric else -steer_limit(v, -umin[0], grip, b)
         for c in range(2):
             u = controls[k, c] + alpha * kff[k, c]
             for i in range(4):
                 u += K[k, c, i] * (new_states[k, i] - states[k, i])
-            v = new_states[k, 3]
             if c == 0:
-                lo, hi = -steer_limit(v, -umin[0], grip, b), steer_limit(v, umax[0], grip, b)
+                new_controls[k, c] = min(max(u, lo), hi)
             else:
-                lo, hi = accel_floor(v, v_min, dt, umin[1], umax[1]), umax[1]
-            new_controls[k, c] = min(max(u, lo), hi)
-        x, y, th, v = step_state(new_states[k, 0], new_states[k, 1], new_states[k, 2], new_states[k, 3],
-                                 new_controls[k, 0], new_controls[k, 1], dt, b)
+                new_controls[k, c] = min(max(u, accel_floor(v, v_min, dt, umin[1], umax[1])), umax[1])
+        x, y, th, v1 = step_jacobians(new_states[k, 0], new_states[k, 1], new_states[k, 2], v,
+                                      new_controls[k, 0], new_controls[k, 1], dt, b, A[k], B[k])
         new_states[k + 1, 0] = x
         new_states[k + 1, 1] = y
         new_states[k + 1, 2] = th
-        new_states[k + 1, 3] = v
+        new_states[k + 1, 3] = v1
 
 
 @njit(cache=True)
@@ -252,10 +257,14 @@ def ilqr_solve(state, ref, controls, Q, R, path_frame, umin, umax, v_min, grip, 
     """iLQR for one vehicle from the initial guess `controls` (H, 2), updated in place.
 
     Writes the final rollout into states_out (H+1, 4) and gains into K_out (H, 2, 4). Returns (cost, iterations).
+    The Jacobians of the current trajectory (A, B) come from the rollout that made it (forward_pass): a line
+    search's candidates write theirs into (A_new, B_new), swapped in when one is taken.
     """
     H = controls.shape[0]
     A = np.empty((H, 4, 4))
     B = np.empty((H, 4, 2))
+    A_new = np.empty((H, 4, 4))
+    B_new = np.empty((H, 4, 2))
     kff = np.empty((H, 2))
     new_states = np.empty((H + 1, 4))
     new_controls = np.empty((H, 2))
@@ -263,13 +272,12 @@ def ilqr_solve(state, ref, controls, Q, R, path_frame, umin, umax, v_min, grip, 
         states_out[:, i] = state[i]
     kff[:] = 0.0
     K_out[:] = 0.0
-    forward_pass(states_out, controls, kff, K_out, 0.0, umin, umax, v_min, grip, dt, b, new_states, controls)
+    forward_pass(states_out, controls, kff, K_out, 0.0, umin, umax, v_min, grip, dt, b, new_states, controls, A, B)
     states_out[:] = new_states
     cost = tracking_cost(states_out, controls, ref, Q, R, path_frame)
     mu = 0.0
     iters = 0
     for _ in range(max_iter):
-        linearize(states_out, controls, dt, b, A, B)
         exp1, exp2 = backward_pass(states_out, controls, ref, Q, R, path_frame, A, B, umin, umax, v_min, grip, dt,
                                    b, mu, kff, K_out)
         if -exp1 < tol * (cost + 1e-12):  # predicted decrease negligible: stationary for the box QP
@@ -279,7 +287,7 @@ def ilqr_solve(state, ref, controls, Q, R, path_frame, umin, umax, v_min, grip, 
         new_cost = cost
         for _ls in range(9):
             forward_pass(states_out, controls, kff, K_out, alpha, umin, umax, v_min, grip, dt, b, new_states,
-                         new_controls)
+                         new_controls, A_new, B_new)
             new_cost = tracking_cost(new_states, new_controls, ref, Q, R, path_frame)
             if new_cost < cost:
                 accepted = True
@@ -294,11 +302,12 @@ def ilqr_solve(state, ref, controls, Q, R, path_frame, umin, umax, v_min, grip, 
         mu = 0.0
         states_out[:] = new_states
         controls[:] = new_controls
+        A, A_new = A_new, A
+        B, B_new = B_new, B
         done = cost - new_cost < tol * cost
         cost = new_cost
         if done:
             break
-    linearize(states_out, controls, dt, b, A, B)
     backward_pass(states_out, controls, ref, Q, R, path_frame, A, B, umin, umax, v_min, grip, dt, b, 0.0, kff, K_out)
     return cost, iters
 
