@@ -40,7 +40,8 @@ from codrive_cli.planning.admm.collision import geometry_for
 from codrive_cli.planning.admm.ilqr import PARALLEL_FROM, solve_tracking, tracking_costs
 from codrive_cli.planning.admm.sqp import admm_params
 from codrive_cli.planning.base import Bounds, Grouping, PlanningProblem, PlanResult, TrafficReport
-from codrive_cli.planning.grouping import component_labels, merge_groups, with_rule_net
+from codrive_cli.planning.grouping import (RuleGrouping, component_labels, component_lists, edge_labels,
+                                           merge_groups, with_rule_net)
 from codrive_cli.planning.options import AdmmOptions
 from codrive_cli.planning.traffic.backoff import Backoff, BackoffParams, backing_vehicles, no_backoff
 from codrive_cli.planning.traffic.creep import CREEP_LOOKAHEAD_M, Creep, creeping_vehicles, pursuit_plan
@@ -97,14 +98,28 @@ class AdmmPlanner:
         states[creep], controls[creep] = creep_states[creep], creep_controls[creep]
         gains[creep] = 0.0
         fixed = held | creep | backing  # creeping and backing vehicles keep their plans, obstacles for everyone else
-        groups = self.grouping.groups(problem)
-        if o.group_conflicts.enabled:
-            conflicts = self._conflicts(problem, states)
-            groups = [*groups, *problem.vehicle_ids[conflicts].tolist()]
+        conflicts = self._conflicts(problem, states) if o.group_conflicts.enabled else None
+        groups, group_of = self._groups(problem, conflicts)
+        if conflicts is not None:
             near = np.concatenate([near, conflicts])   # and in one component
-        groups = merge_groups(problem.vehicle_ids, groups)
         return Prepared(refs, controls, states, gains, fixed, creep, back, groups,
-                        interaction_blocks(groups, near, ~fixed))
+                        interaction_blocks(groups, near, ~fixed, group_of))
+
+    def _groups(self, problem: PlanningProblem, conflicts: np.ndarray | None) -> tuple:
+        """(index lists of the subgraphs (merge_groups), (N,) subgraph of each vehicle or None): the grouping's
+        groups merged with the pairs `conflicts` (C, 2) (group_conflicts). The rule's groups are components of
+        its edges, so with the rule the merge is one pass over its edges and the conflicts (the same lists, in
+        the same order: each ascending, ordered by their first index) without lists of ids in between."""
+        if isinstance(self.grouping, RuleGrouping):
+            edges = self.grouping.edges(problem)
+            if conflicts is not None:
+                edges = np.concatenate([edges.astype(np.int64).reshape(-1, 2), conflicts])
+            count, group_of = edge_labels(problem.size, edges)
+            return component_lists(count, group_of), group_of
+        groups = self.grouping.groups(problem)
+        if conflicts is not None:
+            groups = [*groups, *problem.vehicle_ids[conflicts].tolist()]
+        return merge_groups(problem.vehicle_ids, groups), None
 
     def _tracking_plans(self, problem: PlanningProblem, refs: np.ndarray, parked: np.ndarray) -> tuple:
         """(controls, states, gains): each vehicle's iLQR plan on its reference; a parked vehicle's plan is to stand
@@ -240,14 +255,16 @@ class AdmmPlanner:
             "max_violation_m": float(per.violation.max(initial=0.0)),
             "pairs": int(per.pairs.sum()),
         }
-        in_blocks = sum(int((~held[b]).sum()) for b in blocks)
+        members = (np.add.reduceat((~held[order]).astype(np.int64), starts[:-1]) if blocks
+                   else np.zeros(0, dtype=np.int64))   # (components,) moving members of each
+        in_blocks = int(members.sum())
         stats.update({   # the planning paths (bench_city's cost model): counts of vehicles and their times
             "tracking_time_s": self._tracking_time_s,
             "vehicles_parked": int(problem.parked().sum()),
             "vehicles_fixed": int(held.sum()),
             "vehicles_cooperative": in_blocks,
             "vehicles_free": int((~held).sum()) - in_blocks,
-            "admm_work": int(np.dot(per.admm_iterations, [int((~held[b]).sum()) for b in blocks])) if blocks else 0,
+            "admm_work": int(np.dot(per.admm_iterations, members)) if blocks else 0,
         })
         t_net = time.perf_counter()
         fallbacks, reason = (), ""
@@ -265,8 +282,8 @@ class AdmmPlanner:
         stats["solve_time_s"] = time.perf_counter() - t0
         traffic = TrafficReport(tuple(int(i) for i in ids[creep]), tuple(int(i) for i in ids[back.vehicles]),
                                 tuple(round(float(d), 3) for d in back.distance), fallbacks, reason)
-        return PlanResult(controls, states, gains, tuple(tuple(int(ids[m]) for m in g) for g in groups), stats,
-                          traffic)
+        id_of = ids.tolist()   # plain ints: a thousand groups of them each cycle
+        return PlanResult(controls, states, gains, tuple(tuple(id_of[m] for m in g) for g in groups), stats, traffic)
 
 
 def locked(n: int, near: np.ndarray, violated: np.ndarray) -> np.ndarray:
@@ -290,17 +307,20 @@ class Prepared(NamedTuple):
     blocks: list          # index arrays [members..., obstacle copies...], largest first
 
 
-def interaction_blocks(groups: list[list[int]], near: np.ndarray, moving: np.ndarray) -> list[np.ndarray]:
+def interaction_blocks(groups: list[list[int]], near: np.ndarray, moving: np.ndarray,
+                       group_of: np.ndarray | None = None) -> list[np.ndarray]:
     """Components to solve, each as index array [moving members..., obstacle copies...], largest first.
 
     groups: index lists (merge_groups); near: (P, 2) index pairs whose plans come close (the interaction
-    distance); moving: (N,) bool. Members are linked by close pairs of moving vehicles in the same group; an
-    obstacle (not moving) joins every component with a member close to it, whatever its group.
+    distance); moving: (N,) bool; group_of: (N,) each vehicle's group, if known. Members are linked by close pairs
+    of moving vehicles in the same group; an obstacle (not moving) joins every component with a member close to
+    it, whatever its group.
     """
     n = len(moving)
-    group_of = np.empty(n, dtype=np.int64)
-    for g, members in enumerate(groups):
-        group_of[members] = g
+    if group_of is None:
+        group_of = np.empty(n, dtype=np.int64)
+        for g, members in enumerate(groups):
+            group_of[members] = g
     i, j = near[:, 0], near[:, 1]
     link = moving[i] & moving[j] & (group_of[i] == group_of[j])
     _, label = component_labels(n, np.ascontiguousarray(i[link], dtype=np.int64),

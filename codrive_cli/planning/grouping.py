@@ -61,10 +61,19 @@ def components(n: int, edges: np.ndarray) -> list[list[int]]:
     members ascending."""
     if len(edges) == 0:
         return [[i] for i in range(n)]
-    edges = np.asarray(edges, dtype=np.int64)
-    count, label = component_labels(n, np.ascontiguousarray(edges[:, 0]), np.ascontiguousarray(edges[:, 1]))
+    return component_lists(*edge_labels(n, edges))
+
+
+def edge_labels(n: int, edges: np.ndarray) -> tuple[int, np.ndarray]:
+    """component_labels of the graph on 0..n-1 with edges (E, 2)."""
+    edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    return component_labels(n, np.ascontiguousarray(edges[:, 0]), np.ascontiguousarray(edges[:, 1]))
+
+
+def component_lists(count: int, labels: np.ndarray) -> list[list[int]]:
+    """The members of components 0..count-1 of `labels` (n,), each list ascending."""
     out: list[list[int]] = [[] for _ in range(count)]
-    for member, component in enumerate(label.tolist()):   # plain lists: most components are singletons
+    for member, component in enumerate(labels.tolist()):   # plain lists: most components are singletons
         out[component].append(member)
     return out
 

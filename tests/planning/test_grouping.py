@@ -104,3 +104,23 @@ def test_component_labels_number_components_as_scipy_does():
         ref_count, ref = connected_components(graph, directed=False)
         assert count == ref_count
         np.testing.assert_array_equal(labels, ref)
+
+
+def test_the_rule_planner_merges_its_groups_with_conflicts_as_merge_groups_does(vehicle, timing):
+    """The admm planner's one-pass merge of the rule's edges and the conflict pairs gives merge_groups' lists
+    (and the group of each vehicle) on random fleets with random conflicts."""
+    from codrive_cli.planning import make_planner
+
+    planner = make_planner("admm", {}, vehicle, timing)
+    rng = np.random.default_rng(11)
+    for _ in range(40):
+        n = int(rng.integers(1, 40))
+        rows = np.column_stack([rng.uniform(0, 400, n), rng.uniform(0, 400, n), rng.uniform(-3, 3, n),
+                                rng.uniform(0, 10, n)])
+        problem = _problem(rows)
+        conflicts = np.sort(rng.integers(0, n, size=(int(rng.integers(0, 6)), 2)), axis=1).astype(np.int64)
+        groups, group_of = planner._groups(problem, conflicts)
+        expected = merge_groups(problem.vehicle_ids, [*RULE.groups(problem), *problem.vehicle_ids[conflicts].tolist()])
+        assert groups == expected
+        for g, members in enumerate(groups):
+            assert (group_of[members] == g).all()
