@@ -328,8 +328,10 @@ def interaction_blocks(groups: list[list[int]], near: np.ndarray, moving: np.nda
     mixed = near[moving[i] ^ moving[j]]
     mover = np.where(moving[mixed[:, 0]], mixed[:, 0], mixed[:, 1])
     obstacle = np.where(moving[mixed[:, 0]], mixed[:, 1], mixed[:, 0])
-    # each component's obstacles, unique and ascending: (label, obstacle) pairs sorted by both
-    copies = np.unique(np.stack([label[mover], obstacle], axis=1), axis=0).reshape(-1, 2)
+    # each component's obstacles, unique and ascending: (label, obstacle) pairs sorted by both (as one key: a
+    # unique over rows costs ten times more)
+    key = np.unique(label[mover] * n + obstacle)
+    copies = np.stack([key // n, key % n], axis=1).reshape(-1, 2)
     members_all = np.flatnonzero(moving)[np.argsort(label[moving], kind="stable")]
     comp_labels, first = np.unique(label[members_all], return_index=True)
     size = np.diff(np.append(first, len(members_all)))

@@ -124,3 +124,41 @@ def test_the_rule_planner_merges_its_groups_with_conflicts_as_merge_groups_does(
         assert groups == expected
         for g, members in enumerate(groups):
             assert (group_of[members] == g).all()
+
+
+def test_interaction_blocks_carry_each_components_obstacles_once_in_order():
+    """interaction_blocks against a direct construction (scipy's components of the links, each component's
+    obstacles unique and ascending by a unique over rows) on random fleets."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from codrive_cli.planning.cooperative import interaction_blocks
+
+    rng = np.random.default_rng(12)
+    for _ in range(100):
+        n = int(rng.integers(2, 50))
+        near = np.sort(rng.integers(0, n, size=(int(rng.integers(0, 3 * n)), 2)), axis=1)
+        near = near[near[:, 0] < near[:, 1]]
+        moving = rng.random(n) < 0.6
+        group_of = rng.integers(0, 3, n)
+        groups = [np.flatnonzero(group_of == g).tolist() for g in range(3)]
+        groups = [g for g in groups if g]
+        group_of = np.empty(n, dtype=np.int64)
+        for g, members in enumerate(groups):
+            group_of[members] = g
+        i, j = near[:, 0], near[:, 1]
+        link = moving[i] & moving[j] & (group_of[i] == group_of[j])
+        _, label = connected_components(coo_matrix((np.ones(link.sum()), (i[link], j[link])), shape=(n, n)),
+                                        directed=False)
+        expected = []
+        for c in np.unique(label[moving]):
+            members = np.flatnonzero(moving & (label == c))
+            touching = near[(moving[i] ^ moving[j]) & (np.isin(i, members) | np.isin(j, members))]
+            obstacles = np.unique(touching[~moving[touching]]) if len(touching) else np.zeros(0, np.int64)
+            if len(members) + len(obstacles) > 1:
+                expected.append(np.concatenate([members, obstacles]))
+        expected = sorted(expected, key=len, reverse=True)
+        blocks = interaction_blocks(groups, near, moving)
+        assert len(blocks) == len(expected)
+        for a, b in zip(blocks, expected):
+            np.testing.assert_array_equal(a, b)
