@@ -34,14 +34,15 @@ iterations). The outer loop re-linearises, line-searches the exact rollout on th
 shrinks the trust region (sigma) where no step is accepted.
 
 Which function implements which:
-  - f, A, B: `dynamics.linearize` (Jacobians of core/bicycle.step_state), input bounds `dynamics.steer_limit`,
-    `dynamics.accel_floor`;
+  - f, A, B: `dynamics.linearize` (Jacobians of core/bicycle.step_state; `dynamics.step_jacobians` steps and
+    linearises at once), input bounds `dynamics.steer_limit`, `dynamics.accel_floor`;
   - the warm start, each vehicle's own box-constrained iLQR on the tracking cost: `ilqr.solve_tracking`;
   - the collision rows h and their linearisation (c, beta), with our braking envelope: `collision.pair_values`,
     `collision.pair_rows_into` (record `collision.Geometry`);
   - step 1, the Riccati factorisation once per re-linearisation and the affine pass per iteration:
-    `lqr.lqr_factor_into`, `lqr.lqr_affine_into` (the Riccati step shared with the iLQR: `lqr.q_expansion`);
-  - steps 1-4: `consensus.admm_solve`;
+    `lqr.lqr_factor_into`, `lqr.bicycle_affine_into` (the Riccati step shared with the iLQR:
+    `lqr.bicycle_q_expansion`; `lqr.lqr_affine_into` and `lqr.q_expansion` for any A, B);
+  - steps 1-4: `consensus.admm_solve` (over the rows switched on: `consensus.active_rows`);
   - the re-linearisation loop (linearise, ADMM, line search, trust region, stopping): `sqp.relinearize`
     (record `sqp.AdmmParams`).
 

@@ -8,7 +8,7 @@ Problem (one vehicle, horizon H, n = 4 states, m = 2 controls), with dx_0 = 0 fi
 `lqr_factor` runs the Riccati recursion on the quadratic part (W, R, A, B) and stores the feedback gains K_k and
 Quu_k^-1; `lqr_solve_affine` then solves for any linear terms (w, r) with one backward and one forward sweep. The
 dual consensus ADMM changes only the linear terms between its iterations, so each vehicle factors once per
-re-linearisation and runs the ~2.8 kflop affine pass per iteration.
+re-linearisation and runs the ~2.8 kflop affine pass per iteration (~1.6 for the bicycle: `bicycle_affine_into`).
 
 The Riccati step's products (`q_expansion`) are shared with the box-DDP backward pass of ilqr.py, which differs
 only in how it takes the gains (a box QP per step, so its value update takes the general form, for any gains,
