@@ -22,29 +22,7 @@ from codrive_cli.core.bicycle import step_state
 @njit(cache=True, inline="always")
 def write_jacobians(theta, v, delta, dt, b, A, B):
     """Write A (4, 4) and B (4, 2) of one step at (theta, v, delta) into the given arrays (x, y do not enter)."""
-    sd = math.sin(delta)
-    cd = math.cos(delta)
-    g = v * dt * sd
-    r = math.sqrt(b * b - g * g)
-    f = b + v * dt * cd - r
-    df_dv = dt * cd + g / r * dt * sd
-    df_dd = -v * dt * sd + g / r * v * dt * cd
-    st = math.sin(theta)
-    ct = math.cos(theta)
-    for i in range(4):
-        for j in range(4):
-            A[i, j] = 1.0 if i == j else 0.0
-        B[i, 0] = 0.0
-        B[i, 1] = 0.0
-    A[0, 2] = -f * st
-    A[0, 3] = df_dv * ct
-    A[1, 2] = f * ct
-    A[1, 3] = df_dv * st
-    A[2, 3] = dt * sd / r
-    B[0, 0] = df_dd * ct
-    B[1, 0] = df_dd * st
-    B[2, 0] = v * dt * cd / r
-    B[3, 1] = dt
+    step_jacobians(0.0, 0.0, theta, v, delta, 0.0, dt, b, A, B)
 
 
 @njit(cache=True, inline="always")
