@@ -31,6 +31,8 @@ class PlanningProblem:
     external_states: np.ndarray | None = None   # (N, H+1, 4) ... whose predicted states (rows of `external`) the
     external_controls: np.ndarray | None = None  # (N, H, 2) plan keeps, with these controls: fixed obstacles that
                                                  # the safety net never brakes (planning/cooperative.py)
+    external_reach: np.ndarray | None = None   # (N, 2) [t_r s, d_r m/s^2] of external rows: how late and how gently
+                                               # they may brake (admm/collision.py; None: as planned)
 
     def __post_init__(self) -> None:
         n = self.states.shape[0]

@@ -36,7 +36,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from codrive_cli.planning.admm.collision import geometry_for
+from codrive_cli.planning.admm.collision import geometry_for, nominal_reach
 from codrive_cli.planning.admm.ilqr import PARALLEL_FROM, solve_tracking, tracking_costs
 from codrive_cli.planning.admm.sqp import admm_params
 from codrive_cli.planning.base import Bounds, Grouping, PlanningProblem, PlanResult, TrafficReport
@@ -81,9 +81,10 @@ class AdmmPlanner:
             controls[external] = problem.external_controls[external]
             gains[external] = 0.0
         self._tracking_time_s = time.perf_counter() - t0
+        reach = self._reaches(problem)
         near = candidate_pairs(states, o.admm.interaction_distance)
         near = near[close_mask(states, near, o.admm.interaction_distance)]
-        violated = pair_min_rows(states, near, self.geometry) < 0.0
+        violated = pair_min_rows(states, near, self.geometry, reach) < 0.0
         held = held_vehicles(states, parked, near, violated, o.hold.speed) & ~external
         yielding = self._yielding(problem) & ~external
         creep, waiting, creep_states, creep_controls = self._creepers(problem, refs, states, controls, near,
@@ -98,12 +99,12 @@ class AdmmPlanner:
         states[creep], controls[creep] = creep_states[creep], creep_controls[creep]
         gains[creep] = 0.0
         fixed = held | creep | backing  # creeping and backing vehicles keep their plans, obstacles for everyone else
-        conflicts = self._conflicts(problem, states) if o.group_conflicts.enabled else None
+        conflicts = self._conflicts(problem, states, reach) if o.group_conflicts.enabled else None
         groups, group_of = self._groups(problem, conflicts)
         if conflicts is not None:
             near = np.concatenate([near, conflicts])   # and in one component
         return Prepared(refs, controls, states, gains, fixed, creep, back, groups,
-                        interaction_blocks(groups, near, ~fixed, group_of))
+                        interaction_blocks(groups, near, ~fixed, group_of), reach)
 
     def _groups(self, problem: PlanningProblem, conflicts: np.ndarray | None) -> tuple:
         """(index lists of the subgraphs (merge_groups), (N,) subgraph of each vehicle or None): the grouping's
@@ -120,6 +121,15 @@ class AdmmPlanner:
         if conflicts is not None:
             groups = [*groups, *problem.vehicle_ids[conflicts].tolist()]
         return merge_groups(problem.vehicle_ids, groups), None
+
+    def _reaches(self, problem: PlanningProblem) -> np.ndarray:
+        """(N, 2) [t_r s, d_r m/s^2]: each vehicle's reach in the braking envelope (admm/collision.py): a human
+        driver's from the problem, a cooperative vehicle's as planned."""
+        reach = nominal_reach(problem.size, self.geometry)
+        external = problem.externals()
+        if external.any() and problem.external_reach is not None:
+            reach[external] = problem.external_reach[external]
+        return reach
 
     def _tracking_plans(self, problem: PlanningProblem, refs: np.ndarray, parked: np.ndarray) -> tuple:
         """(controls, states, gains): each vehicle's iLQR plan on its reference; a parked vehicle's plan is to stand
@@ -140,17 +150,20 @@ class AdmmPlanner:
                    bnd.wheelbase)
         return controls, states, gains
 
-    def _conflicts(self, problem: PlanningProblem, plans: np.ndarray) -> np.ndarray:
+    def _conflicts(self, problem: PlanningProblem, plans: np.ndarray, reach: np.ndarray) -> np.ndarray:
         """(C, 2) pairs of moving vehicles whose tracking plans (N, H+1, 4) violate their collision rows, braking
         envelope included: solved together whatever the rule grouping says (group_conflicts). The rule links two
         cars closing head on at 10 m/s only within 60 m, where their envelopes (12.5 m each) can no longer be met:
         on `city-1000` at 5,000-6,000 trips/h two such pairs, solved apart, collided."""
         cutoff, decel = self.options.admm.pair_cutoff, self.options.collision.brake_decel
+        if decel > 0:   # a driver's reach beyond the braking distance v^2 / 2 d, in the search radius
+            v = np.maximum(plans[:, -1, 3], 0.0)
+            cutoff += float((v * reach[:, 0] + 0.5 * v * v * (1.0 / reach[:, 1] - 1.0 / decel)).max(initial=0.0))
         pairs = candidate_pairs(plans, cutoff, decel)
         pairs = pairs[close_mask(plans, pairs, cutoff, decel)]
         moving = ~problem.parked()
         pairs = pairs[moving[pairs[:, 0]] & moving[pairs[:, 1]]]
-        return pairs[pair_min_rows(plans, pairs, self.geometry) < 0.0]
+        return pairs[pair_min_rows(plans, pairs, self.geometry, reach) < 0.0]
 
     def _backers(self, problem: PlanningProblem, plans: np.ndarray, near: np.ndarray, violated: np.ndarray,
                  busy: np.ndarray) -> Backoff:
@@ -205,7 +218,8 @@ class AdmmPlanner:
     def solve_block(self, problem: PlanningProblem, prep: "Prepared", block: np.ndarray) -> tuple:
         """Solve one block alone (serial) on copies: (controls, states, gains, solve_group's stats) of its rows."""
         args = (np.ascontiguousarray(problem.states[block], dtype=np.float64), np.ascontiguousarray(prep.refs[block]),
-                prep.controls[block], prep.states[block], prep.gains[block], np.ascontiguousarray(~prep.held[block]))
+                prep.controls[block], prep.states[block], prep.gains[block], np.ascontiguousarray(~prep.held[block]),
+                np.ascontiguousarray(prep.reach[block]))
         out = solve_group(*args, *self._consts(problem))
         return args[2], args[3], args[4], out
 
@@ -219,7 +233,7 @@ class AdmmPlanner:
         o, bnd, dt = self.options, self.bounds, float(problem.dt)
         Q = np.asarray(o.tracking.Q, dtype=np.float64)
         R = np.asarray(o.tracking.R, dtype=np.float64)
-        refs, controls, states, gains, held, creep, back, groups, blocks = self.prepare(problem)
+        refs, controls, states, gains, held, creep, back, groups, blocks, reach = self.prepare(problem)
         t_group = time.perf_counter()
         stats_g = np.zeros((len(blocks), len(GroupStats._fields)))
         if blocks:
@@ -227,7 +241,8 @@ class AdmmPlanner:
             starts = np.concatenate([[0], np.cumsum([len(g) for g in blocks])]).astype(np.int64)
             moving = ~held
             args = (np.ascontiguousarray(problem.states[order], dtype=np.float64), np.ascontiguousarray(refs[order]),
-                    controls[order], states[order], gains[order], np.ascontiguousarray(moving[order]))
+                    controls[order], states[order], gains[order], np.ascontiguousarray(moving[order]),
+                    np.ascontiguousarray(reach[order]))
             consts = self._consts(problem)
             if o.admm.parallel == "threads" and len(blocks) > 1 and len(order) >= PARALLEL_FROM:
                 solve_groups(starts, *args, *consts, stats_g)
@@ -305,6 +320,7 @@ class Prepared(NamedTuple):
     back: Backoff         # vehicles backing off to let a locked partner through (traffic/backoff.py)
     groups: list          # index lists of the subgraphs
     blocks: list          # index arrays [members..., obstacle copies...], largest first
+    reach: np.ndarray     # (N, 2) [t_r s, d_r m/s^2] each vehicle's reach in the braking envelope
 
 
 def interaction_blocks(groups: list[list[int]], near: np.ndarray, moving: np.ndarray,

@@ -33,7 +33,7 @@ from codrive_cli.core.states import CAV, HUMAN, OFF_MAP, STANDING_SPEED, STATUS_
 from codrive_cli.io.stream import TableStream
 from codrive_cli.roads.routing import make_route
 from codrive_cli.sim.fleet import OFF_MAP_SPACING_M, OFF_MAP_XY
-from codrive_cli.sim.route_pack import RoutePack
+from codrive_cli.sim.route_pack import PerVehicle, RoutePack
 from codrive_cli.traffic.drive import DriveParams, Drivers, drive_controls, emergency, look_ahead, predict
 from codrive_cli.traffic.flows import background_trips, pool_size
 
@@ -74,6 +74,7 @@ class Background:
                                   v.steer_max, v.accel_min, v.accel_max, d.lookahead_m, d.lookahead_s, d.delta)
         self.bodies_only = self.params._replace(merge_s=0.0)   # what the fleet's emergency check looks at
         self.pack = RoutePack(n, LOOK_AHEAD_M + 40.0)
+        self.caps_pack = PerVehicle(n, 1)   # the speed caps of the pack's windows, row for row (predictions)
         self.step_m = scenario.route_step_m
         self.next_trip = 0
         self.waiting: list[int] = []        # trips whose time has come, in order
@@ -111,7 +112,10 @@ class Background:
         """look_ahead for rows (their routes packed first); obstacles default to every row on the map, params to the
         drivers', stop lines to the junctions'."""
         fleet = self.fleet
-        self.pack.update(fleet.routes, fleet.progress)   # (rows off the map have none)
+        for i in self.pack.update(fleet.routes, fleet.progress):   # (rows off the map have none)
+            caps, lo, size = fleet.caps[i], self.pack.lo[i], self.pack.size[i]
+            window = caps[lo:lo + size] if caps is not None and len(caps) >= lo + size else np.zeros(0)
+            self.caps_pack.set(i, window.reshape(-1, 1))
         if stop is None:
             stop = self.stop_s if self.stop_s is not None else np.full(len(fleet), np.inf)
         return look_ahead(fleet.states, fleet.on_map() if obstacles is None else obstacles, rows, fleet.progress,
@@ -175,10 +179,11 @@ class Background:
             return rows, np.zeros((0, horizon + 1, 4)), np.zeros((0, horizon, 2))
         ahead = self._ahead(rows)
         self.fleet.progress[rows] = ahead.progress
-        p = self.pack
+        p, c = self.pack, self.caps_pack
+        caps = (c.rows[:, 0], np.where(c.size > 0, c.first, -1))
         states, controls = predict(self.fleet.states, rows, ahead, self._desired_speeds(rows), self.drivers,
                                    p.first, p.size, p.rows, horizon, dt, self.cfg.prediction == "constant_speed",
-                                   self.params)
+                                   self.params, *caps)
         if self.error_sum is None:
             self.error_sum, self.error_count = np.zeros(horizon + 1), np.zeros(horizon + 1)
         self._prediction = (rows, states[:, :, :2].copy(), self.trip_of[rows].copy(), k)
@@ -188,9 +193,14 @@ class Background:
             intent[rows[blocked], 3] = INTENT_SPEED
             moving, moving_controls = predict(intent, rows[blocked], _take(ahead, blocked),
                                               self._desired_speeds(rows), self.drivers, p.first, p.size, p.rows,
-                                              horizon, dt, True, self.params)
+                                              horizon, dt, True, self.params, *caps)
             states[blocked], controls[blocked] = moving, moving_controls
         return rows, states, controls
+
+    def reaches(self, rows: np.ndarray) -> np.ndarray:
+        """(M, 2) [t_r s, d_r m/s^2]: how late and how gently the drivers of `rows` may brake, as the cooperative
+        planner's braking envelope allows for them (planning/admm/collision.py)."""
+        return np.column_stack([np.full(len(rows), self.cfg.drivers.reaction_s), self.drivers.decel[rows]])
 
     def _blocked(self, rows: np.ndarray, ahead) -> np.ndarray:
         """(M,) bool: drivers standing with a cooperative vehicle's body less than BLOCKED_GAP_M ahead on their

@@ -97,7 +97,10 @@ class PlanStage:
         external_states[rows] = states
         external_controls = np.zeros((n, horizon, 2))
         external_controls[rows] = controls
-        return {"external": external, "external_states": external_states, "external_controls": external_controls}
+        external_reach = np.ones((n, 2))
+        external_reach[rows] = w.background.reaches(rows)
+        return {"external": external, "external_states": external_states, "external_controls": external_controls,
+                "external_reach": external_reach}
 
     def _floor_speeds(self) -> None:
         """A vehicle backing off may go as slow as its plan reverses (less 0.1 m/s), no slower; others v_min."""

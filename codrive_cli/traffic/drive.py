@@ -16,9 +16,9 @@ rear axle there. The obstacle's speed is its speed along the route's heading the
 angles). Its acceleration is the smaller IDM response (traffic/idm.py) to the two, clipped to the vehicle's bounds;
 its steering is pure pursuit (traffic/pursuit.py) on the route.
 
-The prediction rolls the same IDM forward over the horizon with the obstacle moving on at its present speed and
-the stop line fixed (`idm`), or keeps the present speed (`constant_speed`); positions and headings are sampled
-along the route.
+The prediction rolls the same IDM forward over the horizon with the obstacle moving on at its present speed, the
+stop line fixed and the desired speed that of the route's speed caps where the driver is predicted to be (`idm`),
+or keeps the present speed (`constant_speed`); positions and headings are sampled along the route.
 
 Routes come as packed windows (sim/route_pack.py): vehicle i's rows are rows[first[i]:first[i] + size[i]], columns
 [x m, y m, s m, heading rad], starting at route index lo[i]. States (N, 4) [x m, y m, theta rad, v m/s].
@@ -226,9 +226,10 @@ def drive_controls(states, drivers, ahead, v0, params, lo, first, size, rows, p)
 
 
 @njit(cache=True)
-def predict(states, drivers, ahead, v0, params, first, size, rows, horizon, dt, constant_speed, p):
+def predict(states, drivers, ahead, v0, params, first, size, rows, horizon, dt, constant_speed, p, caps, caps_first):
     """(M, horizon + 1, 4) predicted states of drivers (M,) along their routes, and (M, horizon, 2) controls (steer
-    0, the acceleration): the module docstring's rollout; row 0 is the present state."""
+    0, the acceleration): the module docstring's rollout; row 0 is the present state. caps: the desired speed [m/s]
+    at each route row, vehicle i's row r at caps[caps_first[i] + r] (caps_first[i] < 0: v0[i] all along)."""
     m_count = drivers.shape[0]
     out = np.empty((m_count, horizon + 1, 4))
     controls = np.zeros((m_count, horizon, 2))
@@ -243,7 +244,11 @@ def predict(states, drivers, ahead, v0, params, first, size, rows, horizon, dt, 
             if constant_speed:
                 acc = 0.0
             else:
-                acc = _idm_response(v, v0[i], gap, ahead.lead_speed[q], stop_gap, params.time_headway_s[i],
+                while m > 0 and k < m - 2 and rows[a + k + 1, S] < s:
+                    k += 1
+                # the desired speed where it is: the caps slow a driver into a turn, as they do when it drives
+                desired = caps[caps_first[i] + k] if caps_first[i] >= 0 and m > 0 else v0[i]
+                acc = _idm_response(v, desired, gap, ahead.lead_speed[q], stop_gap, params.time_headway_s[i],
                                     params.min_gap_m[i], params.accel[i], params.decel[i], p.delta)
                 acc = min(max(acc, p.accel_min), p.accel_max)
                 acc = max(acc, -v / dt)

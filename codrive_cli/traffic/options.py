@@ -48,6 +48,10 @@ class Drivers(_Frozen):
     critical_gap_s: float = Field(1.0, ge=0, description="junction gap acceptance: a driver enters when it reaches "
                                   "every conflict this long after the vehicle there has cleared it [s] (SUMO's "
                                   "jmTimegapMinor)")
+    reaction_s: float = Field(1.0, ge=0, description="how late a driver may start to brake, as the cooperative "
+                              "planner allows for it: its braking envelope lets a driver that a taxi crosses or "
+                              "pulls in front of drive on this long, then brake at its comfortable deceleration "
+                              "(planning/admm/collision.py) [s]")
     lookahead_m: float = Field(4.0, gt=0, description="pure pursuit: shortest look-ahead distance [m]")
     lookahead_s: float = Field(0.8, ge=0, description="pure pursuit: look-ahead time (distance = max(lookahead_m, "
                                "lookahead_s x speed)) [s]")

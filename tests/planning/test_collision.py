@@ -182,3 +182,72 @@ def test_default_margin_covers_every_oriented_box_overlap():
 
     assert worst_overlapping_row(Collision().safety_margin) < -0.1
     assert worst_overlapping_row(0.1) > 0
+
+
+# ---- a human driver's reach ---------------------------------------------------------------------------------
+
+DRIVER = np.array([1.0, 2.0])   # reacts after 1 s, then brakes at 2 m/s^2
+
+
+def _standing(x, y, heading, H=2):
+    return np.array([[x, y, heading, 0.0]] * (H + 1))
+
+
+def _driving(x, y, heading, v, H=2, dt=0.5):
+    """Straight on at v [m/s] over H steps of dt, ending at (x, y)."""
+    c, s = np.cos(heading), np.sin(heading)
+    return np.array([[x - (H - k) * dt * v * c, y - (H - k) * dt * v * s, heading, v] for k in range(H + 1)])
+
+
+def test_the_nominal_reach_gives_the_single_profile_rows():
+    rng = np.random.default_rng(7)
+    nominal = np.array([0.0, PER_SAMPLE.brake_decel])
+    for _ in range(20):
+        zi, zj = _trajectories(rng)
+        assert pair_values(zi, zj, PER_SAMPLE, nominal, nominal) == pair_values(zi, zj, PER_SAMPLE)
+
+
+def test_a_taxi_standing_across_a_drivers_path_must_clear_its_reach_not_only_its_stop():
+    """A driver at 5 m/s whose prediction ends 14 m short of a taxi standing across its lane stops in 3.1 m at
+    4 m/s^2, but after 1 s of reaction at 2 m/s^2 it covers 11.25 m: into the taxi."""
+    taxi = _standing(0.0, 0.0, 0.0)
+    human = _driving(0.0, -14.0, np.pi / 2, 5.0)
+    cooperative = np.array([0.0, BRAKING.brake_decel])
+    assert pair_values(taxi, human, BRAKING)[0] > 0.0
+    assert pair_values(taxi, human, BRAKING, cooperative, DRIVER)[0] < 0.0
+    assert pair_values(human, taxi, BRAKING, DRIVER, cooperative)[0] < 0.0     # either order
+    assert pair_values(taxi, _driving(0.0, -25.0, np.pi / 2, 5.0), BRAKING, cooperative, DRIVER)[0] > 0.0
+
+
+def test_along_one_road_a_driver_brakes_as_planned():
+    """Behind a taxi standing in its lane, or passing one in the next lane, the reach is not the driver's: its
+    car-following brakes it, and the rows are the single-profile ones."""
+    cooperative = np.array([0.0, PER_SAMPLE.brake_decel])
+    for taxi in (_standing(0.0, 0.0, np.pi / 2), _standing(3.5, 0.0, -np.pi / 2)):
+        human = _driving(0.0, -14.0, np.pi / 2, 5.0)
+        assert pair_values(taxi, human, PER_SAMPLE, cooperative, DRIVER) == pair_values(taxi, human, PER_SAMPLE)
+
+
+def test_reach_rows_gradients_in_the_speeds_match_differences():
+    """The braking rows' speed derivatives with a driver's reach, both ends of its interval."""
+    rng = np.random.default_rng(11)
+    H, eps = 4, 1e-6
+    nb = H + BRAKING.brake_samples
+    cooperative = np.array([0.0, BRAKING.brake_decel])
+    for _ in range(10):
+        zi, zj = _trajectories(rng, H)
+        t_stop = stopping_time(zi, zj, BRAKING, cooperative, DRIVER)
+        shifts = normal_shifts(zi, zj, BRAKING, t_stop)
+        ci, cj, beta = np.empty((nb, 4, 4)), np.empty((nb, 4, 4)), np.empty((nb, 4))
+        rows_at_braking_time(zi, zj, BRAKING, t_stop, shifts, ci, cj, beta, cooperative, DRIVER)
+        for side, coef in ((0, ci), (1, cj)):
+            bounds = []
+            for sign in (1, -1):
+                z = [zi.copy(), zj.copy()]
+                z[side][H, 3] += sign * eps
+                b = np.empty((nb, 4))
+                scratch = np.empty((nb, 4, 4))
+                rows_at_braking_time(z[0], z[1], BRAKING, t_stop, shifts, scratch, scratch.copy(), b, cooperative,
+                                     DRIVER)
+                bounds.append(b[H:])
+            np.testing.assert_allclose(coef[H:, :, 3], -(bounds[0] - bounds[1]) / (2 * eps), atol=1e-5)

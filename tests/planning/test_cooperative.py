@@ -5,7 +5,7 @@ import pytest
 
 from codrive_cli.core.bicycle import rollout
 from codrive_cli.planning import PlanningProblem, make_planner
-from codrive_cli.planning.admm.collision import make_geometry, pair_values
+from codrive_cli.planning.admm.collision import make_geometry, nominal_reach, pair_values
 
 
 class Fixed:
@@ -49,7 +49,8 @@ def test_vehicle_without_neighbours_inside_a_solved_subgraph_keeps_its_ilqr_plan
     alone = make_planner("independent", {}, vehicle, timing).plan(_problem(refs, states))
     controls, traj, gains = alone.controls.copy(), alone.states.copy(), alone.gains.copy()
     tr = planner.options.tracking
-    out = solve_group(states, refs, controls, traj, gains, np.ones(3, bool), np.array(tr.Q), np.array(tr.R),
+    out = solve_group(states, refs, controls, traj, gains, np.ones(3, bool), nominal_reach(3, planner.geometry),
+                      np.array(tr.Q), np.array(tr.R),
                       planner.bounds.umin, planner.bounds.umax, 0.1, 2.8, planner.geometry, planner.params)
     assert out.outer_iterations >= 1 and out.violation <= 1e-3  # the pair was solved, and is clear
     assert np.abs(controls[:2] - alone.controls[:2]).max() > 0.01  # ... by changing its plans
@@ -132,7 +133,8 @@ def _solve_pair_behind_parked(vehicle, timing, line, gap, stall):
     alone = make_planner("independent", {}, vehicle, timing).plan(_problem(refs, states))
     controls, traj, gains = alone.controls.copy(), alone.states.copy(), alone.gains.copy()
     tr = planner.options.tracking
-    out = solve_group(states, refs, controls, traj, gains, np.array([True, False]), np.array(tr.Q), np.array(tr.R),
+    out = solve_group(states, refs, controls, traj, gains, np.array([True, False]), nominal_reach(2, planner.geometry),
+                      np.array(tr.Q), np.array(tr.R),
                       planner.bounds.umin, planner.bounds.umax, 0.1, 2.8, planner.geometry, planner.params)
     return out, traj
 

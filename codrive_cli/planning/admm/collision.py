@@ -24,6 +24,21 @@ Gauss-Newton), h = n . (c_o(tau) - q(tau)) - (1 + margin) sqrt((a n_lon)^2 + (b 
 centre must stay beyond the tangent line of the inflated ellipse that faces it. Same-speed followers are not
 affected (both shift alike) and a parked vehicle stays put (v = 0).
 
+A vehicle's reach (our addition for human drivers). `reach` (N, 2) holds per vehicle [t_r s, d_r m/s^2]: over the
+envelope it may stop as short as braking at d_brake, or reach as far as driving on at its terminal speed for t_r,
+then braking at d_r (a driver's perception-reaction time and comfortable deceleration, as the RSS rules bound the
+other car). With the normal held fixed, a row is linear in each vehicle's shift, so its worst case over that
+interval is an end of it: per row, the ego's shortest stop where moving forward clears the line (n . heading_e >
+0) and its longest reach where it closes it, and the other way round for the ellipse's owner. A driver ahead of a
+taxi is thus taken to stop short, and one whose path a taxi crosses to come on late. That holds where the terminal
+headings cross (more than 30 degrees apart, and from the opposite); along one road, the same way or opposite ways,
+each brakes as planned: there a driver's car-following (IDM) is what brakes it for the vehicle ahead, and a fixed
+normal would turn the reach of a driver passing a taxi in the next lane into a conflict (measured with the reach
+everywhere but behind a leader in its lane: on `city-200-mixed` seeds 0-5, 61-85 % served against 76-84 %, with
+up to 250 safety fallbacks and 3 collisions). A cooperative vehicle brakes as planned, [0, d_brake]
+(`nominal_reach`): both ends coincide and the rows are the single-profile ones above. T_b is the pair's longest
+time to rest, t_r + v / d_r.
+
 Normal at the closest approach (`brake_normal: closest`, Geometry.closest_normals). The terminal normal is
 conservative for a vehicle that would brake past another alongside: a car at 10 m/s whose plan ends 5 m short of a
 taxi parked at the kerb (3.05 m to the side, 1.25 m of box gap) has the taxi ahead-right at tau = 0, so the normal
@@ -136,6 +151,38 @@ def _braking(v, tau, decel):
 
 
 @njit(cache=True, inline="always")
+def _reaching(v, tau, reaction, decel):
+    """Distance [m] covered in tau [s] driving on at speed v for `reaction` [s], then braking at decel, and its
+    derivative w.r.t. v (the module docstring's longest reach)."""
+    if v <= 0.0:
+        return 0.0, 0.0
+    if tau <= reaction:
+        return v * tau, tau
+    s, ds = _braking(v, tau - reaction, decel)
+    return v * reaction + s, reaction + ds
+
+
+def nominal_reach(n: int, geom) -> np.ndarray:
+    """(n, 2) [t_r s, d_r m/s^2] of vehicles that brake as planned: no reaction, the envelope's deceleration."""
+    out = np.zeros((n, 2))
+    out[:, 1] = geom.brake_decel
+    return out
+
+
+@njit(cache=True, inline="always")
+def nominal(geom):
+    """(2,) the reach of one vehicle that brakes as planned (nominal_reach)."""
+    return np.array([0.0, geom.brake_decel])
+
+
+@njit(cache=True, inline="always")
+def reach_distance(v, reach):
+    """The longest distance [m] a vehicle at speed v [m/s] covers before rest under its reach [t_r, d_r]."""
+    v = max(v, 0.0)
+    return v * reach[0] + 0.5 * v * v / reach[1]
+
+
+@njit(cache=True, inline="always")
 def _row(zi, zj, r, ci, si, cj, sj, geom):
     """Step row r of pair (i, j) at states zi, zj (4,) with headings' cosines and sines ci, si, cj, sj: (h,
     gradient w.r.t. zi (4), gradient w.r.t. zj (4))."""
@@ -148,11 +195,21 @@ def _row(zi, zj, r, ci, si, cj, sj, geom):
     return h, a0, a1, a2, 0.0, b0, b1, b2, 0.0
 
 
+@njit(cache=True)
+def stopping_time(zi, zj, geom, ri=None, rj=None):
+    """T_b [s]: the pair's longest time to rest from its terminal speeds under the reaches ri, rj [t_r, d_r] (both
+    or neither: default as planned; 0 without an envelope)."""
+    if ri is None:
+        return _stopping_time(zi, zj, geom, nominal(geom), nominal(geom))
+    return _stopping_time(zi, zj, geom, ri, rj)
+
+
 @njit(cache=True, inline="always")
-def stopping_time(zi, zj, geom):
-    """T_b [s]: the longer stopping time of the pair from its terminal speeds (0 without an envelope)."""
+def _stopping_time(zi, zj, geom, ri, rj):
+    if geom.brake_samples <= 0:
+        return 0.0
     H = zi.shape[0] - 1
-    return max(zi[H, 3], zj[H, 3], 0.0) / geom.brake_decel if geom.brake_samples > 0 else 0.0
+    return max(ri[0] + max(zi[H, 3], 0.0) / ri[1], rj[0] + max(zj[H, 3], 0.0) / rj[1])
 
 
 @njit(cache=True, inline="always")
@@ -265,34 +322,71 @@ def _separating_normals(zi, zj, geom, shifts, trig):
     return out
 
 
+CROSSING_COS = 0.866  # terminal headings within 30 degrees of each other or of the opposite run along one road
+
+
 @njit(cache=True, inline="always")
-def _braking_row(zi, zj, k, r, H, geom, t_stop, trig, normals):
-    """Braking row r of block k >= H: (h, gradient w.r.t. zi (4 values), gradient w.r.t. zj (4 values))."""
+def _pair_reaches(geom, ri, rj, trig):
+    """The reaches the pair's braking rows take: their own where the terminal headings (trig: ci, si, cj, sj)
+    cross, as planned where they run along one road, the same way or opposite ways (module docstring)."""
+    ci, si, cj, sj = trig
+    if abs(ci * cj + si * sj) > CROSSING_COS:
+        return nominal(geom), nominal(geom)
+    return ri, rj
+
+
+@njit(cache=True, inline="always")
+def _shift(v, tau, decel, reach, longest):
+    """A vehicle's shift [m] at braking time tau and its derivative w.r.t. v: its shortest stop (braking at decel)
+    or its longest reach (`_reaching` under reach [t_r, d_r])."""
+    if longest:
+        return _reaching(v, tau, reach[0], reach[1])
+    return _braking(v, tau, decel)
+
+
+@njit(cache=True, inline="always")
+def _braking_row(zi, zj, k, r, H, geom, t_stop, trig, normals, ri, rj):
+    """Braking row r of block k >= H: (h, gradient w.r.t. zi (4 values), gradient w.r.t. zj (4 values)), each
+    vehicle at the end of its reach interval that is worse for the row (module docstring)."""
     decel = geom.brake_decel
     tau = (k - H + 1) * t_stop / geom.brake_samples
-    si_, dsi = _braking(zi[H, 3], tau, decel)
-    sj_, dsj = _braking(zj[H, 3], tau, decel)
     o = circle_offset(geom, r)
     ci, si, cj, sj = trig
     nx, ny, support = normals[r, 0], normals[r, 1], normals[r, 2]
+    along_i = nx * ci + ny * si > 0.0   # i moving forward clears the line (i is the ego of rows 0, 1)
+    along_j = nx * cj + ny * sj > 0.0
     if r < 2:
+        si_, dsi = _shift(zi[H, 3], tau, decel, ri, not along_i)
+        sj_, dsj = _shift(zj[H, 3], tau, decel, rj, along_j)
         return _separating_row(zi[H], zj[H], ci, si, cj, sj, o, si_, dsi, sj_, dsj, nx, ny, support, geom)
+    si_, dsi = _shift(zi[H, 3], tau, decel, ri, along_i)
+    sj_, dsj = _shift(zj[H, 3], tau, decel, rj, not along_j)
     h, b0, b1, b2, b3, a0, a1, a2, a3 = _separating_row(zj[H], zi[H], cj, sj, ci, si, o, sj_, dsj, si_, dsi, nx, ny,
                                                         support, geom)
     return h, a0, a1, a2, a3, b0, b1, b2, b3
 
 
 @njit(cache=True)
-def pair_rows_into(zi, zj, geom, coef_i, coef_j, bound):
+def pair_rows_into(zi, zj, geom, coef_i, coef_j, bound, ri=None, rj=None):
     """Linearise every row of pair (i, j) (braking times and separating normals from the linearisation point,
     then held fixed).
 
-    zi, zj: (H+1, 4) trajectories. Writes coef_i, coef_j (H+M, 4, 4) (row gradients w.r.t. the state of the
+    zi, zj: (H+1, 4) trajectories; ri, rj: their reaches [t_r s, d_r m/s^2] (module docstring; both or neither:
+    default as planned). Writes coef_i, coef_j (H+M, 4, 4) (row gradients w.r.t. the state of the
     block's step, min(k + 1, H)) and bound (H+M, 4) = -h, so that the linearised rows read
     coef_i . dz_i + coef_j . dz_j >= bound.
     """
-    t_stop = stopping_time(zi, zj, geom)
-    rows_at_braking_time(zi, zj, geom, t_stop, normal_shifts(zi, zj, geom, t_stop), coef_i, coef_j, bound)
+    if ri is None:
+        _pair_rows_into(zi, zj, geom, nominal(geom), nominal(geom), coef_i, coef_j, bound)
+    else:
+        _pair_rows_into(zi, zj, geom, ri, rj, coef_i, coef_j, bound)
+
+
+@njit(cache=True)
+def _pair_rows_into(zi, zj, geom, ri, rj, coef_i, coef_j, bound):
+    ri, rj = _pair_reaches(geom, ri, rj, _step_trig(zi, zj, zi.shape[0] - 1))
+    t_stop = _stopping_time(zi, zj, geom, ri, rj)
+    _rows_at_braking_time(zi, zj, geom, t_stop, normal_shifts(zi, zj, geom, t_stop), coef_i, coef_j, bound, ri, rj)
 
 
 @njit(cache=True, inline="always")
@@ -310,8 +404,16 @@ def _store_row(row, k, r, coef_i, coef_j, bound):
 
 
 @njit(cache=True)
-def rows_at_braking_time(zi, zj, geom, t_stop, shifts, coef_i, coef_j, bound):
+def rows_at_braking_time(zi, zj, geom, t_stop, shifts, coef_i, coef_j, bound, ri=None, rj=None):
     """pair_rows_into with the braking times tau_m = m t_stop / M and the normals' shifts (4, 2) given."""
+    if ri is None:
+        _rows_at_braking_time(zi, zj, geom, t_stop, shifts, coef_i, coef_j, bound, nominal(geom), nominal(geom))
+    else:
+        _rows_at_braking_time(zi, zj, geom, t_stop, shifts, coef_i, coef_j, bound, ri, rj)
+
+
+@njit(cache=True)
+def _rows_at_braking_time(zi, zj, geom, t_stop, shifts, coef_i, coef_j, bound, ri, rj):
     H = zi.shape[0] - 1
     for k in range(min(H, coef_i.shape[0])):
         ci, si, cj, sj = _step_trig(zi, zj, k + 1)
@@ -320,14 +422,24 @@ def rows_at_braking_time(zi, zj, geom, t_stop, shifts, coef_i, coef_j, bound):
     if coef_i.shape[0] > H:
         trig = _step_trig(zi, zj, H)
         normals = _separating_normals(zi, zj, geom, shifts, trig)
+        ri, rj = _pair_reaches(geom, ri, rj, trig)
         for k in range(H, coef_i.shape[0]):
             for r in range(4):
-                _store_row(_braking_row(zi, zj, k, r, H, geom, t_stop, trig, normals), k, r, coef_i, coef_j, bound)
+                _store_row(_braking_row(zi, zj, k, r, H, geom, t_stop, trig, normals, ri, rj), k, r, coef_i, coef_j,
+                           bound)
 
 
 @njit(cache=True)
-def pair_values(zi, zj, geom):
-    """(smallest row value h [m], sum of violations max(0, -h) [m]) of pair (i, j) over all blocks."""
+def pair_values(zi, zj, geom, ri=None, rj=None):
+    """(smallest row value h [m], sum of violations max(0, -h) [m]) of pair (i, j) over all blocks; ri, rj: their
+    reaches [t_r s, d_r m/s^2] (both or neither: default as planned)."""
+    if ri is None:
+        return _pair_values(zi, zj, geom, nominal(geom), nominal(geom))
+    return _pair_values(zi, zj, geom, ri, rj)
+
+
+@njit(cache=True)
+def _pair_values(zi, zj, geom, ri, rj):
     H = zi.shape[0] - 1
     best = np.inf
     total = 0.0
@@ -339,12 +451,13 @@ def pair_values(zi, zj, geom):
             if h < 0.0:
                 total -= h
     if geom.brake_samples > 0:
-        t_stop = stopping_time(zi, zj, geom)
         trig = _step_trig(zi, zj, H)
+        ri, rj = _pair_reaches(geom, ri, rj, trig)
+        t_stop = _stopping_time(zi, zj, geom, ri, rj)
         normals = _separating_normals(zi, zj, geom, normal_shifts(zi, zj, geom, t_stop), trig)
         for k in range(H, H + geom.brake_samples):
             for r in range(4):
-                h = _braking_row(zi, zj, k, r, H, geom, t_stop, trig, normals)[0]
+                h = _braking_row(zi, zj, k, r, H, geom, t_stop, trig, normals, ri, rj)[0]
                 best = min(best, h)
                 if h < 0.0:
                     total -= h

@@ -38,7 +38,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from codrive_cli.planning.admm.collision import n_blocks, pair_rows_into, pair_values
+from codrive_cli.planning.admm.collision import n_blocks, nominal_reach, pair_rows_into, pair_values, reach_distance
 from codrive_cli.planning.admm.consensus import admm_solve, build_adjacency
 from codrive_cli.planning.admm.dynamics import accel_floor, linearize, steer_limit
 from codrive_cli.planning.admm.ilqr import add_state_gradient, add_state_hessian, tracking_cost
@@ -111,21 +111,23 @@ def come_close(zi, zj, cutoff):
 
 
 @njit(cache=True)
-def come_close_braking(zi, zj, cutoff, geom):
-    """come_close, or terminal states within cutoff plus both braking distances (v^2 / 2 d): the braking envelope's
-    rows (collision.py) reach that far, so a pair closing at speed gets its rows before it is too late to brake."""
+def come_close_braking(zi, zj, cutoff, geom, ri, rj):
+    """come_close, or terminal states within cutoff plus both longest reaches (collision.reach_distance; v^2 / 2 d
+    for a cooperative vehicle): the braking envelope's rows (collision.py) reach that far, so a pair closing at
+    speed gets its rows before it is too late to brake."""
     if come_close(zi, zj, cutoff):
         return True
     if geom.brake_samples <= 0:
         return False
     H = zi.shape[0] - 1
-    reach = cutoff + (max(zi[H, 3], 0.0) ** 2 + max(zj[H, 3], 0.0) ** 2) / (2.0 * geom.brake_decel)
+    reach = cutoff + reach_distance(zi[H, 3], ri) + reach_distance(zj[H, 3], rj)
     return (zi[H, 0] - zj[H, 0]) ** 2 + (zi[H, 1] - zj[H, 1]) ** 2 < reach * reach
 
 
 @njit(cache=True)
-def merit_terms(traj, controls, refs, moving, Q, R, path_frame, geom, cutoff):
-    """(total tracking cost, total violation [m], min row value [m]) of a subgraph's trajectories (n, H+1, 4)."""
+def merit_terms(traj, controls, refs, moving, Q, R, path_frame, geom, reach, cutoff):
+    """(total tracking cost, total violation [m], min row value [m]) of a subgraph's trajectories (n, H+1, 4);
+    reach (n, 2): the vehicles' reaches (collision.py)."""
     n = traj.shape[0]
     cost = 0.0
     for i in range(n):
@@ -134,15 +136,15 @@ def merit_terms(traj, controls, refs, moving, Q, R, path_frame, geom, cutoff):
     min_h = np.inf
     for i in range(n):
         for j in range(i + 1, n):
-            if (moving[i] or moving[j]) and come_close_braking(traj[i], traj[j], cutoff, geom):
-                h, v = pair_values(traj[i], traj[j], geom)
+            if (moving[i] or moving[j]) and come_close_braking(traj[i], traj[j], cutoff, geom, reach[i], reach[j]):
+                h, v = pair_values(traj[i], traj[j], geom, reach[i], reach[j])
                 viol += v
                 min_h = min(min_h, h)
     return cost, viol, min_h
 
 
 @njit(cache=True)
-def grow_pairs(traj, moving, cutoff, geom, flag, pair_veh, u):
+def grow_pairs(traj, moving, cutoff, geom, reach, flag, pair_veh, u):
     """Append newly close pairs; returns (pair_veh, u) grown (old rows and multipliers kept in place).
 
     u: (P, 2, NB, 4) multipliers."""
@@ -151,7 +153,8 @@ def grow_pairs(traj, moving, cutoff, geom, flag, pair_veh, u):
     extra = 0
     for i in range(n):
         for j in range(i + 1, n):
-            if not flag[i, j] and (moving[i] or moving[j]) and come_close_braking(traj[i], traj[j], cutoff, geom):
+            if not flag[i, j] and (moving[i] or moving[j]) and come_close_braking(traj[i], traj[j], cutoff, geom,
+                                                                                  reach[i], reach[j]):
                 extra += 1
     if extra == 0:
         return pair_veh, u
@@ -163,7 +166,8 @@ def grow_pairs(traj, moving, cutoff, geom, flag, pair_veh, u):
     q = P
     for i in range(n):
         for j in range(i + 1, n):
-            if not flag[i, j] and (moving[i] or moving[j]) and come_close_braking(traj[i], traj[j], cutoff, geom):
+            if not flag[i, j] and (moving[i] or moving[j]) and come_close_braking(traj[i], traj[j], cutoff, geom,
+                                                                                  reach[i], reach[j]):
                 flag[i, j] = True
                 new_pv[q, 0] = i
                 new_pv[q, 1] = j
@@ -209,14 +213,15 @@ def state_hessians_into(refs, Q, path_frame, sigma, W):
 
 
 @njit(cache=True)
-def linearize_pairs(traj, pair_veh, geom, activation, coef, beta):
+def linearize_pairs(traj, pair_veh, geom, reach, activation, coef, beta):
     """Collision rows of every pair: coef (P, 2, NB, 4, 4), beta (P, NB, 4) (collision.pair_rows_into).
 
     Rows clearer than `activation` [m] at the linearisation point are switched off (beta = -inf, no gradient):
     they cannot bind within one step, and leaving them out saves the ADMM their work and their damping.
     """
     for p in range(pair_veh.shape[0]):
-        pair_rows_into(traj[pair_veh[p, 0]], traj[pair_veh[p, 1]], geom, coef[p, 0], coef[p, 1], beta[p])
+        i, j = pair_veh[p, 0], pair_veh[p, 1]
+        pair_rows_into(traj[i], traj[j], geom, coef[p, 0], coef[p, 1], beta[p], reach[i], reach[j])
         for k in range(beta.shape[1]):
             for r in range(4):
                 if -beta[p, k, r] > activation:
@@ -256,9 +261,9 @@ def interaction_labels(traj, moving, distance):
 
 
 @njit(cache=True)
-def relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, dt, b, geom, params):
-    """The re-linearisation loop from the start (controls, traj, gains), which it updates in place. Returns a
-    LoopResult."""
+def relinearize(states0, refs, controls, traj, gains, moving, reach, Q, R, umin, umax, dt, b, geom, params):
+    """The re-linearisation loop from the start (controls, traj, gains), which it updates in place; reach (n, 2):
+    the vehicles' reaches (collision.py). Returns a LoopResult."""
     rho, rho_u, sigma, penalty = params.rho, params.rho_input, params.sigma, params.penalty
     tol_p, tol_d, cost_tol, viol_tol = (params.primal_tolerance, params.dual_tolerance, params.cost_tolerance,
                                         params.violation_tolerance)
@@ -298,7 +303,7 @@ def relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, 
     history = np.empty((admm_iters, 3))
     new_traj = np.empty((n, H + 1, 4))
     new_controls = np.empty((n, H, 2))
-    cost, viol, min_h = merit_terms(traj, controls, refs, moving, Q, R, path_frame, geom, cutoff)
+    cost, viol, min_h = merit_terms(traj, controls, refs, moving, Q, R, path_frame, geom, reach, cutoff)
     merit = cost + penalty * viol
     total_admm = 0
     primal = 0.0
@@ -307,7 +312,7 @@ def relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, 
     best_worst = max(0.0, -min_h)  # the best worst-row violation so far [m], and outer iterations without progress
     stalled = 0
     for _ in range(outer_iters):
-        pair_veh, u = grow_pairs(traj, moving, cutoff, geom, flag, pair_veh, u)
+        pair_veh, u = grow_pairs(traj, moving, cutoff, geom, reach, flag, pair_veh, u)
         P = pair_veh.shape[0]
         if P == 0:
             break
@@ -316,7 +321,7 @@ def relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, 
         w_in[:] = 0.0
         coef = np.empty((P, 2, NB, 4, 4))
         beta = np.empty((P, NB, 4))
-        linearize_pairs(traj, pair_veh, geom, activation, coef, beta)
+        linearize_pairs(traj, pair_veh, geom, reach, activation, coef, beta)
         adj_start, adj_pair, adj_side = build_adjacency(pair_veh, n)
         y = np.zeros((P, 2, NB, 4))
         rho_prev = rho
@@ -360,7 +365,8 @@ def relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, 
                     else:
                         for c in range(4):
                             new_traj[i, k + 1, c] = traj[i, k + 1, c]
-            c_new, v_new, h_new = merit_terms(new_traj, new_controls, refs, moving, Q, R, path_frame, geom, cutoff)
+            c_new, v_new, h_new = merit_terms(new_traj, new_controls, refs, moving, Q, R, path_frame, geom, reach,
+                                              cutoff)
             m_new = c_new + penalty * v_new
             if m_new < merit:
                 accepted = True
@@ -422,20 +428,22 @@ class LinearizedOCP(NamedTuple):
 
 
 def linearized_ocp(traj, controls, refs, moving, Q, R, sigma, umin, umax, dt, b, geom, cutoff,
-                   activation=np.inf, v_min=-np.inf, grip=np.inf, path_frame=False) -> LinearizedOCP:
-    """Build the subproblem solve_group would pose at (traj (n, H+1, 4), controls (n, H, 2))."""
+                   activation=np.inf, v_min=-np.inf, grip=np.inf, path_frame=False, reach=None) -> LinearizedOCP:
+    """Build the subproblem solve_group would pose at (traj (n, H+1, 4), controls (n, H, 2)); reach (n, 2) the
+    vehicles' reaches (default: all cooperative, collision.nominal_reach)."""
     n, H = controls.shape[:2]
+    reach = nominal_reach(n, geom) if reach is None else np.asarray(reach, dtype=np.float64)
     A, B = np.empty((n, H, 4, 4)), np.empty((n, H, 4, 2))
     w, r = np.empty((n, H + 1, 4)), np.empty((n, H, 2))
     lo, hi = np.empty((n, H, 2)), np.empty((n, H, 2))
     Q, R = np.asarray(Q, float), np.asarray(R, float)
     linearize_group(traj, controls, refs, Q, R, bool(path_frame), np.asarray(umin, float), np.asarray(umax, float),
                     v_min, grip, dt, b, A, B, w, r, lo, hi)
-    pair_veh, _ = grow_pairs(traj, moving, cutoff, geom, np.zeros((n, n), dtype=np.bool_), np.empty((0, 2), np.int64),
-                             np.zeros((0, 2, n_blocks(geom, H), 4)))
+    pair_veh, _ = grow_pairs(traj, moving, cutoff, geom, reach, np.zeros((n, n), dtype=np.bool_),
+                             np.empty((0, 2), np.int64), np.zeros((0, 2, n_blocks(geom, H), 4)))
     nb = n_blocks(geom, H)
     coef, beta = np.empty((len(pair_veh), 2, nb, 4, 4)), np.empty((len(pair_veh), nb, 4))
-    linearize_pairs(traj, pair_veh, geom, activation, coef, beta)
+    linearize_pairs(traj, pair_veh, geom, reach, activation, coef, beta)
     W = np.empty((n, H + 1, 4, 4))
     state_hessians_into(np.ascontiguousarray(refs, dtype=np.float64), Q, bool(path_frame), float(sigma), W)
     return LinearizedOCP(A, B, W, w, 2 * R, r, lo, hi, moving, pair_veh, coef, beta)

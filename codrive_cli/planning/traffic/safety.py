@@ -34,7 +34,7 @@ import numpy as np
 from numba import njit
 from scipy.spatial import cKDTree
 
-from codrive_cli.planning.admm.collision import Geometry, pair_values
+from codrive_cli.planning.admm.collision import Geometry, nominal_reach, pair_values
 from codrive_cli.core.bicycle import step_state
 
 
@@ -71,13 +71,19 @@ def close_mask(traj, pairs, distance, brake_decel=0.0):
     return out
 
 
+def pair_min_rows(traj: np.ndarray, pairs: np.ndarray, geom: Geometry, reach: np.ndarray | None = None) -> np.ndarray:
+    """(P,) smallest collision-row value h [m] of each pair over all blocks (< 0: violated); reach (N, 2): the
+    vehicles' reaches in the braking envelope (admm/collision.py; default: every vehicle brakes as planned)."""
+    return _pair_min_rows(traj, pairs, geom, nominal_reach(len(traj), geom) if reach is None else reach)
+
+
 @njit(cache=True)
-def pair_min_rows(traj, pairs, geom):
-    """(P,) smallest collision-row value h [m] of each pair over all blocks (< 0: violated)."""
+def _pair_min_rows(traj, pairs, geom, reach):
     P = pairs.shape[0]
     out = np.empty(P)
     for p in range(P):
-        out[p] = pair_values(traj[pairs[p, 0]], traj[pairs[p, 1]], geom)[0]
+        i, j = pairs[p, 0], pairs[p, 1]
+        out[p] = pair_values(traj[i], traj[j], geom, reach[i], reach[j])[0]
     return out
 
 

@@ -189,20 +189,21 @@ def _give_way(z, u, s_stop, decel, umin, umax, dt, b, new_z, new_u):
 
 
 @njit(cache=True)
-def violated_pairs(traj, moving, geom, cutoff):
+def violated_pairs(traj, moving, geom, reach, cutoff):
     """(n, n) bool, set at [i, j] for i < j: the pair, one of them moving, has violated collision rows (braking
     envelope included). Computed once for both alternative starts."""
     n = traj.shape[0]
     out = np.zeros((n, n), dtype=np.bool_)
     for i in range(n):
         for j in range(i + 1, n):
-            out[i, j] = ((moving[i] or moving[j]) and come_close_braking(traj[i], traj[j], cutoff, geom)
-                         and pair_values(traj[i], traj[j], geom)[1] > 0.0)
+            out[i, j] = ((moving[i] or moving[j]) and come_close_braking(traj[i], traj[j], cutoff, geom, reach[i],
+                                                                          reach[j])
+                         and pair_values(traj[i], traj[j], geom, reach[i], reach[j])[1] > 0.0)
     return out
 
 
 @njit(cache=True)
-def solve_group(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, dt, b, geom, params):
+def solve_group(states0, refs, controls, traj, gains, moving, reach, Q, R, umin, umax, dt, b, geom, params):
     """Cooperative solve of one subgraph from its iLQR plans (controls, traj, gains updated in place).
 
     When the iLQR plans violate collision rows, the loop also runs from the yielding start (`yielding_start`,
@@ -211,46 +212,46 @@ def solve_group(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, 
     swerving), the yielding start one car behind the other where the pair is symmetric, the braking start the
     solutions that the others miss when plans overlap deeply. (Running the braking start always doubled the work
     of dense traffic for no gain where the first already converged clear.)
-    Returns GroupStats.
+    reach (n, 2): the vehicles' reaches (admm/collision.py). Returns GroupStats.
     """
     cutoff = params.pair_cutoff
-    cost, viol, min_row = merit_terms(traj, controls, refs, moving, Q, R, params.path_frame, geom, cutoff)
+    cost, viol, min_row = merit_terms(traj, controls, refs, moving, Q, R, params.path_frame, geom, reach, cutoff)
     if min_row > params.row_activation:   # every row is off at the iLQR plans: they already solve the subgraph
         return GroupStats(0, 0, 0.0, 0.0, 0.0, min_row, cost, 0)
     if viol <= 0.0:
-        out = relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, dt, b, geom, params)
+        out = relinearize(states0, refs, controls, traj, gains, moving, reach, Q, R, umin, umax, dt, b, geom, params)
         return GroupStats(out.outer_iterations, out.admm_iterations, out.primal, out.dual, out.violation,
                           out.min_row, out.cost, out.pairs)
     yield_traj = np.empty_like(traj)
     yield_controls = np.empty_like(controls)
     brake_traj = np.empty_like(traj)
     brake_controls = np.empty_like(controls)
-    violated = violated_pairs(traj, moving, geom, cutoff)
+    violated = violated_pairs(traj, moving, geom, reach, cutoff)
     yielding = params.yield_start and yielding_start(traj, controls, moving, violated, umin, umax, dt, b, geom,
                                                   yield_traj, yield_controls)
     braking = braking_start(traj, controls, moving, violated, umin, umax, dt, b, brake_traj, brake_controls)
     start_gains = gains.copy()
-    out = relinearize(states0, refs, controls, traj, gains, moving, Q, R, umin, umax, dt, b, geom, params)
+    out = relinearize(states0, refs, controls, traj, gains, moving, reach, Q, R, umin, umax, dt, b, geom, params)
     admm_iterations = out.admm_iterations
     if yielding:
         out, its = _better_of(out, states0, refs, controls, traj, gains, yield_controls, yield_traj,
-                              start_gains.copy(), moving, Q, R, umin, umax, dt, b, geom, params)
+                              start_gains.copy(), moving, reach, Q, R, umin, umax, dt, b, geom, params)
         admm_iterations += its
     if braking and out.violation >= params.violation_tolerance:
         out, its = _better_of(out, states0, refs, controls, traj, gains, brake_controls, brake_traj, start_gains,
-                              moving, Q, R, umin, umax, dt, b, geom, params)
+                              moving, reach, Q, R, umin, umax, dt, b, geom, params)
         admm_iterations += its
     return GroupStats(out.outer_iterations, admm_iterations, out.primal, out.dual, out.violation, out.min_row,
                       out.cost, out.pairs)
 
 
 @njit(cache=True)
-def _better_of(out, states0, refs, controls, traj, gains, alt_controls, alt_traj, alt_gains, moving, Q, R, umin, umax,
-               dt, b, geom, params):
+def _better_of(out, states0, refs, controls, traj, gains, alt_controls, alt_traj, alt_gains, moving, reach, Q, R,
+               umin, umax, dt, b, geom, params):
     """Run the loop from the alternative start; keep whichever of it and the current result (`out`, already in
     controls, traj, gains) has the lower merit. Returns (that LoopResult, the new run's ADMM iterations)."""
-    alt = relinearize(states0, refs, alt_controls, alt_traj, alt_gains, moving, Q, R, umin, umax, dt, b, geom,
-                       params)
+    alt = relinearize(states0, refs, alt_controls, alt_traj, alt_gains, moving, reach, Q, R, umin, umax, dt, b,
+                      geom, params)
     if alt.merit < out.merit:
         controls[:] = alt_controls
         traj[:] = alt_traj
@@ -260,7 +261,7 @@ def _better_of(out, states0, refs, controls, traj, gains, alt_controls, alt_traj
 
 
 @njit(cache=True, parallel=True)
-def solve_groups(starts, states0, refs, controls, traj, gains, moving, Q, R, umin, umax, dt, b, geom, params,
+def solve_groups(starts, states0, refs, controls, traj, gains, moving, reach, Q, R, umin, umax, dt, b, geom, params,
                  stats):
     """Solve subgraphs g = 0..G-1 (vehicles starts[g]:starts[g+1] of the permuted arrays) in parallel.
 
@@ -270,8 +271,8 @@ def solve_groups(starts, states0, refs, controls, traj, gains, moving, Q, R, umi
     for g in prange(G):
         s = starts[g]
         e = starts[g + 1]
-        out = solve_group(states0[s:e], refs[s:e], controls[s:e], traj[s:e], gains[s:e], moving[s:e], Q, R,
-                          umin, umax, dt, b, geom, params)
+        out = solve_group(states0[s:e], refs[s:e], controls[s:e], traj[s:e], gains[s:e], moving[s:e], reach[s:e],
+                          Q, R, umin, umax, dt, b, geom, params)
         stats[g, 0] = out.outer_iterations
         stats[g, 1] = out.admm_iterations
         stats[g, 2] = out.primal
