@@ -130,10 +130,13 @@ def many_to_many(indptr, indices, weights, hubs, group_ptr, group_src, src_node,
 
 @njit(cache=True, parallel=True)
 def pair_searches(indptr, indices, weights, hubs, group_ptr, pair_of, src_node, src_tail, src_chain, src_pos,
-                   dst_node, dst_hub, dst_head, dst_chain, dst_pos, limit, out):
+                   dst_node, dst_hub, dst_head, dst_chain, dst_pos, limit, width, n_buckets, out):
     """out[p] [m] for pairs p = pair_of[group_ptr[g]:group_ptr[g + 1]] leaving source hub hubs[g]: one search per
-    hub, stopped as soon as that group's target hubs are settled (cheap for short legs)."""
+    hub, stopped as soon as that group's target hubs are settled (cheap for short legs). width > 0: bucket-queue
+    searches (_search_buckets, n_buckets buckets: the same distances, ~10x faster on the city's 68,000-hub graph,
+    where the run's direct ride times took 16 s of a 20-minute city-1000), else the binary heap."""
     n = indptr.shape[0] - 1
+    m = indices.shape[0] + 1
     for g in prange(hubs.shape[0]):
         is_target = np.zeros(n, np.bool_)
         count = 0
@@ -142,7 +145,12 @@ def pair_searches(indptr, indices, weights, hubs, group_ptr, pair_of, src_node, 
             if not is_target[h]:
                 is_target[h] = True
                 count += 1
-        dist = _bounded_dijkstra(indptr, indices, weights, hubs[g], limit, is_target, count)
+        if width > 0:
+            dist = np.full(n, np.inf)
+            _search_buckets(indptr, indices, weights, hubs[g], limit, width, np.full(n_buckets, -1, np.int64),
+                            np.empty(m, np.int64), np.empty(m, np.int64), dist, is_target, count)
+        else:
+            dist = _bounded_dijkstra(indptr, indices, weights, hubs[g], limit, is_target, count)
         for k in range(group_ptr[g], group_ptr[g + 1]):
             p = pair_of[k]
             value = src_tail[p] + dist[dst_hub[p]] + dst_head[p]
@@ -229,12 +237,15 @@ def _search_tree(indptr, indices, weights, source, limit, dist, key, val):
 
 
 @njit(cache=True)
-def _search_buckets(indptr, indices, weights, source, limit, width, head, e_node, e_next, dist):
+def _search_buckets(indptr, indices, weights, source, limit, width, head, e_node, e_next, dist, is_target,
+                    n_targets):
     """_search_tree with a bucket queue (Dial): buckets of `width` [m] at most half the shortest edge, so a node's
     label is final once its bucket comes up (relaxing it lands at least two buckets later) and no heap is kept.
 
     head: (B,) -1 filled, B > longest edge / width + 1 (the buckets form a ring); e_node / e_next: (nnz + 1,)
     scratch for the buckets' linked entries; dist: (H,) np.inf beforehand. Same distances as the heap, ~3x faster.
+    n_targets > 0: stop once that many nodes flagged in is_target (H,) bool are settled (their flags are cleared;
+    other labels are then upper bounds); 0: settle everything up to limit (is_target unread).
     """
     n_buckets = head.shape[0]
     e_node[0], e_next[0], head[0] = source, -1, 0
@@ -250,6 +261,11 @@ def _search_buckets(indptr, indices, weights, source, limit, width, head, e_node
             d = dist[u]
             if int(d / width) != b:
                 continue  # stale: u got a shorter label, in an earlier bucket
+            if n_targets > 0 and is_target[u]:
+                is_target[u] = False
+                n_targets -= 1
+                if n_targets == 0:
+                    return
             for e in range(indptr[u], indptr[u + 1]):
                 v = indices[e]
                 nd = d + weights[e]
@@ -276,7 +292,7 @@ def many_to_many_limits(indptr, indices, weights, hubs, hub_limit, group_ptr, gr
         dist = np.full(n, np.inf)
         if width > 0:
             _search_buckets(indptr, indices, weights, hubs[g], hub_limit[g], width, np.full(n_buckets, -1, np.int64),
-                            np.empty(m, np.int64), np.empty(m, np.int64), dist)
+                            np.empty(m, np.int64), np.empty(m, np.int64), dist, np.zeros(0, np.bool_), 0)
         else:
             _search_tree(indptr, indices, weights, hubs[g], hub_limit[g], dist, np.empty(m), np.empty(m, np.int64))
         _write_rows(out, group_src[group_ptr[g]:group_ptr[g + 1]], dist, src_limit, src_node, src_tail, src_chain,

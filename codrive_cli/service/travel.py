@@ -112,8 +112,9 @@ class RoadTravel:
         g, q_hub, q_tail, q_pos, o_hub, o_head, o_pos = self._search_ends(src, dst, backward=False)
         hubs, group_ptr, order = _groups(q_hub)
         chain = self.contraction.chain
+        width, n_buckets = self._buckets()
         pair_searches(g[0], g[1], g[2], hubs, group_ptr, order, src, q_tail, chain[src], q_pos,
-                      dst, o_hub, o_head, chain[dst], o_pos, float(limit_m), out)
+                      dst, o_hub, o_head, chain[dst], o_pos, float(limit_m), width, n_buckets, out)
         return self._correct_pairs(src, dst, out) if self.local_radius_m > 0 else out
 
     def bounded_distances(self, src: np.ndarray, dst: np.ndarray, limit_m: np.ndarray,

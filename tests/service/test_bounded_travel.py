@@ -75,3 +75,21 @@ def test_bounded_batch_matrix_gives_the_same_assignments(town, seed):
     ra, rbb = assign_rtv(placed, ru, new, unbounded, c, now=20.0), assign_rtv(placed, rb, new, bounded, c, now=20.0)
     assert ra.vehicle.tolist() == rbb.vehicle.tolist()
     assert ra.stats["objective"] == pytest.approx(rbb.stats["objective"])
+
+
+def test_pair_searches_by_buckets_match_the_heap(town):
+    # the pair searches' bucket queue stops at its targets with the heap's distances, bit for bit, bounded or not
+    rng = np.random.default_rng(11)
+    nodes = town.spawn_nodes()
+    src, dst = rng.choice(nodes, 300), rng.choice(nodes, 300)
+    dst[:40] = src[:40]                               # shared origins and destinations, and sources sharing hubs
+    src[40:80] = src[80:120]
+    travel = RoadTravel(town, 10.0)
+    assert travel._buckets()[0] > 0
+    buckets = [travel.pair_distances(src, dst), travel.pair_distances(src, dst, limit_m=300.0)]
+    travel._bucket_spec = (0.0, 1)
+    heap = [travel.pair_distances(src, dst), travel.pair_distances(src, dst, limit_m=300.0)]
+    for a, b in zip(buckets, heap):
+        np.testing.assert_array_equal(a, b)
+    assert np.isinf(buckets[1]).any() and np.isfinite(buckets[1]).any()
+    np.testing.assert_array_equal(buckets[0], np.diagonal(travel.node_distances(src, dst)))
