@@ -384,9 +384,24 @@ def pair_rows_into(zi, zj, geom, coef_i, coef_j, bound, ri=None, rj=None):
 
 @njit(cache=True)
 def _pair_rows_into(zi, zj, geom, ri, rj, coef_i, coef_j, bound):
+    pair_rows_with(zi, zj, geom, ri, rj, pair_shifts(zi, zj, geom, ri, rj), coef_i, coef_j, bound)
+
+
+@njit(cache=True)
+def pair_shifts(zi, zj, geom, ri, rj):
+    """(4, 2) the normals' shifts (normal_shifts) of pair (i, j) under reaches ri, rj, at the pair's braking time:
+    what pair_values and pair_rows_into take from the terminal states (H, 4) alone, and the golden sections that
+    find them were two thirds of those kernels' work; pair_values_with and pair_rows_with take them given."""
+    ri, rj = _pair_reaches(geom, ri, rj, _step_trig(zi, zj, zi.shape[0] - 1))
+    return normal_shifts(zi, zj, geom, _stopping_time(zi, zj, geom, ri, rj))
+
+
+@njit(cache=True)
+def pair_rows_with(zi, zj, geom, ri, rj, shifts, coef_i, coef_j, bound):
+    """pair_rows_into with the pair's shifts (4, 2) given (pair_shifts of the same zi, zj, ri, rj)."""
     ri, rj = _pair_reaches(geom, ri, rj, _step_trig(zi, zj, zi.shape[0] - 1))
     t_stop = _stopping_time(zi, zj, geom, ri, rj)
-    _rows_at_braking_time(zi, zj, geom, t_stop, normal_shifts(zi, zj, geom, t_stop), coef_i, coef_j, bound, ri, rj)
+    _rows_at_braking_time(zi, zj, geom, t_stop, shifts, coef_i, coef_j, bound, ri, rj)
 
 
 @njit(cache=True, inline="always")
@@ -440,6 +455,15 @@ def pair_values(zi, zj, geom, ri=None, rj=None):
 
 @njit(cache=True)
 def _pair_values(zi, zj, geom, ri, rj):
+    if geom.brake_samples > 0:
+        return pair_values_with(zi, zj, geom, ri, rj, pair_shifts(zi, zj, geom, ri, rj))
+    return pair_values_with(zi, zj, geom, ri, rj, np.zeros((4, 2)))
+
+
+@njit(cache=True)
+def pair_values_with(zi, zj, geom, ri, rj, shifts):
+    """pair_values with the pair's shifts (4, 2) given (pair_shifts of the same zi, zj, ri, rj; unread without a
+    braking envelope)."""
     H = zi.shape[0] - 1
     best = np.inf
     total = 0.0
@@ -454,7 +478,7 @@ def _pair_values(zi, zj, geom, ri, rj):
         trig = _step_trig(zi, zj, H)
         ri, rj = _pair_reaches(geom, ri, rj, trig)
         t_stop = _stopping_time(zi, zj, geom, ri, rj)
-        normals = _separating_normals(zi, zj, geom, normal_shifts(zi, zj, geom, t_stop), trig)
+        normals = _separating_normals(zi, zj, geom, shifts, trig)
         for k in range(H, H + geom.brake_samples):
             for r in range(4):
                 h = _braking_row(zi, zj, k, r, H, geom, t_stop, trig, normals, ri, rj)[0]

@@ -38,7 +38,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from codrive_cli.planning.admm.collision import n_blocks, nominal_reach, pair_rows_into, pair_values, reach_distance
+from codrive_cli.planning.admm.collision import (n_blocks, nominal_reach, pair_rows_into, pair_rows_with, pair_shifts,
+                                                pair_values_with, reach_distance)
 from codrive_cli.planning.admm.consensus import admm_solve, build_adjacency
 from codrive_cli.planning.admm.dynamics import accel_floor, linearize, steer_limit
 from codrive_cli.planning.admm.ilqr import add_state_gradient, add_state_hessian, tracking_cost
@@ -129,18 +130,44 @@ def merit_terms(traj, controls, refs, moving, Q, R, path_frame, geom, reach, cut
     """(total tracking cost, total violation [m], min row value [m]) of a subgraph's trajectories (n, H+1, 4);
     reach (n, 2): the vehicles' reaches (collision.py)."""
     n = traj.shape[0]
+    viol, min_h = pair_merits(traj, moving, geom, reach, cutoff, np.zeros((n, n, 4, 2)), np.zeros((n, n), np.bool_),
+                              np.empty((n, n), np.bool_))
+    return merit_cost(traj, controls, refs, Q, R, path_frame), viol, min_h
+
+
+@njit(cache=True)
+def merit_cost(traj, controls, refs, Q, R, path_frame):
+    """The merit's total tracking cost of a subgraph's trajectories (n, H+1, 4) and controls (n, H, 2)."""
     cost = 0.0
-    for i in range(n):
+    for i in range(traj.shape[0]):
         cost += tracking_cost(traj[i], controls[i], refs[i], Q, R, path_frame)
+    return cost
+
+
+@njit(cache=True)
+def pair_merits(traj, moving, geom, reach, cutoff, shifts, known, violated):
+    """(total violation [m], min row value [m]) over the close pairs of a subgraph's trajectories (n, H+1, 4), the
+    merit's rows (merit_terms).
+
+    shifts (n, n, 4, 2), known (n, n) bool: the pairs' normal shifts at traj (collision.pair_shifts), read where
+    known[i, j] (i < j) and else computed there and stored: the loop keeps them for the pairs whose trajectories a
+    step leaves, and the linearisation at the accepted point reads them (the same values, their golden sections
+    once). violated (n, n) bool receives at [i, j] whether the pair is close and violated (violated_pairs)."""
+    n = traj.shape[0]
     viol = 0.0
     min_h = np.inf
     for i in range(n):
         for j in range(i + 1, n):
+            violated[i, j] = False
             if (moving[i] or moving[j]) and come_close_braking(traj[i], traj[j], cutoff, geom, reach[i], reach[j]):
-                h, v = pair_values(traj[i], traj[j], geom, reach[i], reach[j])
+                if geom.brake_samples > 0 and not known[i, j]:
+                    shifts[i, j] = pair_shifts(traj[i], traj[j], geom, reach[i], reach[j])
+                    known[i, j] = True
+                h, v = pair_values_with(traj[i], traj[j], geom, reach[i], reach[j], shifts[i, j])
                 viol += v
                 min_h = min(min_h, h)
-    return cost, viol, min_h
+                violated[i, j] = v > 0.0
+    return viol, min_h
 
 
 @njit(cache=True)
@@ -232,6 +259,25 @@ def linearize_pairs(traj, pair_veh, geom, reach, activation, coef, beta):
 
 
 @njit(cache=True)
+def linearize_pairs_with(traj, pair_veh, geom, reach, activation, coef, beta, shifts, known):
+    """linearize_pairs with the pairs' normal shifts read from shifts (n, n, 4, 2) where known (n, n) (computed and
+    stored where not: pair_merits)."""
+    for p in range(pair_veh.shape[0]):
+        i, j = pair_veh[p, 0], pair_veh[p, 1]
+        if geom.brake_samples > 0 and not known[i, j]:
+            shifts[i, j] = pair_shifts(traj[i], traj[j], geom, reach[i], reach[j])
+            known[i, j] = True
+        pair_rows_with(traj[i], traj[j], geom, reach[i], reach[j], shifts[i, j], coef[p, 0], coef[p, 1], beta[p])
+        for k in range(beta.shape[1]):
+            for r in range(4):
+                if -beta[p, k, r] > activation:
+                    beta[p, k, r] = -np.inf
+                    for s in range(2):
+                        for c in range(4):
+                            coef[p, s, k, r, c] = 0.0
+
+
+@njit(cache=True)
 def _root(parent, a):
     while parent[a] != a:
         parent[a] = parent[parent[a]]
@@ -264,6 +310,21 @@ def interaction_labels(traj, moving, distance):
 def relinearize(states0, refs, controls, traj, gains, moving, reach, Q, R, umin, umax, dt, b, geom, params):
     """The re-linearisation loop from the start (controls, traj, gains), which it updates in place; reach (n, 2):
     the vehicles' reaches (collision.py). Returns a LoopResult."""
+    n = traj.shape[0]
+    shifts = np.zeros((n, n, 4, 2))
+    known = np.zeros((n, n), np.bool_)
+    viol, min_h = pair_merits(traj, moving, geom, reach, params.pair_cutoff, shifts, known,
+                              np.empty((n, n), np.bool_))
+    cost = merit_cost(traj, controls, refs, Q, R, params.path_frame)
+    return relinearize_from(states0, refs, controls, traj, gains, moving, reach, Q, R, umin, umax, dt, b, geom, params,
+                            cost, viol, min_h, shifts, known)
+
+
+@njit(cache=True)
+def relinearize_from(states0, refs, controls, traj, gains, moving, reach, Q, R, umin, umax, dt, b, geom, params,
+                     cost, viol, min_h, shifts, known):
+    """relinearize with the start's merit terms given (merit_terms: cost, viol, min_h) and its pairs' normal shifts
+    (pair_merits: shifts, known, updated in place)."""
     rho, rho_u, sigma, penalty = params.rho, params.rho_input, params.sigma, params.penalty
     tol_p, tol_d, cost_tol, viol_tol = (params.primal_tolerance, params.dual_tolerance, params.cost_tolerance,
                                         params.violation_tolerance)
@@ -303,7 +364,10 @@ def relinearize(states0, refs, controls, traj, gains, moving, reach, Q, R, umin,
     history = np.empty((admm_iters, 3))
     new_traj = np.empty((n, H + 1, 4))
     new_controls = np.empty((n, H, 2))
-    cost, viol, min_h = merit_terms(traj, controls, refs, moving, Q, R, path_frame, geom, reach, cutoff)
+    new_shifts = np.zeros_like(shifts)   # the candidates' shifts, known where their pair's vehicles did not step
+    new_known = np.zeros_like(known)
+    violated = np.empty_like(known)
+    stepped = np.zeros(n, np.bool_)
     merit = cost + penalty * viol
     total_admm = 0
     primal = 0.0
@@ -321,7 +385,7 @@ def relinearize(states0, refs, controls, traj, gains, moving, reach, Q, R, umin,
         w_in[:] = 0.0
         coef = np.empty((P, 2, NB, 4, 4))
         beta = np.empty((P, NB, 4))
-        linearize_pairs(traj, pair_veh, geom, reach, activation, coef, beta)
+        linearize_pairs_with(traj, pair_veh, geom, reach, activation, coef, beta, shifts, known)
         adj_start, adj_pair, adj_side = build_adjacency(pair_veh, n)
         y = np.zeros((P, 2, NB, 4))
         rho_prev = rho
@@ -334,14 +398,15 @@ def relinearize(states0, refs, controls, traj, gains, moving, reach, Q, R, umin,
         dual = history[its - 1, 1]
         accepted = False
         alpha = 1.0
+        for i in range(n):
+            stepped[i] = moving[i] and adj_start[i + 1] > adj_start[i]
         for _ls in range(3):
             for i in range(n):
-                stepped = moving[i] and adj_start[i + 1] > adj_start[i]
                 for c in range(4):
                     new_traj[i, 0, c] = traj[i, 0, c]
                 for k in range(H):
                     for c in range(2):
-                        if stepped:
+                        if stepped[i]:
                             v = controls[i, k, c] + alpha * du[i, k, c]
                             for a in range(4):
                                 v += K[i, k, c, a] * (new_traj[i, k, a] - traj[i, k, a] - alpha * dz[i, k, a])
@@ -354,7 +419,7 @@ def relinearize(states0, refs, controls, traj, gains, moving, reach, Q, R, umin,
                             new_controls[i, k, c] = min(max(v, lo_c), hi_c)
                         else:
                             new_controls[i, k, c] = controls[i, k, c]
-                    if stepped:
+                    if stepped[i]:
                         x1, y1, t1, v1 = step_state(new_traj[i, k, 0], new_traj[i, k, 1], new_traj[i, k, 2],
                                                     new_traj[i, k, 3], new_controls[i, k, 0], new_controls[i, k, 1],
                                                     dt, b)
@@ -365,8 +430,13 @@ def relinearize(states0, refs, controls, traj, gains, moving, reach, Q, R, umin,
                     else:
                         for c in range(4):
                             new_traj[i, k + 1, c] = traj[i, k + 1, c]
-            c_new, v_new, h_new = merit_terms(new_traj, new_controls, refs, moving, Q, R, path_frame, geom, reach,
-                                              cutoff)
+            for i in range(n):
+                for j in range(i + 1, n):
+                    new_known[i, j] = known[i, j] and not stepped[i] and not stepped[j]
+                    if new_known[i, j]:
+                        new_shifts[i, j] = shifts[i, j]
+            c_new = merit_cost(new_traj, new_controls, refs, Q, R, path_frame)
+            v_new, h_new = pair_merits(new_traj, moving, geom, reach, cutoff, new_shifts, new_known, violated)
             m_new = c_new + penalty * v_new
             if m_new < merit:
                 accepted = True
@@ -387,10 +457,12 @@ def relinearize(states0, refs, controls, traj, gains, moving, reach, Q, R, umin,
             sig = max(sigma, 0.5 * sig)
             state_hessians_into(refs, Q, path_frame, sig, W)
         for i in range(n):
-            if moving[i] and adj_start[i + 1] > adj_start[i]:
+            if stepped[i]:
                 traj[i] = new_traj[i]
                 controls[i] = new_controls[i]
                 gains[i] = K[i]
+        shifts, new_shifts = new_shifts, shifts   # the accepted point's, for its linearisation and the next step
+        known, new_known = new_known, known
         change = abs(cost - c_new)  # the tracking cost's, not the merit's: the l1 term keeps shaving
         merit = m_new               # millimetres off many rows long after the plan stopped changing
         cost = c_new

@@ -17,7 +17,7 @@ import numpy as np
 from numba import njit, prange
 
 from codrive_cli.planning.admm.collision import pair_values
-from codrive_cli.planning.admm.sqp import come_close_braking, merit_terms, relinearize
+from codrive_cli.planning.admm.sqp import come_close_braking, merit_cost, pair_merits, relinearize, relinearize_from
 from codrive_cli.core.bicycle import step_state
 
 
@@ -214,24 +214,31 @@ def solve_group(states0, refs, controls, traj, gains, moving, reach, Q, R, umin,
     of dense traffic for no gain where the first already converged clear.)
     reach (n, 2): the vehicles' reaches (admm/collision.py). Returns GroupStats.
     """
-    cutoff = params.pair_cutoff
-    cost, viol, min_row = merit_terms(traj, controls, refs, moving, Q, R, params.path_frame, geom, reach, cutoff)
+    # the start's merit terms, which pairs they find violated (violated_pairs) and the pairs' normal shifts, once
+    # for the checks here and the loop from this start
+    n = traj.shape[0]
+    shifts = np.zeros((n, n, 4, 2))
+    known = np.zeros((n, n), np.bool_)
+    violated = np.zeros((n, n), np.bool_)
+    viol, min_row = pair_merits(traj, moving, geom, reach, params.pair_cutoff, shifts, known, violated)
+    cost = merit_cost(traj, controls, refs, Q, R, params.path_frame)
     if min_row > params.row_activation:   # every row is off at the iLQR plans: they already solve the subgraph
         return GroupStats(0, 0, 0.0, 0.0, 0.0, min_row, cost, 0)
     if viol <= 0.0:
-        out = relinearize(states0, refs, controls, traj, gains, moving, reach, Q, R, umin, umax, dt, b, geom, params)
+        out = relinearize_from(states0, refs, controls, traj, gains, moving, reach, Q, R, umin, umax, dt, b, geom,
+                               params, cost, viol, min_row, shifts, known)
         return GroupStats(out.outer_iterations, out.admm_iterations, out.primal, out.dual, out.violation,
                           out.min_row, out.cost, out.pairs)
     yield_traj = np.empty_like(traj)
     yield_controls = np.empty_like(controls)
     brake_traj = np.empty_like(traj)
     brake_controls = np.empty_like(controls)
-    violated = violated_pairs(traj, moving, geom, reach, cutoff)
     yielding = params.yield_start and yielding_start(traj, controls, moving, violated, umin, umax, dt, b, geom,
                                                   yield_traj, yield_controls)
     braking = braking_start(traj, controls, moving, violated, umin, umax, dt, b, brake_traj, brake_controls)
     start_gains = gains.copy()
-    out = relinearize(states0, refs, controls, traj, gains, moving, reach, Q, R, umin, umax, dt, b, geom, params)
+    out = relinearize_from(states0, refs, controls, traj, gains, moving, reach, Q, R, umin, umax, dt, b, geom, params,
+                           cost, viol, min_row, shifts, known)
     admm_iterations = out.admm_iterations
     if yielding:
         out, its = _better_of(out, states0, refs, controls, traj, gains, yield_controls, yield_traj,
