@@ -251,3 +251,22 @@ def test_reach_rows_gradients_in_the_speeds_match_differences():
                                      DRIVER)
                 bounds.append(b[H:])
             np.testing.assert_allclose(coef[H:, :, 3], -(bounds[0] - bounds[1]) / (2 * eps), atol=1e-5)
+
+
+def test_row_values_alone_are_the_rows_values_bit_for_bit():
+    """ellipse_value and _row_value (the merits' and golden sections' values, without the gradients) against
+    circle_vs_ellipse_cs and _row, on random configurations, coincident centres included."""
+    from codrive_cli.planning.admm.collision import _row, _row_value, circle_vs_ellipse_cs, ellipse_value
+
+    rng = np.random.default_rng(3)
+    for _ in range(2000):
+        zi, zj = np.r_[rng.uniform(-12, 12, 2), rng.uniform(-4, 4), 0.0], np.r_[rng.uniform(-12, 12, 2), 0.0, 0.0]
+        zj[2] = rng.uniform(-4, 4) if rng.random() < 0.9 else zi[2]
+        if rng.random() < 0.05:
+            zj[:2] = zi[:2]
+        ci, si, cj, sj = np.cos(zi[2]), np.sin(zi[2]), np.cos(zj[2]), np.sin(zj[2])
+        o, e = rng.uniform(-1, 4, 2)
+        assert (ellipse_value(zi[0], zi[1], ci, si, zj[0], zj[1], cj, sj, o, e, GEOM)
+                == circle_vs_ellipse_cs(zi[0], zi[1], ci, si, zj[0], zj[1], cj, sj, o, e, GEOM)[0])
+        for r in range(4):
+            assert _row_value(zi, zj, r, ci, si, cj, sj, GEOM) == _row(zi, zj, r, ci, si, cj, sj, GEOM)[0]

@@ -119,11 +119,7 @@ def circle_vs_ellipse_cs(xi, yi, ci, si, xj, yj, cj, sj, o, e, geom):
     pair's rows share them, and the trigonometry was most of a row's cost."""
     a = geom.semi_major
     b = geom.semi_minor
-    dx = xi + o * ci - xj - e * cj
-    dy = yi + o * si - yj - e * sj
-    lon = cj * dx + sj * dy          # along j's heading
-    lat = -sj * dx + cj * dy         # across j's heading
-    n = math.sqrt((lon / a) ** 2 + (lat / b) ** 2)
+    lon, lat, n = _ellipse_frame(xi, yi, ci, si, xj, yj, cj, sj, o, e, geom)
     if n > 1e-9:
         g_lon = lon / (a * a * n)
         g_lat = lat / (b * b * n)
@@ -138,6 +134,24 @@ def circle_vs_ellipse_cs(xi, yi, ci, si, xj, yj, cj, sj, o, e, geom):
     gj_t = e * (sj * gdx - cj * gdy) + a * (g_lon * lat - g_lat * lon)
     gj_e = -(cj * gdx + sj * gdy)
     return h, gdx, gdy, gi_t, gi_o, -gdx, -gdy, gj_t, gj_e
+
+
+@njit(cache=True, inline="always")
+def _ellipse_frame(xi, yi, ci, si, xj, yj, cj, sj, o, e, geom):
+    """(lon, lat) [m] of ego circle o's centre in the frame of the ellipse centred e ahead of j, and its scaled
+    norm ||S R_j (c_o - q_j)|| [-] (circle_vs_ellipse_cs's arguments)."""
+    dx = xi + o * ci - xj - e * cj
+    dy = yi + o * si - yj - e * sj
+    lon = cj * dx + sj * dy          # along j's heading
+    lat = -sj * dx + cj * dy         # across j's heading
+    return lon, lat, math.sqrt((lon / geom.semi_major) ** 2 + (lat / geom.semi_minor) ** 2)
+
+
+@njit(cache=True, inline="always")
+def ellipse_value(xi, yi, ci, si, xj, yj, cj, sj, o, e, geom):
+    """circle_vs_ellipse_cs's row value h [m] alone, by the same operations: the golden sections and the merits
+    read no gradient, and without the gradient's divisions a value costs about a fifth less."""
+    return geom.semi_major * (_ellipse_frame(xi, yi, ci, si, xj, yj, cj, sj, o, e, geom)[2] - 1.0 - geom.margin)
 
 
 @njit(cache=True, inline="always")
@@ -193,6 +207,16 @@ def _row(zi, zj, r, ci, si, cj, sj, geom):
     else:
         h, b0, b1, b2, _, a0, a1, a2, _ = circle_vs_ellipse_cs(zj[0], zj[1], cj, sj, zi[0], zi[1], ci, si, o, e, geom)
     return h, a0, a1, a2, 0.0, b0, b1, b2, 0.0
+
+
+@njit(cache=True, inline="always")
+def _row_value(zi, zj, r, ci, si, cj, sj, geom):
+    """_row's value h [m] alone (ellipse_value)."""
+    e = geom.ellipse_offset
+    o = circle_offset(geom, r)
+    if r < 2:
+        return ellipse_value(zi[0], zi[1], ci, si, zj[0], zj[1], cj, sj, o, e, geom)
+    return ellipse_value(zj[0], zj[1], cj, sj, zi[0], zi[1], ci, si, o, e, geom)
 
 
 @njit(cache=True)
@@ -255,8 +279,7 @@ def _braked_row(ze, zo, ce, sne, co, sno, o, tau, geom):
     ahead: the headings' cosines and sines ce, sne, co, sno stay), and the distances [m] they moved."""
     se = _braking(ze[3], tau, geom.brake_decel)[0]
     so = _braking(zo[3], tau, geom.brake_decel)[0]
-    h = circle_vs_ellipse_cs(ze[0], ze[1], ce, sne, zo[0], zo[1], co, sno, o + se, geom.ellipse_offset + so,
-                             geom)[0]
+    h = ellipse_value(ze[0], ze[1], ce, sne, zo[0], zo[1], co, sno, o + se, geom.ellipse_offset + so, geom)
     return h, se, so
 
 
@@ -470,7 +493,7 @@ def pair_values_with(zi, zj, geom, ri, rj, shifts):
     for k in range(H):
         ci, si, cj, sj = _step_trig(zi, zj, k + 1)
         for r in range(4):
-            h = _row(zi[k + 1], zj[k + 1], r, ci, si, cj, sj, geom)[0]
+            h = _row_value(zi[k + 1], zj[k + 1], r, ci, si, cj, sj, geom)
             best = min(best, h)
             if h < 0.0:
                 total -= h
