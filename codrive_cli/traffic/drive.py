@@ -3,22 +3,25 @@
 A human-driven vehicle follows its route. What it reacts to is the nearest obstacle ahead on that route: the first
 point of any other vehicle's body axis (rear bumper, rear axle, centre, front bumper) within `half_width` of the
 route (two half body widths and a margin: the bodies would touch) within `look_ahead_m`, whichever way that vehicle
-heads (ahead in its lane, crossing, cutting in, or where its own route leaves the lane). Changing lanes is where the
-route does: a vehicle heading the same way in another lane counts too where its bumpers will be `merge_s` later at
-its speed, if that lies on the route where the route has left the driver's lane (`merge_offset` off its axis): one
-ahead or abreast at the gap it has now as if it were on the route (the driver lets it go by and merges behind it),
-one behind only if merging in front of it now would make it brake harder than `safe_decel` (MOBIL's safety
-criterion: Kesting, Treiber and Helbing 2007), and then as a standing obstacle where the merge would meet it (the
-driver waits before the merge point). Once the driver is moving over (within a body width plus COMMITTED_M of that
-vehicle's axis), a vehicle behind in that lane is its follower, not a reason to stop. And its junction stop line
-(sim/junctions.py, gap acceptance), a standing obstacle `min_gap` beyond the line so that it comes to rest with its
-rear axle there. The obstacle's speed is its speed along the route's heading there (0 for one crossing at right
-angles). Its acceleration is the smaller IDM response (traffic/idm.py) to the two, clipped to the vehicle's bounds;
-its steering is pure pursuit (traffic/pursuit.py) on the route.
+heads (ahead in its lane, crossing, cutting in, or where its own route leaves the lane); and, up to `ray_m` past its
+front bumper, within `half_width` of its own axis, where pure pursuit cuts a corner off the route. Changing lanes is
+where the route does: a vehicle heading the same way in another lane counts too where its bumpers will be `merge_s`
+later at its speed, if that lies on the route where the route has left the driver's lane (`merge_offset` off its
+axis): one ahead or abreast at the gap it has now as if it were on the route (the driver lets it go by and merges
+behind it), one behind only if merging in front of it now would make it brake harder than `safe_decel` (MOBIL's
+safety criterion: Kesting, Treiber and Helbing 2007), and then as a standing obstacle where the merge would meet it
+(the driver waits before the merge point). Once the driver is moving over (within a body width plus COMMITTED_M of
+that vehicle's axis), a vehicle behind in that lane is its follower, not a reason to stop. One abreast holds the
+driver in its lane: it heads along that vehicle's heading, not the route's, until the gap is there. And its junction
+stop line (sim/junctions.py, gap acceptance), a standing obstacle `min_gap` beyond the line so that it comes to rest
+with its rear axle there. The obstacle's speed is its speed along the route's heading there (0 for one crossing at
+right angles). Its acceleration is the smaller IDM response (traffic/idm.py) to the two, clipped to the vehicle's
+bounds; its steering is pure pursuit (traffic/pursuit.py) on the route, or along the lane it holds.
 
 The prediction rolls the same IDM forward over the horizon with the obstacle moving on at its present speed, the
 stop line fixed and the desired speed that of the route's speed caps where the driver is predicted to be (`idm`),
-or keeps the present speed (`constant_speed`); positions and headings are sampled along the route.
+or keeps the present speed (`constant_speed`); positions and headings are sampled along the route, or straight on
+along the lane that a driver holds.
 
 Routes come as packed windows (sim/route_pack.py): vehicle i's rows are rows[first[i]:first[i] + size[i]], columns
 [x m, y m, s m, heading rad], starting at route index lo[i]. States (N, 4) [x m, y m, theta rad, v m/s].
@@ -220,9 +223,28 @@ def drive_controls(states, drivers, ahead, v0, params, lo, first, size, rows, p)
         if m > 1:
             k = min(max(ahead.progress[q] - lo[i], 0), m - 1)
             ld = max(p.lookahead_m, p.lookahead_s * max(v, 0.0))
-            out[q, 0] = pure_pursuit_steer(states[i, 0], states[i, 1], states[i, 2], v, rows[a:a + m, :2], k, ld,
-                                           p.wheelbase, p.steer_max)
+            hold = _hold_heading(states, i, ahead.leader[q], ahead.gap[q], rows[a + k, HEADING], p.cos_same)
+            if not math.isnan(hold):   # steer along the lane, at pure pursuit's gain
+                alpha = (hold - states[i, 2] + math.pi) % (2.0 * math.pi) - math.pi
+                out[q, 0] = min(max(math.atan(2.0 * p.wheelbase * math.sin(alpha) / ld), -p.steer_max), p.steer_max)
+            else:
+                out[q, 0] = pure_pursuit_steer(states[i, 0], states[i, 1], states[i, 2], v, rows[a:a + m, :2], k,
+                                               ld, p.wheelbase, p.steer_max)
     return out
+
+
+@njit(cache=True)
+def _hold_heading(states, i, leader, gap, route_heading, cos_same):
+    """The heading [rad] along which driver i holds its lane, NaN if it follows its route. A driver whose route
+    changes lanes while the leader it found there is abreast (a negative gap) brakes to let it by (look_ahead);
+    steering on along the route would take it into that car's side. So it heads along that car's lane meanwhile,
+    where the change is along a road: both headings within acos(cos_same) of the route's (route_heading) there."""
+    if leader < 0 or gap >= 0.0:
+        return math.nan
+    theta, theta_other = states[i, 2], states[leader, 2]
+    if math.cos(theta_other - route_heading) > cos_same and math.cos(theta - route_heading) > cos_same:
+        return theta_other
+    return math.nan
 
 
 @njit(cache=True)
@@ -240,6 +262,9 @@ def predict(states, drivers, ahead, v0, params, first, size, rows, horizon, dt, 
         gap, stop_gap = ahead.gap[q], ahead.stop_gap[q]
         out[q, 0] = states[i]
         k = 0
+        while m > 0 and k < m - 2 and rows[a + k + 1, S] < s:
+            k += 1
+        hold = _hold_heading(states, i, ahead.leader[q], gap, rows[a + k, HEADING], p.cos_same) if m > 0 else math.nan
         for step in range(1, horizon + 1):
             if constant_speed:
                 acc = 0.0
@@ -260,6 +285,12 @@ def predict(states, drivers, ahead, v0, params, first, size, rows, horizon, dt, 
             stop_gap -= moved
             if m == 0:
                 out[q, step] = out[q, step - 1]
+                continue
+            if not math.isnan(hold):   # holding its lane (drive_controls): straight on along it
+                out[q, step, 0] = out[q, step - 1, 0] + moved * math.cos(hold)
+                out[q, step, 1] = out[q, step - 1, 1] + moved * math.sin(hold)
+                out[q, step, 2] = states[i, 2] + (hold - states[i, 2] + math.pi) % (2.0 * math.pi) - math.pi
+                out[q, step, 3] = v
                 continue
             while k < m - 2 and rows[a + k + 1, S] < s:
                 k += 1
