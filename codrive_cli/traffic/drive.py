@@ -4,19 +4,20 @@ A human-driven vehicle follows its route. What it reacts to is the nearest obsta
 point of any other vehicle's body axis (rear bumper, rear axle, centre, front bumper) within `half_width` of the
 route (two half body widths and a margin: the bodies would touch) within `look_ahead_m`, whichever way that vehicle
 heads (ahead in its lane, crossing, cutting in, or where its own route leaves the lane); and, up to `ray_m` past its
-front bumper, within `half_width` of its own axis, where pure pursuit cuts a corner off the route. Changing lanes is
-where the route does: a vehicle heading the same way in another lane counts too where its bumpers will be `merge_s`
-later at its speed, if that lies on the route where the route has left the driver's lane (`merge_offset` off its
-axis): one ahead or abreast at the gap it has now as if it were on the route (the driver lets it go by and merges
-behind it), one behind only if merging in front of it now would make it brake harder than `safe_decel` (MOBIL's
-safety criterion: Kesting, Treiber and Helbing 2007), and then as a standing obstacle where the merge would meet it
-(the driver waits before the merge point). Once the driver is moving over (within a body width plus COMMITTED_M of
-that vehicle's axis), a vehicle behind in that lane is its follower, not a reason to stop. One abreast holds the
-driver in its lane: it heads along that vehicle's heading, not the route's, until the gap is there. And its junction
-stop line (sim/junctions.py, gap acceptance), a standing obstacle `min_gap` beyond the line so that it comes to rest
-with its rear axle there. The obstacle's speed is its speed along the route's heading there (0 for one crossing at
-right angles). Its acceleration is the smaller IDM response (traffic/idm.py) to the two, clipped to the vehicle's
-bounds; its steering is pure pursuit (traffic/pursuit.py) on the route, or along the lane it holds.
+front bumper, within `half_width` of its own axis, where pure pursuit cuts a corner off the route, unless it heads
+against the route where the route comes nearest it (mid-turn, that ray sweeps across the oncoming lanes of the exit).
+Changing lanes is where the route does: a vehicle heading the same way in another lane counts too where its bumpers
+will be `merge_s` later at its speed, if that lies on the route where the route has left the driver's lane
+(`merge_offset` off its axis): one ahead or abreast at the gap it has now as if it were on the route (the driver lets
+it go by and merges behind it), one behind only if merging in front of it now would make it brake harder than
+`safe_decel` (MOBIL's safety criterion: Kesting, Treiber and Helbing 2007), and then as a standing obstacle where the
+merge would meet it (the driver waits before the merge point). Once the driver is moving over (within a body width
+plus COMMITTED_M of that vehicle's axis), a vehicle behind in that lane is its follower, not a reason to stop. One
+abreast holds the driver in its lane: it heads along that vehicle's heading, not the route's, until the gap is there.
+And its junction stop line (sim/junctions.py, gap acceptance), a standing obstacle `min_gap` beyond the line so that
+it comes to rest with its rear axle there. The obstacle's speed is its speed along the route's heading there (0 for
+one crossing at right angles). Its acceleration is the smaller IDM response (traffic/idm.py) to the two, clipped to
+the vehicle's bounds; its steering is pure pursuit (traffic/pursuit.py) on the route, or along the lane it holds.
 
 The prediction rolls the same IDM forward over the horizon with the obstacle moving on at its present speed, the
 stop line fixed and the desired speed that of the route's speed caps where the driver is predicted to be (`idm`),
@@ -166,7 +167,8 @@ def look_ahead(states, on, drivers, progress, lo, first, size, rows, stop_s, par
                     ax, ay = px - x, py - y
                     forward = ax * ci + ay * si
                     if p.front_m < forward < p.front_m + p.ray_m and abs(-ax * si + ay * ci) < p.half_width \
-                            and (ds < 0.0 or forward < ds):
+                            and (ds < 0.0 or forward < ds) \
+                            and not _against_route(rows, a, m, k, s_far, px, py, cj, sj, p.cos_same):
                         ds, along = forward, cj * ci + sj * si
                 if ds < 0.0 or (ahead_s > 0.0 and along < p.cos_same):
                     continue
@@ -183,6 +185,22 @@ def look_ahead(states, on, drivers, progress, lo, first, size, rows, stop_s, par
                     lead_speed[q] = speed
                     leader[q] = j
     return Ahead(s_now, new_progress, gap, lead_speed, leader, stop_gap)
+
+
+@njit(cache=True)
+def _against_route(rows, a, m, k, s_far, px, py, cj, sj, cos_same):
+    """Whether a vehicle at (px, py) heading (cj, sj) goes against the route (rows[a:a+m] from k to arc length s_far)
+    where the route comes nearest to it: within acos(cos_same) of the opposite heading. Off the route, such a one is
+    in an oncoming lane, not in the corner that pure pursuit cuts: mid-turn, the ray ahead of a driver sweeps across
+    the oncoming lanes of its exit."""
+    best, best_d2 = k, np.inf
+    kk = k
+    while kk < m and rows[a + kk, S] <= s_far:
+        d2 = (rows[a + kk, X] - px) ** 2 + (rows[a + kk, Y] - py) ** 2
+        if d2 < best_d2:
+            best_d2, best = d2, kk
+        kk += 1
+    return cj * math.cos(rows[a + best, HEADING]) + sj * math.sin(rows[a + best, HEADING]) < -cos_same
 
 
 @njit(cache=True)

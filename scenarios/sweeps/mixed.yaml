@@ -11,7 +11,7 @@ methods:
   - distance_first
 grid:
   traffic.cav_share: [0.0, 0.25, 0.5, 0.75, 1.0]
-seeds: [0]
+seeds: [0, 1]
 set:
   output.record: false
 out: results/mixed

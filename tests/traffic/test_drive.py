@@ -1,5 +1,5 @@
-"""What a human driver sees and does (traffic/drive.py): a car standing in the exit of its turn, and the lane it holds
-while a car in the lane its route moves into is abreast."""
+"""What a human driver sees and does (traffic/drive.py): a car standing in the exit of its turn but not one waiting in
+the oncoming lane beside it, and the lane it holds while a car in the lane its route moves into is abreast."""
 
 import math
 
@@ -54,6 +54,18 @@ def _mid_turn(rows):
     """The driver halfway round the turn of _right_turn, on its route at 6 m/s, and its route index."""
     k = int(np.argmin(np.abs(rows[:, 3] + 0.25 * math.pi)))
     return np.array([*rows[k, :2], rows[k, 3], 6.0]), k
+
+
+def test_a_turning_driver_does_not_brake_for_a_car_in_the_opposite_lane_of_its_exit():
+    rows = _right_turn()
+    driver, k = _mid_turn(rows)
+    oncoming = [28.0 + 3.5, -10.0, 0.5 * math.pi, 0.0]   # waiting in the northbound lane beside the exit
+    # straight ahead of the driver's body, where a ray along its heading finds it
+    rel = np.array(oncoming[:2]) - driver[:2]
+    c, s = math.cos(driver[2]), math.sin(driver[2])
+    assert PARAMS.front_m < rel @ [c, s] < PARAMS.front_m + PARAMS.ray_m and abs(rel @ [-s, c]) < PARAMS.half_width
+    ahead, _, _ = _sees(np.array([driver, oncoming]), rows, k)
+    assert ahead.leader[0] == NO_LEADER and ahead.gap[0] == np.inf
 
 
 def test_a_turning_driver_brakes_for_a_car_standing_in_its_exit_lane():
