@@ -21,8 +21,8 @@ the vehicle's bounds; its steering is pure pursuit (traffic/pursuit.py) on the r
 
 The prediction rolls the same IDM forward over the horizon with the obstacle moving on at its present speed, the
 stop line fixed and the desired speed that of the route's speed caps where the driver is predicted to be (`idm`),
-or keeps the present speed (`constant_speed`); positions and headings are sampled along the route, or straight on
-along the lane that a driver holds.
+or keeps the present speed (`constant_speed`); the driver steers as it does (pure pursuit on its route, or along the
+lane it holds) on the same kinematic bicycle, so that the prediction cuts the corners it cuts.
 
 Routes come as packed windows (sim/route_pack.py): vehicle i's rows are rows[first[i]:first[i] + size[i]], columns
 [x m, y m, s m, heading rad], starting at route index lo[i]. States (N, 4) [x m, y m, theta rad, v m/s].
@@ -36,6 +36,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from codrive_cli.core.bicycle import step_state
 from codrive_cli.traffic.idm import idm_accel
 from codrive_cli.traffic.pursuit import pure_pursuit_steer
 
@@ -242,13 +243,20 @@ def drive_controls(states, drivers, ahead, v0, params, lo, first, size, rows, p)
             k = min(max(ahead.progress[q] - lo[i], 0), m - 1)
             ld = max(p.lookahead_m, p.lookahead_s * max(v, 0.0))
             hold = _hold_heading(states, i, ahead.leader[q], ahead.gap[q], rows[a + k, HEADING], p.cos_same)
-            if not math.isnan(hold):   # steer along the lane, at pure pursuit's gain
-                alpha = (hold - states[i, 2] + math.pi) % (2.0 * math.pi) - math.pi
-                out[q, 0] = min(max(math.atan(2.0 * p.wheelbase * math.sin(alpha) / ld), -p.steer_max), p.steer_max)
+            if not math.isnan(hold):
+                out[q, 0] = _steer_along(hold, states[i, 2], ld, p)
             else:
                 out[q, 0] = pure_pursuit_steer(states[i, 0], states[i, 1], states[i, 2], v, rows[a:a + m, :2], k,
                                                ld, p.wheelbase, p.steer_max)
     return out
+
+
+@njit(cache=True, inline="always")
+def _steer_along(heading, theta, ld, p):
+    """Steering [rad] that turns a vehicle heading theta onto `heading` [rad], at pure pursuit's gain for a goal ld
+    [m] ahead along it."""
+    alpha = (heading - theta + math.pi) % (2.0 * math.pi) - math.pi
+    return min(max(math.atan(2.0 * p.wheelbase * math.sin(alpha) / ld), -p.steer_max), p.steer_max)
 
 
 @njit(cache=True)
@@ -267,9 +275,10 @@ def _hold_heading(states, i, leader, gap, route_heading, cos_same):
 
 @njit(cache=True)
 def predict(states, drivers, ahead, v0, params, first, size, rows, horizon, dt, constant_speed, p, caps, caps_first):
-    """(M, horizon + 1, 4) predicted states of drivers (M,) along their routes, and (M, horizon, 2) controls (steer
-    0, the acceleration): the module docstring's rollout; row 0 is the present state. caps: the desired speed [m/s]
-    at each route row, vehicle i's row r at caps[caps_first[i] + r] (caps_first[i] < 0: v0[i] all along)."""
+    """(M, horizon + 1, 4) predicted states of drivers (M,) along their routes, and (M, horizon, 2) controls [delta
+    rad, a m/s^2] that drive them on the bicycle: the module docstring's rollout; row 0 is the present state. caps:
+    the desired speed [m/s] at each route row, vehicle i's row r at caps[caps_first[i] + r] (caps_first[i] < 0: v0[i]
+    all along)."""
     m_count = drivers.shape[0]
     out = np.empty((m_count, horizon + 1, 4))
     controls = np.zeros((m_count, horizon, 2))
@@ -283,6 +292,7 @@ def predict(states, drivers, ahead, v0, params, first, size, rows, horizon, dt, 
         while m > 0 and k < m - 2 and rows[a + k + 1, S] < s:
             k += 1
         hold = _hold_heading(states, i, ahead.leader[q], gap, rows[a + k, HEADING], p.cos_same) if m > 0 else math.nan
+        kp = k
         for step in range(1, horizon + 1):
             if constant_speed:
                 acc = 0.0
@@ -297,30 +307,26 @@ def predict(states, drivers, ahead, v0, params, first, size, rows, horizon, dt, 
                 acc = max(acc, -v / dt)
             controls[q, step - 1, 1] = acc
             moved = v * dt + 0.5 * acc * dt * dt
-            v = v + acc * dt
+            v_before, v = v, v + acc * dt
             s += moved
             gap += ahead.lead_speed[q] * dt - moved
             stop_gap -= moved
             if m == 0:
                 out[q, step] = out[q, step - 1]
                 continue
-            if not math.isnan(hold):   # holding its lane (drive_controls): straight on along it
-                out[q, step, 0] = out[q, step - 1, 0] + moved * math.cos(hold)
-                out[q, step, 1] = out[q, step - 1, 1] + moved * math.sin(hold)
-                out[q, step, 2] = states[i, 2] + (hold - states[i, 2] + math.pi) % (2.0 * math.pi) - math.pi
-                out[q, step, 3] = v
-                continue
-            while k < m - 2 and rows[a + k + 1, S] < s:
-                k += 1
-            j = min(k + 1, m - 1)
-            ds = rows[a + j, S] - rows[a + k, S]
-            w = min(max((s - rows[a + k, S]) / ds, 0.0), 1.0) if ds > 1e-9 else 0.0
-            out[q, step, 0] = rows[a + k, X] + w * (rows[a + j, X] - rows[a + k, X])
-            out[q, step, 1] = rows[a + k, Y] + w * (rows[a + j, Y] - rows[a + k, Y])
-            heading = rows[a + k, HEADING] + w * (rows[a + j, HEADING] - rows[a + k, HEADING])
-            # the route's heading shifted by whole turns to lie within pi of the vehicle's (no wrap in the rows)
-            out[q, step, 2] = heading - 2.0 * math.pi * math.floor((heading - states[i, 2] + math.pi) / (2.0 * math.pi))
-            out[q, step, 3] = v
+            # the driver's own steering (drive_controls) on the bicycle: pure pursuit cuts the corners of its route
+            x, y, theta = out[q, step - 1, 0], out[q, step - 1, 1], out[q, step - 1, 2]
+            while kp < m - 1 and (rows[a + kp + 1, X] - x) ** 2 + (rows[a + kp + 1, Y] - y) ** 2 \
+                    < (rows[a + kp, X] - x) ** 2 + (rows[a + kp, Y] - y) ** 2:
+                kp += 1
+            ld = max(p.lookahead_m, p.lookahead_s * v_before)
+            if math.isnan(hold):
+                delta = pure_pursuit_steer(x, y, theta, v_before, rows[a:a + m, :2], kp, ld, p.wheelbase, p.steer_max)
+            else:
+                delta = _steer_along(hold, theta, ld, p)
+            controls[q, step - 1, 0] = delta
+            out[q, step, 0], out[q, step, 1], out[q, step, 2], out[q, step, 3] = step_state(
+                x, y, theta, v_before, delta, acc, dt, p.wheelbase)
     return out, controls
 
 

@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 
+from codrive_cli.core.bicycle import step_fleet
 from codrive_cli.traffic.drive import NO_LEADER, DriveParams, Drivers, drive_controls, look_ahead, predict
 
 PARAMS = DriveParams(look_ahead_m=50.0, front_m=3.7, rear_m=1.0, half_width=2.4, ray_m=12.0, merge_s=1.5,
@@ -99,3 +100,26 @@ def test_a_driver_abreast_of_a_car_in_its_target_lane_holds_its_lane():
                            caps, np.array([-1, -1]))
     assert np.all(np.abs(predicted[0, :, 1]) < 1e-9)    # and the planner is told so
     assert np.all(np.diff(predicted[0, :, 0]) >= 0.0) and predicted[0, -1, 3] < 8.0
+
+
+def test_the_prediction_of_a_lone_driver_is_the_path_it_then_drives_round_a_turn():
+    rows = _right_turn()
+    states = np.array([[5.0, 0.0, 0.0, 9.0]])
+    ahead, drivers, size = _sees(states, rows, 10)
+    zeros, v0 = np.zeros(1, np.int64), np.full(1, 9.0)
+    horizon, dt = 40, 0.1
+    predicted, controls = predict(states, np.array([0]), ahead, v0, drivers, zeros, size, rows, horizon, dt, False,
+                                  PARAMS, np.zeros(len(rows)), np.array([-1]))
+    driven, progress = [states[0].copy()], 10
+    for _ in range(horizon):
+        seen, _, _ = _sees(states, rows, progress)
+        progress = int(seen.progress[0])
+        steer, accel = drive_controls(states, np.array([0]), seen, v0, drivers, zeros, zeros, size, rows, PARAMS)[0]
+        states = step_fleet(states, np.array([[steer, accel]]), dt, PARAMS.wheelbase)
+        driven.append(states[0].copy())
+    driven = np.array(driven)
+    assert driven[-1, 2] < -1.0                              # round the corner within the horizon
+    np.testing.assert_allclose(predicted[0], driven, atol=1e-6)
+    # on the route it would be 0.2 m or more off where it is, inside the bend
+    on_route = np.hypot(rows[:, None, 0] - driven[None, :, 0], rows[:, None, 1] - driven[None, :, 1]).min(axis=0)
+    assert on_route.max() > 0.2
