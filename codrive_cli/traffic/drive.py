@@ -3,22 +3,26 @@
 A human-driven vehicle follows its route. What it reacts to is the nearest obstacle ahead on that route: the first
 point of any other vehicle's body axis (rear bumper, rear axle, centre, front bumper) within `half_width` of the
 route (two half body widths and a margin: the bodies would touch) within `look_ahead_m`, whichever way that vehicle
-heads (ahead in its lane, crossing, cutting in, or where its own route leaves the lane). Changing lanes is where the
-route does: a vehicle heading the same way in another lane counts too where its bumpers will be `merge_s` later at
-its speed, if that lies on the route where the route has left the driver's lane (`merge_offset` off its axis): one
-ahead or abreast at the gap it has now as if it were on the route (the driver lets it go by and merges behind it),
-one behind only if merging in front of it now would make it brake harder than `safe_decel` (MOBIL's safety
-criterion: Kesting, Treiber and Helbing 2007), and then as a standing obstacle where the merge would meet it (the
-driver waits before the merge point). Once the driver is moving over (within a body width plus COMMITTED_M of that
-vehicle's axis), a vehicle behind in that lane is its follower, not a reason to stop. And its junction stop line
-(sim/junctions.py, gap acceptance), a standing obstacle `min_gap` beyond the line so that it comes to rest with its
-rear axle there. The obstacle's speed is its speed along the route's heading there (0 for one crossing at right
-angles). Its acceleration is the smaller IDM response (traffic/idm.py) to the two, clipped to the vehicle's bounds;
-its steering is pure pursuit (traffic/pursuit.py) on the route.
+heads (ahead in its lane, crossing, cutting in, or where its own route leaves the lane); and, up to `ray_m` past its
+front bumper, within `half_width` of its own axis, where pure pursuit cuts a corner off the route, unless it heads
+against the route where the route comes nearest it (mid-turn, that ray sweeps across the oncoming lanes of the exit).
+Changing lanes is where the route does: a vehicle heading the same way in another lane counts too where its bumpers
+will be `merge_s` later at its speed, if that lies on the route where the route has left the driver's lane
+(`merge_offset` off its axis): one ahead or abreast at the gap it has now as if it were on the route (the driver lets
+it go by and merges behind it), one behind only if merging in front of it now would make it brake harder than
+`safe_decel` (MOBIL's safety criterion: Kesting, Treiber and Helbing 2007), and then as a standing obstacle where the
+merge would meet it (the driver waits before the merge point). Once the driver is moving over (within a body width
+plus COMMITTED_M of that vehicle's axis), a vehicle behind in that lane is its follower, not a reason to stop. One
+abreast holds the driver in its lane: it heads along that vehicle's heading, not the route's, until the gap is there.
+And its junction stop line (sim/junctions.py, gap acceptance), a standing obstacle `min_gap` beyond the line so that
+it comes to rest with its rear axle there. The obstacle's speed is its speed along the route's heading there (0 for
+one crossing at right angles). Its acceleration is the smaller IDM response (traffic/idm.py) to the two, clipped to
+the vehicle's bounds; its steering is pure pursuit (traffic/pursuit.py) on the route, or along the lane it holds.
 
 The prediction rolls the same IDM forward over the horizon with the obstacle moving on at its present speed, the
 stop line fixed and the desired speed that of the route's speed caps where the driver is predicted to be (`idm`),
-or keeps the present speed (`constant_speed`); positions and headings are sampled along the route.
+or keeps the present speed (`constant_speed`); the driver steers as it does (pure pursuit on its route, or along the
+lane it holds) on the same kinematic bicycle, so that the prediction cuts the corners it cuts.
 
 Routes come as packed windows (sim/route_pack.py): vehicle i's rows are rows[first[i]:first[i] + size[i]], columns
 [x m, y m, s m, heading rad], starting at route index lo[i]. States (N, 4) [x m, y m, theta rad, v m/s].
@@ -32,6 +36,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from codrive_cli.core.bicycle import step_state
 from codrive_cli.traffic.idm import idm_accel
 from codrive_cli.traffic.pursuit import pure_pursuit_steer
 
@@ -163,7 +168,8 @@ def look_ahead(states, on, drivers, progress, lo, first, size, rows, stop_s, par
                     ax, ay = px - x, py - y
                     forward = ax * ci + ay * si
                     if p.front_m < forward < p.front_m + p.ray_m and abs(-ax * si + ay * ci) < p.half_width \
-                            and (ds < 0.0 or forward < ds):
+                            and (ds < 0.0 or forward < ds) \
+                            and not _against_route(rows, a, m, k, s_far, px, py, cj, sj, p.cos_same):
                         ds, along = forward, cj * ci + sj * si
                 if ds < 0.0 or (ahead_s > 0.0 and along < p.cos_same):
                     continue
@@ -180,6 +186,22 @@ def look_ahead(states, on, drivers, progress, lo, first, size, rows, stop_s, par
                     lead_speed[q] = speed
                     leader[q] = j
     return Ahead(s_now, new_progress, gap, lead_speed, leader, stop_gap)
+
+
+@njit(cache=True)
+def _against_route(rows, a, m, k, s_far, px, py, cj, sj, cos_same):
+    """Whether a vehicle at (px, py) heading (cj, sj) goes against the route (rows[a:a+m] from k to arc length s_far)
+    where the route comes nearest to it: within acos(cos_same) of the opposite heading. Off the route, such a one is
+    in an oncoming lane, not in the corner that pure pursuit cuts: mid-turn, the ray ahead of a driver sweeps across
+    the oncoming lanes of its exit."""
+    best, best_d2 = k, np.inf
+    kk = k
+    while kk < m and rows[a + kk, S] <= s_far:
+        d2 = (rows[a + kk, X] - px) ** 2 + (rows[a + kk, Y] - py) ** 2
+        if d2 < best_d2:
+            best_d2, best = d2, kk
+        kk += 1
+    return cj * math.cos(rows[a + best, HEADING]) + sj * math.sin(rows[a + best, HEADING]) < -cos_same
 
 
 @njit(cache=True)
@@ -220,16 +242,43 @@ def drive_controls(states, drivers, ahead, v0, params, lo, first, size, rows, p)
         if m > 1:
             k = min(max(ahead.progress[q] - lo[i], 0), m - 1)
             ld = max(p.lookahead_m, p.lookahead_s * max(v, 0.0))
-            out[q, 0] = pure_pursuit_steer(states[i, 0], states[i, 1], states[i, 2], v, rows[a:a + m, :2], k, ld,
-                                           p.wheelbase, p.steer_max)
+            hold = _hold_heading(states, i, ahead.leader[q], ahead.gap[q], rows[a + k, HEADING], p.cos_same)
+            if not math.isnan(hold):
+                out[q, 0] = _steer_along(hold, states[i, 2], ld, p)
+            else:
+                out[q, 0] = pure_pursuit_steer(states[i, 0], states[i, 1], states[i, 2], v, rows[a:a + m, :2], k,
+                                               ld, p.wheelbase, p.steer_max)
     return out
+
+
+@njit(cache=True, inline="always")
+def _steer_along(heading, theta, ld, p):
+    """Steering [rad] that turns a vehicle heading theta onto `heading` [rad], at pure pursuit's gain for a goal ld
+    [m] ahead along it."""
+    alpha = (heading - theta + math.pi) % (2.0 * math.pi) - math.pi
+    return min(max(math.atan(2.0 * p.wheelbase * math.sin(alpha) / ld), -p.steer_max), p.steer_max)
+
+
+@njit(cache=True)
+def _hold_heading(states, i, leader, gap, route_heading, cos_same):
+    """The heading [rad] along which driver i holds its lane, NaN if it follows its route. A driver whose route
+    changes lanes while the leader it found there is abreast (a negative gap) brakes to let it by (look_ahead);
+    steering on along the route would take it into that car's side. So it heads along that car's lane meanwhile,
+    where the change is along a road: both headings within acos(cos_same) of the route's (route_heading) there."""
+    if leader < 0 or gap >= 0.0:
+        return math.nan
+    theta, theta_other = states[i, 2], states[leader, 2]
+    if math.cos(theta_other - route_heading) > cos_same and math.cos(theta - route_heading) > cos_same:
+        return theta_other
+    return math.nan
 
 
 @njit(cache=True)
 def predict(states, drivers, ahead, v0, params, first, size, rows, horizon, dt, constant_speed, p, caps, caps_first):
-    """(M, horizon + 1, 4) predicted states of drivers (M,) along their routes, and (M, horizon, 2) controls (steer
-    0, the acceleration): the module docstring's rollout; row 0 is the present state. caps: the desired speed [m/s]
-    at each route row, vehicle i's row r at caps[caps_first[i] + r] (caps_first[i] < 0: v0[i] all along)."""
+    """(M, horizon + 1, 4) predicted states of drivers (M,) along their routes, and (M, horizon, 2) controls [delta
+    rad, a m/s^2] that drive them on the bicycle: the module docstring's rollout; row 0 is the present state. caps:
+    the desired speed [m/s] at each route row, vehicle i's row r at caps[caps_first[i] + r] (caps_first[i] < 0: v0[i]
+    all along)."""
     m_count = drivers.shape[0]
     out = np.empty((m_count, horizon + 1, 4))
     controls = np.zeros((m_count, horizon, 2))
@@ -240,6 +289,10 @@ def predict(states, drivers, ahead, v0, params, first, size, rows, horizon, dt, 
         gap, stop_gap = ahead.gap[q], ahead.stop_gap[q]
         out[q, 0] = states[i]
         k = 0
+        while m > 0 and k < m - 2 and rows[a + k + 1, S] < s:
+            k += 1
+        hold = _hold_heading(states, i, ahead.leader[q], gap, rows[a + k, HEADING], p.cos_same) if m > 0 else math.nan
+        kp = k
         for step in range(1, horizon + 1):
             if constant_speed:
                 acc = 0.0
@@ -254,24 +307,26 @@ def predict(states, drivers, ahead, v0, params, first, size, rows, horizon, dt, 
                 acc = max(acc, -v / dt)
             controls[q, step - 1, 1] = acc
             moved = v * dt + 0.5 * acc * dt * dt
-            v = v + acc * dt
+            v_before, v = v, v + acc * dt
             s += moved
             gap += ahead.lead_speed[q] * dt - moved
             stop_gap -= moved
             if m == 0:
                 out[q, step] = out[q, step - 1]
                 continue
-            while k < m - 2 and rows[a + k + 1, S] < s:
-                k += 1
-            j = min(k + 1, m - 1)
-            ds = rows[a + j, S] - rows[a + k, S]
-            w = min(max((s - rows[a + k, S]) / ds, 0.0), 1.0) if ds > 1e-9 else 0.0
-            out[q, step, 0] = rows[a + k, X] + w * (rows[a + j, X] - rows[a + k, X])
-            out[q, step, 1] = rows[a + k, Y] + w * (rows[a + j, Y] - rows[a + k, Y])
-            heading = rows[a + k, HEADING] + w * (rows[a + j, HEADING] - rows[a + k, HEADING])
-            # the route's heading shifted by whole turns to lie within pi of the vehicle's (no wrap in the rows)
-            out[q, step, 2] = heading - 2.0 * math.pi * math.floor((heading - states[i, 2] + math.pi) / (2.0 * math.pi))
-            out[q, step, 3] = v
+            # the driver's own steering (drive_controls) on the bicycle: pure pursuit cuts the corners of its route
+            x, y, theta = out[q, step - 1, 0], out[q, step - 1, 1], out[q, step - 1, 2]
+            while kp < m - 1 and (rows[a + kp + 1, X] - x) ** 2 + (rows[a + kp + 1, Y] - y) ** 2 \
+                    < (rows[a + kp, X] - x) ** 2 + (rows[a + kp, Y] - y) ** 2:
+                kp += 1
+            ld = max(p.lookahead_m, p.lookahead_s * v_before)
+            if math.isnan(hold):
+                delta = pure_pursuit_steer(x, y, theta, v_before, rows[a:a + m, :2], kp, ld, p.wheelbase, p.steer_max)
+            else:
+                delta = _steer_along(hold, theta, ld, p)
+            controls[q, step - 1, 0] = delta
+            out[q, step, 0], out[q, step, 1], out[q, step, 2], out[q, step, 3] = step_state(
+                x, y, theta, v_before, delta, acc, dt, p.wheelbase)
     return out, controls
 
 
