@@ -91,8 +91,13 @@ class Ahead(NamedTuple):
 @njit(cache=True)
 def _locate(rows, a, m, x, y, k0):
     """Index (into rows[a:a+m]) of the window point nearest (x, y) searching LOCATE_WINDOW_M on from k0."""
+    return _nearest(rows, a, m, x, y, k0, rows[a + k0, S] + LOCATE_WINDOW_M)
+
+
+@njit(cache=True)
+def _nearest(rows, a, m, x, y, k0, s_end):
+    """Index (into rows[a:a+m]) of the window point nearest (x, y) from k0 to arc length s_end [m]."""
     best, best_d2 = k0, np.inf
-    s_end = rows[a + k0, S] + LOCATE_WINDOW_M
     k = k0
     while k < m and rows[a + k, S] <= s_end:
         d2 = (rows[a + k, X] - x) ** 2 + (rows[a + k, Y] - y) ** 2
@@ -194,13 +199,7 @@ def _against_route(rows, a, m, k, s_far, px, py, cj, sj, cos_same):
     where the route comes nearest to it: within acos(cos_same) of the opposite heading. Off the route, such a one is
     in an oncoming lane, not in the corner that pure pursuit cuts: mid-turn, the ray ahead of a driver sweeps across
     the oncoming lanes of its exit."""
-    best, best_d2 = k, np.inf
-    kk = k
-    while kk < m and rows[a + kk, S] <= s_far:
-        d2 = (rows[a + kk, X] - px) ** 2 + (rows[a + kk, Y] - py) ** 2
-        if d2 < best_d2:
-            best_d2, best = d2, kk
-        kk += 1
+    best = _nearest(rows, a, m, px, py, k, s_far)
     return cj * math.cos(rows[a + best, HEADING]) + sj * math.sin(rows[a + best, HEADING]) < -cos_same
 
 

@@ -249,13 +249,19 @@ def linearize_pairs(traj, pair_veh, geom, reach, activation, coef, beta):
     for p in range(pair_veh.shape[0]):
         i, j = pair_veh[p, 0], pair_veh[p, 1]
         pair_rows_into(traj[i], traj[j], geom, coef[p, 0], coef[p, 1], beta[p], reach[i], reach[j])
-        for k in range(beta.shape[1]):
-            for r in range(4):
-                if -beta[p, k, r] > activation:
-                    beta[p, k, r] = -np.inf
-                    for s in range(2):
-                        for c in range(4):
-                            coef[p, s, k, r, c] = 0.0
+        _switch_off_clear_rows(coef, beta, p, activation)
+
+
+@njit(cache=True, inline="always")
+def _switch_off_clear_rows(coef, beta, p, activation):
+    """Pair p's rows clearer than activation [m]: beta -inf, coefficients 0 (linearize_pairs)."""
+    for k in range(beta.shape[1]):
+        for r in range(4):
+            if -beta[p, k, r] > activation:
+                beta[p, k, r] = -np.inf
+                for s in range(2):
+                    for c in range(4):
+                        coef[p, s, k, r, c] = 0.0
 
 
 @njit(cache=True)
@@ -268,13 +274,7 @@ def linearize_pairs_with(traj, pair_veh, geom, reach, activation, coef, beta, sh
             shifts[i, j] = pair_shifts(traj[i], traj[j], geom, reach[i], reach[j])
             known[i, j] = True
         pair_rows_with(traj[i], traj[j], geom, reach[i], reach[j], shifts[i, j], coef[p, 0], coef[p, 1], beta[p])
-        for k in range(beta.shape[1]):
-            for r in range(4):
-                if -beta[p, k, r] > activation:
-                    beta[p, k, r] = -np.inf
-                    for s in range(2):
-                        for c in range(4):
-                            coef[p, s, k, r, c] = 0.0
+        _switch_off_clear_rows(coef, beta, p, activation)
 
 
 @njit(cache=True)
