@@ -34,7 +34,8 @@ from codrive_cli.io.stream import TableStream
 from codrive_cli.roads.routing import make_route
 from codrive_cli.sim.fleet import OFF_MAP_SPACING_M, OFF_MAP_XY
 from codrive_cli.sim.route_pack import PerVehicle, RoutePack
-from codrive_cli.traffic.drive import DriveParams, Drivers, drive_controls, emergency, look_ahead, predict
+from codrive_cli.traffic.drive import NO_LEADER, DriveParams, Drivers, drive_controls, look_ahead, predict
+from codrive_cli.traffic.emergency import ConflictParams, conflict_brakes, emergency
 from codrive_cli.traffic.flows import background_trips, pool_size
 
 ARRIVE_M = 2.0            # a vehicle this close to its route's end has arrived [m]
@@ -47,8 +48,13 @@ SAFE_DECEL = 4.0          # MOBIL's b_safe [m/s^2] (Kesting, Treiber and Helbing
 MERGE_OFFSET_M = 1.0      # a route this far beside the driver's lane axis is changing lane [m]
 BLOCKED_GAP_M = 3.0       # a standing driver with a cooperative body this close ahead is blocked by it [m] ...
 INTENT_SPEED = 1.0        # ... and shown to the planner creeping on at this speed [m/s]
+MEMORY_S = 3.0            # a driver keeps a vehicle it found in its way while the two would come within a body
+                          # width of each other within this time at their present velocities [s]
 EMERGENCY_MARGIN_M = 1.0  # a cooperative vehicle brakes hard for a human driver when closer than its braking
-                          # distance (both braking as hard) plus this [m]
+                          # distance (both braking as hard) plus this [m] ...
+CONFLICT_MARGIN_M = 0.1   # ... or when, both on their present controls, their boxes come this close before it could
+                          # stop, and braking now keeps them apart [m] (traffic/emergency.py)
+CONFLICT_LONGEST_S = 2.0  # ... looking no further ahead than this [s]
 TRIP_COLUMNS = ["trip", "vehicle", "kind", "t_planned", "t_enter", "t_exit", "length_m", "free_flow_s",
                 "origin_x", "origin_y", "destination_x", "destination_y"]
 
@@ -71,8 +77,13 @@ class Background:
         front = 0.5 * (v.length + v.wheelbase)
         self.params = DriveParams(LOOK_AHEAD_M, front, v.length - front, v.width + BODY_MARGIN_M, RAY_M, MERGE_S,
                                   SAME_WAY_COS, SAFE_DECEL, MERGE_OFFSET_M, v.wheelbase,
-                                  v.steer_max, v.accel_min, v.accel_max, d.lookahead_m, d.lookahead_s, d.delta)
-        self.bodies_only = self.params._replace(merge_s=0.0)   # what the fleet's emergency check looks at
+                                  v.steer_max, v.accel_min, v.accel_max, d.lookahead_m, d.lookahead_s, d.delta,
+                                  MEMORY_S)
+        # what the fleet's emergency check looks at: bodies on the route now, no memory
+        self.bodies_only = self.params._replace(merge_s=0.0, memory_s=0.0)
+        self.conflict = ConflictParams(v.length, v.width, 0.5 * v.wheelbase, v.wheelbase, v.accel_min,
+                                       scenario.timing.dt, CONFLICT_MARGIN_M, CONFLICT_LONGEST_S)
+        self.seen = np.full(n, NO_LEADER, np.int64)   # each driver's leader at its last step (traffic/drive.py)
         self.pack = RoutePack(n, LOOK_AHEAD_M + 40.0)
         self.caps_pack = PerVehicle(n, 1)   # the speed caps of the pack's windows, row for row (predictions)
         self.step_m = scenario.route_step_m
@@ -120,7 +131,7 @@ class Background:
             stop = self.stop_s if self.stop_s is not None else np.full(len(fleet), np.inf)
         return look_ahead(fleet.states, fleet.on_map() if obstacles is None else obstacles, rows, fleet.progress,
                           self.pack.lo, self.pack.first, self.pack.size, self.pack.rows, stop, self.drivers,
-                          params or self.params)
+                          params or self.params, self.seen)
 
     def _desired_speeds(self, rows: np.ndarray) -> np.ndarray:
         fleet = self.fleet
@@ -137,38 +148,58 @@ class Background:
             return
         ahead = self._ahead(rows)
         self.fleet.progress[rows] = ahead.progress
+        self.seen[rows] = ahead.leader
         p = self.pack
         controls[rows] = drive_controls(self.fleet.states, rows, ahead, self._desired_speeds(rows), self.drivers,
                                         p.lo, p.first, p.size, p.rows, self.params)
         self._emergency(controls, dt)
 
     def _emergency(self, controls: np.ndarray, dt: float) -> None:
-        """Between re-plans the fleet follows its plans blind; a plan made for a human driver who then brakes
-        harder than predicted would run into it. A cooperative vehicle moving towards a human driver's body on its
-        route brakes at its hardest when the gap is shorter than both braking as hard needs (traffic/drive.py:
-        emergency), for this step; the next re-plan starts from there."""
+        """Between re-plans the fleet follows its plans blind; a plan made for a human driver who then does what it
+        was not predicted to do would run into it (traffic/emergency.py). A cooperative vehicle moving towards a
+        human driver's body on its route brakes at its hardest when the gap is shorter than both braking as hard
+        need (emergency); one that meets a driver any other way, both on their present controls, before it could
+        stop, where braking now keeps them apart, too (conflict_brakes). For this step; the next re-plan starts
+        from there."""
         fleet = self.fleet
         humans = fleet.status == HUMAN
         moving = np.flatnonzero(fleet.on_map() & ~humans & (fleet.states[:, 3] > 0.5)
                                 & np.fromiter((r is not None for r in fleet.routes), bool, len(fleet)))
         if not len(moving) or not humans.any():
             return
+        human_rows = np.flatnonzero(humans)
+        tree = cKDTree(fleet.states[human_rows, :2])
         # only those with a driver within the look-ahead's reach (look_ahead's own prefilter), searched at once
         reach = self.params.look_ahead_m + self.params.front_m + 8.0
-        near = cKDTree(fleet.states[humans, :2]).query(fleet.states[moving, :2], distance_upper_bound=reach)[0]
+        near = tree.query(fleet.states[moving, :2], distance_upper_bound=reach)[0]
         moving = moving[np.isfinite(near)]
         if not len(moving):
             return
-        ahead = self._ahead(moving, fleet.status == HUMAN, self.bodies_only, np.full(len(fleet), np.inf))
+        ahead = self._ahead(moving, humans, self.bodies_only, np.full(len(fleet), np.inf))
         brake = emergency(fleet.states, moving, ahead, self.params.accel_min, dt, EMERGENCY_MARGIN_M)
-        # only for a driver ahead going the same way (a rear-end): crossings are the junction rules' and the
-        # planner's, whose plans an emergency brake would break for the vehicles planned with it
+        # the rear-end check only for a driver ahead going the same way: other meetings are conflict_brakes'
         leader = np.maximum(ahead.leader, 0)
         brake &= np.cos(fleet.states[moving, 2] - fleet.states[leader, 2]) > SAME_WAY_COS
+        others = np.flatnonzero(~brake)
+        brake[others[self._conflicts(moving[others], human_rows, tree, controls)]] = True
         if brake.any():
             controls[moving[brake], 1] = self.params.accel_min
             self.counts["emergency_brakes"] += int(brake.sum())
             self.braked = True   # the plan stage re-plans at the next step: the others planned with its old plan
+
+    def _conflicts(self, rows: np.ndarray, human_rows: np.ndarray, tree, controls: np.ndarray) -> np.ndarray:
+        """Indices into `rows` (cooperative, moving) of those conflict_brakes brakes for a human driver."""
+        if not len(rows):
+            return np.zeros(0, np.int64)
+        p, speeds = self.conflict, np.maximum(self.fleet.states[:, 3], 0.0)
+        radius = (speeds[rows].max() + speeds[human_rows].max()) * p.longest_s + math.hypot(p.length, p.width) \
+            + 2.0 * p.offset + p.margin
+        near = tree.query_ball_point(self.fleet.states[rows, :2], radius)
+        pairs = np.array([(q, int(human_rows[h])) for q, hs in enumerate(near) for h in hs], np.int64).reshape(-1, 2)
+        if not len(pairs):
+            return np.zeros(0, np.int64)
+        brake = conflict_brakes(self.fleet.states, controls, np.column_stack([rows[pairs[:, 0]], pairs[:, 1]]), p)
+        return np.unique(pairs[brake, 0])
 
     def predict(self, horizon: int, dt: float, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(rows (M,), states (M, H+1, 4), controls (M, H, 2)): the human-driven rows' predicted motion, kept to
@@ -263,6 +294,7 @@ class Background:
         fleet.status[i], fleet.start_at[i] = OFF_MAP, np.inf
         fleet.set_route(i, None)
         self.trip_of[i] = -1
+        self.seen[i] = NO_LEADER
         self.free_rows.append(i)
 
     def _enter(self, t: float) -> list[int]:

@@ -5,7 +5,8 @@ point of any other vehicle's body axis (rear bumper, rear axle, centre, front bu
 route (two half body widths and a margin: the bodies would touch) within `look_ahead_m`, whichever way that vehicle
 heads (ahead in its lane, crossing, cutting in, or where its own route leaves the lane); and, up to `ray_m` past its
 front bumper, within `half_width` of its own axis, where pure pursuit cuts a corner off the route, unless it heads
-against the route where the route comes nearest it (mid-turn, that ray sweeps across the oncoming lanes of the exit).
+against the route where the route comes nearest it (mid-turn, that ray sweeps across the oncoming lanes of the exit);
+and the leader of its last step while the two converge (`memory_s`: _converging), when neither finds it now.
 Changing lanes is where the route does: a vehicle heading the same way in another lane counts too where its bumpers
 will be `merge_s` later at its speed, if that lies on the route where the route has left the driver's lane
 (`merge_offset` off its axis): one ahead or abreast at the gap it has now as if it were on the route (the driver lets
@@ -65,6 +66,8 @@ class DriveParams(NamedTuple):
     lookahead_m: float        # pure pursuit's shortest look-ahead [m]
     lookahead_s: float        # ... and its look-ahead time [s]
     delta: float              # IDM exponent [-]
+    memory_s: float           # a vehicle once found in the way stays so while, at the two's present velocities, they
+                              # would come within half_width of each other within this time [s] (0: no memory)
 
 
 class Drivers(NamedTuple):
@@ -108,10 +111,11 @@ def _nearest(rows, a, m, x, y, k0, s_end):
 
 
 @njit(cache=True)
-def look_ahead(states, on, drivers, progress, lo, first, size, rows, stop_s, params, p):
+def look_ahead(states, on, drivers, progress, lo, first, size, rows, stop_s, params, p, seen):
     """Ahead (module docstring) for drivers (M,) rows into states; progress (N,) route indices (read), stop_s (N,)
     junction stop lines along the routes [m] (inf: none), params: Drivers (N,) arrays; on (N,) bool: the rows that
-    are obstacles (on the map). merge_s = 0 looks at bodies only (no merging)."""
+    are obstacles (on the map); seen (N,): each row's leader at the last step (NO_LEADER: none), kept while it
+    converges on the driver (_converging). merge_s = 0 looks at bodies only (no merging)."""
     min_gap = params.min_gap_m
     m_count = drivers.shape[0]
     n = states.shape[0]
@@ -190,7 +194,38 @@ def look_ahead(states, on, drivers, progress, lo, first, size, rows, stop_s, par
                     gap[q] = g
                     lead_speed[q] = speed
                     leader[q] = j
+        j = seen[i]
+        if j >= 0 and j != leader[q] and j != i and on[j] and p.memory_s > 0.0:
+            g, speed = _converging(states, i, j, p)
+            if g < gap[q]:
+                gap[q], lead_speed[q], leader[q] = g, speed, j
     return Ahead(s_now, new_progress, gap, lead_speed, leader, stop_gap)
+
+
+@njit(cache=True)
+def _converging(states, i, j, p):
+    """(bumper gap [m], speed along driver i's heading [m/s]) of vehicle j, which driver i found in its way at the
+    last step, if they still converge: their body centres, at their present velocities, come within half_width of
+    each other within memory_s and j's body is ahead of i's front bumper; (inf, 0) if not. Mid-turn, the route and
+    the ray both swing away from a car that turns into the lane beside the driver's exit, and a driver that forgot
+    it there would accelerate again towards it, not brake as it was seen (and predicted) to."""
+    ci, si, cj, sj = math.cos(states[i, 2]), math.sin(states[i, 2]), math.cos(states[j, 2]), math.sin(states[j, 2])
+    mid = 0.5 * (p.front_m - p.rear_m)
+    rx = states[j, 0] + mid * cj - states[i, 0] - mid * ci
+    ry = states[j, 1] + mid * sj - states[i, 1] - mid * si
+    vi, vj = max(states[i, 3], 0.0), max(states[j, 3], 0.0)
+    ux, uy = vj * cj - vi * ci, vj * sj - vi * si
+    u2 = ux * ux + uy * uy
+    t = min(max(-(rx * ux + ry * uy) / u2, 0.0), p.memory_s) if u2 > 0.0 else 0.0
+    if (rx + ux * t) ** 2 + (ry + uy * t) ** 2 >= p.half_width * p.half_width:
+        return np.inf, 0.0
+    forward = np.inf   # the nearest point of j's body axis along i's heading, ahead of i's front bumper
+    for off in (-p.rear_m, p.front_m):
+        f = (states[j, 0] + off * cj - states[i, 0]) * ci + (states[j, 1] + off * sj - states[i, 1]) * si
+        forward = min(forward, f)
+    if forward <= p.front_m:
+        return np.inf, 0.0
+    return forward - p.front_m, max(vj * (cj * ci + sj * si), 0.0)
 
 
 @njit(cache=True)
@@ -328,11 +363,3 @@ def predict(states, drivers, ahead, v0, params, first, size, rows, horizon, dt, 
                 x, y, theta, v_before, delta, acc, dt, p.wheelbase)
     return out, controls
 
-
-def emergency(states, rows, ahead, accel_min, dt, margin_m):
-    """(M,) bool: rows (M,) that must brake now for the obstacle `ahead` found on their routes: its gap [m] is
-    shorter than what braking at |accel_min| [m/s^2] after one step dt [s] needs, if the obstacle brakes as hard,
-    plus margin_m [m]."""
-    v = np.maximum(states[rows, 3], 0.0)
-    need = (v * v - ahead.lead_speed ** 2) / (2.0 * abs(accel_min)) + v * dt + margin_m
-    return np.isfinite(ahead.gap) & (ahead.gap < need) & (v > 0.5)

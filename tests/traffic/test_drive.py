@@ -1,16 +1,19 @@
 """What a human driver sees and does (traffic/drive.py): a car standing in the exit of its turn but not one waiting in
-the oncoming lane beside it, and the lane it holds while a car in the lane its route moves into is abreast."""
+the oncoming lane beside it, the lane it holds while a car in the lane its route moves into is abreast, and a car it
+saw in its way, kept in mind while the two converge."""
 
 import math
 
 import numpy as np
+import pytest
 
 from codrive_cli.core.bicycle import step_fleet
 from codrive_cli.traffic.drive import NO_LEADER, DriveParams, Drivers, drive_controls, look_ahead, predict
 
 PARAMS = DriveParams(look_ahead_m=50.0, front_m=3.7, rear_m=1.0, half_width=2.4, ray_m=12.0, merge_s=1.5,
                      cos_same=math.cos(math.radians(45.0)), safe_decel=4.0, merge_offset=1.0, wheelbase=2.8,
-                     steer_max=0.6, accel_min=-6.0, accel_max=3.0, lookahead_m=4.0, lookahead_s=0.8, delta=4.0)
+                     steer_max=0.6, accel_min=-6.0, accel_max=3.0, lookahead_m=4.0, lookahead_s=0.8, delta=4.0,
+                     memory_s=3.0)
 STEP_M = 0.5
 
 
@@ -38,16 +41,18 @@ def _lane_change(width=3.5):
     return _rows(np.column_stack([x, width * 0.5 * (1.0 - np.cos(math.pi * ramp))]))
 
 
-def _sees(states, rows, k):
-    """look_ahead of vehicle 0 (on `rows`, at route index k) among the others (no routes)."""
+def _sees(states, rows, k, seen=None, params=PARAMS):
+    """look_ahead of vehicle 0 (on `rows`, at route index k) among the others (no routes); seen: the leaders at
+    the last step (default none)."""
     n = len(states)
+    seen = np.full(n, NO_LEADER, np.int64) if seen is None else seen
     drivers = Drivers(np.full(n, 1.5), np.full(n, 2.0), np.full(n, 2.0), np.full(n, 3.0))
     size = np.zeros(n, np.int64)
     size[0] = len(rows)
     progress = np.zeros(n, np.int64)
     progress[0] = k
     ahead = look_ahead(states, np.ones(n, bool), np.array([0]), progress, np.zeros(n, np.int64),
-                       np.zeros(n, np.int64), size, rows, np.full(n, np.inf), drivers, PARAMS)
+                       np.zeros(n, np.int64), size, rows, np.full(n, np.inf), drivers, params, seen)
     return ahead, drivers, size
 
 
@@ -123,3 +128,31 @@ def test_the_prediction_of_a_lone_driver_is_the_path_it_then_drives_round_a_turn
     # on the route it would be 0.2 m or more off where it is, inside the bend
     on_route = np.hypot(rows[:, None, 0] - driven[None, :, 0], rows[:, None, 1] - driven[None, :, 1]).min(axis=0)
     assert on_route.max() > 0.2
+
+
+def _straight_east():
+    x = np.arange(0.0, 80.0, STEP_M)
+    return _rows(np.column_stack([x, np.zeros_like(x)]))
+
+
+def test_a_driver_keeps_a_car_it_saw_in_its_way_while_the_two_converge():
+    rows = _straight_east()
+    driver = [0.0, 0.0, 0.0, 6.0]
+    # off the route and off the ray (its front bumper 2.79 m to the right of both), heading up across the route:
+    # at the two's velocities their centres come within 1.7 m of each other in 1.4 s
+    closing = [14.0, -5.0, 2.5, 3.0]
+    states = np.array([driver, closing])
+    fresh, drivers, size = _sees(states, rows, 0)
+    assert fresh.leader[0] == NO_LEADER                       # not found afresh ...
+    kept, _, _ = _sees(states, rows, 0, seen=np.array([1, NO_LEADER]))
+    assert kept.leader[0] == 1                                # ... but kept once seen
+    front = np.array(closing[:2]) + PARAMS.front_m * np.array([math.cos(2.5), math.sin(2.5)])
+    assert kept.gap[0] == pytest.approx(front[0] - PARAMS.front_m) and kept.lead_speed[0] == 0.0
+    zeros, v0 = np.zeros(2, np.int64), np.full(2, 10.0)
+    accel = drive_controls(states, np.array([0]), kept, v0, drivers, zeros, zeros, size, rows, PARAMS)[0, 1]
+    assert accel < -2.0                                       # and braked for
+    diverging = [14.0, -5.0, -0.5, 3.0]                       # heading away from the route: forgotten
+    away, _, _ = _sees(np.array([driver, diverging]), rows, 0, seen=np.array([1, NO_LEADER]))
+    assert away.leader[0] == NO_LEADER and away.gap[0] == np.inf
+    off, _, _ = _sees(states, rows, 0, seen=np.array([1, NO_LEADER]), params=PARAMS._replace(memory_s=0.0))
+    assert off.leader[0] == NO_LEADER                         # memory_s = 0: none

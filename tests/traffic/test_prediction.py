@@ -9,7 +9,8 @@ from codrive_cli.traffic.drive import NO_LEADER, Ahead, DriveParams, Drivers, pr
 
 PARAMS = DriveParams(look_ahead_m=60.0, front_m=3.7, rear_m=1.0, half_width=2.4, ray_m=12.0, merge_s=0.0,
                      cos_same=math.cos(math.radians(45.0)), safe_decel=4.0, merge_offset=1.2, wheelbase=2.8,
-                     steer_max=0.6, accel_min=-6.0, accel_max=3.0, lookahead_m=4.0, lookahead_s=0.8, delta=4.0)
+                     steer_max=0.6, accel_min=-6.0, accel_max=3.0, lookahead_m=4.0, lookahead_s=0.8, delta=4.0,
+                     memory_s=3.0)
 H, DT = 30, 0.1
 
 
