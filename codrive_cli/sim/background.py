@@ -140,9 +140,9 @@ class Background:
             v0[i] = fleet.caps[i][min(int(fleet.progress[i]), len(fleet.caps[i]) - 1)]
         return v0
 
-    def controls(self, controls: np.ndarray, dt: float) -> None:
+    def controls(self, controls: np.ndarray, dt: float, plan_ahead: np.ndarray) -> None:
         """Overwrite the human-driven rows of controls (N, 2) with their drivers', and brake the cooperative ones
-        that a human driver's body ahead on their route leaves no room (emergency)."""
+        that would run into a driver (_emergency; plan_ahead (N, K, 4): the plan's states from this step on)."""
         rows = self.humans()
         if not len(rows):
             return
@@ -152,14 +152,14 @@ class Background:
         p = self.pack
         controls[rows] = drive_controls(self.fleet.states, rows, ahead, self._desired_speeds(rows), self.drivers,
                                         p.lo, p.first, p.size, p.rows, self.params)
-        self._emergency(controls, dt)
+        self._emergency(controls, dt, plan_ahead)
 
-    def _emergency(self, controls: np.ndarray, dt: float) -> None:
+    def _emergency(self, controls: np.ndarray, dt: float, plan_ahead: np.ndarray) -> None:
         """Between re-plans the fleet follows its plans blind; a plan made for a human driver who then does what it
         was not predicted to do would run into it (traffic/emergency.py). A cooperative vehicle moving towards a
         human driver's body on its route brakes at its hardest when the gap is shorter than both braking as hard
-        need (emergency); one that meets a driver any other way, both on their present controls, before it could
-        stop, where braking now keeps them apart, too (conflict_brakes). For this step; the next re-plan starts
+        need (emergency); one that, on its plan, meets a driver any other way (the driver on its present controls)
+        before it could stop, where braking now keeps them apart, too (conflict_brakes). For this step; the next re-plan starts
         from there."""
         fleet = self.fleet
         humans = fleet.status == HUMAN
@@ -181,13 +181,14 @@ class Background:
         leader = np.maximum(ahead.leader, 0)
         brake &= np.cos(fleet.states[moving, 2] - fleet.states[leader, 2]) > SAME_WAY_COS
         others = np.flatnonzero(~brake)
-        brake[others[self._conflicts(moving[others], human_rows, tree, controls)]] = True
+        brake[others[self._conflicts(moving[others], human_rows, tree, controls, plan_ahead)]] = True
         if brake.any():
             controls[moving[brake], 1] = self.params.accel_min
             self.counts["emergency_brakes"] += int(brake.sum())
             self.braked = True   # the plan stage re-plans at the next step: the others planned with its old plan
 
-    def _conflicts(self, rows: np.ndarray, human_rows: np.ndarray, tree, controls: np.ndarray) -> np.ndarray:
+    def _conflicts(self, rows: np.ndarray, human_rows: np.ndarray, tree, controls: np.ndarray,
+                   plan_ahead: np.ndarray) -> np.ndarray:
         """Indices into `rows` (cooperative, moving) of those conflict_brakes brakes for a human driver."""
         if not len(rows):
             return np.zeros(0, np.int64)
@@ -198,7 +199,8 @@ class Background:
         pairs = np.array([(q, int(human_rows[h])) for q, hs in enumerate(near) for h in hs], np.int64).reshape(-1, 2)
         if not len(pairs):
             return np.zeros(0, np.int64)
-        brake = conflict_brakes(self.fleet.states, controls, np.column_stack([rows[pairs[:, 0]], pairs[:, 1]]), p)
+        brake = conflict_brakes(self.fleet.states, controls, plan_ahead,
+                                np.column_stack([rows[pairs[:, 0]], pairs[:, 1]]), p)
         return np.unique(pairs[brake, 0])
 
     def predict(self, horizon: int, dt: float, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -427,7 +429,7 @@ class DriveStage:
         self.world = world
 
     def __call__(self, t: float) -> None:
-        self.world.background.controls(self.world.controls, self.world.dt)
+        self.world.background.controls(self.world.controls, self.world.dt, self.world.plan_ahead)
 
     def metrics(self) -> dict:
         return {}

@@ -154,6 +154,8 @@ class ControlStage:
 
     def __call__(self, t: float) -> None:
         self.world.controls = self.controls(self.world.k)
+        plan = self.planning.plan
+        self.world.plan_ahead = plan.states[:, min(self.world.k - self.planning.plan_step, plan.states.shape[1] - 1):]
 
     def metrics(self) -> dict:
         return {}

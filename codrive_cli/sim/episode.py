@@ -12,8 +12,10 @@ Step k (t = k dT), each stage at its cadence, in this order:
   stop_lines  re-plan          sim/stop_lines.py      junction stop lines and leader following (-> stop_s)
   plan        re-plan          sim/control.py         references and the fleet's plan; the traffic mechanisms'
                                                       state (planning/traffic/state.py) (-> speed_floor)
-  control     step             sim/control.py         the plan's control with its feedback gains (-> controls)
-  drive       step             sim/background.py      traffic: human drivers' controls (IDM, pure pursuit)
+  control     step             sim/control.py         the plan's control with its feedback gains (-> controls,
+                                                      plan_ahead)
+  drive       step             sim/background.py      traffic: human drivers' controls (IDM, pure pursuit); the
+                                                      fleet's last resorts against them (-> controls)
   step        step             sim/stepping.py        the exact bicycle from t to t + dT; trajectories, odometers
   traffic     step, at t + dT  sim/background.py      traffic: prediction errors; arrivals leave, trips enter
   energy      step, at t + dT  sim/energy_stage.py    fleet.energy: the batteries pay for the step; range budget

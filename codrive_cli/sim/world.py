@@ -33,6 +33,8 @@ class World:
                                            # None: no stop lines (stop_lines -> plan)
     speed_floor: np.ndarray | None = None  # (N,) [m/s] slowest speed the step lets each vehicle reach (plan -> step)
     controls: np.ndarray | None = None     # (N, 2) [delta rad, a m/s^2] held over [t, t + dT) (control -> step)
+    plan_ahead: np.ndarray | None = None   # (N, K, 4) the plan's states from this step on, K >= 1 (control ->
+                                           # drive: a cooperative vehicle's last resort, traffic/emergency.py)
 
     @property
     def t(self) -> float:

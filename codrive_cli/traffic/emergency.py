@@ -5,11 +5,12 @@ driver when the driver does what it was not predicted to do (brakes for the plan
 in its way, or accelerates again). Two checks, each step, for a cooperative vehicle near a human driver:
 
 - `emergency`, behind a driver on its route: the gap is shorter than both braking at their hardest need.
-- `conflict_brakes`, any other way round (crossing, turning side by side, cutting the corner): both rolled on under
-  their present controls (constant steering and acceleration, the extrapolation of automatic emergency braking),
-  their boxes come within `margin` of each other before the cooperative vehicle could stop plus a step, and they do
-  not if it brakes at its hardest now (steering as it does). Braking where it cannot help (the driver would run into
-  the stopped car all the same) would only break the plans made with it, so it does not brake then.
+- `conflict_brakes`, any other way round (crossing, turning side by side, cutting the corner): the cooperative
+  vehicle on its plan and the driver on its present controls (constant steering and acceleration, the extrapolation
+  of automatic emergency braking), their boxes come within `margin` of each other before the cooperative vehicle
+  could stop plus a step, and they do not if it brakes at its hardest now (steering as it does). Braking where it
+  cannot help (the driver would run into the stopped car all the same) would only break the plans made with it, so
+  it does not brake then; nor where its plan keeps clear of the driver doing what it does now.
 
 A braked vehicle brakes for one step; the fleet then re-plans (sim/background.py). States (N, 4) [x m, y m, theta
 rad, v m/s], controls (N, 2) [delta rad, a m/s^2].
@@ -50,9 +51,11 @@ def emergency(states, rows, ahead, accel_min, dt, margin_m):
 
 
 @njit(cache=True)
-def conflict_brakes(states, controls, pairs, p):
+def conflict_brakes(states, controls, plan_ahead, pairs, p):
     """(P,) bool: for pairs (P, 2) [cooperative row i, human-driven row j], whether i must brake now (module
-    docstring). The window is i's time to rest at |accel_min| plus one step, at most longest_s."""
+    docstring). plan_ahead (N, K, 4): the plan's states from this step on (row 0 now), which i follows going on
+    (past its end, on its present controls). The window is i's time to rest at |accel_min| plus one step, at most
+    longest_s."""
     out = np.zeros(pairs.shape[0], np.bool_)
     ci, cj = np.empty((4, 2)), np.empty((4, 2))
     reach = math.hypot(p.length, p.width) + p.margin   # centres further apart cannot touch
@@ -63,10 +66,9 @@ def conflict_brakes(states, controls, pairs, p):
         steps = int(math.ceil(window / p.dt))
         if _centre_distance(states[i], states[j], p.offset) - (vi + vj) * window > reach:
             continue   # too far apart to meet within the window
-        going_on = _first_conflict(states, i, j, controls[i, 1], controls, steps, reach, ci, cj, p)
-        if going_on > steps:
+        if _first_conflict(states, i, j, False, controls, plan_ahead, steps, reach, ci, cj, p) > steps:
             continue
-        out[q] = _first_conflict(states, i, j, p.accel_min, controls, steps, reach, ci, cj, p) > steps
+        out[q] = _first_conflict(states, i, j, True, controls, plan_ahead, steps, reach, ci, cj, p) > steps
     return out
 
 
@@ -78,15 +80,20 @@ def _centre_distance(zi, zj, offset):
 
 
 @njit(cache=True)
-def _first_conflict(states, i, j, accel_i, controls, steps, reach, ci, cj, p):
-    """The first step (1..steps) at which i (its steering held, accelerating at accel_i, not below rest) and j (its
-    controls held) come within margin of each other; steps + 1 if none."""
+def _first_conflict(states, i, j, braking, controls, plan_ahead, steps, reach, ci, cj, p):
+    """The first step (1..steps) at which i (braking: from its state at accel_min, its steering held, not below
+    rest; else on its plan) and j (its controls held) come within margin of each other; steps + 1 if none."""
     xi, yi, ti, vi = states[i, 0], states[i, 1], states[i, 2], max(states[i, 3], 0.0)
     xj, yj, tj, vj = states[j, 0], states[j, 1], states[j, 2], max(states[j, 3], 0.0)
+    planned = plan_ahead.shape[1] - 1
     for step in range(1, steps + 1):
-        ai = max(accel_i, -vi / p.dt)
+        if not braking and step <= planned:
+            xi, yi, ti, vi = plan_ahead[i, step, 0], plan_ahead[i, step, 1], plan_ahead[i, step, 2], \
+                plan_ahead[i, step, 3]
+        else:
+            ai = max(p.accel_min if braking else controls[i, 1], -max(vi, 0.0) / p.dt)
+            xi, yi, ti, vi = step_state(xi, yi, ti, vi, controls[i, 0], ai, p.dt, p.wheelbase)
         aj = max(controls[j, 1], -vj / p.dt)
-        xi, yi, ti, vi = step_state(xi, yi, ti, vi, controls[i, 0], ai, p.dt, p.wheelbase)
         xj, yj, tj, vj = step_state(xj, yj, tj, vj, controls[j, 0], aj, p.dt, p.wheelbase)
         if math.hypot(xi - xj + p.offset * (math.cos(ti) - math.cos(tj)),
                       yi - yj + p.offset * (math.sin(ti) - math.sin(tj))) > reach:

@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 
+from codrive_cli.core.bicycle import rollout
 from codrive_cli.core.boxes import box_corners, box_gap
 from codrive_cli.traffic.emergency import ConflictParams, conflict_brakes
 
@@ -12,10 +13,20 @@ P = ConflictParams(length=4.7, width=1.8, offset=1.4, wheelbase=2.8, accel_min=-
                    longest_s=2.0)
 
 
-def _brakes(taxi, driver, taxi_controls=(0.0, 0.0), driver_controls=(0.0, 0.0)):
+def _brakes(taxi, driver, taxi_controls=(0.0, 0.0), driver_controls=(0.0, 0.0), planned_accel=None):
+    """Whether the taxi brakes for the driver; its plan: 2 s on its controls (or at planned_accel [m/s^2])."""
     states = np.array([taxi, driver], float)
     controls = np.array([taxi_controls, driver_controls], float)
-    return bool(conflict_brakes(states, controls, np.array([[0, 1]]), P)[0])
+    plan = np.zeros((2, 21, 4))
+    plan_controls = np.tile(controls[0], (20, 1))
+    if planned_accel is not None:
+        plan_controls[:, 1] = planned_accel
+    plan[0] = rollout(states[0], plan_controls, P.dt, P.wheelbase)
+    plan[0, :, 3] = np.maximum(plan[0, :, 3], 0.0)
+    for k in range(1, 21):   # (at rest, it stays there)
+        if plan[0, k - 1, 3] == 0.0:
+            plan[0, k] = plan[0, k - 1]
+    return bool(conflict_brakes(states, controls, plan, np.array([[0, 1]]), P)[0])
 
 
 def _gap(a, b):
@@ -46,6 +57,12 @@ def test_it_brakes_for_a_driver_crossing_ahead_where_braking_stops_it_short():
         assert _gap(_rolled(taxi, P.accel_min, seconds), _rolled(driver, 0.0, seconds)) > P.margin
     # nine metres ahead, its nose would stop on the driver's path: braking cannot help, and it does not brake
     assert not _brakes(taxi, [9.0, -8.0, 0.5 * math.pi, 8.0])
+
+
+def test_it_does_not_brake_where_its_plan_already_stops_it_short():
+    taxi, driver = [0.0, 0.0, 0.0, 8.0], [12.0, -8.0, 0.5 * math.pi, 8.0]
+    assert not _brakes(taxi, driver, planned_accel=-5.0)     # 6.4 m to rest: its nose stops short of the path
+    assert _brakes(taxi, driver, planned_accel=-1.0)
 
 
 def test_it_does_not_brake_where_braking_cannot_keep_them_apart():
