@@ -55,6 +55,7 @@ EMERGENCY_MARGIN_M = 1.0  # a cooperative vehicle brakes hard for a human driver
 CONFLICT_MARGIN_M = 0.1   # ... or when, both on their present controls, their boxes come this close before it could
                           # stop, and braking now keeps them apart [m] (traffic/emergency.py)
 CONFLICT_LONGEST_S = 2.0  # ... looking no further ahead than this [s]
+NO_PATHS = np.zeros((1, 1, 4))   # conflict_brakes without predicted paths: the drivers on their present controls
 TRIP_COLUMNS = ["trip", "vehicle", "kind", "t_planned", "t_enter", "t_exit", "length_m", "free_flow_s",
                 "origin_x", "origin_y", "destination_x", "destination_y"]
 
@@ -152,15 +153,15 @@ class Background:
         p = self.pack
         controls[rows] = drive_controls(self.fleet.states, rows, ahead, self._desired_speeds(rows), self.drivers,
                                         p.lo, p.first, p.size, p.rows, self.params)
-        self._emergency(controls, dt, plan_ahead)
+        self._emergency(controls, dt, plan_ahead, (rows, ahead))
 
-    def _emergency(self, controls: np.ndarray, dt: float, plan_ahead: np.ndarray) -> None:
+    def _emergency(self, controls: np.ndarray, dt: float, plan_ahead: np.ndarray, seen: tuple) -> None:
         """Between re-plans the fleet follows its plans blind; a plan made for a human driver who then does what it
         was not predicted to do would run into it (traffic/emergency.py). A cooperative vehicle moving towards a
         human driver's body on its route brakes at its hardest when the gap is shorter than both braking as hard
-        need (emergency); one that, on its plan, meets a driver any other way (the driver on its present controls)
-        before it could stop, where braking now keeps them apart, too (conflict_brakes). For this step; the next re-plan starts
-        from there."""
+        need (emergency); one that, on its plan, meets a driver any other way before it could stop, where braking
+        now keeps them apart, too (_conflicts). For this step; the next re-plan starts from there. seen: (the
+        drivers' rows, what they see: look_ahead's Ahead) this step."""
         fleet = self.fleet
         humans = fleet.status == HUMAN
         moving = np.flatnonzero(fleet.on_map() & ~humans & (fleet.states[:, 3] > 0.5)
@@ -181,15 +182,19 @@ class Background:
         leader = np.maximum(ahead.leader, 0)
         brake &= np.cos(fleet.states[moving, 2] - fleet.states[leader, 2]) > SAME_WAY_COS
         others = np.flatnonzero(~brake)
-        brake[others[self._conflicts(moving[others], human_rows, tree, controls, plan_ahead)]] = True
+        brake[others[self._conflicts(moving[others], human_rows, tree, controls, plan_ahead, seen)]] = True
         if brake.any():
             controls[moving[brake], 1] = self.params.accel_min
             self.counts["emergency_brakes"] += int(brake.sum())
             self.braked = True   # the plan stage re-plans at the next step: the others planned with its old plan
 
     def _conflicts(self, rows: np.ndarray, human_rows: np.ndarray, tree, controls: np.ndarray,
-                   plan_ahead: np.ndarray) -> np.ndarray:
-        """Indices into `rows` (cooperative, moving) of those conflict_brakes brakes for a human driver."""
+                   plan_ahead: np.ndarray, seen: tuple) -> np.ndarray:
+        """Indices into `rows` (cooperative, moving) of those that conflict_brakes brakes for a human driver: for
+        the driver on its present controls, and then, for the pairs that conflict so, for the driver as predicted
+        now (predict, from what it sees this step): both must conflict. Constant steering curls a driver leaving a
+        turn into the next lane, and the prediction made now is what the driver will do unless what it sees
+        changes; it costs a rollout per driver, so only for the pairs the cheap extrapolation flags."""
         if not len(rows):
             return np.zeros(0, np.int64)
         p, speeds = self.conflict, np.maximum(self.fleet.states[:, 3], 0.0)
@@ -199,9 +204,27 @@ class Background:
         pairs = np.array([(q, int(human_rows[h])) for q, hs in enumerate(near) for h in hs], np.int64).reshape(-1, 2)
         if not len(pairs):
             return np.zeros(0, np.int64)
-        brake = conflict_brakes(self.fleet.states, controls, plan_ahead,
-                                np.column_stack([rows[pairs[:, 0]], pairs[:, 1]]), p)
-        return np.unique(pairs[brake, 0])
+        pairs = np.column_stack([pairs[:, 0], rows[pairs[:, 0]], pairs[:, 1]])
+        none = np.full(len(self.fleet), -1, np.int64)
+        flagged = pairs[conflict_brakes(self.fleet.states, controls, plan_ahead, pairs[:, 1:], NO_PATHS, none, p)]
+        if not len(flagged):
+            return np.zeros(0, np.int64)
+        drivers = np.unique(flagged[:, 2])
+        paths = self._fresh_paths(drivers, *seen, int(math.ceil(p.longest_s / p.dt - 1e-9)), p.dt)
+        path_row = none.copy()
+        path_row[drivers] = np.arange(len(drivers))
+        brake = conflict_brakes(self.fleet.states, controls, plan_ahead, flagged[:, 1:], paths, path_row, p)
+        return np.unique(flagged[brake, 0])
+
+    def _fresh_paths(self, drivers: np.ndarray, rows: np.ndarray, ahead, horizon: int, dt: float) -> np.ndarray:
+        """(M, horizon + 1, 4): drivers (M,) predicted now by IDM along their routes (predict) from what they see
+        this step (ahead, for the drivers `rows`)."""
+        index = np.searchsorted(rows, drivers)
+        pk, c = self.pack, self.caps_pack
+        paths, _ = predict(self.fleet.states, drivers, _take(ahead, index), self._desired_speeds(drivers),
+                           self.drivers, pk.first, pk.size, pk.rows, horizon, dt, False, self.params, c.rows[:, 0],
+                           np.where(c.size > 0, c.first, -1))
+        return paths
 
     def predict(self, horizon: int, dt: float, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(rows (M,), states (M, H+1, 4), controls (M, H, 2)): the human-driven rows' predicted motion, kept to

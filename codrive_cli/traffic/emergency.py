@@ -7,7 +7,7 @@ in its way, or accelerates again). Two checks, each step, for a cooperative vehi
 - `emergency`, behind a driver on its route: the gap is shorter than both braking at their hardest need.
 - `conflict_brakes`, any other way round (crossing, turning side by side, cutting the corner): the cooperative
   vehicle on its plan and the driver on its present controls (constant steering and acceleration, the extrapolation
-  of automatic emergency braking), their boxes come within `margin` of each other before the cooperative vehicle
+  of automatic emergency braking) or on a path predicted for it now, their boxes come within `margin` of each other before the cooperative vehicle
   could stop plus a step, and they do not if it brakes at its hardest now (steering as it does). Braking where it
   cannot help (the driver would run into the stopped car all the same) would only break the plans made with it, so
   it does not brake then; nor where its plan keeps clear of the driver doing what it does now.
@@ -51,11 +51,12 @@ def emergency(states, rows, ahead, accel_min, dt, margin_m):
 
 
 @njit(cache=True)
-def conflict_brakes(states, controls, plan_ahead, pairs, p):
+def conflict_brakes(states, controls, plan_ahead, pairs, paths, path_row, p):
     """(P,) bool: for pairs (P, 2) [cooperative row i, human-driven row j], whether i must brake now (module
     docstring). plan_ahead (N, K, 4): the plan's states from this step on (row 0 now), which i follows going on
-    (past its end, on its present controls). The window is i's time to rest at |accel_min| plus one step, at most
-    longest_s."""
+    (past its end, on its present controls). j follows paths[path_row[j]] ((M, L, 4), row 0 now) where path_row[j]
+    >= 0, else (and past the path's end) its present controls. The window is i's time to rest at |accel_min| plus
+    one step, at most longest_s."""
     out = np.zeros(pairs.shape[0], np.bool_)
     ci, cj = np.empty((4, 2)), np.empty((4, 2))
     reach = math.hypot(p.length, p.width) + p.margin   # centres further apart cannot touch
@@ -66,9 +67,10 @@ def conflict_brakes(states, controls, plan_ahead, pairs, p):
         steps = int(math.ceil(window / p.dt))
         if _centre_distance(states[i], states[j], p.offset) - (vi + vj) * window > reach:
             continue   # too far apart to meet within the window
-        if _first_conflict(states, i, j, False, controls, plan_ahead, steps, reach, ci, cj, p) > steps:
+        path = paths[max(path_row[j], 0)] if path_row[j] >= 0 else paths[0, :1]
+        if _first_conflict(states, i, j, False, controls, plan_ahead[i], path, steps, reach, ci, cj, p) > steps:
             continue
-        out[q] = _first_conflict(states, i, j, True, controls, plan_ahead, steps, reach, ci, cj, p) > steps
+        out[q] = _first_conflict(states, i, j, True, controls, plan_ahead[i], path, steps, reach, ci, cj, p) > steps
     return out
 
 
@@ -80,21 +82,23 @@ def _centre_distance(zi, zj, offset):
 
 
 @njit(cache=True)
-def _first_conflict(states, i, j, braking, controls, plan_ahead, steps, reach, ci, cj, p):
+def _first_conflict(states, i, j, braking, controls, plan, path, steps, reach, ci, cj, p):
     """The first step (1..steps) at which i (braking: from its state at accel_min, its steering held, not below
-    rest; else on its plan) and j (its controls held) come within margin of each other; steps + 1 if none."""
+    rest; else on its plan (K, 4)) and j (on its path (L, 4), then its controls held) come within margin of each
+    other; steps + 1 if none."""
     xi, yi, ti, vi = states[i, 0], states[i, 1], states[i, 2], max(states[i, 3], 0.0)
     xj, yj, tj, vj = states[j, 0], states[j, 1], states[j, 2], max(states[j, 3], 0.0)
-    planned = plan_ahead.shape[1] - 1
     for step in range(1, steps + 1):
-        if not braking and step <= planned:
-            xi, yi, ti, vi = plan_ahead[i, step, 0], plan_ahead[i, step, 1], plan_ahead[i, step, 2], \
-                plan_ahead[i, step, 3]
+        if not braking and step < plan.shape[0]:
+            xi, yi, ti, vi = plan[step, 0], plan[step, 1], plan[step, 2], plan[step, 3]
         else:
             ai = max(p.accel_min if braking else controls[i, 1], -max(vi, 0.0) / p.dt)
             xi, yi, ti, vi = step_state(xi, yi, ti, vi, controls[i, 0], ai, p.dt, p.wheelbase)
-        aj = max(controls[j, 1], -vj / p.dt)
-        xj, yj, tj, vj = step_state(xj, yj, tj, vj, controls[j, 0], aj, p.dt, p.wheelbase)
+        if step < path.shape[0]:
+            xj, yj, tj, vj = path[step, 0], path[step, 1], path[step, 2], path[step, 3]
+        else:
+            aj = max(controls[j, 1], -vj / p.dt)
+            xj, yj, tj, vj = step_state(xj, yj, tj, vj, controls[j, 0], aj, p.dt, p.wheelbase)
         if math.hypot(xi - xj + p.offset * (math.cos(ti) - math.cos(tj)),
                       yi - yj + p.offset * (math.sin(ti) - math.sin(tj))) > reach:
             continue

@@ -1,5 +1,6 @@
 """A cooperative vehicle's last resort against a human driver (traffic/emergency.conflict_brakes): it brakes where
-going on would meet the driver before it could stop and braking now would not, and only there."""
+going on along its plan would meet the driver (on its present controls, or on a path predicted for it) before it
+could stop and braking now would not, and only there."""
 
 import math
 
@@ -26,7 +27,7 @@ def _brakes(taxi, driver, taxi_controls=(0.0, 0.0), driver_controls=(0.0, 0.0), 
     for k in range(1, 21):   # (at rest, it stays there)
         if plan[0, k - 1, 3] == 0.0:
             plan[0, k] = plan[0, k - 1]
-    return bool(conflict_brakes(states, controls, plan, np.array([[0, 1]]), P)[0])
+    return bool(conflict_brakes(states, controls, plan, np.array([[0, 1]]), np.zeros((1, 1, 4)), np.full(2, -1), P)[0])
 
 
 def _gap(a, b):
@@ -89,3 +90,16 @@ def test_it_looks_only_as_far_as_it_needs_to_stop():
     far = [12.0, -8.0, 0.5 * math.pi, 8.0]                           # they would meet in about a second
     assert not _brakes(taxi, far)                                    # braking later still keeps it short
     assert _brakes(taxi, [6.0, -3.0, 0.5 * math.pi, 8.0])           # a driver about to cut across its nose
+
+
+def test_a_driver_on_a_predicted_path_is_followed_along_it_not_along_its_steering():
+    taxi, driver = [0.0, 0.0, 0.0, 8.0], [6.0, 3.5, 0.0, 6.0]        # in the next lane, just ahead
+    steering_over = (-0.15, 0.0)                                     # held, it curls into the taxi's lane
+    assert _brakes(taxi, driver, driver_controls=steering_over)
+    states = np.array([taxi, driver])
+    controls = np.array([(0.0, 0.0), steering_over])
+    plan = np.zeros((2, 21, 4))
+    plan[0] = rollout(states[0], np.zeros((20, 2)), P.dt, P.wheelbase)
+    straight_on = rollout(states[1], np.zeros((20, 2)), P.dt, P.wheelbase)[None]   # as predicted: on in its lane
+    brake = conflict_brakes(states, controls, plan, np.array([[0, 1]]), straight_on, np.array([-1, 0]), P)
+    assert not brake[0]
