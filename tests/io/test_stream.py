@@ -29,3 +29,20 @@ def test_bad_appends_name_the_column(tmp_path):
         stream.append(t=0.0)
     with pytest.raises(ValueError, match="column v has 1 rows, expected 2"):
         stream.append(t=np.array([0.0, 1.0]), v=np.array([1]))
+
+
+def test_arrow_parts_read_and_fold_as_parquet_parts_do(tmp_path):
+    """The trajectory table's Arrow parts: readable while the run goes on, and folded into the same parquet file."""
+    tables = {}
+    for parts in ("parquet", "arrow"):
+        path = tmp_path / f"{parts}.parquet"
+        stream = TableStream(path, ["t", "vehicle", "x"], rows_per_part=3, parts=parts)
+        for k in range(4):
+            stream.append(t=np.full(2, 0.1 * k), vehicle=np.arange(2), x=np.array([k, -k], float))
+        assert sorted(p.suffix for p in stream.parts_dir.iterdir()) == [f".{parts}"] * 2   # two parts of 4 rows
+        assert read_table(path)["x"].tolist() == [0, 0, 1, -1, 2, -2, 3, -3]                # a killed run's rows
+        stream.close()
+        tables[parts] = read_table(path)
+        assert not stream.parts_dir.exists()
+    pd.testing.assert_frame_equal(tables["arrow"], tables["parquet"])
+    assert len(tables["arrow"]) == 8 and tables["arrow"]["x"].tolist() == [0, 0, 1, -1, 2, -2, 3, -3]
