@@ -112,6 +112,9 @@ class Admm(_Options):
                                "default 15")
     row_activation: float = Field(5.0, gt=0, description="rows clearer than this at the linearisation are off "
                                   "[m]; default 5")
+    keep_feasible: bool = Field(True, description="a component whose iLQR plans violate none of its collision "
+                                "rows keeps them without a solve: each is its own vehicle's optimum, so together "
+                                "they are the component's (to the iLQR's tolerance); default true")
     interaction_distance: float = Field(
         20.0, gt=0, description="a subgraph is solved per component of warm-start plans this close at one step "
         "[m] (pairs across components are checked by the safety net); default 20")

@@ -60,14 +60,31 @@ def test_vehicle_without_neighbours_inside_a_solved_subgraph_keeps_its_ilqr_plan
 
 
 def test_inactive_collision_rows_leave_the_ilqr_optimum(vehicle, timing, line):
-    """Side by side on adjacent lanes: the rows exist but never bind, so the joint optimum is each one's own."""
+    """Side by side on adjacent lanes: the rows exist but never bind, so the joint optimum is each one's own. With
+    keep_feasible (the default) the component keeps its iLQR plans without a solve; without it the loop runs and
+    ends at them, to the ADMM tolerance."""
     refs = np.stack([line(0, 0, 0.0, 10.0), line(0, 3.5, 0.0, 10.0)])
     states = refs[:, 0] + np.array([[0, -0.3, 0.02, -1.0], [0, 0.3, -0.02, -1.5]])
     problem = _problem(refs, states)
-    coop = make_planner("admm", {}, vehicle, timing).plan(problem)
+    kept = make_planner("admm", {}, vehicle, timing).plan(problem)
+    solved = make_planner("admm", {"admm": {"keep_feasible": False}}, vehicle, timing).plan(problem)
     alone = make_planner("independent", {}, vehicle, timing).plan(problem)
-    assert coop.groups == ((0, 1),) and coop.stats["outer_iterations"] >= 1
-    np.testing.assert_allclose(coop.controls, alone.controls, atol=1e-3)  # to the ADMM tolerance
+    assert kept.groups == solved.groups == ((0, 1),) and kept.stats["components"] == 1
+    assert kept.stats["outer_iterations"] == 0 and kept.stats["net_min_row_m"] >= 0.0   # kept: clear as it is
+    _assert_same(kept, alone, atol=0)
+    assert solved.stats["outer_iterations"] >= 1
+    np.testing.assert_allclose(solved.controls, alone.controls, atol=1e-3)  # to the ADMM tolerance
+
+
+def test_keep_feasible_still_solves_a_violated_component(vehicle, timing, line):
+    """Head on in one lane, 30 m apart: the iLQR plans violate the rows, so the loop runs with keep_feasible as
+    without it, to the same plans."""
+    refs = np.stack([line(0, 0, 0.0, 10.0), line(30, 0.5, np.pi, 10.0)])
+    problem = _problem(refs)
+    kept = make_planner("admm", {}, vehicle, timing).plan(problem)
+    solved = make_planner("admm", {"admm": {"keep_feasible": False}}, vehicle, timing).plan(problem)
+    assert kept.stats["outer_iterations"] >= 1 and kept.stats["max_violation_m"] <= 0.02
+    _assert_same(kept, solved, atol=0)
 
 
 @pytest.fixture

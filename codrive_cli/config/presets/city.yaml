@@ -21,11 +21,16 @@ planner:                        # a scenario that names another planner gets non
     tracking:
       Q: [1.0, 1.0, 20.0, 2.0]  # tracking weights on [x, y, theta, v]: heading and speed too (the paper: 1, 1, 0,
                                 # 0.1; R as the paper's), so cars turn onto kerb hops and curves on time
+      tolerance: 1.0e-3         # stop the iLQR at a 0.1 % cost decrease (default 1e-6): it is the warm start and
+                                # the lone car's plan; on Helsinki-200 24 % less iLQR time, cost +0.15 %
     collision:
       brake_normal: closest     # braking past a taxi parked at the kerb is no conflict: no swerving past it
     admm:
       iterations: 50            # an inexact inner solve per re-linearisation (default 200): on city-1000 for
                                 # 600 s the ADMM took 2.4x less time than at 200, same completion, 0 collisions
+      primal_tolerance: 0.01    # ... stopped at 1 cm of row residual and share change (default 1 mm), half the
+      dual_tolerance: 0.01      # violation tolerance; and re-linearising at a 1 % cost change (default 0.1 %):
+      cost_tolerance: 0.01      # on Helsinki-200 half the ADMM iterations, cost +0.3 %, fewer safety fallbacks
     group_conflicts:
       enabled: true             # cars whose plans conflict are solved together, whatever the rule grouping says
     creep:

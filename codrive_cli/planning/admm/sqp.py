@@ -71,6 +71,7 @@ class AdmmParams(NamedTuple):
     stall_iterations: int      # stop after this many outer iterations without progress (0: off)
     path_frame: bool           # Q's position weights along and across the reference heading (ilqr.py)
     yield_start: bool          # also solve from the yielding start
+    keep_feasible: bool        # a start that violates no row is kept without a solve (traffic/starts.py)
 
 
 def admm_params(options, bounds) -> AdmmParams:
@@ -85,7 +86,8 @@ def admm_params(options, bounds) -> AdmmParams:
         outer_iterations=int(a.outer_iterations), adapt_every=int(a.adapt_every),
         large_component=int(a.large_component), large_outer_iterations=int(a.large_outer_iterations),
         large_iterations=int(a.large_iterations), stall_iterations=int(a.stall_iterations),
-        path_frame=bool(options.tracking.path_frame), yield_start=bool(options.yield_start.enabled))
+        path_frame=bool(options.tracking.path_frame), yield_start=bool(options.yield_start.enabled),
+        keep_feasible=bool(a.keep_feasible))
 
 
 class LoopResult(NamedTuple):

@@ -206,8 +206,10 @@ def violated_pairs(traj, moving, geom, reach, cutoff):
 def solve_group(states0, refs, controls, traj, gains, moving, reach, Q, R, umin, umax, dt, b, geom, params):
     """Cooperative solve of one subgraph from its iLQR plans (controls, traj, gains updated in place).
 
-    When the iLQR plans violate collision rows, the loop also runs from the yielding start (`yielding_start`,
-    with `yield_start`), and, when no result is yet clear to within `viol_tol`, from the braking start
+    iLQR plans that violate no collision row are kept as they are (`keep_feasible`: each is its own vehicle's
+    optimum) and, without it, are the loop's only start. When they violate rows, the loop also runs from the
+    yielding start (`yielding_start`, with `yield_start`), and, when no result is yet clear to within `viol_tol`,
+    from the braking start
     (`braking_start`); the result with the lowest merit is kept. The iLQR start finds ways around (overtaking,
     swerving), the yielding start one car behind the other where the pair is symmetric, the braking start the
     solutions that the others miss when plans overlap deeply. (Running the braking start always doubled the work
@@ -222,7 +224,10 @@ def solve_group(states0, refs, controls, traj, gains, moving, reach, Q, R, umin,
     violated = np.zeros((n, n), np.bool_)
     viol, min_row = pair_merits(traj, moving, geom, reach, params.pair_cutoff, shifts, known, violated)
     cost = merit_cost(traj, controls, refs, Q, R, params.path_frame)
-    if min_row > params.row_activation:   # every row is off at the iLQR plans: they already solve the subgraph
+    if min_row > params.row_activation or (params.keep_feasible and viol <= 0.0):
+        # every row is off at the iLQR plans, or (keep_feasible) none is violated: each plan is its own vehicle's
+        # optimum, so together they solve the subgraph (the loop from them moved a vehicle by 1e-5 m median on
+        # Helsinki-200, and cost a quarter of the solves' time)
         return GroupStats(0, 0, 0.0, 0.0, 0.0, min_row, cost, 0)
     if viol <= 0.0:
         out = relinearize_from(states0, refs, controls, traj, gains, moving, reach, Q, R, umin, umax, dt, b, geom,
