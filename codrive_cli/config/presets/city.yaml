@@ -21,8 +21,6 @@ planner:                        # a scenario that names another planner gets non
     tracking:
       Q: [1.0, 1.0, 20.0, 2.0]  # tracking weights on [x, y, theta, v]: heading and speed too (the paper: 1, 1, 0,
                                 # 0.1; R as the paper's), so cars turn onto kerb hops and curves on time
-      tolerance: 1.0e-3         # stop the iLQR at a 0.1 % cost decrease (default 1e-6): it is the warm start and
-                                # the lone car's plan; on Helsinki-200 24 % less iLQR time, cost +0.15 %
     collision:
       brake_normal: closest     # braking past a taxi parked at the kerb is no conflict: no swerving past it
     admm:
