@@ -26,6 +26,9 @@ planner:                        # a scenario that names another planner gets non
     admm:
       iterations: 50            # an inexact inner solve per re-linearisation (default 200): on city-1000 for
                                 # 600 s the ADMM took 2.4x less time than at 200, same completion, 0 collisions
+      primal_tolerance: 0.01    # ... stopped at 1 cm of row residual and share change (default 1 mm), half the
+      dual_tolerance: 0.01      # violation tolerance; and re-linearising at a 1 % cost change (default 0.1 %):
+      cost_tolerance: 0.01      # on Helsinki-200 half the ADMM iterations, cost +0.3 %, fewer safety fallbacks
     group_conflicts:
       enabled: true             # cars whose plans conflict are solved together, whatever the rule grouping says
     creep:
