@@ -12,10 +12,12 @@ do (they take FREE taxis only).
 - Leaving: at its destination (its rear axle within ARRIVE_M of the route's end) the vehicle leaves the map and
   its trip is a row of `traffic.parquet`: entry, exit, length, free-flow time (the route at its speed caps).
 - Driving (`DriveStage`, before the step): a human-driven row's controls are its driver's (traffic/drive.py: IDM
-  on the nearest obstacle ahead and its junction stop line, pure pursuit); a cooperative row keeps the plan's,
-  unless a human driver's body ahead on its route, going the same way, is closer than both braking at their
-  hardest need: then it brakes at its hardest for the step (`emergency_brakes`: between re-plans the fleet
-  follows its plans blind), and the fleet re-plans at the next step (the others' plans counted on its old one).
+  on the nearest obstacle ahead, the vehicle it last found in its way while they converge, and its junction stop
+  line; pure pursuit); a cooperative row keeps the plan's, unless it would run into a driver (traffic/emergency.py:
+  one ahead on its route, going the same way, closer than both braking at their hardest need; or one its plan
+  meets before it could stop, where braking keeps them apart): then it brakes at its hardest for the step
+  (`emergency_brakes`: between re-plans the fleet follows its plans blind), and the fleet re-plans at the next
+  step (the others' plans counted on its old one).
 - Predicting (`Background.predict`, for the plan stage): each human-driven row's states over the planning horizon,
   which the cooperative planner keeps its collision rows against (planning/cooperative.py); `prediction_error_*`
   in summary.json measure them against what the drivers then did.
@@ -52,8 +54,8 @@ MEMORY_S = 3.0            # a driver keeps a vehicle it found in its way while t
                           # width of each other within this time at their present velocities [s]
 EMERGENCY_MARGIN_M = 1.0  # a cooperative vehicle brakes hard for a human driver when closer than its braking
                           # distance (both braking as hard) plus this [m] ...
-CONFLICT_MARGIN_M = 0.1   # ... or when, both on their present controls, their boxes come this close before it could
-                          # stop, and braking now keeps them apart [m] (traffic/emergency.py)
+CONFLICT_MARGIN_M = 0.1   # ... or when, it on its plan and the driver as it drives now, their boxes come this close
+                          # before it could stop, and braking now keeps them apart [m] (traffic/emergency.py)
 CONFLICT_LONGEST_S = 2.0  # ... looking no further ahead than this [s]
 NO_PATHS = np.zeros((1, 1, 4))   # conflict_brakes without predicted paths: the drivers on their present controls
 TRIP_COLUMNS = ["trip", "vehicle", "kind", "t_planned", "t_enter", "t_exit", "length_m", "free_flow_s",
