@@ -67,7 +67,7 @@ def conflict_brakes(states, controls, plan_ahead, pairs, paths, path_row, p):
         steps = int(math.ceil(window / p.dt))
         if _centre_distance(states[i], states[j], p.offset) - (vi + vj) * window > reach:
             continue   # too far apart to meet within the window
-        path = paths[max(path_row[j], 0)] if path_row[j] >= 0 else paths[0, :1]
+        path = paths[path_row[j]] if path_row[j] >= 0 else paths[0, :1]   # (a path of one row: none)
         if _first_conflict(states, i, j, False, controls, plan_ahead[i], path, steps, reach, ci, cj, p) > steps:
             continue
         out[q] = _first_conflict(states, i, j, True, controls, plan_ahead[i], path, steps, reach, ci, cj, p) > steps
