@@ -203,10 +203,12 @@ class Background:
         radius = (speeds[rows].max() + speeds[human_rows].max()) * p.longest_s + math.hypot(p.length, p.width) \
             + 2.0 * p.offset + p.margin
         near = tree.query_ball_point(self.fleet.states[rows, :2], radius)
-        pairs = np.array([(q, int(human_rows[h])) for q, hs in enumerate(near) for h in hs], np.int64).reshape(-1, 2)
-        if not len(pairs):
+        counts = np.fromiter(map(len, near), np.int64, len(near))
+        if not counts.sum():
             return np.zeros(0, np.int64)
-        pairs = np.column_stack([pairs[:, 0], rows[pairs[:, 0]], pairs[:, 1]])
+        # [index into rows, cooperative row, driver row] per pair near enough
+        index = np.repeat(np.arange(len(rows)), counts)
+        pairs = np.column_stack([index, rows[index], human_rows[np.concatenate(near).astype(np.int64)]])
         none = np.full(len(self.fleet), -1, np.int64)
         flagged = pairs[conflict_brakes(self.fleet.states, controls, plan_ahead, pairs[:, 1:], NO_PATHS, none, p)]
         if not len(flagged):
