@@ -8,7 +8,8 @@ import pytest
 from codrive_cli.core.bicycle import step_fleet
 from codrive_cli.metrics.boxes import pair_geometry
 from codrive_cli.planning import PlanningProblem, make_planner
-from codrive_cli.planning.traffic.backoff import BackoffParams, backing_vehicles, cycle_reach_m, reverse_plan
+from codrive_cli.planning.traffic.backoff import (BackoffParams, backing_vehicles, cycle_reach_m, queue_behind,
+                                                  reverse_plan)
 
 BOX = (4.7, 1.8, 1.4)  # length, width, centre ahead of the rear axle [m] (the conftest vehicle)
 H, DT, WHEELBASE = 20, 0.1, 2.8
@@ -204,6 +205,24 @@ def test_the_queue_behind_goes_back_with_it_each_car_no_further_than_the_gap_ahe
     turned = traj5.copy()
     turned[2, :, 2] = 0.5                                             # car 2 stands across, not in line
     assert not len(back_with(traj=turned).vehicles)
+
+
+@pytest.mark.parametrize("turn,in_line", [(0.0, True), (-0.5, True), (0.6, True), (-1.0, False), (1.0, False)])
+def test_the_car_behind_one_standing_tilted_or_round_a_turn_backs_off_with_it_but_not_one_across(turn, in_line):
+    """Vehicle 0 stands tilted 0.3 rad in its lane and must go 1 m back. The car 0.6 m behind it, with vehicle 0's
+    rear axle 5.4 m straight ahead of its own, is in line whether it stands straight in the lane (1.6 m off vehicle
+    0's axis) or turned by 0.5-0.6 rad (a queue round a turn), and backs off with it (alone it has no room); turned
+    by 1 rad it stands across and nobody backs off."""
+    heading = 0.3 + turn
+    follower = [-5.4 * np.cos(heading), -5.4 * np.sin(heading), heading, 0.0]
+    traj = np.repeat(np.array([[0.0, 0.0, 0.3, 0.0], follower])[:, None], H + 1, axis=1)
+    params = _params([5.0, 5.0])._replace(queue=2, trails=np.ones(2, bool))
+    queue = queue_behind(traj, np.array([[0, 1]]), 0, 1.0, np.ones(2, bool), BOX, params)
+    if not in_line:
+        assert queue is None
+        return
+    assert [q for q, _ in queue] == [0, 1] and 0.0 < queue[1][1] <= 1.0 + 1e-9
+    assert queue_behind(traj, np.array([[0, 1]]), 0, 1.0, np.ones(2, bool), BOX, params._replace(queue=1)) is None
 
 
 def test_a_vehicle_standing_close_beside_another_may_still_back_away_along_it():

@@ -49,8 +49,8 @@ from codrive_cli.planning.traffic.creep import (MOVES_M, ROOM_TOLERANCE_M, keeps
 from codrive_cli.core.bicycle import step_state
 
 BACK_STEP_M = 0.25  # [m] resolution of the distance searched for
-IN_LINE_M = 1.75   # [m] a trailing car's rear axle off the axis of the one ahead, at most: half a lane
-IN_LINE_RAD = math.radians(10.0)  # and its heading off that one's
+IN_LINE_M = 1.75   # [m] the rear axle of the car ahead off a trailing car's axis, at most: half a lane
+IN_LINE_RAD = math.radians(45.0)  # and its heading off that one's: a queue round a turn, or behind a tilted car
 
 
 class BackoffParams(NamedTuple):
@@ -209,8 +209,8 @@ def queue_behind(traj: np.ndarray, near: np.ndarray, c: int, distance: float, st
     straight back, for c to go `distance` back: every way back keeps clear (keeps_clear) of each standing vehicle
     but the next car of the queue, and that car goes back as far as the gap ahead of it must shrink by no more than
     to `clearance` (or than it is, where it is closer). Each next car stands in line behind the last (heading within
-    IN_LINE_RAD, rear axle behind it and within IN_LINE_M of its axis) and may trail (params.trails). None where a
-    way back is blocked otherwise, or needs more than params.queue cars."""
+    IN_LINE_RAD, the last one's rear axle ahead of it and within IN_LINE_M of its axis) and may trail
+    (params.trails). None where a way back is blocked otherwise, or needs more than params.queue cars."""
     queue = [(c, distance)]
     while True:
         tail, d = queue[-1]
@@ -234,12 +234,19 @@ def queue_behind(traj: np.ndarray, near: np.ndarray, c: int, distance: float, st
 
 
 def _in_line(front: np.ndarray, back: np.ndarray) -> bool:
-    """Whether a vehicle at pose `back` (4,) stands in line behind one at `front` (4,), so that, each reversing
-    straight along its own heading, the gap between them closes by about the difference of their distances."""
-    c, s = math.cos(front[2]), math.sin(front[2])
-    dx, dy = back[0] - front[0], back[1] - front[1]
+    """Whether a vehicle at pose `back` (4,) stands in line behind one at `front` (4,): `front` lies ahead along
+    back's heading, near its axis, and turned by IN_LINE_RAD at most, so that reversing straight opens the gap
+    between them. Judged in the trailing car's frame: the car ahead may stand further round a turn or tilted in its
+    lane (an evasive plan, a knot). With the leader's axis and 10 degrees, `city-1000` (seed 2) locked for the rest
+    of the hour twice: at 900 s a right turn stopped across an opposing lane could not back off from the car
+    waiting there because the car behind it in the turn stood 27 degrees round; at 2,524 s (with 35 degrees) a car
+    tilted 17 degrees could not, its follower 0.4 m off its own axis but 2.5 m off the tilted one's. Whether the gap
+    the trailing car opens makes the room, fits and the reverse plans' clearances decide (queue_behind,
+    _reverse_keeps_clear)."""
+    c, s = math.cos(back[2]), math.sin(back[2])
+    dx, dy = front[0] - back[0], front[1] - back[1]
     turn = (back[2] - front[2] + math.pi) % (2.0 * math.pi) - math.pi
-    return dx * c + dy * s < 0.0 and abs(dy * c - dx * s) <= IN_LINE_M and abs(turn) <= IN_LINE_RAD
+    return dx * c + dy * s > 0.0 and abs(dy * c - dx * s) <= IN_LINE_M and abs(turn) <= IN_LINE_RAD
 
 
 def _reverse_keeps_clear(traj: np.ndarray, near: np.ndarray, members: np.ndarray, reverse: list[np.ndarray],
