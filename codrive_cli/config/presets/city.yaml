@@ -37,4 +37,6 @@ planner:                        # a scenario that names another planner gets non
       after_s: 10.0             # one whose body blocks a locked car backs off (the only reversing), up to
                                 # backoff.distance_m (5 m; the real-city scenarios give 10) per lock, then stands
                                 # 6 s so that the other goes first ...
-      queue: 3                  # ... with up to 2 cars queued close behind it, where they stand in its way back
+      queue: 5                  # ... with up to 4 cars queued close behind it, where they stand in its way back
+                                # (with 3, a knot on city-1000, seed 2, stood from 2,400 s to the end of the hour:
+                                # freeing it took 5.25 m back, and with it the 3 cars queued behind)
