@@ -9,7 +9,9 @@ from scipy.spatial import cKDTree
 
 from codrive_cli.core.states import BACKGROUND, FREE, OFF_MAP, SCRIPTED, STRANDED, TO_DROPOFF, TO_PICKUP
 from codrive_cli.roads.routing import Route, make_route
-from codrive_cli.sim.reference import sample_reference, speed_caps
+from codrive_cli.sim.reference import speed_caps
+from codrive_cli.sim.reference_pack import ReferencePack, ReferenceParams
+from codrive_cli.sim.route_pack import LOCATE_WINDOW_M
 
 
 PICKUP, DROPOFF = 0, 1   # kinds of schedule stop
@@ -48,6 +50,7 @@ class Fleet:
         self.routes: list[Route | None] = [None] * n
         self.progress = np.zeros(n, np.int64)
         self.caps: list[np.ndarray | None] = [None] * n
+        self.windows = ReferencePack(n)   # a window of each route and its caps, for the references kernel
         self.vehicle = vehicle
         self.speeds = np.full(n, vehicle.v_ref) if speeds is None else np.asarray(speeds, float)
         self.start_at = np.zeros(n) if start_at is None else np.asarray(start_at, float)
@@ -73,6 +76,7 @@ class Fleet:
         self.onboard += [[] for _ in range(n)]
         self.routes += [None] * n
         self.caps += [None] * n
+        self.windows.grow(len(self))
         return rows
 
     def on_map(self) -> np.ndarray:
@@ -143,20 +147,12 @@ class Fleet:
     def references(self, t: float, horizon: int, dt: float, stop_s: np.ndarray | None = None) -> np.ndarray:
         """(N, horizon+1, 4) reference states: along each route, or holding position; stop_s: (N,) stop lines
         along the routes [m] (inf: none), met at the comfortable deceleration."""
-        refs = np.empty((len(self), horizon + 1, 4))
         following = np.fromiter(map(_has_route, self.routes), bool, len(self)) & ~(t < self.start_at - 1e-9)
-        holding = ~following
-        refs[holding, :, :3] = self.states[holding, None, :3]   # at rest where they are
-        refs[holding, :, 3] = 0.0
-        accel = 0.7 * self.vehicle.accel_max
-        for i in np.flatnonzero(following).tolist():
-            route, state = self.routes[i], self.states[i]
-            idx = route.locate(state[:2], int(self.progress[i]))
-            self.progress[i] = idx
-            refs[i] = sample_reference(route.xy, route.heading, route.s, self.caps[i], float(route.s[idx]),
-                                       float(state[3]), horizon, dt, accel, float(state[2]),
-                                       np.inf if stop_s is None else float(stop_s[i]), self.vehicle.decel_comfort)
-        return refs
+        stop_s = np.full(len(self), np.inf) if stop_s is None else np.ascontiguousarray(stop_s, dtype=np.float64)
+        v = self.vehicle
+        params = ReferenceParams(int(horizon), float(dt), 0.7 * v.accel_max, float(v.decel_comfort), LOCATE_WINDOW_M)
+        self.windows.update(self.routes, self.caps, self.progress, self.states[:, 3], params)
+        return self.windows.references(following, self.progress, self.states, stop_s, params)
 
 
 def _has_route(route: Route | None) -> bool:
