@@ -9,6 +9,7 @@ from codrive_cli.planning import PlanningProblem, make_planner
 from codrive_cli.planning.admm.collision import make_geometry, pair_values
 from codrive_cli.planning.cooperative import interaction_blocks
 from codrive_cli.planning.grouping import RuleGrouping, UnionOf, merge_groups, with_rule_net
+from codrive_cli.planning.traffic.safety import max_displacement
 
 CLEARANCE = make_geometry((2.68, -0.28), (4.275, 2.375), 1.4, 0.0)  # margin 0: the model's shapes touch at 0
 
@@ -209,3 +210,17 @@ def test_the_net_brakes_down_a_chain_to_a_vehicle_that_could_no_longer_stop_shor
     braked, rows = net(None)                                        # step rows alone: C drives on into B's back
     assert braked == [1, 2]
     assert rows[2] < -1.0
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_max_displacement_equals_numpy(seed):
+    rng = np.random.default_rng(seed)
+    traj = rng.normal(size=(int(rng.integers(1, 300)), int(rng.integers(1, 40)), 4)) * 10.0 ** rng.uniform(-3, 4)
+    standing = rng.random(len(traj)) < 0.3
+    traj[standing, :, :2] = traj[standing, :1, :2]
+    traj[:, :, 0] += rng.uniform(-5e3, 5e3, len(traj))[:, None]   # far from the origin: rounding in the differences
+    numpy_form = np.sqrt(((traj[:, :, :2] - traj[:, :1, :2]) ** 2).sum(axis=2)).max()
+    assert max_displacement(traj) == numpy_form
+    assert max_displacement(np.repeat(traj[:, :1], 5, axis=1)) == 0.0   # everyone standing
+    traj[len(traj) // 2, -1, 1] = np.nan
+    assert np.isnan(max_displacement(traj))

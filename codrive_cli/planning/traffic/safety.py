@@ -30,6 +30,8 @@ vehicle indices i < j.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 from scipy.spatial import cKDTree
@@ -43,11 +45,29 @@ def candidate_pairs(traj: np.ndarray, distance: float, brake_decel: float = 0.0)
     largest displacement over the horizon and braking distance). Memory linear in N."""
     if len(traj) < 2:
         return np.empty((0, 2), dtype=np.int64)
-    disp = np.sqrt(((traj[:, :, :2] - traj[:, :1, :2]) ** 2).sum(axis=2)).max()
+    disp = max_displacement(traj)
     if brake_decel > 0:
         disp += np.maximum(traj[:, -1, 3], 0.0).max() ** 2 / (2.0 * brake_decel)
     pairs = cKDTree(traj[:, 0, :2]).query_pairs(distance + 2.0 * disp, output_type="ndarray")
     return np.sort(pairs.astype(np.int64), axis=1).reshape(-1, 2)
+
+
+@njit(cache=True)
+def max_displacement(traj):
+    """The largest distance [m] of any vehicle's rear axle at any step from its start, traj (N, H+1, 4): what numpy's
+    sqrt(((traj[:, :, :2] - traj[:, :1, :2]) ** 2).sum(axis=2)).max() gives (NaN if any is), without its
+    temporaries (two thirds of candidate_pairs' time at 200 vehicles)."""
+    best = 0.0
+    for i in range(traj.shape[0]):
+        x0, y0 = traj[i, 0, 0], traj[i, 0, 1]
+        for k in range(traj.shape[1]):
+            dx, dy = traj[i, k, 0] - x0, traj[i, k, 1] - y0
+            d = math.sqrt(dx * dx + dy * dy)
+            if d != d:
+                return d
+            if d > best:
+                best = d
+    return best
 
 
 @njit(cache=True)
