@@ -32,8 +32,10 @@ def step_fleet(states, controls, dt, wheelbase, v_min=0.0):
     brakes to a stop, it does not reverse, unless v_min < 0); the planners respect the same bound. v_min: a
     scalar or (N,) per vehicle (a vehicle backing off out of a lock, planning/backoff.py).
     """
-    floor = np.broadcast_to(np.asarray(v_min, dtype=np.float64), (states.shape[0],))
-    return _step_fleet(states, controls, float(dt), float(wheelbase), np.ascontiguousarray(floor))
+    if not (isinstance(v_min, np.ndarray) and v_min.shape == (states.shape[0],) and v_min.dtype == np.float64
+            and v_min.flags.c_contiguous):   # (the episode's speed floor is one already)
+        v_min = np.ascontiguousarray(np.broadcast_to(np.asarray(v_min, dtype=np.float64), (states.shape[0],)))
+    return _step_fleet(states, controls, float(dt), float(wheelbase), v_min)
 
 
 @njit(cache=True)

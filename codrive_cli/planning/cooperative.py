@@ -298,7 +298,8 @@ class AdmmPlanner:
         traffic = TrafficReport(tuple(int(i) for i in ids[creep]), tuple(int(i) for i in ids[back.vehicles]),
                                 tuple(round(float(d), 3) for d in back.distance), fallbacks, reason)
         id_of = ids.tolist()   # plain ints: a thousand groups of them each cycle
-        return PlanResult(controls, states, gains, tuple(tuple(id_of[m] for m in g) for g in groups), stats, traffic)
+        ids_of = id_of.__getitem__
+        return PlanResult(controls, states, gains, tuple(tuple(map(ids_of, g)) for g in groups), stats, traffic)
 
 
 def locked(n: int, near: np.ndarray, violated: np.ndarray) -> np.ndarray:

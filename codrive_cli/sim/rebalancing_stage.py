@@ -11,6 +11,8 @@ kilometres (nobody on board).
 
 from __future__ import annotations
 
+from itertools import chain
+
 import numpy as np
 
 from codrive_cli.core.states import FREE
@@ -41,8 +43,7 @@ class PoolingStage:
         w = self.world
         fleet, req = w.fleet, w.requests
         if w.k % self.sample_every == 0:
-            seats = [int(req.party_size[o].sum()) if o else 0 for o in fleet.onboard]
-            self.meter.update(seats, self.sample_every * w.dt)
+            self.meter.update(seats_taken(fleet, req.party_size), self.sample_every * w.dt)
         for vid in list(self.heading_to):
             if fleet.stops[vid] or fleet.status[vid] != FREE:  # taken over by dispatch
                 self._end_move(vid)
@@ -110,3 +111,16 @@ def direct_ride_s(world, frame) -> np.ndarray:
     d = net.nearest_nodes(frame[["destination_x", "destination_y"]].to_numpy(float)[done])
     out[done] = travel.pair_distances(o, d) / travel.speed_mps   # node_times' diagonal, one search per origin hub
     return out
+
+
+def seats_taken(fleet, party_size: np.ndarray) -> np.ndarray:
+    """(N,) int64 seats in use per vehicle: the party sizes (R,) of the requests on board, summed over the occupied
+    vehicles only (a Python sum per vehicle cost 0.2 ms a call at 200 vehicles)."""
+    seats = np.zeros(len(fleet.onboard), np.int64)
+    occupied = np.flatnonzero(fleet.n_onboard)
+    if occupied.size:
+        counts = fleet.n_onboard[occupied]
+        riders = np.fromiter(chain.from_iterable(map(fleet.onboard.__getitem__, occupied.tolist())), np.int64,
+                             int(counts.sum()))
+        seats[occupied] = np.add.reduceat(party_size[riders], np.cumsum(counts) - counts)
+    return seats

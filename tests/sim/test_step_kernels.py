@@ -118,3 +118,18 @@ def test_occupancy_follows_boarding_and_alighting():
     fleet.alight(3, 9)
     assert fleet.onboard == [[], [8], [], []]
     assert fleet.occupied().tolist() == [bool(o) for o in fleet.onboard] == [False, True, False, False]
+
+
+def test_seats_taken_equal_the_per_vehicle_sums():
+    from codrive_cli.sim.rebalancing_stage import seats_taken
+    world = build_world(validate(tiny_scenario(fleet={"size": 6})))
+    fleet = world.fleet
+    rng = np.random.default_rng(3)
+    party = rng.integers(1, 4, 40)
+    assert seats_taken(fleet, party).tolist() == [0] * 6
+    for rid in range(12):
+        fleet.board(int(rng.integers(0, 6)), rid)
+    fleet.alight(fleet.ids[fleet.n_onboard > 0][0], fleet.onboard[fleet.ids[fleet.n_onboard > 0][0]][0])
+    expected = [int(party[o].sum()) if o else 0 for o in fleet.onboard]
+    seats = seats_taken(fleet, party)
+    assert seats.dtype == np.int64 and seats.tolist() == expected and 0 in expected
