@@ -1,8 +1,10 @@
 """Kernel of leader following (sim/following.py): the stop line behind each vehicle's leader, over the whole fleet.
 
 Vehicles are binned in a grid of square cells two lane half-widths wide, sorted by cell, so the vehicles near a
-route sample are found with three binary searches (one per column of the 3 x 3 cells round it). Route samples and
-their interpolation repeat numpy's arange and interp operation for operation (interp's segment found by walking on
+route sample are found with three binary searches (one per column of the 3 x 3 cells round it); a coarser grid
+of cells wider than the look-ahead skips the samples of a vehicle with nobody within their reach (Helsinki-200:
+about a fifth of the routed vehicles a cycle; the kernel 1.0 -> 0.6 ms a call). Route samples and their
+interpolation repeat numpy's arange and interp operation for operation (interp's segment found by walking on
 from the last sample's), so the stop lines are those of the reference implementation to the bit
 (tests/sim/test_following.py).
 """
@@ -55,6 +57,15 @@ def leader_stops(states, active, progress, routes_lo, first, size, points, param
     by_cell = np.argsort(keys, kind="mergesort")
     sorted_keys = keys[by_cell]
     radius2 = params.lane_half_width_m * params.lane_half_width_m
+    # a coarse grid, to skip the search where nobody is within reach of the samples at all
+    reach = params.look_ahead_m + params.sample_m + params.lane_half_width_m + 1.0
+    coarse = reach + 1.0
+    coarse_ny = int((states[:, 1].max() - y0) / coarse) + 3
+    coarse_keys = np.empty(n, np.int64)
+    for j in range(n):
+        coarse_keys[j] = _cell_key(states[j, 0], states[j, 1], x0, y0, coarse, coarse_ny)
+    by_coarse = np.argsort(coarse_keys, kind="mergesort")
+    sorted_coarse = coarse_keys[by_coarse]
     for i in range(n):
         if not active[i] or size[i] < 2:
             continue
@@ -63,6 +74,12 @@ def leader_stops(states, active, progress, routes_lo, first, size, points, param
         at = locate_index(route[:, X:Y + 1], s, states[i, 0], states[i, 1], progress[i] - routes_lo[i],
                           LOCATE_WINDOW_M)
         s_now = s[at]
+        # every sample lies within the route's arc length of s_now + look_ahead_m, so within off + reach of the
+        # vehicle (off: its distance from the route point at s_now) and a leader within lane_half_width_m of one
+        off = math.sqrt((route[at, X] - states[i, 0]) ** 2 + (route[at, Y] - states[i, 1]) ** 2)
+        if off + reach <= coarse and not _anyone_within(states[i, 0], states[i, 1], (off + reach) ** 2, i, states,
+                                                        sorted_coarse, by_coarse, x0, y0, coarse, coarse_ny):
+            continue
         start = s_now + 0.5
         count = _arange_length(start, min(s_now + params.look_ahead_m, s[-1]) + 1e-9, params.sample_m)
         delta = (start + params.sample_m) - start
@@ -106,6 +123,22 @@ def _first_on_lane(x, y, heading, me, states, sorted_keys, by_cell, x0, y0, cell
                 continue
             best = j
     return best
+
+
+@njit(cache=True)
+def _anyone_within(x, y, radius2, me, states, sorted_keys, by_cell, x0, y0, cell, ny):
+    """Whether a vehicle other than `me` has its rear axle within sqrt(radius2) <= cell [m] of (x, y) [m], itself
+    inside the grid (the 3 x 3 cells round it hold every such vehicle)."""
+    key = _cell_key(x, y, x0, y0, cell, ny)
+    for column in (-1, 0, 1):
+        lo = np.searchsorted(sorted_keys, key + column * ny - 1, side="left")
+        hi = np.searchsorted(sorted_keys, key + column * ny + 1, side="right")
+        for k in range(lo, hi):
+            j = by_cell[k]
+            dx, dy = x - states[j, 0], y - states[j, 1]
+            if j != me and dx * dx + dy * dy <= radius2:
+                return True
+    return False
 
 
 @njit(cache=True)

@@ -157,3 +157,29 @@ def test_the_kernel_gives_the_reference_stop_lines_to_the_bit_on_random_traffic(
         np.testing.assert_array_equal(leader_stop_lines(fleet, cfg, VEHICLE, 2.0), expected)
         leaders += np.isfinite(expected).sum()
     assert leaders >= 30
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_kernel_gives_the_reference_stop_lines_on_sparse_traffic(seed):
+    # Vehicles far apart, each with a few others ahead on its route, near and beyond its look-ahead, some drivers
+    # metres off their routes: the coarse grid skips only those with nobody within reach.
+    rng = np.random.default_rng(seed)
+    states, fleet_routes, progress = [], [], []
+    for _ in range(25):
+        corner = rng.uniform(0.0, 3000.0, 2)
+        turn = rng.uniform(-1.0, 1.0)
+        route = make_route(corner + np.array([[0.0, 0.0], [150.0, 0.0], [150.0 + 100.0 * np.cos(turn),
+                                                                        100.0 * np.sin(turn)]]), step_m=1.0)
+        k = int(rng.integers(0, len(route.s) // 2))
+        for ahead in [0.0, *rng.uniform(0.0, 80.0, int(rng.integers(0, 3)))]:
+            j = min(int(np.searchsorted(route.s, route.s[k] + ahead)), len(route.s) - 1)
+            states.append([*(route.xy[j] + rng.normal(0.0, 3.0 if ahead == 0.0 else 0.5, 2)),
+                           route.heading[j] + rng.normal(0.0, 0.3), rng.uniform(0.0, 12.0)])
+            fleet_routes.append(route if ahead == 0.0 or rng.random() < 0.5 else None)
+            progress.append(k if ahead == 0.0 else 0)
+    fleet = _Fleet(np.array(states), fleet_routes)
+    fleet.progress = np.array(progress, np.int64)
+    cfg = Following(mode="leader", look_ahead_m=float(rng.uniform(20.0, 60.0)))
+    expected = _reference_stop_lines(fleet, cfg, VEHICLE, 2.0)
+    np.testing.assert_array_equal(leader_stop_lines(fleet, cfg, VEHICLE, 2.0), expected)
+    assert 0 < np.isfinite(expected).sum() < sum(r is not None for r in fleet_routes)
