@@ -50,22 +50,12 @@ def leader_stops(states, active, progress, routes_lo, first, size, points, param
         return stop
     cell = 2.0 * params.lane_half_width_m
     x0, y0 = states[:, 0].min(), states[:, 1].min()
-    ny = int((states[:, 1].max() - y0) / cell) + 3
-    keys = np.empty(n, np.int64)
-    for j in range(n):
-        keys[j] = _cell_key(states[j, 0], states[j, 1], x0, y0, cell, ny)
-    by_cell = np.argsort(keys, kind="mergesort")
-    sorted_keys = keys[by_cell]
+    sorted_keys, by_cell, ny = _grid(states, x0, y0, cell)
     radius2 = params.lane_half_width_m * params.lane_half_width_m
     # a coarse grid, to skip the search where nobody is within reach of the samples at all
     reach = params.look_ahead_m + params.sample_m + params.lane_half_width_m + 1.0
     coarse = reach + 1.0
-    coarse_ny = int((states[:, 1].max() - y0) / coarse) + 3
-    coarse_keys = np.empty(n, np.int64)
-    for j in range(n):
-        coarse_keys[j] = _cell_key(states[j, 0], states[j, 1], x0, y0, coarse, coarse_ny)
-    by_coarse = np.argsort(coarse_keys, kind="mergesort")
-    sorted_coarse = coarse_keys[by_coarse]
+    sorted_coarse, by_coarse, coarse_ny = _grid(states, x0, y0, coarse)
     for i in range(n):
         if not active[i] or size[i] < 2:
             continue
@@ -139,6 +129,18 @@ def _anyone_within(x, y, radius2, me, states, sorted_keys, by_cell, x0, y0, cell
             if j != me and dx * dx + dy * dy <= radius2:
                 return True
     return False
+
+
+@njit(cache=True)
+def _grid(states, x0, y0, cell):
+    """The rear axles of states (N, 4) in square cells of `cell` [m] from (x0, y0) [m]: (sorted cell keys (N,), the
+    vehicles in that order (N,), cells per column)."""
+    ny = int((states[:, 1].max() - y0) / cell) + 3
+    keys = np.empty(states.shape[0], np.int64)
+    for j in range(states.shape[0]):
+        keys[j] = _cell_key(states[j, 0], states[j, 1], x0, y0, cell, ny)
+    order = np.argsort(keys, kind="mergesort")
+    return keys[order], order, ny
 
 
 @njit(cache=True)

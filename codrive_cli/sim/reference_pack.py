@@ -19,7 +19,7 @@ from numba import njit
 
 from codrive_cli.roads.routing import locate_index
 from codrive_cli.sim.reference import sample_reference
-from codrive_cli.sim.route_pack import LOCATE_WINDOW_M, PerVehicle
+from codrive_cli.sim.route_pack import LOCATE_WINDOW_M, PerVehicle, outruns
 
 X, Y, HEADING, S, CAP = 0, 1, 2, 3, 4   # columns of a window row
 SPARE_M = 300.0     # a new window reaches this much beyond what a cycle reads, so it lasts some 10 cycles [m]
@@ -115,14 +115,10 @@ def short_windows(progress, speeds, lo, first, size, whole, rows, cap_max, param
     for i in range(n):
         if size[i] == 0:
             continue
-        local = progress[i] - lo[i]
-        if local < 0 or local >= size[i]:
+        if outruns(i, progress, lo, first, size, whole, rows, S, read_ahead_m(speeds[i], cap_max[i], params)):
             out[i] = True
-        elif lo[i] > 0 and not (rows[first[i], S] < rows[first[i] + local, S]):
+        elif lo[i] > 0 and not (rows[first[i], S] < rows[first[i] + progress[i] - lo[i], S]):
             out[i] = True   # the search from the route's start would stop before the window
-        elif not whole[i]:
-            end = rows[first[i] + size[i] - 1, S]
-            out[i] = not (end > rows[first[i] + local, S] + read_ahead_m(speeds[i], cap_max[i], params))
     return out
 
 

@@ -97,11 +97,15 @@ def outrun_windows(progress, lo, first, size, whole, rows, ahead_m):
     n = progress.shape[0]
     out = np.zeros(n, np.bool_)
     for i in range(n):
-        if size[i] == 0:
-            continue
-        local = progress[i] - lo[i]
-        if local < 0 or local >= size[i]:
-            out[i] = True
-        elif not whole[i]:
-            out[i] = not (rows[first[i] + size[i] - 1, S] > rows[first[i] + local, S] + ahead_m)
+        out[i] = size[i] > 0 and outruns(i, progress, lo, first, size, whole, rows, S, ahead_m)
     return out
+
+
+@njit(cache=True)
+def outruns(i, progress, lo, first, size, whole, rows, s_column, ahead_m):
+    """Whether vehicle i's window (size[i] > 0) misses its progress index, or ends, short of its route's end,
+    within ahead_m [m] of the progress point; rows[:, s_column]: the rows' arc length [m]."""
+    local = progress[i] - lo[i]
+    if local < 0 or local >= size[i]:
+        return True
+    return not whole[i] and not (rows[first[i] + size[i] - 1, s_column] > rows[first[i] + local, s_column] + ahead_m)
