@@ -21,9 +21,10 @@ Rule. A vehicle that has stood for `backoff.after_s` backs off straight (steerin
     rest a few decimetres apart), the way back need only come no closer than it is.
 Where the way back runs into the next car of its queue, standing in line behind it (straight, or turned by up to
 IN_LINE_RAD round a turn or behind a tilted car: `_in_line`), that car reverses with it, and the one behind that,
-up to `backoff.queue` cars (`queue_behind`): each has stood `backoff.after_s` and is not yielding, and each goes straight back, in the same cycle, as far as the gap ahead of it must close by no
-more than to `creep.clearance` (a queue standing 2 m apart takes up the first 1.5 m itself); only the last needs
-room behind it, and every car's plan is judged as above. On `city-1000`
+up to `backoff.queue` cars (`queue_behind`): each has stood `backoff.after_s` and is not yielding, and each goes
+straight back, in the same cycle, as far as the gap ahead of it must close by no more than to `creep.clearance` (a
+queue standing 2 m apart takes up the first 1.5 m itself); only the last needs room behind it, and every car's plan
+is judged as above. On `city-1000`
 (6,000 trips/h, seed 0, from 893 s) a right turn that had swerved round a straight car stood 0.64 m from the nose
 of a car waiting to cross, whose queue stood 0.7 and 1.9 m apart behind it: the turn's way out needed that car
 2 m further back, and the knot stood for the rest of the hour while half the district's centre queued round it.
