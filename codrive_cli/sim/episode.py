@@ -46,6 +46,7 @@ import numpy as np
 
 from codrive_cli.config import Scenario, scenario_hash
 from codrive_cli.core.bicycle import step_fleet
+from codrive_cli.core.jit import load_kernels, profile_key, record_kernels
 from codrive_cli.core.states import SCRIPTED
 from codrive_cli.dispatch import make_dispatcher
 from codrive_cli.io.atomic import write_json, write_parquet, write_text
@@ -107,6 +108,8 @@ class Episode:
         assert all(a.after_step <= b.after_step for a, b in zip(self.stages, self.stages[1:])), \
             "a stage at t after one at t + dT"
         self.stage_s = dict.fromkeys((stage.name for stage in self.stages), 0.0)   # wall time per stage [s]
+        # the kernels a run calls follow from its stages and solvers (core/jit.py)
+        self.kernel_profile = profile_key(*self.stage_s, scenario.planner.name, scenario.dispatcher.name)
         self.routing_s = 0.0   # the router's wall time within the stages [s]
         self.wall_time_s = 0.0
 
@@ -130,6 +133,7 @@ class Episode:
             for vid in np.flatnonzero(fleet.status == SCRIPTED):
                 self.recorder.log_route(0.0, int(vid), fleet.routes[vid].xy, "scripted")
             k = self._loop()
+            record_kernels(self.kernel_profile)
             self._report_outcomes(k * self.world.dt, final=True)
         except BaseException as exc:
             self._finish(k, error=exc)
@@ -142,7 +146,7 @@ class Episode:
         report_every = max(1, timing.steps(1.0))
         clock, stage_s, router, dt = time.perf_counter, self.stage_s, self.router, w.dt
         schedule = [(stage, stage.name, stage.every, stage.after_step) for stage in self.stages]   # read once
-        load_jit()
+        load_jit(self.kernel_profile)
         wall_start = clock()
         for k in range(n_steps):
             w.k = k
@@ -217,10 +221,13 @@ class Episode:
         }
 
 
-def load_jit() -> None:
-    """Start numba before the loop's clock: the first compiled kernel a process loads from numba's cache sets up
-    LLVM (about 1 s on the 2-core machine, about a tenth of a 600-s Helsinki run's loop at 200 taxis), a start-up
-    cost like the map's import, which the realtime factor (the loop's clock) left in the first planning cycle."""
+def load_jit(profile: str) -> None:
+    """Load the compiled kernels before the loop's clock (core/jit.py): loading those a run of this kind called
+    last time from numba's cache, and the LLVM start-up of the first (about 1 s on the 2-core machine, about a
+    tenth of a 600-s Helsinki run's loop at 200 taxis), are start-up costs like the map's import, which the
+    realtime factor (the loop's clock) left in the first planning cycles. The bicycle step's first call compiles
+    it where the cache holds nothing yet."""
+    load_kernels(profile)
     step_fleet(np.zeros((1, 4)), np.zeros((1, 2)), 0.1, 1.0)
 
 
