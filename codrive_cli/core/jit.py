@@ -6,7 +6,8 @@ of the first one (0.65 s). Loading is start-up work, like importing the map. Loa
 would load twice as many as such a run calls (the pooled dispatchers', background traffic's, ...), for 70 MB more
 peak RSS and half a second more in all; so each run of a kind leaves a manifest of the kernels it called in the
 cache folder (`record_kernels`: <NUMBA_CACHE_DIR>/kernels/<profile>.json, a profile naming the run's stages and
-solvers), and the next run of that kind loads those ahead (`load_kernels`): the same loads, before the clock.
+solvers; the kernels it first loaded from the cache during its loop), and the next run of that kind loads those ahead
+(`load_kernels`): the same loads, before the clock.
 A kernel missing from the manifest, or whose cache entry is stale, loads (or compiles) on its first call as before.
 
 It reads numba's cache index through the dispatcher's cache object (`_cache`, private API): should that change
@@ -42,8 +43,18 @@ def load_kernels(profile: str) -> int:
                if name in wanted)
 
 
-def record_kernels(profile: str) -> None:
-    """Add the kernels this process has called (their loaded overloads) to the profile's manifest."""
+def loaded_kernels() -> dict[str, set[str]]:
+    """The overloads this process has loaded from numba's cache so far: {qualified kernel name: signatures as
+    str}. (Not those it compiled: compiling a kernel compiles the kernels it calls as overloads of their own, which
+    a run that loads it from the cache never loads, since its cached code holds theirs.)"""
+    return {name: {str(sig) for sig, hits in dispatcher.stats.cache_hits.items() if hits}
+            for name, dispatcher in _dispatchers().items()}
+
+
+def record_kernels(profile: str, since: dict[str, set[str]]) -> None:
+    """Add the overloads loaded since `since` (loaded_kernels() before the run: those the run called first) to the
+    profile's manifest. (Only those: a process that ran other kinds of runs before holds their kernels too.) A run
+    that compiled its kernels records none: the next one, loading them, does."""
     path = _manifest(profile)
     if path is None:
         return
@@ -51,9 +62,8 @@ def record_kernels(profile: str) -> None:
         known = json.loads(path.read_text())
     except (OSError, ValueError):
         known = {}
-    used = {name: sorted(set(known.get(name, ())) | {str(sig) for sig in dispatcher.overloads})
-            for name, dispatcher in _dispatchers().items() if dispatcher.overloads}
-    merged = {**known, **used}
+    called = {name: signatures - since.get(name, set()) for name, signatures in loaded_kernels().items()}
+    merged = {**known, **{name: sorted(set(known.get(name, ())) | new) for name, new in called.items() if new}}
     if merged != known:
         try:
             write_text(path, json.dumps(merged, indent=0, sort_keys=True))

@@ -46,7 +46,7 @@ import numpy as np
 
 from codrive_cli.config import Scenario, scenario_hash
 from codrive_cli.core.bicycle import step_fleet
-from codrive_cli.core.jit import load_kernels, profile_key, record_kernels
+from codrive_cli.core.jit import load_kernels, loaded_kernels, profile_key, record_kernels
 from codrive_cli.core.states import SCRIPTED
 from codrive_cli.dispatch import make_dispatcher
 from codrive_cli.io.atomic import write_json, write_parquet, write_text
@@ -110,6 +110,7 @@ class Episode:
         self.stage_s = dict.fromkeys((stage.name for stage in self.stages), 0.0)   # wall time per stage [s]
         # the kernels a run calls follow from its stages and solvers (core/jit.py)
         self.kernel_profile = profile_key(*self.stage_s, scenario.planner.name, scenario.dispatcher.name)
+        self.kernels_before: dict[str, set[str]] = {}   # the kernels loaded when the loop started
         self.routing_s = 0.0   # the router's wall time within the stages [s]
         self.wall_time_s = 0.0
 
@@ -133,7 +134,7 @@ class Episode:
             for vid in np.flatnonzero(fleet.status == SCRIPTED):
                 self.recorder.log_route(0.0, int(vid), fleet.routes[vid].xy, "scripted")
             k = self._loop()
-            record_kernels(self.kernel_profile)
+            record_kernels(self.kernel_profile, since=self.kernels_before)
             self._report_outcomes(k * self.world.dt, final=True)
         except BaseException as exc:
             self._finish(k, error=exc)
@@ -147,6 +148,7 @@ class Episode:
         clock, stage_s, router, dt = time.perf_counter, self.stage_s, self.router, w.dt
         schedule = [(stage, stage.name, stage.every, stage.after_step) for stage in self.stages]   # read once
         load_jit(self.kernel_profile)
+        self.kernels_before = loaded_kernels()
         wall_start = clock()
         for k in range(n_steps):
             w.k = k

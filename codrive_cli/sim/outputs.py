@@ -101,11 +101,9 @@ class StepLog:
         self.steps = TableStream(run_dir / "steps.parquet",
                                  STEP_COLUMNS + (ENERGY_STEP_COLUMNS if self.electric else [])
                                  + (TRAFFIC_STEP_COLUMNS if self.mixed else []), rows_per_part=2_000)
-        # Arrow parts: their parquet parts (encoded again when folded) were a tenth of a Helsinki-200 loop; each
-        # part's file, fsync and rename cost about 2.5 ms whatever its size, so parts of 200,000 rows (13 MB):
-        # Helsinki-200's 600 s write 6 instead of 60 (the step stage 0.37 -> 0.30 s)
+        # Arrow parts: their parquet parts (encoded again when folded) were a tenth of a Helsinki-200 loop
         self.trajectories = TableStream(run_dir / "trajectories.parquet", TRAJECTORY_COLUMNS,
-                                        rows_per_part=max(200_000, 50 * n), parts="arrow")
+                                        rows_per_part=max(20_000, 50 * n), parts="arrow")
         self.trajectory_rows = TrajectoryBuffer(self.trajectories)
         self.traj_every = _every(out.trajectories.period_s, dt)
         self.traj_full = _selection(out.trajectories.full_rate_vehicles, n)
