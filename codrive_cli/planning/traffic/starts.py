@@ -14,11 +14,12 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit, prange
+from numba import get_num_threads, njit, prange
 
 from codrive_cli.planning.admm.collision import pair_values
 from codrive_cli.planning.admm.sqp import come_close_braking, merit_cost, pair_merits, relinearize, relinearize_from
 from codrive_cli.core.bicycle import step_state
+from codrive_cli.core.threads import fetch_add
 
 
 class GroupStats(NamedTuple):
@@ -275,21 +276,27 @@ def _better_of(out, states0, refs, controls, traj, gains, alt_controls, alt_traj
 @njit(cache=True, parallel=True)
 def solve_groups(starts, states0, refs, controls, traj, gains, moving, reach, Q, R, umin, umax, dt, b, geom, params,
                  stats):
-    """Solve subgraphs g = 0..G-1 (vehicles starts[g]:starts[g+1] of the permuted arrays) in parallel.
+    """Solve subgraphs g = 0..G-1 (vehicles starts[g]:starts[g+1] of the permuted arrays) in parallel, each thread
+    taking the next subgraph (in their order: largest first) as it comes free (core/threads.py).
 
     stats: (G, 8) receives solve_group's GroupStats per subgraph, in its field order. Arrays are updated in place.
     """
     G = starts.shape[0] - 1
-    for g in prange(G):
-        s = starts[g]
-        e = starts[g + 1]
-        out = solve_group(states0[s:e], refs[s:e], controls[s:e], traj[s:e], gains[s:e], moving[s:e], reach[s:e],
-                          Q, R, umin, umax, dt, b, geom, params)
-        stats[g, 0] = out.outer_iterations
-        stats[g, 1] = out.admm_iterations
-        stats[g, 2] = out.primal
-        stats[g, 3] = out.dual
-        stats[g, 4] = out.violation
-        stats[g, 5] = out.min_row
-        stats[g, 6] = out.cost
-        stats[g, 7] = out.pairs
+    taken = np.zeros(1, np.int64)   # subgraphs handed out so far
+    for _ in prange(get_num_threads()):
+        while True:
+            g = fetch_add(taken, 0, 1)
+            if g >= G:
+                break
+            s = starts[g]
+            e = starts[g + 1]
+            out = solve_group(states0[s:e], refs[s:e], controls[s:e], traj[s:e], gains[s:e], moving[s:e],
+                              reach[s:e], Q, R, umin, umax, dt, b, geom, params)
+            stats[g, 0] = out.outer_iterations
+            stats[g, 1] = out.admm_iterations
+            stats[g, 2] = out.primal
+            stats[g, 3] = out.dual
+            stats[g, 4] = out.violation
+            stats[g, 5] = out.min_row
+            stats[g, 6] = out.cost
+            stats[g, 7] = out.pairs
