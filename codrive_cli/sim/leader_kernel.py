@@ -4,9 +4,9 @@ Vehicles are binned in a grid of square cells two lane half-widths wide, sorted 
 route sample are found with three binary searches (one per column of the 3 x 3 cells round it); a coarser grid
 of cells wider than the look-ahead lists the few vehicles within reach of a vehicle's samples, which its samples
 then test instead of the fine grid's cells, and skips the samples where nobody is (Helsinki-200: about a fifth of
-the routed vehicles a cycle; the kernel 1.0 -> 0.6 ms a call, and with the lists 0.53 -> 0.37 ms). Route samples and their
-interpolation repeat numpy's arange and interp operation for operation (interp's segment found by walking on
-from the last sample's), so the stop lines are those of the reference implementation to the bit
+the routed vehicles a cycle; the kernel 1.0 -> 0.6 ms a call, and with the lists 0.53 -> 0.37 ms). Route samples
+and their interpolation repeat numpy's arange and interp operation for operation (interp's segment found by
+walking on from the last sample's), so the stop lines are those of the reference implementation to the bit
 (tests/sim/test_following.py).
 """
 
