@@ -35,6 +35,7 @@ import time
 from typing import NamedTuple
 
 import numpy as np
+from numba import get_num_threads
 
 from codrive_cli.planning.admm.collision import geometry_for, nominal_reach
 from codrive_cli.planning.admm.ilqr import PARALLEL_FROM, solve_tracking, tracking_costs
@@ -245,7 +246,7 @@ class AdmmPlanner:
                     np.ascontiguousarray(reach[order]))
             consts = self._consts(problem)
             if o.admm.parallel == "threads" and len(blocks) > 1 and len(order) >= PARALLEL_FROM:
-                solve_groups(starts, *args, *consts, stats_g)
+                solve_groups(starts, *args, *consts, stats_g, get_num_threads())
             else:
                 for g in range(len(blocks)):
                     s, e = starts[g], starts[g + 1]

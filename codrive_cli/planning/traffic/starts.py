@@ -14,7 +14,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import get_num_threads, njit, prange
+from numba import njit, prange
 
 from codrive_cli.planning.admm.collision import pair_values
 from codrive_cli.planning.admm.sqp import come_close_braking, merit_cost, pair_merits, relinearize, relinearize_from
@@ -275,15 +275,16 @@ def _better_of(out, states0, refs, controls, traj, gains, alt_controls, alt_traj
 
 @njit(cache=True, parallel=True)
 def solve_groups(starts, states0, refs, controls, traj, gains, moving, reach, Q, R, umin, umax, dt, b, geom, params,
-                 stats):
-    """Solve subgraphs g = 0..G-1 (vehicles starts[g]:starts[g+1] of the permuted arrays) in parallel, each thread
+                 stats, threads):
+    """Solve subgraphs g = 0..G-1 (vehicles starts[g]:starts[g+1] of the permuted arrays) in parallel, each of
+    `threads` workers (numba.get_num_threads(), passed in: called in here, it keeps the kernel out of the cache)
     taking the next subgraph (in their order: largest first) as it comes free (core/threads.py).
 
     stats: (G, 8) receives solve_group's GroupStats per subgraph, in its field order. Arrays are updated in place.
     """
     G = starts.shape[0] - 1
     taken = np.zeros(1, np.int64)   # subgraphs handed out so far
-    for _ in prange(get_num_threads()):
+    for _ in prange(threads):
         while True:
             g = fetch_add(taken, 0, 1)
             if g >= G:
