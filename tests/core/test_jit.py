@@ -76,3 +76,15 @@ def test_an_episode_leaves_the_manifest_of_its_kind(tmp_path):
     # another planner is another kind of run
     other = validate(tiny_scenario(planner={"name": "admm"}))
     assert Episode(other, prepare_run_dir(other, tmp_path / "c"), None).kernel_profile != profile
+
+
+def test_the_threaded_planning_cycle_loads_every_kernel_from_the_cache():
+    """A kernel numba cannot cache (a dynamic global such as numba.get_num_threads called inside) compiles again in
+    every process: 20-40 s of a run's loop. The warm-up's threaded `admm` cycle (PARALLEL_FROM vehicles) calls
+    the planner's kernels, parallel ones included: a second process loads every one of them from the cache."""
+    code = ("from codrive_cli import warmup; from codrive_cli.core import jit; warmup._plan_in_parallel(); "
+            "print(sorted(name for name, d in jit._dispatchers().items() if d._cache_misses))")
+    for _ in range(2):   # (the first compiles what the cache lacks)
+        done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=900)
+        assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[]"
