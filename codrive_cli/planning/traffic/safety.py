@@ -21,8 +21,11 @@ or of the braking envelope, with closest-approach normals (one whose plan, made 
 where it can no longer stop short of it). The check is repeated with the new plans. Pairs still violated are
 counted as unresolved.
 
-The pair kernels are serial: a few microseconds of work per pair, where a parallel launch costs more than the
-loop, and far more when the cores are shared (measured: 0.03 ms serial, 17-40 ms with prange on a busy machine).
+The pair kernels are serial, but for the collision rows of THREADED_PAIRS pairs or more: a few microseconds of
+work per pair, where a parallel launch costs more than the loop over a few, and far more when the cores are shared
+(measured: 0.03 ms serial, 17-40 ms with prange on a busy machine; a sweep's workers run one thread each). The rows
+of many pairs run on numba's threads, each taking the next pair as it comes free (core/threads.py): Helsinki-200's
+926 calls a run (13-120 pairs each) 0.29 -> 0.14 s on two.
 
 Arrays: traj (N, H+1, 4) [x m, y m, theta rad, v m/s]; controls (N, H, 2) [delta rad, a m/s^2]; pairs (P, 2)
 vehicle indices i < j.
@@ -33,11 +36,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import get_num_threads, njit, prange
 from scipy.spatial import cKDTree
 
 from codrive_cli.planning.admm.collision import Geometry, nominal_reach, pair_values
 from codrive_cli.core.bicycle import step_state
+from codrive_cli.core.threads import fetch_add
 
 
 def candidate_pairs(traj: np.ndarray, distance: float, brake_decel: float = 0.0) -> np.ndarray:
@@ -93,8 +97,30 @@ def close_mask(traj, pairs, distance, brake_decel=0.0):
 
 def pair_min_rows(traj: np.ndarray, pairs: np.ndarray, geom: Geometry, reach: np.ndarray | None = None) -> np.ndarray:
     """(P,) smallest collision-row value h [m] of each pair over all blocks (< 0: violated); reach (N, 2): the
-    vehicles' reaches in the braking envelope (admm/collision.py; default: every vehicle brakes as planned)."""
-    return _pair_min_rows(traj, pairs, geom, nominal_reach(len(traj), geom) if reach is None else reach)
+    vehicles' reaches in the braking envelope (admm/collision.py; default: every vehicle brakes as planned).
+    From THREADED_PAIRS pairs on, on numba's threads, each taking the next pair as it comes free."""
+    reach = nominal_reach(len(traj), geom) if reach is None else reach
+    if len(pairs) >= THREADED_PAIRS and get_num_threads() > 1:
+        return _pair_min_rows_threaded(traj, pairs, geom, reach, get_num_threads())
+    return _pair_min_rows(traj, pairs, geom, reach)
+
+
+THREADED_PAIRS = 32   # pairs (about 4 us each); below, a parallel launch costs more than it saves
+
+
+@njit(cache=True, parallel=True)
+def _pair_min_rows_threaded(traj, pairs, geom, reach, threads):
+    P = pairs.shape[0]
+    out = np.empty(P)
+    taken = np.zeros(1, np.int64)
+    for _ in prange(threads):
+        while True:
+            p = fetch_add(taken, 0, 1)
+            if p >= P:
+                break
+            i, j = pairs[p, 0], pairs[p, 1]
+            out[p] = pair_values(traj[i], traj[j], geom, reach[i], reach[j])[0]
+    return out
 
 
 @njit(cache=True)
