@@ -17,7 +17,8 @@ cycle, lazy imports included (tests/test_architecture.py holds every import to t
     demand, planning, metrics, energy, traffic  schedules; planners; metrics; batteries; background traffic
     roads                         road networks, routes
     osm                           OpenStreetMap import
-    io, core                      atomic writes; domain states and constants, the bicycle model, vehicle boxes
+    io, core                      atomic writes; domain states and constants, the bicycle model, vehicle boxes,
+                                  numba's kernels loaded before a run and shared among its threads
 """
 
 from __future__ import annotations
