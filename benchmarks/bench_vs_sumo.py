@@ -562,7 +562,8 @@ def main(argv: list[str] | None = None) -> None:
                       f"{mapping['requests_unmapped']} requests without a lane within {sumo_taxis.SNAP_RADIUS_M:g} m",
                       flush=True)
             runs: dict[str, list[dict]] = {"sumo": [], **{planner: [] for planner in planners}}
-            for _ in range(1 if args.quick else max(args.repeat, 1)):   # alternating, so that a drift of the machine's speed meets both
+            # in turn, so that a drift of the machine's speed meets both
+            for _ in range(1 if args.quick else max(args.repeat, 1)):
                 runs["sumo"].append(run_sumo(stream, net, duration, dispatch_period, folder, timeout))
                 for planner in planners:
                     runs[planner].append(run_ours(city, stream, planner, folder, timeout))

@@ -6,12 +6,12 @@ of the first one (0.65 s). Loading is start-up work, like importing the map. Loa
 would load twice as many as such a run calls (the pooled dispatchers', background traffic's, ...), for 70 MB more
 peak RSS and half a second more in all; so each run of a kind leaves a manifest of the kernels it called in the
 cache folder (`record_kernels`: <NUMBA_CACHE_DIR>/kernels/<profile>.json, a profile naming the run's stages and
-solvers; the kernels it first loaded from the cache during its loop), and the next run of that kind loads those ahead
-(`load_kernels`): the same loads, before the clock.
-A kernel missing from the manifest, or whose cache entry is stale, loads (or compiles) on its first call as before.
+solvers; the kernels it first loaded from the cache during its loop), and the next run of that kind loads those
+ahead (`load_kernels`): the same loads, before the clock. A kernel missing from the manifest, or whose cache entry
+is stale, loads (or compiles) on its first call as before.
 
-It reads numba's cache index through the dispatcher's cache object (`_cache`, private API): should that change
-shape, the kernels load lazily again, as they would without this module.
+It reads numba's cache index through the dispatcher's cache object (`_cache`, private API) and its statistics:
+should they change shape, the kernels load lazily again, as they would without this module.
 """
 
 from __future__ import annotations
@@ -47,8 +47,11 @@ def loaded_kernels() -> dict[str, set[str]]:
     """The overloads this process has loaded from numba's cache so far: {qualified kernel name: signatures as
     str}. (Not those it compiled: compiling a kernel compiles the kernels it calls as overloads of their own, which
     a run that loads it from the cache never loads, since its cached code holds theirs.)"""
-    return {name: {str(sig) for sig, hits in dispatcher.stats.cache_hits.items() if hits}
-            for name, dispatcher in _dispatchers().items()}
+    try:
+        return {name: {str(sig) for sig, hits in dispatcher.stats.cache_hits.items() if hits}
+                for name, dispatcher in _dispatchers().items()}
+    except Exception:   # numba's statistics changed shape: nothing recorded, kernels load lazily as before
+        return {}
 
 
 def record_kernels(profile: str, since: dict[str, set[str]]) -> None:
