@@ -17,8 +17,7 @@ cycle, lazy imports included (tests/test_architecture.py holds every import to t
     demand, planning, metrics, energy, traffic  schedules; planners; metrics; batteries; background traffic
     roads                         road networks, routes
     osm                           OpenStreetMap import
-    io, core                      atomic writes; domain states and constants, the bicycle model, vehicle boxes,
-                                  numba's kernels loaded before a run and shared among its threads
+    io, core                      atomic writes; states and constants, the bicycle, vehicle boxes, numba's kernels
 """
 
 from __future__ import annotations
