@@ -100,8 +100,9 @@ def pair_min_rows(traj: np.ndarray, pairs: np.ndarray, geom: Geometry, reach: np
     vehicles' reaches in the braking envelope (admm/collision.py; default: every vehicle brakes as planned).
     From THREADED_PAIRS pairs on, on numba's threads, each taking the next pair as it comes free."""
     reach = nominal_reach(len(traj), geom) if reach is None else reach
-    if len(pairs) >= THREADED_PAIRS and get_num_threads() > 1:
-        return _pair_min_rows_threaded(traj, pairs, geom, reach, get_num_threads())
+    threads = get_num_threads()
+    if len(pairs) >= THREADED_PAIRS and threads > 1:
+        return _pair_min_rows_threaded(traj, pairs, geom, reach, threads)
     return _pair_min_rows(traj, pairs, geom, reach)
 
 
