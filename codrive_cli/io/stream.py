@@ -6,8 +6,11 @@ part. A part is a parquet file, or (parts="arrow", for the large trajectory tabl
 25x cheaper to write than parquet (8 against 194 ms for 200,000 rows of 8 columns), so a run encodes its parquet
 once, at the end, instead of once per part in the loop and again when folding. `close()` folds the parts into
 `<name>.parquet`, one row group per part, read one at a time (memory stays bounded), then removes them.
-`read_table` reads either form. JSON lines are appended and flushed
-line by line, so every complete line of a killed run is there.
+`read_table` reads either form. A part is encoded and written on the stream's writer thread while the loop
+goes on (pyarrow and the fsync release the GIL): 0.16 s of a 600-s Helsinki run's loop at 200 taxis, and the
+loop's own thread is the one that decides its speed. At most one part is in flight; the next part, and `close`,
+wait for it, and raise its error if it failed. JSON lines are appended and flushed line by line, so every complete
+line of a killed run is there.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from __future__ import annotations
 import json
 import shutil
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -55,6 +59,8 @@ class TableStream:
         self._buffered = 0
         self._parts = 0
         self.rows = 0
+        self._writer: ThreadPoolExecutor | None = None   # started at the first part
+        self._in_flight: Future | None = None            # the part being written
 
     def append(self, **arrays: Any) -> None:
         if arrays.keys() != self._column_set:
@@ -76,7 +82,7 @@ class TableStream:
         self._buffered += length
         self.rows += length
         if self._buffered >= self.rows_per_part or time.monotonic() - self._last_part > self.part_wall_s:
-            self.flush()
+            self.flush(wait=False)
 
     def _fold_rows(self) -> None:
         """Turn the rows appended one at a time into column arrays, in order."""
@@ -85,25 +91,40 @@ class TableStream:
                 self._chunks[name].append(np.asarray(column))
             self._rows = []
 
-    def flush(self) -> None:
-        """Write the buffered rows as the next complete part."""
+    def flush(self, wait: bool = True) -> None:
+        """Write the buffered rows as the next complete part, on the writer thread after the part in flight; with
+        `wait`, return once it is written (append hands parts over without waiting)."""
         if not self._buffered:
+            if wait:
+                self._wait()
             return
         self._fold_rows()
-        table = pa.table({c: np.concatenate(self._chunks[c]) for c in self.columns})
-        with atomic_path(self.parts_dir / f"part-{self._parts:06d}{self.part_suffix}") as tmp:
-            if self.part_suffix == ".arrow":
-                feather.write_feather(table, tmp, compression="uncompressed")
-            else:
-                pq.write_table(table, tmp)
+        self._wait()
+        if self._writer is None:
+            self._writer = ThreadPoolExecutor(max_workers=1, thread_name_prefix=f"parts-{self.path.stem}")
+        target = self.parts_dir / f"part-{self._parts:06d}{self.part_suffix}"
+        self._in_flight = self._writer.submit(_write_part, target, self.columns, self._chunks)
         self._parts += 1
         self._last_part = time.monotonic()
         self._chunks = {c: [] for c in self.columns}
         self._buffered = 0
+        if wait:
+            self._wait()
+
+    def _wait(self) -> None:
+        """Wait for the part in flight; raise its error if writing it failed."""
+        if self._in_flight is not None:
+            in_flight, self._in_flight = self._in_flight, None
+            in_flight.result()
 
     def close(self) -> Path:
         """Fold the parts into `path` (one row group each) and remove them."""
-        self.flush()
+        try:
+            self.flush()
+        finally:
+            if self._writer is not None:
+                self._writer.shutdown()
+                self._writer = None
         parts = _parts(self.parts_dir)
         with atomic_path(self.path) as tmp:
             if parts:
@@ -116,6 +137,16 @@ class TableStream:
                 pq.write_table(pa.table({c: pa.array([], type=pa.float64()) for c in self.columns}), tmp)
         shutil.rmtree(self.parts_dir, ignore_errors=True)
         return self.path
+
+
+def _write_part(target: Path, columns: list[str], chunks: dict[str, list[np.ndarray]]) -> None:
+    """One part from the column chunks, atomically: Arrow IPC (uncompressed) or parquet by its suffix."""
+    table = pa.table({c: np.concatenate(chunks[c]) for c in columns})
+    with atomic_path(target) as tmp:
+        if target.suffix == ".arrow":
+            feather.write_feather(table, tmp, compression="uncompressed")
+        else:
+            pq.write_table(table, tmp)
 
 
 def read_table(path: Path) -> pd.DataFrame:

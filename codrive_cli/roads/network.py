@@ -187,6 +187,11 @@ class RoadNetwork:
         result = self.search(start, goal, weights)
         return result.nodes if result.nodes.size else None
 
+    def prepare_search(self) -> None:
+        """Build the route search's landmarks now rather than at the first query (an episode's start-up, before
+        its loop's clock: 0.09 s of a 600-s Helsinki run's loop at 200 taxis)."""
+        self._ensure_landmarks()
+
     def _ensure_landmarks(self) -> Landmarks:
         if self._landmarks is None:  # built on the first query: maps that never route pay nothing
             self._landmarks = build_landmarks(self.graph, self.node_xy)

@@ -148,6 +148,7 @@ class Episode:
         clock, stage_s, router, dt = time.perf_counter, self.stage_s, self.router, w.dt
         schedule = [(stage, stage.name, stage.every, stage.after_step) for stage in self.stages]   # read once
         load_jit(self.kernel_profile)
+        w.network.prepare_search()
         self.kernels_before = loaded_kernels()
         wall_start = clock()
         for k in range(n_steps):

@@ -39,6 +39,7 @@ def test_arrow_parts_read_and_fold_as_parquet_parts_do(tmp_path):
         stream = TableStream(path, ["t", "vehicle", "x"], rows_per_part=3, parts=parts)
         for k in range(4):
             stream.append(t=np.full(2, 0.1 * k), vehicle=np.arange(2), x=np.array([k, -k], float))
+        stream.flush()   # the part on the writer thread is written
         assert sorted(p.suffix for p in stream.parts_dir.iterdir()) == [f".{parts}"] * 2   # two parts of 4 rows
         assert read_table(path)["x"].tolist() == [0, 0, 1, -1, 2, -2, 3, -3]                # a killed run's rows
         stream.close()
@@ -46,3 +47,16 @@ def test_arrow_parts_read_and_fold_as_parquet_parts_do(tmp_path):
         assert not stream.parts_dir.exists()
     pd.testing.assert_frame_equal(tables["arrow"], tables["parquet"])
     assert len(tables["arrow"]) == 8 and tables["arrow"]["x"].tolist() == [0, 0, 1, -1, 2, -2, 3, -3]
+
+
+def test_a_part_that_fails_to_write_raises_at_the_next_flush_and_leaves_the_rest_readable(tmp_path):
+    """Parts are written on the writer thread: its error reaches the caller, and the parts before it stay."""
+    path = tmp_path / "t.parquet"
+    stream = TableStream(path, ["t", "v"], rows_per_part=2)
+    stream.append(t=np.array([0.0, 0.1]), v=np.array([1, 2]))        # part 0, handed over
+    stream.flush()
+    stream.append(t=np.array([0.2]), v=np.array(["text"]))           # a part arrow cannot encode (text and an
+    stream.append(t=np.array([0.3]), v=np.array([object()]))         # object in one column), handed over
+    with pytest.raises(TypeError):
+        stream.flush()
+    assert read_table(path)["v"].tolist() == [1, 2]

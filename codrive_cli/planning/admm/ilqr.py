@@ -1,4 +1,4 @@
-"""Box-constrained iLQR (box-DDP) tracking one reference per vehicle, batched over vehicles with `prange`.
+"""Box-constrained iLQR (box-DDP) tracking one reference per vehicle, batched over vehicles on numba's threads.
 
 Cost of one vehicle (authors' form, no 1/2):
     J = sum_{k=1..H} (z_k - zref_k)' Q_k (z_k - zref_k) + sum_{k=0..H-1} u_k' R u_k
@@ -32,11 +32,12 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit, prange
+from numba import get_num_threads, njit, prange
 
 from codrive_cli.planning.admm.dynamics import accel_floor, step_jacobians, steer_limit
 from codrive_cli.planning.admm.lqr import bicycle_q_expansion
 from codrive_cli.core.bicycle import step_state
+from codrive_cli.core.threads import fetch_add
 
 
 class ILQRResult(NamedTuple):
@@ -331,14 +332,21 @@ def _solve_vehicle(n, states, refs, Q, R, path_frame, umin, umax, v_min, grip, d
 
 
 @njit(cache=True, parallel=True)
-def ilqr_batch(states, refs, init_controls, Q, R, path_frame, umin, umax, v_min, grip, dt, b, max_iter, tol):
-    """iLQR for N independent vehicles in parallel: an ILQRResult. Shapes in the module docstring; init_controls
-    (N, H, 2)."""
+def ilqr_batch(states, refs, init_controls, Q, R, path_frame, umin, umax, v_min, grip, dt, b, max_iter, tol, threads):
+    """iLQR for N independent vehicles on `threads` of numba's threads, each taking the next vehicle as it comes
+    free (core/threads.py: a vehicle's iterations vary from 1 to max_iter, and a thread the machine holds back
+    leaves its share to the others): an ILQRResult. Shapes in the module docstring; init_controls (N, H, 2)."""
     out = _batch_result(init_controls, refs.shape[1] - 1)
     controls, out_states, gains, cost, iterations = out
-    for n in prange(states.shape[0]):
-        _solve_vehicle(n, states, refs, Q, R, path_frame, umin, umax, v_min, grip, dt, b, max_iter, tol, controls,
-                       out_states, gains, cost, iterations)
+    N = states.shape[0]
+    taken = np.zeros(1, np.int64)   # vehicles handed out so far
+    for _ in prange(threads):
+        while True:
+            n = fetch_add(taken, 0, 1)
+            if n >= N:
+                break
+            _solve_vehicle(n, states, refs, Q, R, path_frame, umin, umax, v_min, grip, dt, b, max_iter, tol,
+                           controls, out_states, gains, cost, iterations)
     return out
 
 
@@ -365,8 +373,11 @@ def solve_tracking(states, refs, Q, R, umin, umax, dt, b, max_iter=30, tol=1e-6,
     N, H1, _ = refs.shape
     if init_controls is None:
         init_controls = np.zeros((N, H1 - 1, 2))
-    batch = ilqr_batch if parallel and N >= PARALLEL_FROM else ilqr_serial
-    return batch(np.ascontiguousarray(states, dtype=np.float64), np.ascontiguousarray(refs, dtype=np.float64),
-                np.ascontiguousarray(init_controls, dtype=np.float64), np.asarray(Q, float), np.asarray(R, float),
-                bool(path_frame), np.asarray(umin, float), np.asarray(umax, float), float(v_min), float(grip),
-                float(dt), float(b), int(max_iter), float(tol))
+    args = (np.ascontiguousarray(states, dtype=np.float64), np.ascontiguousarray(refs, dtype=np.float64),
+            np.ascontiguousarray(init_controls, dtype=np.float64), np.asarray(Q, float), np.asarray(R, float),
+            bool(path_frame), np.asarray(umin, float), np.asarray(umax, float), float(v_min), float(grip),
+            float(dt), float(b), int(max_iter), float(tol))
+    threads = get_num_threads()
+    if parallel and N >= PARALLEL_FROM and threads > 1:
+        return ilqr_batch(*args, threads)
+    return ilqr_serial(*args)
