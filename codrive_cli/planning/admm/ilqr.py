@@ -278,10 +278,12 @@ def ilqr_solve(state, ref, controls, Q, R, path_frame, umin, umax, v_min, grip, 
     cost = tracking_cost(states_out, controls, ref, Q, R, path_frame)
     mu = 0.0
     iters = 0
+    gains_final = False   # K_out holds the unregularised gains at the returned trajectory
     for _ in range(max_iter):
         exp1, exp2 = backward_pass(states_out, controls, ref, Q, R, path_frame, A, B, umin, umax, v_min, grip, dt,
                                    b, mu, kff, K_out)
         if -exp1 < tol * (cost + 1e-12):  # predicted decrease negligible: stationary for the box QP
+            gains_final = mu == 0.0
             break
         accepted = False
         alpha = 1.0
@@ -309,7 +311,9 @@ def ilqr_solve(state, ref, controls, Q, R, path_frame, umin, umax, v_min, grip, 
         cost = new_cost
         if done:
             break
-    backward_pass(states_out, controls, ref, Q, R, path_frame, A, B, umin, umax, v_min, grip, dt, b, 0.0, kff, K_out)
+    if not gains_final:   # (else this pass would repeat the last one, bit for bit)
+        backward_pass(states_out, controls, ref, Q, R, path_frame, A, B, umin, umax, v_min, grip, dt, b, 0.0, kff,
+                      K_out)
     return cost, iters
 
 
