@@ -48,7 +48,9 @@ class ILQRResult(NamedTuple):
     iterations: np.ndarray  # (N,) accepted iLQR steps
 
 
-@njit(cache=True, inline="always")
+# not inline="always": numba's own inlining of this branch into state_cost and the add_state_* helpers made
+# tracking_cost 13x and the iLQR warm starts 1.7x slower (captured Helsinki-200 cycles); LLVM inlines it anyway
+@njit(cache=True)
 def position_weights(Q, heading, path_frame):
     """(qxx, qxy, qyy): the position block of Q_k at reference heading [rad]; diag(Q[0], Q[1]) in the world frame."""
     if not path_frame:
