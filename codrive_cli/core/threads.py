@@ -4,7 +4,8 @@ A `prange` over tasks splits them among the threads in fixed shares, before any 
 most of the time (the largest collision-risk component of a planning cycle, often 2-12 ms against tens of
 microseconds for most), one thread works on while the other waits. With `fetch_add`, each thread takes the next
 task when it finishes one (on Helsinki-200's captured cycles: 0.56 s against 0.76 s of the components' solves on
-two threads, 0.96 s on one). Which thread solves a task changes nothing in its result.
+two threads, 0.96 s on one). The iLQR warm starts (1 to 30 iterations a vehicle) and the pairs' collision rows
+are handed out the same way. Which thread solves a task changes nothing in its result.
 """
 
 from __future__ import annotations
