@@ -46,6 +46,7 @@ import numpy as np
 
 from codrive_cli.config import Scenario, scenario_hash
 from codrive_cli.core.bicycle import step_fleet
+from codrive_cli.core.heap import startup_frozen
 from codrive_cli.core.jit import load_kernels, loaded_kernels, profile_key, record_kernels
 from codrive_cli.core.states import SCRIPTED
 from codrive_cli.dispatch import make_dispatcher
@@ -133,7 +134,8 @@ class Episode:
             fleet = self.world.fleet
             for vid in np.flatnonzero(fleet.status == SCRIPTED):
                 self.recorder.log_route(0.0, int(vid), fleet.routes[vid].xy, "scripted")
-            k = self._loop()
+            with startup_frozen():
+                k = self._loop()
             record_kernels(self.kernel_profile, since=self.kernels_before)
             self._report_outcomes(k * self.world.dt, final=True)
         except BaseException as exc:
