@@ -36,3 +36,15 @@ def test_garbage_made_in_the_loop_is_collected():
         a.other, b.other = b, a     # a cycle: only the collector frees it
         del a, b
         assert gc.collect() >= 2
+
+
+def test_a_freeze_of_the_caller_is_left_to_the_caller():
+    gc.freeze()
+    try:
+        outer = gc.get_freeze_count()
+        with startup_frozen():
+            pass
+        assert gc.get_freeze_count() >= outer     # not unfrozen behind the caller's back
+    finally:
+        gc.unfreeze()
+    assert gc.get_freeze_count() == 0
