@@ -272,7 +272,7 @@ class JunctionControl:
         asking: dict[int, list[_Claim]] = {}
         found = self._next_passages()
         near = (found.passage >= 0) & (~(found.gap > found.reach) | (found.gap <= 0.0))   # the others: no claim
-        for vid in np.flatnonzero(near).tolist():
+        for vid in near.nonzero()[0].tolist():
             claim = self._claim(vid, t, found)
             if claim is None:
                 continue
@@ -372,7 +372,7 @@ class JunctionControl:
             gap = 1e-3           # across the line unadmitted: it asks (and, refused, stops where it is)
         if gap > found.reach[vid]:
             return None
-        lo = max(p.i_in, int(np.searchsorted(route.s, s_now - self.rear_m)))
+        lo = max(p.i_in, int(route.s.searchsorted(s_now - self.rear_m)))
         claim = _Claim(vid, route, p, route.xy[lo:p.i_tail + 1], gap, float(s_now), lo, float(state[3]))
         if gap > 0.0:
             key = self._key(claim)
@@ -452,11 +452,11 @@ class JunctionControl:
         fleet = self.world.fleet
         speed = np.maximum(fleet.states[:, 3], 0.0)
         far = (found.passage >= 0) & ~near & (found.gap <= FORESEE_S * speed) & (speed >= STANDING_SPEED)
-        for vid in np.flatnonzero(far).tolist():
+        for vid in far.nonzero()[0].tolist():
             route = fleet.routes[vid]
             p = self.passages(vid, route)[found.passage[vid]]
             if p.junction in junctions:
-                lo = max(p.i_in, int(np.searchsorted(route.s, found.s_now[vid] - self.rear_m)))
+                lo = max(p.i_in, int(route.s.searchsorted(found.s_now[vid] - self.rear_m)))
                 out.setdefault(p.junction, []).append(_Claim(vid, route, p, route.xy[lo:p.i_tail + 1],
                                                              float(found.gap[vid]), float(found.s_now[vid]), lo,
                                                              float(speed[vid])))
@@ -498,8 +498,8 @@ class JunctionControl:
                     and math.dist(other.route.xy[other.passage.i_out], exit_xy) < SAME_ENTRY_M)
         need = (1 + ahead) * self.cfg.exit_space_m
         s_out = route.s[p.i_out]
-        lo = int(np.searchsorted(route.s, s_out - self.front_m))
-        hi = int(np.searchsorted(route.s, s_out + need))
+        lo = int(route.s.searchsorted(s_out - self.front_m))
+        hi = int(route.s.searchsorted(s_out + need))
         return not _occupied_on(route.xy[lo:hi + 1], claim.vid, states, occupied)
 
     # --- detours ---------------------------------------------------------------------------------------------

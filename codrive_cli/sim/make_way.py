@@ -87,7 +87,7 @@ class MakeWay:
             if route is None or len(route.xy) < 2:
                 continue
             lo = int(fleet.progress[vid])
-            hi = int(np.searchsorted(route.s, route.s[lo] + LOOK_AHEAD_M))
+            hi = int(route.s.searchsorted(route.s[lo] + LOOK_AHEAD_M))
             path = np.column_stack((route.xy[lo:hi + 1], route.heading[lo:hi + 1]))
             for j in idle_tree.query_ball_point(states[vid, :2], self.reach_m):
                 if self._in_way(path, states[idle[j]]):

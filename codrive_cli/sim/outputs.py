@@ -30,6 +30,12 @@ COLLISION_KINDS = ("cooperative_cooperative", "cooperative_human", "human_human"
 TRAJECTORY_COLUMNS = ["t", "vehicle", "x", "y", "theta", "v", "delta", "a"]
 
 
+def _mean(values: np.ndarray) -> float:
+    """np.mean of a float array to the bit (numpy sums the same way, then divides by the count), without its
+    dispatch, which cost more than the sum on a step's few hundred values."""
+    return float(values.sum() / values.size)
+
+
 def _every(period_s: float | None, dt: float) -> int:
     return 1 if period_s is None else max(1, int(round(period_s / dt)))
 
@@ -165,8 +171,8 @@ class StepLog:
             response_rate=c["picked"] / spawned if spawned else 0.0,
             completion_rate=c["arrived"] / spawned if spawned else 0.0,
             min_gap=geo.min_gap, min_center_distance=geo.min_center_distance,
-            mean_wait_s=float(np.mean(t - req.t_spawn[waiting])) if waiting.size else 0.0,
-            mean_speed=float(fleet.states[:fleet.taxis, 3].mean()), min_speed=min_speed,
+            mean_wait_s=_mean(t - req.t_spawn[waiting]) if waiting.size else 0.0,
+            mean_speed=_mean(fleet.states[:fleet.taxis, 3]), min_speed=min_speed,
             collisions=float(self.collisions), plan_time_ms=plan_ms,
             **(self._energy_row(fleet, by_status) if self.electric else {}),
             **(self._traffic_row(fleet) if self.mixed else {}))

@@ -83,9 +83,9 @@ class ReferencePack(PerVehicle):
             m = len(route.s)
             here = min(max(int(progress[i]), 0), m - 1)
             # from the point before: sample_reference's search from the route's start stops there
-            lo = max(int(np.searchsorted(route.s, route.s[here], side="left")) - 1, 0)
+            lo = max(int(route.s.searchsorted(route.s[here], side="left")) - 1, 0)
             reach = read_ahead_m(float(speeds[i]), float(self.cap_max[i]), params) + self.spare_m
-            hi = min(int(np.searchsorted(route.s, route.s[here] + reach, side="right")) + 1, m)
+            hi = min(int(route.s.searchsorted(route.s[here] + reach, side="right")) + 1, m)
             self.set(i, np.column_stack((route.xy[lo:hi], route.heading[lo:hi], route.s[lo:hi], cap[lo:hi])))
             self.lo[i], self.whole[i] = lo, hi == m
 

@@ -74,7 +74,7 @@ class RequestTable:
         return range(start, self.n_spawned)
 
     def waiting_ids(self) -> np.ndarray:
-        return np.flatnonzero(self.state[: self.n_spawned] == WAITING)
+        return (self.state[: self.n_spawned] == WAITING).nonzero()[0]
 
     def assign(self, rid: int, vehicle: int, t: float) -> None:
         self.state[rid], self.vehicle[rid], self.t_assign[rid] = ASSIGNED, vehicle, t

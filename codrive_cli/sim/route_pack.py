@@ -83,7 +83,7 @@ class RoutePack(PerVehicle):
                 continue
             m = len(route.s)
             lo = min(max(int(progress[i]), 0), m - 1)
-            hi = min(int(np.searchsorted(route.s, route.s[lo] + self.ahead_m + self.spare_m, side="right")) + 1, m)
+            hi = min(int(route.s.searchsorted(route.s[lo] + self.ahead_m + self.spare_m, side="right")) + 1, m)
             self.set(i, np.column_stack((route.xy[lo:hi], route.s[lo:hi], route.heading[lo:hi])))
             self.lo[i], self.whole[i] = lo, hi == m
         return moved

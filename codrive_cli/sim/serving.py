@@ -32,7 +32,7 @@ class ServeStage:
         if serve_speed is not None:
             at_stop &= np.abs(fleet.states[:, 3]) <= serve_speed
         picked_any = False
-        for vid in np.flatnonzero(at_stop):
+        for vid in at_stop.nonzero()[0]:
             xy = fleet.states[vid, :2]
             stops = fleet.stops[vid]
             while stops and math.dist(xy, self.router.stop_xy(*stops[0])) <= radius:
