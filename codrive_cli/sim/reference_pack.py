@@ -86,7 +86,7 @@ class ReferencePack(PerVehicle):
             lo = max(int(route.s.searchsorted(route.s[here], side="left")) - 1, 0)
             reach = read_ahead_m(float(speeds[i]), float(self.cap_max[i]), params) + self.spare_m
             hi = min(int(route.s.searchsorted(route.s[here] + reach, side="right")) + 1, m)
-            self.set(i, np.column_stack((route.xy[lo:hi], route.heading[lo:hi], route.s[lo:hi], cap[lo:hi])))
+            self.set_columns(i, route.xy[lo:hi], route.heading[lo:hi], route.s[lo:hi], cap[lo:hi])
             self.lo[i], self.whole[i] = lo, hi == m
 
     def references(self, following: np.ndarray, progress: np.ndarray, states: np.ndarray, stop_s: np.ndarray,

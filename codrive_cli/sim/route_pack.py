@@ -31,11 +31,23 @@ class PerVehicle:
 
     def set(self, i: int, block: np.ndarray) -> None:
         """Make block (K, width) vehicle i's (K = 0: none)."""
-        k = len(block)
+        self.set_columns(i, block)
+
+    def set_columns(self, i: int, *columns: np.ndarray) -> None:
+        """Make the rows that `columns` give side by side vehicle i's: each (K,) or (K, c), their widths summing to
+        the rows' (what np.column_stack of them would give, without building it: a window is copied once)."""
+        k = len(columns[0])
         self.size[i] = 0
         if self._used + k > len(self.rows):
             self._compact(k)
-        self.rows[self._used:self._used + k] = block
+        block, c = self.rows[self._used:self._used + k], 0
+        for column in columns:
+            if column.ndim == 1:
+                block[:, c] = column
+                c += 1
+            else:
+                block[:, c:c + column.shape[1]] = column
+                c += column.shape[1]
         self.first[i], self.size[i] = self._used, k
         self._used += k
 
@@ -84,7 +96,7 @@ class RoutePack(PerVehicle):
             m = len(route.s)
             lo = min(max(int(progress[i]), 0), m - 1)
             hi = min(int(route.s.searchsorted(route.s[lo] + self.ahead_m + self.spare_m, side="right")) + 1, m)
-            self.set(i, np.column_stack((route.xy[lo:hi], route.s[lo:hi], route.heading[lo:hi])))
+            self.set_columns(i, route.xy[lo:hi], route.s[lo:hi], route.heading[lo:hi])
             self.lo[i], self.whole[i] = lo, hi == m
         return moved
 

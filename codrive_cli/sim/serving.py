@@ -1,7 +1,8 @@
 """Serve stage: a vehicle standing (|v| <= requests.serve_speed) within the pickup radius of its first stop serves it
 (pickup or drop-off), then every following stop at the same place, then drives on to the next one.
 
-Only vehicles already within the radius reach Python: the distance test is one vectorised pass over the fleet.
+Only vehicles already within the radius reach Python: the distance test is one compiled pass over the fleet
+(sim/fleet_kernels.py).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import pandas as pd
 
 from codrive_cli.metrics.episode import request_summary
 from codrive_cli.sim.fleet import PICKUP
+from codrive_cli.sim.fleet_kernels import at_stops
 from codrive_cli.sim.world import World
 
 
@@ -27,12 +29,8 @@ class ServeStage:
     def __call__(self, t: float) -> None:
         fleet, req = self.world.fleet, self.world.requests
         radius, serve_speed = self.world.scenario.requests.pickup_radius, self.world.scenario.requests.serve_speed
-        gap = np.hypot(*(fleet.states[:, :2] - fleet.target_xy).T)
-        at_stop = gap <= radius                     # NaN (no stop) compares False
-        if serve_speed is not None:
-            at_stop &= np.abs(fleet.states[:, 3]) <= serve_speed
         picked_any = False
-        for vid in at_stop.nonzero()[0]:
+        for vid in at_stops(fleet.states, fleet.target_xy, radius, math.nan if serve_speed is None else serve_speed):
             xy = fleet.states[vid, :2]
             stops = fleet.stops[vid]
             while stops and math.dist(xy, self.router.stop_xy(*stops[0])) <= radius:

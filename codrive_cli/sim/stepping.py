@@ -4,9 +4,8 @@ odometers the distance driven (empty: nobody on board). Reports the fleet's kilo
 
 from __future__ import annotations
 
-import numpy as np
-
 from codrive_cli.core.bicycle import step_fleet
+from codrive_cli.sim.fleet_kernels import drive_odometers
 
 
 class StepStage:
@@ -21,9 +20,7 @@ class StepStage:
         previous, controls = fleet.states, w.controls
         fleet.states = step_fleet(previous, controls, w.dt, w.scenario.vehicle.wheelbase, w.speed_floor)
         self.log.trajectory(w.k, previous, controls)
-        moved = np.hypot(*(fleet.states[:, :2] - previous[:, :2]).T)
-        fleet.odometer += moved
-        fleet.empty_odometer += np.where(fleet.occupied(), 0.0, moved)
+        drive_odometers(previous, fleet.states, fleet.n_onboard, fleet.odometer, fleet.empty_odometer)
 
     def metrics(self) -> dict:
         fleet = self.world.fleet

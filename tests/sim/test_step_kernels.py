@@ -1,8 +1,10 @@
 """The per-step stages' fast paths against the plain forms they replace: the feedback law's kernel against numpy,
 the trajectory buffer against rows appended one step at a time, the fleet's references and occupancy against the
-per-vehicle loop."""
+per-vehicle loop, the odometers, the stops reached and the step's means against numpy."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import pandas as pd
@@ -12,7 +14,8 @@ from codrive_cli.config import validate
 from codrive_cli.io.stream import TableStream
 from codrive_cli.planning.admm.dynamics import steer_limits
 from codrive_cli.sim.feedback import AccelBox, feedback_controls
-from codrive_cli.sim.outputs import TRAJECTORY_COLUMNS, TrajectoryBuffer
+from codrive_cli.sim.fleet_kernels import at_stops, drive_odometers
+from codrive_cli.sim.outputs import TRAJECTORY_COLUMNS, TrajectoryBuffer, _mean
 from codrive_cli.sim.reference import sample_reference
 from codrive_cli.sim.world import build_world
 from support import tiny_scenario
@@ -133,3 +136,55 @@ def test_seats_taken_equal_the_per_vehicle_sums():
     expected = [int(party[o].sum()) if o else 0 for o in fleet.onboard]
     seats = seats_taken(fleet, party)
     assert seats.dtype == np.int64 and seats.tolist() == expected and 0 in expected
+
+def _fleet(rng: np.random.Generator, n: int, scale: float) -> tuple[np.ndarray, np.ndarray]:
+    previous = np.column_stack((rng.normal(0, 300, (n, 2)), rng.uniform(-np.pi, np.pi, n), rng.normal(5, 4, n)))
+    states = previous.copy()
+    states[:, :2] += rng.normal(0, scale, (n, 2))
+    states[::5, :2] = previous[::5, :2]   # some stand still
+    return previous, states
+
+
+@pytest.mark.parametrize("scale", [1e-4, 0.3, 1.4, 40.0])
+def test_odometers_add_what_numpy_adds(scale):
+    rng = np.random.default_rng(7)
+    previous, states = _fleet(rng, 257, scale)
+    n_onboard = rng.integers(0, 3, 257)
+    odometer, empty = rng.uniform(0, 1e4, 257), rng.uniform(0, 1e4, 257)
+    moved = np.hypot(*(states[:, :2] - previous[:, :2]).T)
+    want_odometer, want_empty = odometer + moved, empty + np.where(n_onboard > 0, 0.0, moved)
+    drive_odometers(previous, states, n_onboard, odometer, empty)
+    assert np.array_equal(odometer, want_odometer)
+    assert np.array_equal(empty, want_empty)
+    assert np.all(empty[n_onboard > 0] == want_empty[n_onboard > 0])
+
+
+@pytest.mark.parametrize("serve_speed", [None, 0.5, 3.0])
+def test_at_stops_is_the_vectorised_test(serve_speed):
+    rng = np.random.default_rng(11)
+    n = 300
+    states = np.column_stack((rng.uniform(0, 50, (n, 2)), rng.uniform(-3, 3, n), rng.normal(0, 2, n)))
+    target = states[:, :2] + rng.normal(0, 4, (n, 2))
+    target[::3] = np.nan                       # no stop
+    target[::7] = states[::7, :2]              # exactly there
+    radius = 5.0
+    want = np.hypot(*(states[:, :2] - target).T) <= radius
+    if serve_speed is not None:
+        want &= np.abs(states[:, 3]) <= serve_speed
+    got = at_stops(states, target, radius, math.nan if serve_speed is None else serve_speed)
+    assert got.dtype == np.int64
+    assert np.array_equal(got, np.flatnonzero(want))
+    assert 0 < len(got) < n
+
+
+def test_no_vehicle_at_a_stop():
+    states = np.zeros((4, 4))
+    assert at_stops(states, np.full((4, 2), np.nan), 5.0, math.nan).size == 0
+
+
+def test_the_steps_mean_is_numpys():
+    rng = np.random.default_rng(3)
+    for n in (1, 2, 7, 8, 9, 127, 128, 129, 1000):
+        values = rng.normal(3, 5, (n, 4)) * 1e3
+        for column in (values[:, 3], np.ascontiguousarray(values[:, 0])):   # a strided column, as the fleet's speeds
+            assert _mean(column) == float(np.mean(column))
