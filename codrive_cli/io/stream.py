@@ -62,11 +62,19 @@ class TableStream:
         self._writer: ThreadPoolExecutor | None = None   # started at the first part
         self._in_flight: Future | None = None            # the part being written
 
+    def append_row(self, **values: Any) -> None:
+        """One row of scalars (a step's metrics), folded into columns at the flush: `append` without its test for
+        sequences, which cost more than the row."""
+        if values.keys() != self._column_set:
+            raise ValueError(f"expected columns {self.columns}, got {sorted(values)}")
+        self._rows.append([values[name] for name in self.columns])
+        self._appended(1)
+
     def append(self, **arrays: Any) -> None:
         if arrays.keys() != self._column_set:
             raise ValueError(f"expected columns {self.columns}, got {sorted(arrays)}")
         values = [arrays[name] for name in self.columns]
-        if not any(isinstance(v, _SEQUENCES) for v in values):   # one row (a step's metrics), folded at the flush
+        if not any(isinstance(v, _SEQUENCES) for v in values):   # one row, folded at the flush
             self._rows.append(values)
             length = 1
         else:
@@ -79,6 +87,10 @@ class TableStream:
             self._fold_rows()
             for name, a in zip(self.columns, columns):
                 self._chunks[name].append(a)
+        self._appended(length)
+
+    def _appended(self, length: int) -> None:
+        """Count `length` rows in; hand a part over once there are enough of them or it is time."""
         self._buffered += length
         self.rows += length
         if self._buffered >= self.rows_per_part or time.monotonic() - self._last_part > self.part_wall_s:

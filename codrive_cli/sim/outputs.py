@@ -164,7 +164,7 @@ class StepLog:
         by_status = np.bincount(fleet.status, minlength=STRANDED + 1)
         spawned = c["spawned"]
         waiting = req.waiting_ids()
-        self.steps.append(
+        self.steps.append_row(
             t=t, spawned=spawned, waiting=c["waiting"], assigned=c["assigned"], onboard=c["onboard"],
             arrived=c["arrived"], picked=c["picked"], n_free=int(by_status[FREE]),
             n_busy=int(by_status[TO_PICKUP] + by_status[TO_DROPOFF]),

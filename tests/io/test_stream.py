@@ -13,7 +13,7 @@ def test_single_rows_and_array_appends_keep_their_order_across_parts(tmp_path):
     stream.append(t=0.0, v=1)                                         # single rows ...
     stream.append(t=np.float64(0.1), v=np.int64(2))
     stream.append(t=np.array([0.2, 0.3]), v=np.array([3, 4]))         # ... then arrays: a part of 4 rows
-    stream.append(t=0.4, v=5)
+    stream.append_row(t=0.4, v=5)                                     # (a row of scalars: the step's)
     stream.append(t=np.array([0.5]), v=np.array([6]))
     expected = pd.DataFrame({"t": [0.0, 0.1, 0.2, 0.3, 0.4, 0.5], "v": [1, 2, 3, 4, 5, 6]})
     stream.flush()
@@ -27,6 +27,8 @@ def test_bad_appends_name_the_column(tmp_path):
     stream = TableStream(tmp_path / "t.parquet", ["t", "v"])
     with pytest.raises(ValueError, match="expected columns"):
         stream.append(t=0.0)
+    with pytest.raises(ValueError, match="expected columns"):
+        stream.append_row(t=0.0, w=1)
     with pytest.raises(ValueError, match="column v has 1 rows, expected 2"):
         stream.append(t=np.array([0.0, 1.0]), v=np.array([1]))
 
