@@ -41,7 +41,7 @@ from codrive_cli.planning.admm.collision import geometry_for, nominal_reach
 from codrive_cli.planning.admm.ilqr import PARALLEL_FROM, solve_tracking, tracking_costs
 from codrive_cli.planning.admm.sqp import admm_params
 from codrive_cli.planning.base import Bounds, Grouping, PlanningProblem, PlanResult, TrafficReport
-from codrive_cli.planning.grouping import (RuleGrouping, component_labels, component_lists, edge_labels,
+from codrive_cli.planning.grouping import (RuleGrouping, component_blocks, component_lists, edge_labels,
                                            merge_groups, with_rule_net)
 from codrive_cli.planning.options import AdmmOptions
 from codrive_cli.planning.traffic.backoff import Backoff, BackoffParams, backing_vehicles, no_backoff
@@ -339,22 +339,7 @@ def interaction_blocks(groups: list[list[int]], near: np.ndarray, moving: np.nda
         group_of = np.empty(n, dtype=np.int64)
         for g, members in enumerate(groups):
             group_of[members] = g
-    i, j = near[:, 0], near[:, 1]
-    link = moving[i] & moving[j] & (group_of[i] == group_of[j])
-    _, label = component_labels(n, np.ascontiguousarray(i[link], dtype=np.int64),
-                                np.ascontiguousarray(j[link], dtype=np.int64))
-    mixed = near[moving[i] ^ moving[j]]
-    mover = np.where(moving[mixed[:, 0]], mixed[:, 0], mixed[:, 1])
-    obstacle = np.where(moving[mixed[:, 0]], mixed[:, 1], mixed[:, 0])
-    # each component's obstacles, unique and ascending: (label, obstacle) pairs sorted by both (as one key: a
-    # unique over rows costs ten times more)
-    key = np.unique(label[mover] * n + obstacle)
-    copies = np.stack([key // n, key % n], axis=1).reshape(-1, 2)
-    members_all = np.flatnonzero(moving)[np.argsort(label[moving], kind="stable")]
-    comp_labels, first = np.unique(label[members_all], return_index=True)
-    size = np.diff(np.append(first, len(members_all)))
-    obstacles_from = np.searchsorted(copies[:, 0], comp_labels)
-    obstacles_to = np.searchsorted(copies[:, 0], comp_labels, side="right")
-    blocks = [np.concatenate([members_all[f:f + m], copies[a:b, 1]]).astype(np.int64)
-              for f, m, a, b in zip(first, size, obstacles_from, obstacles_to) if m + b - a > 1]
-    return sorted(blocks, key=len, reverse=True)
+    order, starts = component_blocks(n, np.ascontiguousarray(near, dtype=np.int64).reshape(-1, 2),
+                                     np.ascontiguousarray(moving, dtype=np.bool_),
+                                     np.ascontiguousarray(group_of, dtype=np.int64))
+    return [order[starts[b]:starts[b + 1]] for b in range(len(starts) - 1)]

@@ -56,6 +56,76 @@ def component_labels(n, heads, tails):
     return count, labels
 
 
+@njit(cache=True)
+def component_blocks(n, near, moving, group_of):
+    """The interaction components of cooperative.interaction_blocks as one array: (order (M,) int64, starts (B+1,)
+    int64), block b being order[starts[b]:starts[b + 1]], its moving members ascending, then its obstacles
+    ascending; blocks largest first, ties in the order of their smallest member.
+
+    n vehicles; near: (P, 2) int64 pairs; moving: (n,) bool; group_of: (n,) int64. Two moving vehicles of one group
+    in a pair are linked; an obstacle in a pair with a moving one joins that one's component. A component is a block
+    when it has a moving member and a second vehicle. (The numpy form's dozen small calls per cycle cost ten times
+    its arithmetic.)"""
+    P = near.shape[0]
+    heads = np.empty(P, np.int64)
+    tails = np.empty(P, np.int64)
+    links = 0
+    for p in range(P):
+        a, b = near[p, 0], near[p, 1]
+        if moving[a] and moving[b] and group_of[a] == group_of[b]:
+            heads[links] = a
+            tails[links] = b
+            links += 1
+    count, label = component_labels(n, heads[:links], tails[:links])
+    keys = np.empty(P, np.int64)   # (component, obstacle) as component * n + obstacle, sorted and unique below
+    k = 0
+    for p in range(P):
+        a, b = near[p, 0], near[p, 1]
+        if moving[a] != moving[b]:
+            keys[k] = label[a] * n + b if moving[a] else label[b] * n + a
+            k += 1
+    keys = np.unique(keys[:k])
+    members = np.zeros(count + 1, np.int64)     # per component, then turned into first positions
+    obstacles = np.zeros(count + 1, np.int64)
+    for v in range(n):
+        if moving[v]:
+            members[label[v] + 1] += 1
+    for q in range(keys.shape[0]):
+        obstacles[keys[q] // n + 1] += 1
+    chosen = np.empty(count, np.int64)
+    size = np.empty(count, np.int64)
+    blocks = 0
+    for c in range(count):
+        m, o = members[c + 1], obstacles[c + 1]
+        if m > 0 and m + o > 1:
+            chosen[blocks] = c
+            size[blocks] = m + o
+            blocks += 1
+    for c in range(count):
+        members[c + 1] += members[c]
+        obstacles[c + 1] += obstacles[c]
+    member_rows = np.empty(members[count], np.int64)
+    filled = members[:count].copy()
+    for v in range(n):   # ascending: each component's members in order
+        if moving[v]:
+            member_rows[filled[label[v]]] = v
+            filled[label[v]] += 1
+    rank = np.argsort(-size[:blocks], kind="mergesort")   # stable: equal sizes keep the components' order
+    starts = np.zeros(blocks + 1, np.int64)
+    order = np.empty(size[:blocks].sum(), np.int64)
+    at = 0
+    for r in range(blocks):
+        c = chosen[rank[r]]
+        for q in range(members[c], members[c + 1]):
+            order[at] = member_rows[q]
+            at += 1
+        for q in range(obstacles[c], obstacles[c + 1]):
+            order[at] = keys[q] % n
+            at += 1
+        starts[r + 1] = at
+    return order, starts
+
+
 def components(n: int, edges: np.ndarray) -> list[list[int]]:
     """Connected components of the graph on 0..n-1 with edges (E, 2): lists in order of their smallest member,
     members ascending."""
