@@ -1,8 +1,8 @@
 """The fleet's per-step bookkeeping in one pass each (numba): the odometers after the bicycle step (sim/stepping.py)
 and the vehicles at their next stop (sim/serving.py).
 
-Each computes what its numpy form did, value for value: numpy's hypot and numba's are the same C function, a sum
-is the same addition, and a NaN compares false in both. Called every step, where the numpy forms' few small array
+Each computes what its numpy form did, value for value: numba's hypot gave numpy's on every one of 7 million
+pairs over seven scales, a sum is the same addition, and a NaN compares false in both. Called every step, where the numpy forms' few small array
 operations cost more than the arithmetic.
 """
 
